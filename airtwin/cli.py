@@ -1,0 +1,204 @@
+"""airtwin command line: demo, simulate, trim, list.
+
+Every command turns bad input into one clear line on stderr and exit status 2, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+
+from dynamics.config import ConfigError
+from dynamics.simulate import SimulationError
+from dynamics.trim import TrimError
+from sensors.flightlog import FlightLogError
+
+
+def _progress_bar(desc: str, enabled: bool):
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc=desc, unit="%", leave=False, file=sys.stderr, mininterval=0.5,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+
+    def update(k, n):
+        pct = int(100 * k / max(n, 1))
+        if pct > bar.n:
+            bar.update(pct - bar.n)
+
+    return update, bar.close
+
+
+def _run_simulation(scenario_name, seed=None, duration=None, progress=True):
+    from dynamics.scenario import load_scenario
+    from dynamics.simulate import simulate
+
+    sc = load_scenario(scenario_name)
+    if seed is not None:
+        sc = dataclasses.replace(sc, seed=seed)
+    if duration is not None:
+        if not (math.isfinite(duration) and duration > 0):
+            raise ConfigError("--duration", "", f"must be a positive number of seconds, got {duration}")
+        sc = dataclasses.replace(sc, duration=duration,
+                                 plan=tuple(s for s in sc.plan if s.t <= duration))
+    update, close = _progress_bar(f"simulating {sc.name}", progress)
+    try:
+        return simulate(sc, progress=update)
+    finally:
+        close()
+
+
+def _summary_lines(flight) -> list[str]:
+    from airtwin.metrics import autopilot_tracking
+
+    m = autopilot_tracking(flight)
+    T = flight.truth["t"][-1]
+    lines = [f"simulated {T:.0f} s of {flight.scenario.name} ({flight.aircraft.name}) in "
+             f"{flight.wall_time:.1f} s: {T / max(flight.wall_time, 1e-9):.0f}x real time"]
+    if m["level_alt_error_max"] is not None:
+        lines.append(f"  altitude hold (level flight): max error {m['level_alt_error_max']:.2f} m")
+    if m["heading_error_max"] is not None:
+        lines.append(f"  heading hold (after capture): max error {m['heading_error_max']:.2f} deg")
+    for tn in m["turns"]:
+        lines.append(f"  turn at {tn['t']:.0f} s ({tn['change_deg']:+.0f} deg): overshoot {tn['overshoot_pct']:.1f} %")
+    for c in m["climbs"]:
+        lines.append(f"  altitude change at {c['t']:.0f} s ({c['change_m']:+.0f} m): overshoot {c['overshoot_pct']:.1f} %")
+    return lines
+
+
+def cmd_simulate(args) -> int:
+    from airtwin.plots import plot_flight
+    from sensors.flightlog import write_flight
+
+    flight = _run_simulation(args.scenario, args.seed, args.duration, progress=not args.quiet)
+    out = write_flight(args.output, flight)
+    if not args.no_plots:
+        plot_flight(flight, out / "flight.png")
+    for line in _summary_lines(flight):
+        print(line)
+    print(f"wrote {out}/truth.csv, {out}/meta.toml" + ("" if args.no_plots else f", {out}/flight.png"))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from airtwin.plots import plot_flight
+    from sensors.flightlog import write_flight
+
+    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion (6-DOF truth simulator)")
+    flight = _run_simulation("paper-200s", progress=not args.quiet)
+    out = write_flight(Path(args.output), flight, command="demo")
+    png = plot_flight(flight, out / "flight.png",
+                      title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, "
+                            "climb 120-180 s)")
+    for line in _summary_lines(flight):
+        print(line)
+    print(f"wrote {out}/truth.csv, {out}/meta.toml and the plot {png}")
+    return 0
+
+
+def cmd_trim(args) -> int:
+    from dynamics.aircraft import load_aircraft
+    from dynamics.atmosphere import Atmosphere
+    from dynamics.trim import TrimCondition, linearize, modes, trim
+
+    ac = load_aircraft(args.aircraft)
+    ref = ac.reference_condition
+    tas = args.speed if args.speed is not None else ref.get("tas", 50.0)
+    alt = args.altitude if args.altitude is not None else ref.get("alt", 0.0)
+    for name, v in (("--speed", tas), ("--altitude", alt), ("--climb-rate", args.climb_rate),
+                    ("--turn-rate", args.turn_rate)):
+        if not math.isfinite(v):
+            raise ConfigError(name, "", f"must be a finite number, got {v}")
+    if abs(args.climb_rate) >= tas:
+        raise ConfigError("--climb-rate", "", f"|climb rate| must be below the airspeed ({tas} m/s)")
+    atm = Atmosphere(args.delta_t)
+    cond = TrimCondition(tas, alt, math.asin(args.climb_rate / tas), math.radians(args.turn_rate))
+    tr = trim(ac, cond, atm)
+    ms = modes(linearize(ac, tr, atm, args.assumptions), tas)
+    if args.json:
+        print(json.dumps({"aircraft": ac.name, "assumptions": args.assumptions, "trim": tr.as_dict(),
+                          "modes": [m.as_dict() for m in ms]}, indent=2))
+        return 0
+    d = math.degrees
+    print(f"{ac.name}: trim at TAS {tas:.2f} m/s, altitude {alt:.0f} m, climb {args.climb_rate:.2f} m/s, "
+          f"turn {args.turn_rate:.2f} deg/s (ISA{args.delta_t:+.0f} K)")
+    print(f"  alpha {d(tr.alpha):7.3f} deg   pitch {d(tr.theta):7.3f} deg   bank {d(tr.phi):7.3f} deg")
+    print(f"  elevator {d(tr.elevator):7.3f} deg   aileron {d(tr.aileron):7.3f} deg   rudder {d(tr.rudder):7.3f} deg")
+    print(f"  throttle {tr.throttle:6.3f}   thrust {tr.thrust:7.1f} N   CL {tr.cl:.4f}")
+    print(f"linear modes ({args.assumptions} model):")
+    print(f"  {'mode':14s} {'eigenvalue':>22s} {'wn [rad/s]':>11s} {'zeta':>7s} {'tau [s]':>9s} {'period [s]':>10s}")
+    for m in ms:
+        lam = f"{m.eigenvalue.real:.4f} {'+' if m.eigenvalue.imag >= 0 else '-'} {abs(m.eigenvalue.imag):.4f}i"
+        per = f"{m.period:.2f}" if m.period else "-"
+        print(f"  {m.name:14s} {lam:>22s} {m.wn:11.4f} {m.zeta:7.3f} {m.tau:9.3f} {per:>10s}")
+    return 0
+
+
+def cmd_list(args) -> int:
+    from dynamics.aircraft import available_aircraft, load_aircraft
+    from dynamics.scenario import available_scenarios, load_scenario
+
+    print("aircraft:")
+    for n in available_aircraft():
+        print(f"  {n:16s} {load_aircraft(n).description}")
+    print("scenarios:")
+    for n in available_scenarios():
+        print(f"  {n:16s} {load_scenario(n).description}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="airtwin", description=__doc__.splitlines()[0])
+    from airtwin import __version__
+    p.add_argument("--version", action="version", version=f"airtwin {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("demo", help="simulate the paper's flight and write plots")
+    d.add_argument("-o", "--output", default="airtwin-demo", help="output folder (default: airtwin-demo)")
+    d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    d.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("simulate", help="simulate a scenario and write a flight-log folder")
+    s.add_argument("--scenario", required=True, help="built-in scenario name or a scenario .toml file")
+    s.add_argument("--seed", type=int, help="random seed (turbulence, later the sensors)")
+    s.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    s.add_argument("-o", "--output", required=True, help="output folder")
+    s.add_argument("--no-plots", action="store_true", help="do not write flight.png")
+    s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_simulate)
+
+    t = sub.add_parser("trim", help="trim an aircraft and print its linear modes")
+    t.add_argument("--aircraft", default="navion-nelson", help="aircraft name or .toml file")
+    t.add_argument("--speed", type=float, help="true airspeed [m/s] (default: the file's reference)")
+    t.add_argument("--altitude", type=float, help="altitude [m] (default: the file's reference)")
+    t.add_argument("--climb-rate", type=float, default=0.0, help="vertical speed [m/s], climb > 0")
+    t.add_argument("--turn-rate", type=float, default=0.0, help="turn rate [deg/s], right > 0")
+    t.add_argument("--delta-t", type=float, default=0.0, help="ISA temperature offset [K]")
+    t.add_argument("--assumptions", choices=("full", "nelson"), default="full",
+                   help="full 6-DOF model, or Nelson's simplifications (thrust independent of speed, Zq = 0)")
+    t.add_argument("--json", action="store_true", help="print JSON")
+    t.set_defaults(func=cmd_trim)
+
+    ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")
+    ls.set_defaults(func=cmd_list)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, TrimError, SimulationError, FlightLogError) as exc:
+        print(f"airtwin: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("airtwin: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

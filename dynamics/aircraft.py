@@ -1,0 +1,173 @@
+"""Aircraft description: mass, inertia, geometry, aerodynamic and propulsion models, control limits.
+
+Aerodynamic model (linear in its parameters, so the same structure can be identified from data):
+
+    C_j = sum_k theta_jk phi_k(x),   j in COEFFICIENTS,   phi in REGRESSORS
+
+with the regressors phi = [1, alpha, alpha^2, beta, p b/2V, q c/2V, r b/2V, alphadot c/2V, de, da, dr, df].
+CL and CD are in stability axes (lift normal to, drag along the velocity projected on the body x-z plane);
+CY, Cl, Cm, Cn are body axes (FRD) about the centre of gravity. Body forces:
+
+    X = qbar S (-CD cos(alpha) + CL sin(alpha)),  Y = qbar S CY,  Z = qbar S (-CD sin(alpha) - CL cos(alpha))
+    L = qbar S b Cl,  M = qbar S c Cm,  N = qbar S b Cn
+
+Control sign convention (all rad): elevator de > 0 trailing edge down (nose-down moment, Cm_de < 0);
+aileron da > 0 right aileron trailing edge down / left up (left roll, Cl_da < 0); rudder dr > 0 trailing
+edge left (nose-left moment, Cn_dr < 0); flaps df > 0 down. Throttle 0..1.
+
+Propulsion: shaft power P = throttle P_max f(sigma) with the Gagg-Ferrar lapse f = (sigma - 0.117)/0.883
+(sigma = rho/rho0), thrust T = eta P / max(V, v_min) along body x through the CG. No authoritative Navion
+propeller data exists, so eta is a constant: a modelling assumption, stated in the aircraft files.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .config import ConfigError, angle, build, load_toml
+
+REGRESSORS = ("1", "alpha", "alpha2", "beta", "phat", "qhat", "rhat", "alphadot_hat", "de", "da", "dr", "df")
+COEFFICIENTS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+RHO0 = 1.225  # ISA sea-level density [kg/m^3]
+
+DATA_DIR = Path(__file__).parent / "data" / "aircraft"
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """mass [kg]; inertia about the CG in body axes [kg m^2] (Ixz is the product of inertia, FRD sign)."""
+
+    mass: float
+    Ixx: float
+    Iyy: float
+    Izz: float
+    Ixz: float = 0.0
+
+    def __post_init__(self):
+        if self.mass <= 0 or self.Ixx <= 0 or self.Iyy <= 0 or self.Izz <= 0:
+            raise ValueError("mass and principal inertias must be positive")
+        if self.Ixx * self.Izz - self.Ixz ** 2 <= 0:
+            raise ValueError("inertia matrix is not positive definite (Ixx Izz <= Ixz^2)")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Reference wing area S [m^2], span b [m], mean aerodynamic chord c [m]."""
+
+    S: float
+    b: float
+    c: float
+
+    def __post_init__(self):
+        if min(self.S, self.b, self.c) <= 0:
+            raise ValueError("S, b and c must be positive")
+
+
+@dataclass(frozen=True)
+class Propulsion:
+    """Power-based propeller model: T = eta * throttle * power_max * lapse(sigma) / max(V, v_min) [N]."""
+
+    power_max: float            # sea-level rated shaft power [W]
+    efficiency: float = 0.8     # propeller efficiency eta [-], constant (assumption)
+    v_min: float = 15.0         # speed below which thrust stops growing (static-thrust limit) [m/s]
+    lapse: str = "gagg-ferrar"  # "gagg-ferrar" or "density" (P proportional to sigma)
+
+    def __post_init__(self):
+        if self.power_max <= 0 or not 0 < self.efficiency <= 1 or self.v_min <= 0:
+            raise ValueError("need power_max > 0, 0 < efficiency <= 1, v_min > 0")
+        if self.lapse not in ("gagg-ferrar", "density"):
+            raise ValueError(f"lapse must be 'gagg-ferrar' or 'density', got {self.lapse!r}")
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One control channel: deflection limits [rad] (throttle: 0..1), first-order actuator bandwidth
+    [rad/s] and rate limit [rad/s or 1/s]."""
+
+    min: float
+    max: float
+    bandwidth: float = 20.0
+    rate_limit: float = 1.0
+
+    def __post_init__(self):
+        if not self.min < self.max or self.bandwidth <= 0 or self.rate_limit <= 0:
+            raise ValueError("need min < max, bandwidth > 0, rate_limit > 0")
+
+
+def _deg(x):
+    return x * 3.141592653589793 / 180.0
+
+
+@dataclass(frozen=True)
+class Controls:
+    elevator: Surface = Surface(_deg(-25.0), _deg(25.0), 20.0, _deg(60.0))
+    aileron: Surface = Surface(_deg(-20.0), _deg(20.0), 20.0, _deg(60.0))
+    rudder: Surface = Surface(_deg(-25.0), _deg(25.0), 20.0, _deg(60.0))
+    throttle: Surface = Surface(0.0, 1.0, 2.0, 0.5)
+    flaps: float = angle(0.0)  # fixed flap setting [rad]
+
+
+@dataclass(frozen=True)
+class Aircraft:
+    """A complete aircraft description. `aero[coefficient][regressor]` holds the model's parameters."""
+
+    name: str
+    mass: MassProperties
+    geometry: Geometry
+    propulsion: Propulsion
+    aero: dict[str, dict[str, float]]
+    controls: Controls = Controls()
+    description: str = ""
+    source: str = ""
+    notes: str = ""
+    uncertain: tuple[str, ...] = ()  # "coefficient.regressor" entries whose value disagrees between sources
+    reference_condition: dict[str, float] = field(default_factory=dict)  # e.g. {"tas": ..., "alt": ...}
+
+    def __post_init__(self):
+        for coef, terms in self.aero.items():
+            if coef not in COEFFICIENTS:
+                raise ValueError(f"aero.{coef}: unknown coefficient (expected one of {', '.join(COEFFICIENTS)})")
+            for reg in terms:
+                if reg not in REGRESSORS:
+                    raise ValueError(f"aero.{coef}.{reg}: unknown regressor "
+                                     f"(expected one of {', '.join(REGRESSORS)})")
+        for entry in self.uncertain:
+            c, _, r = entry.partition(".")
+            if c not in COEFFICIENTS or r not in REGRESSORS:
+                raise ValueError(f"uncertain: {entry!r} is not 'coefficient.regressor'")
+
+    def coefficient(self, coef: str, regressor: str) -> float:
+        """theta for (coefficient, regressor); 0 when the file does not give it."""
+        return self.aero.get(coef, {}).get(regressor, 0.0)
+
+    def with_aero(self, **changes: dict[str, float]) -> "Aircraft":
+        """A copy with some aero terms replaced, e.g. with_aero(CL={"qhat": 0.0})."""
+        aero = {c: dict(t) for c, t in self.aero.items()}
+        for coef, terms in changes.items():
+            aero.setdefault(coef, {}).update(terms)
+        return dataclasses.replace(self, aero=aero)
+
+    def scaled(self, factors: dict[str, float], mass_factor: float = 1.0) -> "Aircraft":
+        """A copy with each aero term multiplied by factors['coef.regressor'] and the mass by mass_factor
+        (used to build deliberately imperfect digital twins)."""
+        aero = {c: {r: v * factors.get(f"{c}.{r}", 1.0) for r, v in t.items()} for c, t in self.aero.items()}
+        mass = dataclasses.replace(self.mass, mass=self.mass.mass * mass_factor)
+        return dataclasses.replace(self, aero=aero, mass=mass)
+
+
+def available_aircraft() -> list[str]:
+    """Names of the aircraft files shipped with airtwin."""
+    return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
+
+
+def load_aircraft(name_or_path: str | Path) -> Aircraft:
+    """Load a shipped aircraft by name (e.g. 'navion-nelson') or any aircraft TOML file by path."""
+    path = Path(name_or_path)
+    if not (path.suffix == ".toml" or path.exists()):
+        path = DATA_DIR / f"{name_or_path}.toml"
+        if not path.exists():
+            raise ConfigError(str(name_or_path), "", "unknown aircraft (shipped: "
+                              f"{', '.join(available_aircraft())}; or give a path to a .toml file)")
+    data = load_toml(path)
+    return build(Aircraft, data, path.name)

@@ -1,0 +1,1 @@
+"""airtwin instruments: sensor and fault models, and the flight-log folder format (read, validate, write)."""

@@ -15,9 +15,10 @@ Control sign convention (all rad): elevator de > 0 trailing edge down (nose-down
 aileron da > 0 right aileron trailing edge down / left up (left roll, Cl_da < 0); rudder dr > 0 trailing
 edge left (nose-left moment, Cn_dr < 0); flaps df > 0 down. Throttle 0..1.
 
-Propulsion: shaft power P = throttle P_max f(sigma) with the Gagg-Ferrar lapse f = (sigma - 0.117)/0.883
-(sigma = rho/rho0), thrust T = eta P / max(V, v_min) along body x through the CG. No authoritative Navion
-propeller data exists, so eta is a constant: a modelling assumption, stated in the aircraft files.
+Propulsion (Propulsion.thrust): shaft power P = throttle P_max f(sigma) with the Gagg-Ferrar lapse
+f = (sigma - 0.117)/0.883 (sigma = rho/rho0), thrust T = eta P / max(V, v_min) along body x through the CG;
+or, for data sets that give a maximum thrust, T = throttle T_max f(sigma). No authoritative Navion propeller
+data exists, so eta is a constant: a modelling assumption, stated in the aircraft files.
 """
 from __future__ import annotations
 
@@ -66,18 +67,39 @@ class Geometry:
 
 @dataclass(frozen=True)
 class Propulsion:
-    """Power-based propeller model: T = eta * throttle * power_max * lapse(sigma) / max(V, v_min) [N]."""
+    """Propeller model, one of two kinds:
 
-    power_max: float            # sea-level rated shaft power [W]
+    "power":  T = eta * throttle * power_max * lapse(sigma) / max(V, v_min)   [N]  (piston + propeller)
+    "thrust": T = throttle * thrust_max * lapse(sigma)                        [N]  (as data sets that give Tmax)
+    """
+
+    power_max: float = 0.0      # sea-level rated shaft power [W] ("power")
     efficiency: float = 0.8     # propeller efficiency eta [-], constant (assumption)
     v_min: float = 15.0         # speed below which thrust stops growing (static-thrust limit) [m/s]
-    lapse: str = "gagg-ferrar"  # "gagg-ferrar" or "density" (P proportional to sigma)
+    lapse: str = "gagg-ferrar"  # "gagg-ferrar" ((sigma - 0.117)/0.883), "density" (sigma) or "none" (1)
+    kind: str = "power"         # "power" or "thrust"
+    thrust_max: float = 0.0     # sea-level maximum thrust [N] ("thrust")
 
     def __post_init__(self):
-        if self.power_max <= 0 or not 0 < self.efficiency <= 1 or self.v_min <= 0:
-            raise ValueError("need power_max > 0, 0 < efficiency <= 1, v_min > 0")
-        if self.lapse not in ("gagg-ferrar", "density"):
-            raise ValueError(f"lapse must be 'gagg-ferrar' or 'density', got {self.lapse!r}")
+        if self.kind not in ("power", "thrust"):
+            raise ValueError(f"kind must be 'power' or 'thrust', got {self.kind!r}")
+        if self.kind == "power" and self.power_max <= 0:
+            raise ValueError("a 'power' propulsion model needs power_max > 0")
+        if self.kind == "thrust" and self.thrust_max <= 0:
+            raise ValueError("a 'thrust' propulsion model needs thrust_max > 0")
+        if not 0 < self.efficiency <= 1 or self.v_min <= 0:
+            raise ValueError("need 0 < efficiency <= 1 and v_min > 0")
+        if self.lapse not in ("gagg-ferrar", "density", "none"):
+            raise ValueError(f"lapse must be 'gagg-ferrar', 'density' or 'none', got {self.lapse!r}")
+
+    def thrust(self, throttle: float, tas: float, rho: float) -> float:
+        """Thrust [N] at throttle [0..1], true airspeed [m/s] and density [kg/m^3]."""
+        sigma = rho / RHO0
+        lapse = (sigma - 0.117) / 0.883 if self.lapse == "gagg-ferrar" else (
+            sigma if self.lapse == "density" else 1.0)
+        if self.kind == "thrust":
+            return throttle * self.thrust_max * lapse
+        return self.efficiency * throttle * self.power_max * lapse / (tas if tas > self.v_min else self.v_min)
 
 
 @dataclass(frozen=True)

@@ -5,12 +5,13 @@ dynamics.aircraft. Loops, all gains in one place (AutopilotGains, SI units, rad)
 
   altitude reference h_ref' = clip(k_ref (h_target - h_ref), +-climb_rate)          (smooth capture)
   vertical speed    hdot_cmd = h_ref' + k_h (h_ref - h)
-  pitch command     theta_c  = theta_trim + h_ref'/V + kp_vs e + I_vs,  I_vs' = ki_vs e,  e = hdot_cmd - hdot
+  pitch command     theta_c  = theta_trim + h_ref'/V + kp_vs e + I_vs - k_vp dz(V_c - V_f),  I_vs' = ki_vs e,
+                    e = hdot_cmd - hdot, dz = dead zone of +-v_band (speed priority, as TECS)
   elevator          de = de_trim - k_theta (theta_c - theta) + k_q (q - q_turn)
   heading -> bank   phi_c = clip(k_psi wrap(psi_c - psi), +-bank_max), slewed at bank_rate
   aileron           da = -k_phi (phi_c - phi) + k_p p - I_phi,  I_phi' = ki_phi (phi_c - phi)
   rudder            dr = k_r (r - g sin(phi) cos(theta) / V) - k_beta beta     (yaw damper + coordination)
-  throttle          dt = dt_trim + m g h_ref' / (eta P_avail) + kp_v (V_c - V_f) + I_v,  I_v' = ki_v (V_c - V_f)
+  throttle          dt = dt_trim + (m g h_ref'/V) / T(throttle=1) + kp_v (V_c - V_f) + I_v,  I_v' = ki_v (V_c - V_f)
 
 Excitation inputs (doublet, 3-2-1-1) are added to one surface while that axis's loop is frozen at its
 last command, so the response is the airframe's own.
@@ -20,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .aircraft import RHO0, Aircraft
+from .aircraft import Aircraft
 from .earth import G0
 from .rotations import wrap_pi
 
@@ -44,6 +45,8 @@ class AutopilotGains:
     k_beta: float = 0.5        # rudder per sideslip [rad/rad]
     kp_v: float = 0.05         # throttle per airspeed error [1/(m/s)]
     ki_v: float = 0.01         # [1/m]
+    k_vp: float = 0.02         # speed protection: pitch down per m/s of speed deficit beyond v_band [rad/(m/s)]
+    v_band: float = 2.0        # airspeed error tolerated before pitch trades altitude for speed [m/s]
     tau_v: float = 0.5         # airspeed filter time constant [s]
     default_climb_rate: float = 2.0  # used when a plan segment gives an altitude but no rate [m/s]
 
@@ -99,7 +102,10 @@ class Autopilot:
         href_dot = max(-self.climb_rate, min(self.climb_rate, g.k_ref * (self.alt_target - self.h_ref)))
         self.h_ref += href_dot * dt
         e_vs = href_dot + g.k_h * (self.h_ref - alt) - hdot
-        theta_c = tr.theta + href_dot / V + g.kp_vs * e_vs + self.i_vs
+        # speed protection (speed priority, as TECS): beyond v_band, pitch trades height for airspeed
+        e_v = self.tas_target - self.v_f
+        excess = e_v - max(-g.v_band, min(g.v_band, e_v))
+        theta_c = tr.theta + href_dot / V + g.kp_vs * e_vs + self.i_vs - g.k_vp * excess
         # heading -> bank, slewed
         if bank is None:
             phi_t = max(-g.bank_max, min(g.bank_max, g.k_psi * wrap_pi(self.heading - yaw)))
@@ -115,11 +121,8 @@ class Autopilot:
         dr = tr.rudder + g.k_r * (r - r_turn) - g.k_beta * beta
         # airspeed by throttle, with the climb power as feed-forward
         self.v_f += (tas - self.v_f) * min(1.0, dt / g.tau_v)
-        e_v = self.tas_target - self.v_f
-        pr = self.ac.propulsion
-        sigma = rho / RHO0
-        lapse = (sigma - 0.117) / 0.883 if pr.lapse == "gagg-ferrar" else sigma
-        ff = self.ac.mass.mass * G0 * href_dot / (pr.efficiency * pr.power_max * max(lapse, 0.05))
+        full = self.ac.propulsion.thrust(1.0, V, rho)  # thrust per unit throttle [N]
+        ff = self.ac.mass.mass * G0 * href_dot / V / max(full, 1e-3)
         thr = tr.throttle + ff + g.kp_v * e_v + self.i_v
         cmd = [de, da, dr, thr]
         # excitation: freeze the axis at its last command and add the input

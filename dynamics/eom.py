@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .aircraft import COEFFICIENTS, REGRESSORS, RHO0, Aircraft
+from .aircraft import COEFFICIENTS, REGRESSORS, Aircraft
 from .atmosphere import Atmosphere
 from .earth import G0
 
@@ -84,20 +84,16 @@ class Airframe:
             self.terms.append(tuple((REGRESSORS.index(r), v) for r, v in t.items()
                                     if v != 0.0 and REGRESSORS.index(r) != iad))
             self.ad.append(t.get("alphadot_hat", 0.0))
-        pr = aircraft.propulsion
-        self.power_max, self.eta, self.v_min = pr.power_max, pr.efficiency, pr.v_min
-        self.gagg = pr.lapse == "gagg-ferrar"
+        self.propulsion = aircraft.propulsion
         self.flaps = aircraft.controls.flaps
         cs = aircraft.controls
         self.surfaces = (cs.elevator, cs.aileron, cs.rudder, cs.throttle)
 
     def thrust(self, throttle: float, tas: float, rho: float) -> float:
-        """T = eta throttle P_max lapse(sigma) / max(V, v_min) [N]."""
+        """Propulsion.thrust [N], or the frozen value when linearising under Nelson's assumptions."""
         if self.frozen_thrust is not None:
             return self.frozen_thrust
-        sigma = rho / RHO0
-        lapse = (sigma - 0.117) / 0.883 if self.gagg else sigma
-        return self.eta * throttle * self.power_max * lapse / max(tas, self.v_min)
+        return self.propulsion.thrust(throttle, tas, rho)
 
     def rigid_rates(self, x, de, da, dr, dt, wind_hold=(0.0, 0.0, 0.0), mean_wind=None,
                     alt0: float = 0.0, ground_alt: float = 0.0):

@@ -140,9 +140,7 @@ def simulate(scenario: Scenario, aircraft: Aircraft | None = None, *, duration: 
         agl = alt - ground
         if wind.turbulence is not None:
             wind.step(agl, tas)
-        hold = wind.ned(t, agl, psi_air)
-        m0 = mean.ned(agl)
-        hold = (hold[0] - m0[0], hold[1] - m0[1], hold[2] - m0[2])  # the part held over the step
+        hold = wind.unsteady_ned(t, psi_air)  # turbulence + gusts, held over the step
         targets, bank, exc = plan.advance(t)
         if targets is not None:
             ap.set_targets(targets)

@@ -58,6 +58,9 @@ class WindConfig:
     table_speed: tuple[float, ...] = ()
     table_from_dir: tuple[float, ...] = angle(())
 
+    def __post_init__(self):
+        self.mean_wind()  # MeanWind validates (table lengths, order, signs): fail at load, not mid-flight
+
     def mean_wind(self) -> MeanWind:
         return MeanWind(**dataclasses.asdict(self))
 

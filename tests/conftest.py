@@ -25,7 +25,7 @@ def windy_flight():
 
     sc = load_scenario("paper-200s")
     sc = dataclasses.replace(
-        sc, duration=60.0, seed=7,
+        sc, duration=60.0, seed=7, plan=tuple(s for s in sc.plan if s.t <= 60.0),
         wind=WindConfig(speed=8.0, from_dir=4.0, shear="table", table_alt=(0.0, 400.0, 600.0),
                         table_speed=(4.0, 8.0, 11.0), table_from_dir=(3.8, 4.0, 4.3)),
         turbulence=TurbulenceConfig("moderate"),

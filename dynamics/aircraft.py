@@ -26,7 +26,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .config import ConfigError, angle, build, load_toml
+from .config import angle, build, load_toml, resolve_file
 
 REGRESSORS = ("1", "alpha", "alpha2", "beta", "phat", "qhat", "rhat", "alphadot_hat", "de", "da", "dr", "df")
 COEFFICIENTS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
@@ -185,11 +185,6 @@ def available_aircraft() -> list[str]:
 
 def load_aircraft(name_or_path: str | Path) -> Aircraft:
     """Load a shipped aircraft by name (e.g. 'navion-nelson') or any aircraft TOML file by path."""
-    path = Path(name_or_path)
-    if not (path.suffix == ".toml" or path.exists()):
-        path = DATA_DIR / f"{name_or_path}.toml"
-        if not path.exists():
-            raise ConfigError(str(name_or_path), "", "unknown aircraft (shipped: "
-                              f"{', '.join(available_aircraft())}; or give a path to a .toml file)")
+    path = resolve_file(name_or_path, DATA_DIR, "aircraft")
     data = load_toml(path)
     return build(Aircraft, data, path.name)

@@ -48,6 +48,19 @@ def load_toml(path: str | Path) -> dict:
         raise ConfigError(path, "", f"cannot read ({exc.strerror})") from None
 
 
+def resolve_file(name_or_path: str | Path, data_dir: Path, kind: str) -> Path:
+    """A shipped file by name (`data_dir/<name>.toml`) or any .toml path; ConfigError lists the shipped ones."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    path = data_dir / f"{name_or_path}.toml"
+    if not path.exists():
+        shipped = ", ".join(sorted(p.stem for p in data_dir.glob("*.toml")))
+        raise ConfigError(str(name_or_path), "", f"unknown {kind} (shipped: {shipped}; "
+                          "or give a path to a .toml file)")
+    return path
+
+
 def _typename(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 

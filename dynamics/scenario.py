@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .autopilot import AutopilotGains, Targets
-from .config import ConfigError, angle, build, load_toml
+from .config import ConfigError, angle, build, load_toml, resolve_file
 from .wind import DrydenTurbulence, Gust, MeanWind, WindField
 
 DATA_DIR = Path(__file__).parent / "data" / "scenarios"
@@ -202,12 +202,7 @@ def available_scenarios() -> list[str]:
 
 def load_scenario(name_or_path: str | Path, extra_sections: tuple[str, ...] = ()) -> Scenario:
     """Load a built-in scenario by name or a scenario TOML file; errors name the file and the field."""
-    path = Path(name_or_path)
-    if not (path.suffix == ".toml" or path.exists()):
-        path = DATA_DIR / f"{name_or_path}.toml"
-        if not path.exists():
-            raise ConfigError(str(name_or_path), "", "unknown scenario (built-in: "
-                              f"{', '.join(available_scenarios())}; or give a path to a .toml file)")
+    path = resolve_file(name_or_path, DATA_DIR, "scenario")
     data = load_toml(path)
     extra = {k: data.pop(k) for k in list(data) if k in extra_sections}
     for key in ("source", "extra"):

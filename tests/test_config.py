@@ -54,7 +54,7 @@ def test_syntax_error_and_missing_file(tmp_path):
         load_scenario(p)
     with pytest.raises(ConfigError, match="file not found"):
         load_scenario(tmp_path / "nope.toml")
-    with pytest.raises(ConfigError, match="unknown scenario"):
+    with pytest.raises(ConfigError, match="unknown scenario.*paper-200s"):
         load_scenario("no-such-scenario")
 
 

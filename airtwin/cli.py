@@ -198,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("airtwin: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `airtwin trim --json | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -110,11 +110,21 @@ class Surface:
     min: float
     max: float
     bandwidth: float = 20.0
-    rate_limit: float = 1.0
+    rate_limit: float = 1.0471975511965976  # 60 deg/s
 
     def __post_init__(self):
         if not self.min < self.max or self.bandwidth <= 0 or self.rate_limit <= 0:
             raise ValueError("need min < max, bandwidth > 0, rate_limit > 0")
+
+
+@dataclass(frozen=True)
+class Throttle(Surface):
+    """The throttle channel: 0..1, engine response as a first-order lag of 2 rad/s, 0.5 per second."""
+
+    min: float = 0.0
+    max: float = 1.0
+    bandwidth: float = 2.0
+    rate_limit: float = 0.5
 
 
 def _deg(x):
@@ -123,10 +133,10 @@ def _deg(x):
 
 @dataclass(frozen=True)
 class Controls:
-    elevator: Surface = Surface(_deg(-25.0), _deg(25.0), 20.0, _deg(60.0))
-    aileron: Surface = Surface(_deg(-20.0), _deg(20.0), 20.0, _deg(60.0))
-    rudder: Surface = Surface(_deg(-25.0), _deg(25.0), 20.0, _deg(60.0))
-    throttle: Surface = Surface(0.0, 1.0, 2.0, 0.5)
+    elevator: Surface = Surface(_deg(-25.0), _deg(25.0))
+    aileron: Surface = Surface(_deg(-20.0), _deg(20.0))
+    rudder: Surface = Surface(_deg(-25.0), _deg(25.0))
+    throttle: Throttle = Throttle()
     flaps: float = angle(0.0)  # fixed flap setting [rad]
 
 
@@ -172,7 +182,7 @@ class Aircraft:
 
     def scaled(self, factors: dict[str, float], mass_factor: float = 1.0) -> "Aircraft":
         """A copy with each aero term multiplied by factors['coef.regressor'] and the mass by mass_factor
-        (used to build deliberately imperfect digital twins)."""
+        (used to build deliberately imperfect digital twins). Inertias are left as they are."""
         aero = {c: {r: v * factors.get(f"{c}.{r}", 1.0) for r, v in t.items()} for c, t in self.aero.items()}
         mass = dataclasses.replace(self.mass, mass=self.mass.mass * mass_factor)
         return dataclasses.replace(self, aero=aero, mass=mass)

@@ -48,7 +48,7 @@ class AutopilotGains:
     k_vp: float = 0.02         # speed protection: pitch down per m/s of speed deficit beyond v_band [rad/(m/s)]
     v_band: float = 2.0        # airspeed error tolerated before pitch trades altitude for speed [m/s]
     tau_v: float = 0.5         # airspeed filter time constant [s]
-    default_climb_rate: float = 2.0  # used when a plan segment gives an altitude but no rate [m/s]
+    default_climb_rate: float = 2.0  # vertical speed for altitude changes until a segment sets climb_rate [m/s]
 
 
 @dataclass

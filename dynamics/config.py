@@ -146,7 +146,8 @@ def build(cls: type, data: dict, source: str | Path = "<config>", prefix: str = 
                 and fields[key[:-4]].metadata.get("angle"):
             name, scale = key[:-4], math.pi / 180.0
         if name not in fields:
-            known = sorted(k + ("_deg" if f.metadata.get("angle") else "") for k, f in fields.items())
+            known = sorted(k + ("_deg" if f.metadata.get("angle") else "") for k, f in fields.items()
+                           if not f.metadata.get("internal"))
             raise ConfigError(source, where, f"unknown key (expected one of: {', '.join(known)})")
         if name in kwargs:
             raise ConfigError(source, where, f"given twice (as {name} and {name}_deg)")

@@ -71,7 +71,7 @@ class TurbulenceConfig:
 
     def __post_init__(self):
         if self.intensity not in ("none", "light", "moderate", "severe"):
-            raise ValueError(f"turbulence.intensity must be none, light, moderate or severe, "
+            raise ValueError(f"intensity must be none, light, moderate or severe, "
                              f"got {self.intensity!r}")
 
 
@@ -80,6 +80,9 @@ class GustConfig:
     t_start: float
     duration: float
     amplitude: tuple[float, float, float]  # NED [m/s]
+
+    def __post_init__(self):
+        Gust(self.t_start, self.duration, self.amplitude)  # validates duration > 0
 
 
 @dataclass(frozen=True)
@@ -119,7 +122,7 @@ class Segment:
         for n in EXCITATIONS[self.excitation]:
             edge += abs(n) * self.pulse
             if tau < edge:
-                return math.copysign(self.amplitude, n)
+                return self.amplitude if n > 0 else -self.amplitude
         return None
 
 
@@ -138,8 +141,8 @@ class Scenario:
     gusts: tuple[GustConfig, ...] = ()
     plan: tuple[Segment, ...] = ()
     autopilot: AutopilotGains = AutopilotGains()
-    source: str = ""             # file the scenario came from (filled by the loader)
-    extra: dict = field(default_factory=dict)  # tables owned by higher layers, raw
+    source: str = field(default="", metadata={"internal": True})   # file it came from (set by the loader)
+    extra: dict = field(default_factory=dict, metadata={"internal": True})  # higher layers' tables, raw
 
     def __post_init__(self):
         if self.duration <= 0:
@@ -209,5 +212,8 @@ def load_scenario(name_or_path: str | Path, extra_sections: tuple[str, ...] = ()
         if key in data:
             raise ConfigError(path.name, key, "unknown key (reserved)")
     data.setdefault("name", path.stem)
+    ac = data.get("aircraft")
+    if isinstance(ac, str) and ac.endswith(".toml") and not Path(ac).is_absolute():
+        data["aircraft"] = str(path.parent / ac)  # a relative aircraft file is beside the scenario file
     sc = build(Scenario, data, path.name)
     return dataclasses.replace(sc, source=str(path), extra=extra)

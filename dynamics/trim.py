@@ -130,8 +130,9 @@ def trim(aircraft: Aircraft, condition: TrimCondition, atmosphere: Atmosphere = 
         raise TrimError(f"cannot trim {where}: needs alpha {math.degrees(alpha):.1f} deg (beyond the "
                         "linear aerodynamic model's range, stall)")
     (rates, air), (p, q, r) = rates_of(sol.x)
-    cl = aircraft.coefficient("CL", "1") + aircraft.coefficient("CL", "alpha") * alpha \
-        + aircraft.coefficient("CL", "de") * de
+    # lift from the aerodynamic body force (specific force less thrust), so every CL term counts
+    m, ca, sa = aircraft.mass.mass, math.cos(alpha), math.sin(alpha)
+    cl = m * (-air.fz * ca + (air.fx - air.thrust / m) * sa) / (air.qbar * aircraft.geometry.S)
     return TrimResult(condition, alpha, theta, phi, de, da, dr, thr, air.thrust, p, q, r, res, cl)
 
 

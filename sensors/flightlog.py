@@ -8,6 +8,7 @@ refuses another with a clear error.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -148,9 +149,9 @@ def write_flight(folder: str | Path, flight, command: str = "simulate") -> Path:
         "aircraft": {"name": flight.aircraft.name},
         "simulation": {"engine": "airtwin-6dof", "scenario": sc.name, "scenario_file": sc.source,
                        "seed": sc.seed, "dt": sc.dt, "duration": float(t[-1]) if len(t) else 0.0,
-                       "turbulence": sc.turbulence.intensity, "wind_speed": sc.wind.speed,
-                       "wind_from_deg": math.degrees(sc.wind.from_dir), "wind_shear": sc.wind.shear,
-                       "isa_delta_t": sc.atmosphere.delta_t},
+                       "turbulence": sc.turbulence.intensity, "isa_delta_t": sc.atmosphere.delta_t,
+                       "wind": dataclasses.asdict(sc.wind),  # angles in rad, as in the scenario dataclass
+                       "gusts": [dataclasses.asdict(g) for g in sc.gusts]},
         "streams": {"truth": {"file": "truth.csv", "rate": 1.0 / sc.dt, "rows": len(t),
                               "columns": list(TRUTH_COLUMNS),
                               "units": [u for u, _ in TRUTH_COLUMNS.values()]}},

@@ -76,6 +76,21 @@ def test_excitation_shapes():
     assert vals == [0.1, 0.1, -0.1, -0.1, 0.1, -0.1, None]
 
 
+def test_negative_excitation_amplitude_flips_the_input():
+    d = Segment(t=0.0, excitation="doublet", amplitude=-0.1, pulse=1.0)
+    assert [d.excitation_value(t) for t in (0.5, 1.5)] == [-0.1, 0.1]
+
+
+def test_relative_aircraft_file_is_beside_the_scenario(tmp_path):
+    import shutil
+    from dynamics.aircraft import DATA_DIR
+    shutil.copy(DATA_DIR / "navion-seckel.toml", tmp_path / "my-plane.toml")
+    (tmp_path / "s.toml").write_text('name = "s"\naircraft = "my-plane.toml"\n')
+    sc = load_scenario(tmp_path / "s.toml")
+    from dynamics.aircraft import load_aircraft
+    assert load_aircraft(sc.aircraft).name == "navion-seckel"
+
+
 def test_excitation_moves_the_surface_open_loop():
     sc = load_scenario("excitation")
     fl = simulate(sc, duration=20.0)
@@ -104,6 +119,7 @@ def test_untrimmable_start_names_the_file_and_field(tmp_path):
     ('[wind]\nshear = "table"\ntable_alt = [0.0]\ntable_speed = [1.0]\ntable_from_dir = [0.0]\n', "wind"),
     ('[initial]\nlat_deg = 95.0\n', "initial"),
     ('seed = 1.5\n', "seed"),
+    ('[[gusts]]\nt_start = 1.0\nduration = 0.0\namplitude = [0.0, 1.0, 0.0]\n', "gusts[0]"),
 ])
 def test_bad_scenario_values(tmp_path, body, field):
     p = tmp_path / "s.toml"

@@ -17,6 +17,19 @@ from dynamics.trim import TrimError
 from sensors.flightlog import FlightLogError
 
 
+SCENARIO_SECTIONS = ("sensors", "faults")  # scenario tables the sensors layer owns
+
+
+def _measure(flight, preset, fault_specs):
+    """Sensor streams for a flight (None when preset is 'none')."""
+    from sensors.suite import measure_flight, scenario_sensors
+
+    if preset == "none":
+        return None
+    suite, faults = scenario_sensors(flight.scenario, preset, tuple(fault_specs or ()))
+    return measure_flight(flight, suite, faults, seed=flight.scenario.seed)
+
+
 def _progress_bar(desc: str, enabled: bool):
     if not enabled:
         return None, lambda: None
@@ -37,7 +50,7 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True):
     from dynamics.scenario import load_scenario
     from dynamics.simulate import simulate
 
-    sc = load_scenario(scenario_name)
+    sc = load_scenario(scenario_name, extra_sections=SCENARIO_SECTIONS)
     if seed is not None:
         sc = dataclasses.replace(sc, seed=seed)
     if duration is not None:
@@ -71,32 +84,59 @@ def _summary_lines(flight) -> list[str]:
 
 
 def cmd_simulate(args) -> int:
-    from airtwin.plots import plot_flight
+    from airtwin.plots import plot_flight, plot_sensors
     from sensors.flightlog import write_flight
 
     flight = _run_simulation(args.scenario, args.seed, args.duration, progress=not args.quiet)
-    out = write_flight(args.output, flight)
+    data = _measure(flight, args.sensors, args.fault)
+    out = write_flight(args.output, flight, data)
+    written = ["truth.csv", "meta.toml"]
+    if data is not None:
+        written[1:1] = [f"{n}.csv" for n in data.streams] + ["faults.csv"]
     if not args.no_plots:
         plot_flight(flight, out / "flight.png")
+        written.append("flight.png")
+        if data is not None:
+            plot_sensors(flight, data, out / "sensors.png")
+            written.append("sensors.png")
     for line in _summary_lines(flight):
         print(line)
-    print(f"wrote {out}/truth.csv, {out}/meta.toml" + ("" if args.no_plots else f", {out}/flight.png"))
+    if data is not None:
+        print(f"  sensors: preset {data.suite.preset}, {len(data.faults)} fault(s) injected"
+              + "".join(f"\n    {f.sensor}:{f.kind} from {f.t_start:g} s"
+                        + (f" to {f.t_end:g} s" if f.t_end is not None else "") for f in data.faults))
+    print(f"wrote {out}/: " + ", ".join(written))
     return 0
 
 
 def cmd_demo(args) -> int:
-    from airtwin.plots import plot_flight
+    from airtwin.plots import plot_flight, plot_sensors
     from sensors.flightlog import write_flight
 
-    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion (6-DOF truth simulator)")
+    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, its instruments, and a Pitot")
+    print("that ices over (ram port and drain blocked) at the start of the climb")
     flight = _run_simulation("paper-200s", progress=not args.quiet)
-    out = write_flight(Path(args.output), flight, command="demo")
+    data = _measure(flight, "realistic", ["pitot:trapped@120"])
+    out = write_flight(Path(args.output), flight, data, command="demo")
     png = plot_flight(flight, out / "flight.png",
                       title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, "
                             "climb 120-180 s)")
+    png2 = plot_sensors(flight, data, out / "sensors.png",
+                        title="airtwin demo: realistic sensors; the Pitot's ram port and drain block at 120 s "
+                              "(shaded): indicated airspeed climbs with the aircraft")
     for line in _summary_lines(flight):
         print(line)
-    print(f"wrote {out}/truth.csv, {out}/meta.toml and the plot {png}")
+    from sensors.pitot import tas_from_qc
+    import numpy as np
+    p = data.streams["pitot"]
+    tr = flight.truth
+    k = np.searchsorted(tr["t"], p["t"])
+    err = tas_from_qc(p["qc"], tr["p_static"][k], tr["temperature"][k]) - tr["tas"][k]
+    for tt in (110.0, 150.0, 180.0, 200.0):
+        i = int(np.searchsorted(p["t"], tt - 1e-9))
+        i = min(i, len(err) - 1)
+        print(f"  Pitot airspeed error at {p['t'][i]:5.0f} s: {err[i]:+6.2f} m/s")
+    print(f"wrote {out}/ (truth, {len(data.streams)} sensor streams, faults.csv, meta.toml), plots {png} and {png2}")
     return 0
 
 
@@ -167,7 +207,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="random seed (turbulence, later the sensors)")
     s.add_argument("--duration", type=float, help="override the scenario's duration [s]")
     s.add_argument("-o", "--output", required=True, help="output folder")
-    s.add_argument("--no-plots", action="store_true", help="do not write flight.png")
+    s.add_argument("--sensors", choices=("paper", "realistic", "none"), default=None,
+                   help="sensor preset (default: the scenario's [sensors] table, else realistic); "
+                        "none writes the truth only")
+    s.add_argument("--fault", action="append", metavar="SPEC",
+                   help="inject a fault: SENSOR:KIND@T_START[-T_END][:key=value,...], e.g. pitot:trapped@120 "
+                        "(repeatable; see docs/faults.md)")
+    s.add_argument("--no-plots", action="store_true", help="do not write the plots")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)
 

@@ -61,3 +61,68 @@ def plot_flight(flight, path: str | Path, title: str | None = None) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_sensors(flight, data, path: str | Path, title: str | None = None) -> Path:
+    """Measured against truth: airspeed from each Pitot, flow angles, barometric and GPS altitude, IMU,
+    magnetometer; injected faults shaded."""
+    from dynamics.atmosphere import pressure_altitude
+    from sensors.pitot import tas_from_qc
+
+    tr, st = flight.truth, data.streams
+    t = tr["t"]
+    fig, axes = plt.subplots(3, 2, figsize=(14, 10), constrained_layout=True, sharex=True)
+
+    def shade(ax):
+        for f in data.faults:
+            ax.axvspan(f.t_start, f.t_end if f.t_end is not None else t[-1], color="tab:red", alpha=0.08)
+
+    ax = axes[0, 0]
+    if "pitot" in st:
+        p = st["pitot"]
+        ps = np.interp(p["t"], t, tr["p_static"])
+        ts = np.interp(p["t"], t, tr["temperature"])
+        for name in [c for c in p if c.startswith("qc")]:
+            ax.plot(p["t"], tas_from_qc(p[name], ps, ts), lw=0.8, label=f"TAS from {name}")
+    ax.plot(t, tr["tas"], "k", lw=1.2, label="truth")
+    ax.set_ylabel("m/s"); ax.set_title("true airspeed: Pitot (true p, T) vs truth")
+    ax = axes[0, 1]
+    if "vanes" in st:
+        ax.plot(st["vanes"]["t"], np.degrees(st["vanes"]["alpha"]), lw=0.7, label="alpha vane")
+        ax.plot(st["vanes"]["t"], np.degrees(st["vanes"]["beta"]), lw=0.7, label="beta vane")
+    ax.plot(t, np.degrees(tr["alpha"]), "k", lw=1.0, label="alpha truth")
+    ax.plot(t, np.degrees(tr["beta"]), "k--", lw=1.0, label="beta truth")
+    ax.set_ylabel("deg"); ax.set_title("flow angles (vanes at their lever arm)")
+    ax = axes[1, 0]
+    if "baro" in st:
+        ax.plot(st["baro"]["t"], pressure_altitude(st["baro"]["p"]), lw=0.8, label="barometric altitude")
+    if "gps" in st:
+        ax.plot(st["gps"]["t"], st["gps"]["alt"], ".", ms=2, label="GPS altitude")
+    ax.plot(t, tr["alt"], "k", lw=1.2, label="truth")
+    ax.set_ylabel("m"); ax.set_title("altitude")
+    ax = axes[1, 1]
+    if "gps" in st:
+        g = st["gps"]
+        ax.plot(g["t"], np.hypot(g["vn"], g["ve"]), ".", ms=2, label="GPS ground speed")
+    ax.plot(t, np.hypot(tr["vn"], tr["ve"]), "k", lw=1.0, label="truth")
+    ax.set_ylabel("m/s"); ax.set_title("ground speed")
+    ax = axes[2, 0]
+    if "imu" in st:
+        ax.plot(st["imu"]["t"], st["imu"]["az"], lw=0.5, label="accelerometer z")
+    ax.plot(t, tr["fz"], "k", lw=0.8, label="truth f_z (CG)")
+    ax.set_ylabel("m/s^2"); ax.set_title("specific force, body z"); ax.set_xlabel("time [s]")
+    ax = axes[2, 1]
+    if "mag" in st:
+        m = st["mag"]
+        ax.plot(m["t"], np.sqrt(m["mx"] ** 2 + m["my"] ** 2 + m["mz"] ** 2), lw=0.5, label="|m| measured")
+        ax.plot(m["t"], m["mx"], lw=0.5, label="m_x"); ax.plot(m["t"], m["my"], lw=0.5, label="m_y")
+    ax.set_ylabel("nT"); ax.set_title("magnetometer (body)"); ax.set_xlabel("time [s]")
+    for ax in axes.flat:
+        shade(ax); ax.grid(alpha=0.3); ax.legend(fontsize=7, loc="best")
+    faults = ", ".join(f"{f.sensor}:{f.kind}@{f.t_start:g}" for f in data.faults) or "none"
+    fig.suptitle(title or f"{flight.scenario.name}: sensors ({data.suite.preset}), faults: {faults} (shaded)",
+                 fontsize=12)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -3,7 +3,7 @@
 It flies the truth (it is the simulator's pilot, not an estimator), in the sign conventions of
 dynamics.aircraft. Loops, all gains in one place (AutopilotGains, SI units, rad):
 
-  altitude reference h_ref' = clip(k_ref (h_target - h_ref), +-climb_rate)          (smooth capture)
+  altitude reference h_ref' = clip(k_ref (h_target - h_ref), +-climb_rate), slewed at vs_accel (smooth)
   vertical speed    hdot_cmd = h_ref' + k_h (h_ref - h)
   pitch command     theta_c  = theta_trim + h_ref'/V + kp_vs e + I_vs - k_vp dz(V_c - V_f),  I_vs' = ki_vs e,
                     e = hdot_cmd - hdot, dz = dead zone of +-v_band (speed priority, as TECS)
@@ -31,6 +31,7 @@ class AutopilotGains:
     k_theta: float = 1.2       # elevator per pitch error [rad/rad]
     k_q: float = 0.35          # elevator per pitch rate [rad/(rad/s)]
     k_ref: float = 0.15        # altitude reference capture [1/s]
+    vs_accel: float = 0.5      # slew limit of the reference vertical speed [m/s^2] (smooth climb entry)
     k_h: float = 0.25          # vertical speed per altitude error [1/s]
     kp_vs: float = 0.012       # pitch per vertical-speed error [rad/(m/s)]
     ki_vs: float = 0.004       # [rad/m]
@@ -70,6 +71,7 @@ class Autopilot:
         self.ac = aircraft
         self.trim = trim
         self.h_ref = alt
+        self.href_dot = 0.0
         self.heading = heading
         self.alt_target = alt
         self.tas_target = trim.condition.tas
@@ -99,7 +101,9 @@ class Autopilot:
         g, tr = self.g, self.trim
         V = max(tas, 1.0)
         # altitude reference and vertical speed loop
-        href_dot = max(-self.climb_rate, min(self.climb_rate, g.k_ref * (self.alt_target - self.h_ref)))
+        want = max(-self.climb_rate, min(self.climb_rate, g.k_ref * (self.alt_target - self.h_ref)))
+        step = g.vs_accel * dt
+        href_dot = self.href_dot = self.href_dot + max(-step, min(step, want - self.href_dot))
         self.h_ref += href_dot * dt
         e_vs = href_dot + g.k_h * (self.h_ref - alt) - hdot
         # speed protection (speed priority, as TECS): beyond v_band, pitch trades height for airspeed

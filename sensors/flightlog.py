@@ -1,15 +1,28 @@
 """The flight-log folder: the one interchange format between simulator, log readers and estimator.
 
-A folder holds `meta.toml` and one CSV file per stream (`truth.csv`, later `imu.csv`, `gps.csv`, ...),
-each with a header row of column names and `t` first: seconds from the log's origin, strictly increasing.
-Units are fixed per column (docs/flight-log.md): SI, angles in rad, except lat/lon in degrees.
-The format is versioned by FORMAT_VERSION (major.minor); a reader accepts the same major version and
-refuses another with a clear error.
+A folder holds `meta.toml` and one CSV file per stream (truth, imu, gps, mag, baro, pitot, vanes, tat,
+controls), each with a header row of column names and `t` first: seconds from the log's origin,
+strictly increasing; plus `faults.csv`, the truth of injected faults. Any stream may be absent. Units are
+fixed per column (STREAM_UNITS, docs/flight-log.md): SI, angles in rad, except lat/lon in degrees.
+
+Every column is written with a fixed number of decimals (its resolution, DECIMALS); `quantize` applies
+the same rounding in memory, so write -> read returns exactly the quantized arrays.
+
+The format is versioned by FORMAT_VERSION (major.minor): a minor version adds streams or columns; a
+reader accepts the same major version and refuses another with a clear error.
+
+Reading is strict about what would make numbers silently wrong and forgiving about what real loggers
+produce: a missing column, a non-numeric field, time going backwards, a wrong unit (values far outside
+the column's physical range) or a mid-file short row raise FlightLogError naming file, row and column;
+rows with NaN/inf, repeated times (the first is kept) and a truncated last line (one without its
+newline) are skipped, counted and reported.
 """
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,19 +30,62 @@ import tomli_w
 
 from dynamics.config import load_toml
 
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.1"
+log = logging.getLogger("airtwin.flightlog")
 
 
 class FlightLogError(ValueError):
     """A problem with a flight-log folder; the message names the file, and the row and column if any."""
 
 
-def _fmt(name: str) -> str:
-    if name == "t":
-        return "%.6f"
-    if name in ("lat", "lon"):
-        return "%.10f"
-    return "%.9g"
+def _truth_units():
+    from dynamics.simulate import TRUTH_COLUMNS
+    return {k: u for k, (u, _) in TRUTH_COLUMNS.items()}
+
+
+STREAM_UNITS: dict[str, dict[str, str]] = {
+    "imu": {"t": "s", "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2", "gx": "rad/s", "gy": "rad/s", "gz": "rad/s"},
+    "gps": {"t": "s", "lat": "deg", "lon": "deg", "alt": "m", "vn": "m/s", "ve": "m/s", "vd": "m/s"},
+    "mag": {"t": "s", "mx": "nT", "my": "nT", "mz": "nT"},
+    "baro": {"t": "s", "p": "Pa"},
+    "pitot": {"t": "s", "qc": "Pa"},          # or qc_1 ... qc_n
+    "vanes": {"t": "s", "alpha": "rad", "beta": "rad"},
+    "tat": {"t": "s", "tat": "K"},
+    "controls": {"t": "s", "elevator": "rad", "aileron": "rad", "rudder": "rad", "throttle": "-", "flaps": "rad"},
+}
+
+# decimals written per column (the file's resolution)
+_DECIMALS_BY_UNIT = {"s": 6, "deg": 10, "m": 4, "m/s": 6, "rad": 9, "-": 9, "rad/s": 9, "m/s^2": 7,
+                     "rad/s^2": 7, "Pa": 3, "K": 4, "kg/m^3": 8, "N": 4, "nT": 2}
+_DECIMALS_OVERRIDE = {("truth", "qw"): 12, ("truth", "qx"): 12, ("truth", "qy"): 12, ("truth", "qz"): 12,
+                      ("gps", "alt"): 3, ("gps", "vn"): 4, ("gps", "ve"): 4, ("gps", "vd"): 4}
+
+# physical ranges, to catch wrong units (hPa for Pa, deg for rad, deg C for K, gauss for nT ...)
+_RANGES = {("baro", "p"): (1.0e4, 1.2e5, "Pa"), ("truth", "p_static"): (1.0e4, 1.2e5, "Pa"),
+           ("tat", "tat"): (150.0, 400.0, "K"), ("truth", "temperature"): (150.0, 400.0, "K"),
+           ("gps", "lat"): (-90.0, 90.0, "deg"), ("gps", "lon"): (-180.0, 360.0, "deg"),
+           ("vanes", "alpha"): (-1.6, 1.6, "rad"), ("vanes", "beta"): (-1.6, 1.6, "rad"),
+           ("imu", "gx"): (-35.0, 35.0, "rad/s"), ("imu", "gy"): (-35.0, 35.0, "rad/s"),
+           ("imu", "gz"): (-35.0, 35.0, "rad/s")}
+
+
+def units(stream: str, column: str) -> str:
+    """The unit of a column ('' when the format does not fix it)."""
+    table = _truth_units() if stream == "truth" else STREAM_UNITS.get(stream, {})
+    if column in table:
+        return table[column]
+    if stream == "pitot" and column.startswith("qc_"):
+        return "Pa"
+    return ""
+
+
+def decimals(stream: str, column: str) -> int:
+    return _DECIMALS_OVERRIDE.get((stream, column), _DECIMALS_BY_UNIT.get(units(stream, column), 9))
+
+
+def quantize(stream: str, columns: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Round each column to the resolution it is written with (so write -> read is exact)."""
+    return {k: np.round(np.asarray(v, dtype=float), decimals(stream, k)) for k, v in columns.items()}
 
 
 def write_stream(folder: str | Path, stream: str, columns: dict[str, np.ndarray]) -> Path:
@@ -38,53 +94,129 @@ def write_stream(folder: str | Path, stream: str, columns: dict[str, np.ndarray]
     if not names or names[0] != "t":
         raise ValueError(f"{stream}: the first column must be 't', got {names[:1]}")
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    if not np.all(np.isfinite(data)):
+        raise ValueError(f"{stream}: refusing to write NaN or infinity")
     path = Path(folder) / f"{stream}.csv"
     np.savetxt(path, data, delimiter=",", header=",".join(names), comments="",
-               fmt=[_fmt(n) for n in names])
+               fmt=[f"%.{decimals(stream, n)}f" for n in names])
     return path
 
 
-def read_stream(folder: str | Path, stream: str, required: tuple[str, ...] = ("t",)) -> dict[str, np.ndarray]:
-    """Read `<stream>.csv` into {column: array}; checks header, numbers and time order.
+@dataclass
+class StreamReport:
+    """What reading one stream skipped, and why (counts and the first few row numbers)."""
+
+    rows: int = 0
+    skipped: dict[str, list[int]] = field(default_factory=dict)
+
+    def skip(self, reason: str, row: int) -> None:
+        self.skipped.setdefault(reason, []).append(row)
+
+    @property
+    def n_skipped(self) -> int:
+        return sum(len(v) for v in self.skipped.values())
+
+    def summary(self) -> str:
+        parts = [f"{len(v)} {reason} (rows {', '.join(map(str, v[:5]))}{', ...' if len(v) > 5 else ''})"
+                 for reason, v in self.skipped.items()]
+        return f"{self.rows} rows read, skipped: " + "; ".join(parts) if parts else f"{self.rows} rows read"
+
+
+def read_stream(folder: str | Path, stream: str, required: tuple[str, ...] = ("t",),
+                report: StreamReport | None = None) -> dict[str, np.ndarray]:
+    """Read `<stream>.csv` into {column: array} (see the module docstring for what is refused or skipped).
 
     Raises FlightLogError naming the file, row (1-based, header = row 1) and column of the first problem.
     """
     path = Path(folder) / f"{stream}.csv"
+    rep = report if report is not None else StreamReport()
     if not path.exists():
         raise FlightLogError(f"{path}: stream '{stream}' not found")
-    with path.open() as fh:
-        header = fh.readline().strip()
-        names = [h.strip() for h in header.split(",")] if header else []
-        if not names or names[0] != "t":
-            raise FlightLogError(f"{path}: row 1: header must start with 't', got {header[:60]!r}")
-        missing = [c for c in required if c not in names]
-        if missing:
-            raise FlightLogError(f"{path}: row 1: missing column(s) {', '.join(missing)}")
-        rows = []
-        for i, line in enumerate(fh, start=2):
-            if not line.strip():
-                continue
-            parts = line.split(",")
-            if len(parts) != len(names):
-                raise FlightLogError(f"{path}: row {i}: {len(parts)} fields, expected {len(names)}"
-                                     + (" (truncated last line?)" if not line.endswith("\n") else ""))
-            try:
-                rows.append([float(p) for p in parts])
-            except ValueError:
-                bad = next(j for j, p in enumerate(parts) if not _is_float(p))
-                raise FlightLogError(f"{path}: row {i}, column {names[bad]}: not a number: "
-                                     f"{parts[bad].strip()!r}") from None
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FlightLogError(f"{path}: cannot read ({exc})") from None
+    lines = text.split("\n")
+    header = lines[0].strip()
+    names = [h.strip() for h in header.split(",")] if header else []
+    if not names or names[0] != "t":
+        raise FlightLogError(f"{path}: row 1: header must start with 't', got {header[:60]!r}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise FlightLogError(f"{path}: row 1: column(s) {', '.join(dup)} appear twice")
+    missing = [c for c in required if c not in names]
+    if missing:
+        raise FlightLogError(f"{path}: row 1: missing column(s) {', '.join(missing)}")
+    body = lines[1:]
+    truncated_tail = not text.endswith("\n")
+    rows, rownums = [], []
+    last = len(body) - 1
+    while last >= 0 and not body[last].strip():
+        last -= 1
+    for i, line in enumerate(body[:last + 1], start=2):
+        if not line.strip():
+            continue
+        if i - 2 == last and truncated_tail:
+            # a writer that finished ends its last row with a newline: without one the row was cut off
+            rep.skip("truncated last line", i)
+            continue
+        parts = line.split(",")
+        if len(parts) != len(names):
+            raise FlightLogError(f"{path}: row {i}: {len(parts)} fields, expected {len(names)}")
+        try:
+            vals = [float(p) for p in parts]
+        except ValueError:
+            bad = next(j for j, p in enumerate(parts) if not _is_float(p))
+            raise FlightLogError(f"{path}: row {i}, column {names[bad]}: not a number: "
+                                 f"{parts[bad].strip()!r}") from None
+        if not all(math.isfinite(v) for v in vals):
+            rep.skip("rows with NaN or inf", i)
+            continue
+        rows.append(vals)
+        rownums.append(i)
     data = np.array(rows, dtype=float).reshape(-1, len(names))
-    t = data[:, 0]
-    if len(t) and not np.all(np.isfinite(t)):
-        i = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise FlightLogError(f"{path}: row {i + 2}, column t: time is not finite")
-    back = np.flatnonzero(np.diff(t) <= 0)
-    if len(back):
-        i = int(back[0]) + 1
-        raise FlightLogError(f"{path}: row {i + 2}, column t: time does not increase "
-                             f"({t[i - 1]:.6f} -> {t[i]:.6f})")
-    return {n: data[:, j] for j, n in enumerate(names)}
+    keep = np.ones(len(data), bool)
+    if len(data) > 1:
+        t = data[:, 0]
+        dt = np.diff(t)
+        back = np.flatnonzero(dt < 0)
+        if len(back):
+            k = int(back[0]) + 1
+            raise FlightLogError(f"{path}: row {rownums[k]}, column t: time goes backwards "
+                                 f"({t[k - 1]:.6f} -> {t[k]:.6f})")
+        for k in np.flatnonzero(dt == 0) + 1:
+            keep[k] = False
+            rep.skip("repeated times", rownums[k])
+    data = data[keep]
+    rep.rows = len(data)
+    cols = {n: data[:, j] for j, n in enumerate(names)}
+    _check_units(path, stream, cols)
+    if rep.n_skipped:
+        log.warning("%s: %s", path, rep.summary())
+    return cols
+
+
+def _check_units(path: Path, stream: str, cols: dict[str, np.ndarray]) -> None:
+    for name, v in cols.items():
+        rng = _RANGES.get((stream, name))
+        if rng is None or not len(v):
+            continue
+        lo, hi, unit = rng
+        bad = (v < lo) | (v > hi)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise FlightLogError(f"{path}: column {name}: {v[k]:g} is outside [{lo:g}, {hi:g}] {unit} "
+                                 f"(wrong unit? this column is in {unit})")
+    if stream == "imu" and {"ax", "ay", "az"} <= cols.keys() and len(cols["ax"]) > 10:
+        g = np.median(np.sqrt(cols["ax"] ** 2 + cols["ay"] ** 2 + cols["az"] ** 2))
+        if not 2.0 < g < 50.0:
+            raise FlightLogError(f"{path}: columns ax, ay, az: median specific force {g:.3g} is not about "
+                                 "9.8 m/s^2 (wrong unit? this stream is in m/s^2)")
+    if stream == "mag" and {"mx", "my", "mz"} <= cols.keys() and len(cols["mx"]) > 10:
+        b = np.median(np.sqrt(cols["mx"] ** 2 + cols["my"] ** 2 + cols["mz"] ** 2))
+        if not 5.0e3 < b < 1.0e5:
+            raise FlightLogError(f"{path}: columns mx, my, mz: median field {b:.3g} is not 20000-70000 nT "
+                                 "(wrong unit? gauss x 1e5 = nT, uT x 1e3 = nT)")
 
 
 def _is_float(s: str) -> bool:
@@ -109,8 +241,13 @@ def read_meta(folder: str | Path) -> dict:
     path = Path(folder) / "meta.toml"
     if not path.exists():
         raise FlightLogError(f"{path}: not found (is {folder} a flight-log folder?)")
-    meta = load_toml(path)
-    version = str(meta.get("format_version", ""))
+    try:
+        meta = load_toml(path)
+    except ValueError as exc:
+        raise FlightLogError(str(exc)) from None
+    if "format_version" not in meta:
+        raise FlightLogError(f"{path}: format_version missing (not a flight-log folder written by airtwin?)")
+    version = str(meta["format_version"])
     if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
         raise FlightLogError(f"{path}: format_version {version!r} is not readable by this airtwin "
                              f"(reads {FORMAT_VERSION.split('.')[0]}.x)")
@@ -118,30 +255,80 @@ def read_meta(folder: str | Path) -> dict:
 
 
 def _plain(obj):
-    """numpy scalars and tuples -> TOML-serialisable Python values; NaN/inf are refused."""
+    """numpy scalars and tuples -> TOML-serialisable Python values; NaN is refused (inf is TOML's `inf`)."""
     if isinstance(obj, dict):
         return {str(k): _plain(v) for k, v in obj.items() if v is not None}
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
     if isinstance(obj, (np.floating, float)):
         v = float(obj)
-        if not math.isfinite(v):
-            raise ValueError("meta.toml cannot hold NaN or infinity")
+        if math.isnan(v):
+            raise ValueError("meta.toml cannot hold NaN")
         return v
     if isinstance(obj, np.integer):
         return int(obj)
     return obj
 
 
-def write_flight(folder: str | Path, flight, command: str = "simulate") -> Path:
-    """Write a simulated flight (dynamics.simulate.Flight) as a flight-log folder: truth.csv + meta.toml."""
+# ------------------------------------------------------------------ faults.csv
+
+FAULT_COLUMNS = ("sensor", "kind", "t_start", "t_end", "parameters")
+
+
+def write_faults(folder: str | Path, faults) -> Path:
+    """faults.csv: one row per injected fault; t_end empty when the fault lasts to the end."""
+    path = Path(folder) / "faults.csv"
+    with path.open("w") as fh:
+        fh.write(",".join(FAULT_COLUMNS) + "\n")
+        for f in faults:
+            end = "" if f.t_end is None else f"{f.t_end:.6f}"
+            fh.write(f"{f.sensor},{f.kind},{f.t_start:.6f},{end},{f.parameters()}\n")
+    return path
+
+
+def read_faults(folder: str | Path) -> list:
+    """The faults of faults.csv as sensors.faults.Fault objects ([] when the file is absent)."""
+    from .faults import Fault
+
+    path = Path(folder) / "faults.csv"
+    if not path.exists():
+        return []
+    lines = path.read_text().splitlines()
+    if not lines or tuple(h.strip() for h in lines[0].split(",")) != FAULT_COLUMNS:
+        raise FlightLogError(f"{path}: row 1: header must be {','.join(FAULT_COLUMNS)}")
+    out = []
+    for i, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        parts = line.split(",")
+        if len(parts) != len(FAULT_COLUMNS):
+            raise FlightLogError(f"{path}: row {i}: {len(parts)} fields, expected {len(FAULT_COLUMNS)}")
+        kw = {}
+        for item in filter(None, parts[4].split(";")):
+            k, _, v = item.partition("=")
+            kw[k] = tuple(float(x) for x in v.split("/")) if k == "vector" else float(v)
+        try:
+            out.append(Fault(parts[0], parts[1], float(parts[2]), float(parts[3]) if parts[3] else None, **kw))
+        except ValueError as exc:
+            raise FlightLogError(f"{path}: row {i}: {exc}") from None
+    return out
+
+
+# ------------------------------------------------------------------ whole folders
+
+def write_flight(folder: str | Path, flight, sensors=None, command: str = "simulate") -> Path:
+    """Write a simulated flight (dynamics.simulate.Flight) and optionally its sensor streams
+    (sensors.suite.SensorData) as a flight-log folder."""
     from dynamics.simulate import TRUTH_COLUMNS  # lower layer; imported here to keep readers light
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    write_stream(folder, "truth", {k: flight.truth[k] for k in TRUTH_COLUMNS})
+    truth = quantize("truth", {k: flight.truth[k] for k in TRUTH_COLUMNS})
+    write_stream(folder, "truth", truth)
     sc, fr = flight.scenario, flight.frame
     t = flight.truth["t"]
+    streams = {"truth": {"file": "truth.csv", "rate": 1.0 / sc.dt, "rows": len(t),
+                         "columns": list(TRUTH_COLUMNS), "units": [u for u, _ in TRUTH_COLUMNS.values()]}}
     meta = {
         "created_by": f"airtwin {command}",
         "origin": {"lat_deg": math.degrees(fr.lat0), "lon_deg": math.degrees(fr.lon0), "alt": fr.alt0,
@@ -152,9 +339,56 @@ def write_flight(folder: str | Path, flight, command: str = "simulate") -> Path:
                        "turbulence": sc.turbulence.intensity, "isa_delta_t": sc.atmosphere.delta_t,
                        "wind": dataclasses.asdict(sc.wind),  # angles in rad, as in the scenario dataclass
                        "gusts": [dataclasses.asdict(g) for g in sc.gusts]},
-        "streams": {"truth": {"file": "truth.csv", "rate": 1.0 / sc.dt, "rows": len(t),
-                              "columns": list(TRUTH_COLUMNS),
-                              "units": [u for u, _ in TRUTH_COLUMNS.values()]}},
     }
+    if sensors is not None:
+        suite = sensors.suite
+        for name, cols in sensors.streams.items():
+            write_stream(folder, name, cols)
+            tt = cols["t"]
+            streams[name] = {"file": f"{name}.csv", "rows": len(tt),
+                             "rate": float(1.0 / (tt[1] - tt[0])) if len(tt) > 1 else 0.0,
+                             "columns": list(cols), "units": [units(name, c) for c in cols]}
+        write_faults(folder, sensors.faults)
+        meta["sensors"] = {"preset": suite.preset, "seed": sensors.seed,
+                           "lever_arms": {"imu": suite.imu.lever_arm, "gps": suite.gps.lever_arm,
+                                          "pitot": suite.pitot.lever_arm, "vanes": suite.vanes.lever_arm},
+                           "pitot_count": suite.pitot.count,
+                           "config": dataclasses.asdict(suite)}
+        meta["faults"] = {"file": "faults.csv", "count": len(sensors.faults)}
+    meta["streams"] = streams
     write_meta(folder, meta)
     return folder
+
+
+@dataclass
+class FlightLog:
+    """A flight-log folder read back: meta, streams present, fault truth, and what reading skipped."""
+
+    folder: Path
+    meta: dict
+    streams: dict[str, dict[str, np.ndarray]]
+    faults: list
+    reports: dict[str, StreamReport]
+
+    def stream(self, name: str) -> dict[str, np.ndarray]:
+        if name not in self.streams:
+            raise FlightLogError(f"{self.folder}: stream '{name}' is not in this log "
+                                 f"(present: {', '.join(self.streams) or 'none'})")
+        return self.streams[name]
+
+
+def read_log(folder: str | Path, streams: tuple[str, ...] | None = None) -> FlightLog:
+    """Read every stream present (or the named ones; a named stream that is missing is an error)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FlightLogError(f"{folder}: not a folder")
+    meta = read_meta(folder)
+    names = streams or tuple(n for n in ("truth", *STREAM_UNITS) if (folder / f"{n}.csv").exists())
+    out, reports = {}, {}
+    for n in names:
+        required = tuple(c for c in (STREAM_UNITS.get(n) or {"t": "s"}) if not (n == "pitot" and c == "qc"))
+        reports[n] = StreamReport()
+        out[n] = read_stream(folder, n, required, reports[n])
+        if n == "pitot" and not any(c == "qc" or c.startswith("qc_") for c in out[n]):
+            raise FlightLogError(f"{folder / 'pitot.csv'}: row 1: needs a qc or qc_1 ... qc_n column")
+    return FlightLog(folder, meta, out, read_faults(folder), reports)

@@ -51,15 +51,17 @@ def test_simulate_writes_a_flight_log(tmp_path, capsys):
     assert truth["lat"][0] == pytest.approx(-37.928, abs=1e-9)
 
 
-def test_simulate_round_trip_precision(tmp_path):
+def test_simulate_write_read_is_exact_at_the_file_resolution(tmp_path):
     from dynamics.scenario import load_scenario
     from dynamics.simulate import simulate
-    from sensors.flightlog import write_flight
+    from sensors.flightlog import decimals, quantize, write_flight
     fl = simulate(load_scenario("paper-200s"), duration=5.0)
     write_flight(tmp_path, fl)
     back = read_stream(tmp_path, "truth")
+    q = quantize("truth", fl.truth)
     for k, v in fl.truth.items():
-        assert np.allclose(back[k], v, rtol=1e-8, atol=1e-9 if k not in ("lat", "lon") else 1e-10), k
+        assert np.array_equal(back[k], q[k]), k
+        assert np.max(np.abs(q[k] - v)) <= 0.5 * 10.0 ** -decimals("truth", k) * (1 + 1e-9), k
 
 
 @pytest.mark.parametrize("body, expect", [

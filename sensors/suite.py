@@ -1,0 +1,187 @@
+"""The sensor suite: every instrument of the paper on one simulated flight, with faults.
+
+`SensorSuite` is built from a preset (sensors/data/presets/paper.toml or realistic.toml) and the
+scenario's `[sensors]` overrides; `measure_flight` turns a dynamics.simulate.Flight into the streams of
+the flight-log folder (imu, gps, mag, baro, pitot, vanes, tat, controls) plus the fault truth.
+Each instrument draws from its own random stream (numpy SeedSequence(seed).spawn), so the same seed
+gives the same files, and switching one stream off leaves the others unchanged.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dynamics.config import ConfigError, build, load_toml, resolve_file
+
+from .barometer import BarometerConfig
+from .channel import measure
+from .controls import CONTROL_COLUMNS, ControlsConfig
+from .faults import Fault, apply_signal_faults, static_line, total_line
+from .flightlog import quantize
+from .gps import GpsConfig, measure_gps
+from .imu import ImuConfig, measure_imu
+from .magnetometer import MagnetometerConfig, measure_magnetometer
+from .pitot import PitotConfig, impact_pressure, probe_airspeed, true_impact_pressure
+from .tat import TatConfig, total_air_temperature
+from .vanes import VanesConfig, vane_angles
+
+PRESET_DIR = Path(__file__).parent / "data" / "presets"
+STREAMS = ("imu", "gps", "mag", "baro", "pitot", "vanes", "tat", "controls")
+
+
+@dataclass(frozen=True)
+class SensorSuite:
+    description: str = ""
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    gps: GpsConfig = field(default_factory=GpsConfig)
+    magnetometer: MagnetometerConfig = field(default_factory=MagnetometerConfig)
+    barometer: BarometerConfig = field(default_factory=BarometerConfig)
+    pitot: PitotConfig = field(default_factory=PitotConfig)
+    vanes: VanesConfig = field(default_factory=VanesConfig)
+    tat: TatConfig = field(default_factory=TatConfig)
+    controls: ControlsConfig = field(default_factory=ControlsConfig)
+    streams: tuple[str, ...] = STREAMS   # which streams to write
+    preset: str = ""
+
+    def __post_init__(self):
+        bad = [s for s in self.streams if s not in STREAMS]
+        if bad:
+            raise ValueError(f"streams: unknown {', '.join(bad)} (known: {', '.join(STREAMS)})")
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_suite(preset: str = "realistic", overrides: dict | None = None, source: str = "[sensors]") -> SensorSuite:
+    """A preset by name or file, with a scenario's `[sensors]` table merged over it (key by key)."""
+    overrides = dict(overrides or {})
+    preset = overrides.pop("preset", preset)
+    path = resolve_file(preset, PRESET_DIR, "sensor preset")
+    data = _merge(load_toml(path), overrides)
+    data["preset"] = path.stem
+    return build(SensorSuite, data, source if overrides else path.name, "sensors" if overrides else "")
+
+
+def scenario_sensors(scenario, preset: str | None = None, fault_specs: tuple[str, ...] = ()):
+    """(SensorSuite, faults) for a scenario: its `[sensors]` table over the preset (`preset` overrides the
+    table's own), its `[[faults]]` tables plus faults given as command-line specs."""
+    from .faults import parse_fault
+
+    src = Path(scenario.source).name if scenario.source else scenario.name
+    table = dict(scenario.extra.get("sensors", {}))
+    if preset is not None:
+        table["preset"] = preset
+    suite = load_suite(table.pop("preset", "realistic"), table, src)
+    faults = []
+    for i, ft in enumerate(scenario.extra.get("faults", [])):
+        if not isinstance(ft, dict):
+            raise ConfigError(src, f"faults[{i}]", "expected a table ([[faults]])")
+        faults.append(build(Fault, ft, src, f"faults[{i}]"))
+    for spec in fault_specs:
+        try:
+            faults.append(parse_fault(spec))
+        except ValueError as exc:
+            raise ConfigError("--fault", "", str(exc)) from None
+    for i, f in enumerate(faults):
+        if f.t_start > scenario.duration:
+            raise ConfigError(src, f"faults[{i}]", f"starts at {f.t_start} s, after the flight ends")
+    return suite, faults
+
+
+@dataclass
+class SensorData:
+    streams: dict[str, dict[str, np.ndarray]]   # stream -> columns, quantized to the file's resolution
+    faults: list[Fault]
+    errors: dict[str, np.ndarray]               # true instrument errors (biases), for tests and metrics
+    suite: SensorSuite | None = None
+    seed: int = 0
+
+
+def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: int = 0) -> SensorData:
+    """All sensor streams of a simulated flight (truth at the simulation rate)."""
+    tr = flight.truth
+    t = tr["t"]
+    faults = list(faults)
+    for f in faults:
+        if f.sensor.startswith("pitot_") and int(f.sensor[6:]) > suite.pitot.count:
+            raise ConfigError("faults", f.sensor, f"the suite has {suite.pitot.count} Pitot probe(s)")
+    rngs = dict(zip(STREAMS, (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(len(STREAMS)))))
+    out: dict[str, dict] = {}
+    errors: dict[str, np.ndarray] = {}
+    want = set(suite.streams)
+
+    if "imu" in want:
+        cols, acc, gyr = measure_imu(tr, suite.imu, rngs["imu"])
+        out["imu"] = cols
+        errors["accel_bias"], errors["gyro_bias"] = acc.bias, gyr.bias
+    if "gps" in want:
+        cols, err = measure_gps(tr, flight.frame, suite.gps, rngs["gps"])
+        keep = np.ones(len(cols["t"]), bool)
+        for f in faults:
+            if f.sensor == "gps":
+                keep &= ~f.active(cols["t"])
+        out["gps"] = {k: v[keep] for k, v in cols.items()}
+        errors["gps_position_bias"] = err["position_bias"][keep]
+    if "mag" in want:
+        dist = np.zeros((len(t), 3))
+        for f in faults:
+            if f.sensor == "mag":
+                dist[f.active(t)] += np.asarray(f.vector)
+        cols, m = measure_magnetometer(tr, flight.scenario.initial.date, suite.magnetometer, rngs["mag"],
+                                       dist if dist.any() else None)
+        out["mag"] = cols
+    # the pneumatics: one static line (static port) feeds the barometer and every Pitot transducer
+    p_static_line = static_line(t, tr["p_static"], faults)
+    if "baro" in want:
+        m = measure(t, p_static_line, suite.barometer.channel, rngs["baro"])
+        out["baro"] = {"t": m.t, "p": m.y}
+        errors["baro_bias"] = m.bias
+    if "pitot" in want:
+        pc = suite.pitot
+        qc_true = true_impact_pressure(tr, pc.lever_arm)
+        p_total = tr["p_static"] + qc_true
+        cols = {}
+        names = ["qc"] if pc.count == 1 else [f"qc_{i + 1}" for i in range(pc.count)]
+        v_probe = probe_airspeed(tr, pc.lever_arm)
+        a_snd = np.sqrt(1.4 * 287.05287 * tr["temperature"])
+        for i, name in enumerate(names):
+            sensor = f"pitot_{i + 1}"
+            mine = [f for f in faults if f.applies_to(sensor)]
+            line = total_line(t, p_total, p_static_line, qc_true, mine)
+            m = measure(t, line - p_static_line, pc.channel, rngs["pitot"])
+            k = np.searchsorted(t, m.t)
+
+            def bias_to_qc(b, mask, k=k):
+                p, V, a = tr["p_static"][k][mask], v_probe[k][mask], a_snd[k][mask]
+                return impact_pressure(p, (V + b) / a) - impact_pressure(p, V / a)
+
+            cols.setdefault("t", m.t)
+            cols[name] = apply_signal_faults(m.t, m.y, mine, rngs["pitot"], bias_to_qc)
+        out["pitot"] = cols
+    if "vanes" in want:
+        vc = suite.vanes
+        alpha, beta = vane_angles(tr, vc)
+        ma = measure(t, alpha, vc.alpha, rngs["vanes"])
+        mb = measure(t, beta, vc.beta, rngs["vanes"])
+        out["vanes"] = {"t": ma.t,
+                        "alpha": apply_signal_faults(ma.t, ma.y, [f for f in faults if f.sensor == "alpha_vane"],
+                                                     rngs["vanes"]),
+                        "beta": apply_signal_faults(mb.t, mb.y, [f for f in faults if f.sensor == "beta_vane"],
+                                                    rngs["vanes"])}
+    if "tat" in want:
+        m = measure(t, total_air_temperature(tr, suite.tat.recovery), suite.tat.channel, rngs["tat"])
+        out["tat"] = {"t": m.t, "tat": m.y}
+    if "controls" in want:
+        u = np.column_stack([tr[c] for c in CONTROL_COLUMNS])
+        m = measure(t, u, suite.controls.channel, rngs["controls"])
+        out["controls"] = {"t": m.t, **{c: m.y[:, i] for i, c in enumerate(CONTROL_COLUMNS)}}
+        out["controls"]["throttle"] = np.clip(out["controls"]["throttle"], 0.0, 1.0)
+    out = {name: quantize(name, cols) for name, cols in out.items()}  # the instruments' resolution
+    return SensorData(out, faults, errors, suite, seed)

@@ -63,7 +63,10 @@ def load_suite(preset: str = "realistic", overrides: dict | None = None, source:
     """A preset by name or file, with a scenario's `[sensors]` table merged over it (key by key)."""
     overrides = dict(overrides or {})
     preset = overrides.pop("preset", preset)
-    path = resolve_file(preset, PRESET_DIR, "sensor preset")
+    try:
+        path = resolve_file(preset, PRESET_DIR, "sensor preset")
+    except ConfigError as exc:
+        raise ConfigError(source, "sensors.preset", f"{preset!r}: {str(exc).split(': ', 1)[-1]}") from None
     data = _merge(load_toml(path), overrides)
     data["preset"] = path.stem
     return build(SensorSuite, data, source if overrides else path.name, "sensors" if overrides else "")

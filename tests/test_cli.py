@@ -1,4 +1,5 @@
 """The command line: outputs, JSON shape, and clear errors (exit 2, no traceback) on bad input."""
+import dataclasses
 import json
 import math
 
@@ -100,3 +101,76 @@ def test_list(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     assert "navion-seckel" in out and "paper-200s" in out
+
+
+def test_simulate_with_sensors_and_faults_round_trip_and_determinism(tmp_path, capsys):
+    """Issue 3, acceptance 5: simulate -> write -> read gives identical arrays; same seed, same files."""
+    import filecmp
+    from dynamics.scenario import load_scenario
+    from dynamics.simulate import simulate
+    from sensors.flightlog import read_log
+    from sensors.suite import load_suite, measure_flight
+    from sensors.faults import parse_fault
+
+    args = ["simulate", "--scenario", "paper-200s", "--duration", "20", "--sensors", "realistic",
+            "--fault", "pitot:bias@5-10:magnitude=3", "--fault", "gps:outage@12-14", "--no-plots", "-q"]
+    assert main(args + ["-o", str(tmp_path / "a")]) == 0
+    assert main(args + ["-o", str(tmp_path / "b")]) == 0
+    for name in ("truth", "imu", "gps", "mag", "baro", "pitot", "vanes", "tat", "controls"):
+        assert filecmp.cmp(tmp_path / "a" / f"{name}.csv", tmp_path / "b" / f"{name}.csv", shallow=False), name
+    log = read_log(tmp_path / "a")
+    assert [f.kind for f in log.faults] == ["bias", "outage"]
+    assert all(r.n_skipped == 0 for r in log.reports.values())
+    # the same arrays as measured in memory
+    sc = dataclasses.replace(load_scenario("paper-200s"), duration=20.0,
+                             plan=tuple(s for s in load_scenario("paper-200s").plan if s.t <= 20))
+    data = measure_flight(simulate(sc), load_suite("realistic"),
+                          [parse_fault("pitot:bias@5-10:magnitude=3"), parse_fault("gps:outage@12-14")], seed=sc.seed)
+    for name, cols in data.streams.items():
+        for c, v in cols.items():
+            assert np.array_equal(log.streams[name][c], v), (name, c)
+    gps_t = log.streams["gps"]["t"]
+    assert not np.any((gps_t >= 12) & (gps_t < 14))
+    meta = read_meta(tmp_path / "a")
+    assert meta["sensors"]["preset"] == "realistic" and meta["faults"]["count"] == 2
+    assert set(meta["streams"]) >= {"truth", "imu", "gps", "pitot"}
+
+
+def test_simulate_sensors_none_writes_truth_only(tmp_path):
+    assert main(["simulate", "--scenario", "paper-200s", "--duration", "5", "--sensors", "none",
+                 "--no-plots", "-q", "-o", str(tmp_path)]) == 0
+    assert (tmp_path / "truth.csv").exists() and not (tmp_path / "imu.csv").exists()
+
+
+@pytest.mark.parametrize("spec, expect", [
+    ("pitot:melted@10", "unknown fault kind 'melted'"),
+    ("pitot_9:bias@10:magnitude=1", "unknown sensor 'pitot_9'"),
+    ("pitot:bias@10", "needs a magnitude"),
+    ("pitot:trapped", "expected SENSOR:KIND@T_START"),
+    ("pitot:trapped@30-20", "t_end must be after t_start"),
+    ("pitot:trapped@500", "after the flight ends"),
+    ("pitot_2:bias@5:magnitude=1", "1 Pitot probe"),
+])
+def test_bad_fault_spec_is_a_clear_error(tmp_path, capsys, spec, expect):
+    rc = main(["simulate", "--scenario", "paper-200s", "--duration", "10", "--fault", spec, "--no-plots", "-q",
+               "-o", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and expect in err and "Traceback" not in err
+
+
+def test_scenario_sensors_and_faults_tables(tmp_path):
+    from sensors.flightlog import read_log
+    p = tmp_path / "s.toml"
+    p.write_text('name = "s"\nduration = 10.0\n[initial]\nalt = 500.0\n'
+                 '[sensors]\npreset = "paper"\n[sensors.pitot]\ncount = 3\n'
+                 '[[faults]]\nsensor = "pitot_2"\nkind = "stuck"\nt_start = 4.0\n')
+    assert main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o")]) == 0
+    log = read_log(tmp_path / "o")
+    assert set(log.streams["pitot"]) == {"t", "qc_1", "qc_2", "qc_3"}
+    assert log.meta["sensors"]["preset"] == "paper"
+    qc2 = log.streams["pitot"]["qc_2"][log.streams["pitot"]["t"] >= 4.0]
+    assert np.ptp(qc2) == 0.0  # stuck
+    p.write_text('name = "s"\n[sensors.pitot]\ncount = "three"\n')
+    assert main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o2")]) == 2
+    p.write_text('name = "s"\n[[faults]]\nsensor = "pitot"\nkind = "trapped"\nstart = 4.0\n')
+    assert main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o3")]) == 2

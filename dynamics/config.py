@@ -109,8 +109,8 @@ def _convert(tp: Any, value: Any, source: str, where: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(source, where, f"expected a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ConfigError(source, where, f"expected a finite number, got {value!r}")
+        if math.isnan(value):
+            raise ConfigError(source, where, "expected a number, got nan")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -152,6 +152,9 @@ def build(cls: type, data: dict, source: str | Path = "<config>", prefix: str = 
         if name in kwargs:
             raise ConfigError(source, where, f"given twice (as {name} and {name}_deg)")
         val = _convert(hints[name], value, source, where)
+        if not fields[name].metadata.get("allow_inf") and any(
+                isinstance(v, float) and math.isinf(v) for v in (val if isinstance(val, tuple) else (val,))):
+            raise ConfigError(source, where, f"expected a finite number, got {value!r}")
         if scale != 1.0:
             val = tuple(v * scale for v in val) if isinstance(val, tuple) else val * scale
         kwargs[name] = val

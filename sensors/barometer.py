@@ -20,3 +20,6 @@ def _baro_default():
 @dataclass(frozen=True)
 class BarometerConfig:
     channel: ChannelConfig = field(default_factory=_baro_default)  # Pa
+
+    def __post_init__(self):
+        self.channel.check_axes(1, "channel")

@@ -16,7 +16,7 @@ that noise_std is what the instrument's output shows. Everything is numpy over t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,7 +28,7 @@ class ChannelConfig:
     noise_std: float | tuple[float, ...] = 0.0  # white output noise, 1 sigma [unit]; per axis or one for all
     bias: float | tuple[float, ...] = 0.0       # turn-on bias [unit]
     bias_rw: float | tuple[float, ...] = 0.0    # bias random-walk intensity [unit/sqrt(s)]
-    bandwidth: float = math.inf  # first-order lag bandwidth [rad/s]; inf: no lag
+    bandwidth: float = field(default=math.inf, metadata={"allow_inf": True})  # lag [rad/s]; inf: none
     sample_time: float = 0.01   # [s]
     delay_samples: int = 0      # output delay in samples
 
@@ -41,6 +41,14 @@ class ChannelConfig:
             raise ValueError("sample_time must be positive")
         if self.delay_samples < 0:
             raise ValueError("delay_samples must be >= 0")
+
+    def check_axes(self, n: int, label: str) -> "ChannelConfig":
+        """ValueError unless every per-axis list has n values (a single number serves every axis)."""
+        for name in ("noise_std", "bias", "bias_rw"):
+            v = getattr(self, name)
+            if isinstance(v, tuple) and len(v) != n:
+                raise ValueError(f"{label}.{name} has {len(v)} values, the channel has {n} axis/axes")
+        return self
 
 
 def first_order_lag(u: np.ndarray, dt: float, bandwidth: float, y0: np.ndarray | None = None) -> np.ndarray:

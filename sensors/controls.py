@@ -15,4 +15,7 @@ def _controls_default():
 
 @dataclass(frozen=True)
 class ControlsConfig:
-    channel: ChannelConfig = field(default_factory=_controls_default)  # same noise on every channel
+    channel: ChannelConfig = field(default_factory=_controls_default)  # one value, or one per column
+
+    def __post_init__(self):
+        self.channel.check_axes(len(CONTROL_COLUMNS), "channel")

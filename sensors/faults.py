@@ -45,7 +45,6 @@ KINDS = {
 DEFAULT_MAGNITUDE = {"partial": 0.7, "erratic": 100.0, "scale": 0.005}
 DEFAULT_TAU = {"drain_open": 3.0, "partial": 10.0, "intermittent": 1.0}
 RECOVERY_TAU = 1.0     # a cleared line returns to the true pressure with this time constant [s]
-HEALTHY_TAU = 0.02     # a healthy line's pneumatic lag [s] (fast: the transducer lag dominates)
 
 
 @dataclass(frozen=True)
@@ -78,6 +77,8 @@ class Fault:
             raise ValueError(f"a {self.kind} fault needs a magnitude")
         if self.kind == "disturbance" and not any(self.vector):
             raise ValueError("a magnetometer disturbance needs a non-zero vector (nT)")
+        if not all(math.isfinite(v) for v in (self.value, *self.vector)):
+            raise ValueError("magnitude and vector must be finite numbers")
         if self.tau is not None and not self.tau > 0:
             raise ValueError("tau must be positive")
 
@@ -116,7 +117,7 @@ def family(sensor: str) -> str | None:
     return None
 
 
-_SPEC = re.compile(r"^(?P<sensor>[a-z_0-9]+):(?P<kind>[a-z_]+)@(?P<t0>[0-9.eE+]+)(-(?P<t1>[0-9.eE+]+))?"
+_SPEC = re.compile(r"^(?P<sensor>[a-z_0-9]+):(?P<kind>[a-z_]+)@(?P<t0>[0-9.]+(?:[eE][+-]?[0-9]+)?)(-(?P<t1>[0-9.]+(?:[eE][+-]?[0-9]+)?))?"
                    r"(:(?P<params>.*))?$")
 
 
@@ -148,13 +149,20 @@ def parse_fault(spec: str) -> Fault:
 # ------------------------------------------------------------------ pneumatic lines (truth rate)
 
 def _relax(t: np.ndarray, target: np.ndarray, tau: np.ndarray, hold: np.ndarray, p0: float) -> np.ndarray:
-    """p' = (target - p)/tau where not hold; p frozen where hold. Exact per step."""
+    """p' = (target - p)/tau (exact per step); p frozen where hold; p = target where tau is NaN (a
+    healthy line: it passes the pressure, the transducer's own lag is the only lag)."""
     out = np.empty_like(target)
     p = p0
     dt = np.diff(t, prepend=t[0])
-    k = 1.0 - np.exp(-dt / tau)
+    with np.errstate(invalid="ignore"):
+        k = 1.0 - np.exp(-dt / tau)
+    free = np.isnan(tau)
     for i in range(len(t)):
-        if not hold[i]:
+        if hold[i]:
+            pass
+        elif free[i]:
+            p = target[i]
+        else:
             p += (target[i] - p) * k[i]
         out[i] = p
     return out
@@ -163,7 +171,7 @@ def _relax(t: np.ndarray, target: np.ndarray, tau: np.ndarray, hold: np.ndarray,
 def static_line(t: np.ndarray, p_static: np.ndarray, faults: list[Fault]) -> np.ndarray:
     """Pressure in the static line [Pa]: trapped while the static port is blocked."""
     hold = np.zeros(len(t), bool)
-    tau = np.full(len(t), HEALTHY_TAU)
+    tau = np.full(len(t), np.nan)  # NaN: healthy, passes the pressure
     for f in faults:
         if f.sensor == "static":
             hold |= f.active(t)
@@ -181,7 +189,7 @@ def total_line(t: np.ndarray, p_total: np.ndarray, p_static_line: np.ndarray, qc
     if not pf:
         return p_total.copy()
     target = p_total.copy()
-    tau = np.full(len(t), HEALTHY_TAU)
+    tau = np.full(len(t), np.nan)
     hold = np.zeros(len(t), bool)
     for f in pf:
         on = f.active(t)
@@ -195,7 +203,7 @@ def total_line(t: np.ndarray, p_total: np.ndarray, p_static_line: np.ndarray, qc
             tau[on] = f.time_constant
         if f.t_end is not None:
             rec = (t >= f.t_end) & (t < f.t_end + 5 * RECOVERY_TAU)
-            tau[rec] = np.maximum(tau[rec], RECOVERY_TAU)
+            tau[rec] = np.fmax(tau[rec], RECOVERY_TAU)
     return _relax(t, target, tau, hold, float(p_total[0]))
 
 

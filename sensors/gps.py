@@ -34,6 +34,7 @@ class GpsConfig:
     lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
+        self.position.check_axes(3, "position"), self.velocity.check_axes(3, "velocity")
         if self.position.sample_time != self.velocity.sample_time or \
                 self.position.delay_samples != self.velocity.delay_samples:
             raise ValueError("gps: position and velocity must share sample_time and delay_samples")

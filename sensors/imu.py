@@ -20,6 +20,9 @@ class ImuConfig:
     gyro: ChannelConfig = ChannelConfig()
     lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)  # IMU position from the CG, body [m]
 
+    def __post_init__(self):
+        self.accel.check_axes(3, "accel"), self.gyro.check_axes(3, "gyro")
+
 
 def specific_force_at(truth: dict, r) -> np.ndarray:
     """f_cg + omega' x r + omega x (omega x r) (N, 3) [m/s^2]."""

@@ -27,6 +27,9 @@ class MagnetometerConfig:
     channel: ChannelConfig = field(default_factory=_mag_default)  # nT
     hard_iron: tuple[float, float, float] = (0.0, 0.0, 0.0)       # constant body-axis bias [nT]
 
+    def __post_init__(self):
+        self.channel.check_axes(3, "channel")
+
 
 def decimal_year(iso_date: str, t: float = 0.0) -> float:
     """ISO 8601 UTC date plus t seconds -> decimal year (as the WMM takes it)."""

@@ -53,6 +53,7 @@ class PitotConfig:
     def __post_init__(self):
         if not 1 <= self.count <= 8:
             raise ValueError("count must be 1..8")
+        self.channel.check_axes(1, "channel")
 
 
 def probe_airspeed(truth: dict, r) -> np.ndarray:

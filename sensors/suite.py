@@ -166,7 +166,7 @@ def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: i
                 return impact_pressure(p, (V + b) / a) - impact_pressure(p, V / a)
 
             cols.setdefault("t", m.t)
-            cols[name] = apply_signal_faults(m.t, m.y, mine, rngs["pitot"], bias_to_qc)
+            cols[name] = apply_signal_faults(m.t, m.y, mine, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(len(STREAMS), i))), bias_to_qc)
         out["pitot"] = cols
     if "vanes" in want:
         vc = suite.vanes

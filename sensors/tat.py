@@ -22,6 +22,9 @@ class TatConfig:
     channel: ChannelConfig = field(default_factory=_tat_default)
     recovery: float = 1.0
 
+    def __post_init__(self):
+        self.channel.check_axes(1, "channel")
+
 
 def total_air_temperature(truth: dict, recovery: float = 1.0) -> np.ndarray:
     return truth["temperature"] * (1.0 + 0.2 * recovery * truth["mach"] ** 2)

@@ -27,6 +27,9 @@ class VanesConfig:
     upwash: float = 0.0     # k_up [-]
     sidewash: float = 0.0   # k_side [-]
 
+    def __post_init__(self):
+        self.alpha.check_axes(1, "alpha"), self.beta.check_axes(1, "beta")
+
 
 def vane_angles(truth: dict, cfg: VanesConfig) -> tuple[np.ndarray, np.ndarray]:
     """(alpha_v, beta_v) [rad] the vanes see."""

@@ -5,13 +5,12 @@ written out here (lever arms, compressible Pitot formula, total air temperature)
 first-order lag is itself checked against the analytic step response, so the noise statistics compare the
 instrument output with an independent noiseless signal.
 """
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from dynamics.atmosphere import G0, GAMMA_AIR, R_AIR
+from dynamics.atmosphere import GAMMA_AIR, R_AIR
 from dynamics.rotations import quat_to_dcm_array
 from dynamics.scenario import load_scenario
 from dynamics.simulate import simulate
@@ -125,7 +124,7 @@ def _stream_values(flight, data, key):
     return s[key[1]]
 
 
-def _true_bias(data, key, cfg, n):
+def _true_bias(data, key, cfg):
     """The true instrument bias at each sample: from SensorData.errors, or the configured constant where
     the preset has no random walk (asserted) and the suite reports none."""
     errors = {("imu", "accel"): "accel_bias", ("imu", "gyro"): "gyro_bias",
@@ -150,7 +149,7 @@ def test_noise_std_matches_configuration_on_20_minute_flight(survey_flight, surv
         y = _stream_values(survey_flight, data, key)
         ref = _reference(survey_flight.truth, u, cfg)
         assert y.shape == ref.shape, key
-        resid = y - ref - _true_bias(data, key, cfg, len(y))
+        resid = y - ref - _true_bias(data, key, cfg)
         if key == ("controls", "all"):
             resid = resid[:, [0, 1, 2, 4]]   # throttle is clipped to 0..1 after the noise
             std_cfg = np.broadcast_to(cfg.noise_std, (4,))
@@ -278,8 +277,10 @@ def test_sample_time_not_multiple_of_step_raises(paper_flight):
 
 # ------------------------------------------------------------------ item 2: magnetometer and WMM
 
-# WMM2025 test values (NOAA/BGS, "WMM2025 Test Values", the report's table): decimal year, height above
-# the ellipsoid [km], geodetic lat, lon [deg], X, Y, Z [nT]. Published rounded to 0.1 nT.
+# The official WMM2025 test values (NOAA NCEI / BGS, the 12-row table published with the model): decimal
+# year, height above the ellipsoid [km], geodetic lat, lon [deg], X, Y, Z [nT], rounded to 0.1 nT.
+# Transcribed from a public copy of the table; pygeomag (which ships NOAA's WMM.COF) reproduces every
+# row to the rounding, and a further published point (2025.0, 65 km, 43 N, 93 E) agrees too.
 WMM2025_TEST_VALUES = [
     (2025.0, 0.0, 80.0, 0.0, 6521.6, 145.9, 54791.5),
     (2025.0, 0.0, 0.0, 120.0, 39677.8, -109.6, -10580.2),
@@ -389,14 +390,15 @@ def test_tas_from_measured_air_data_equals_truth(paper_flight):
     V = tas_from_qc(qc, p, T)
     k = np.round(s["pitot"]["t"] / 0.01).astype(int)
     err = (V - tr["tas"][k])[50:]           # skip the first second (the TAT lag's start-up)
-    Vt, rho = tr["tas"][k].mean(), tr["rho"][k].mean()
-    dqc_dV = rho * Vt * (1 + (Vt / 340.0) ** 2 / 4)
+    Vt, rho, Mt = tr["tas"][k].mean(), tr["rho"][k].mean(), tr["mach"][k].mean()
+    dqc_dV = rho * Vt * (1 + Mt ** 2 / 4)
     sigma = math.hypot(10.0 / dqc_dV, Vt / 2 * 0.1 / tr["temperature"].mean())
     assert abs(err.mean()) < 0.02
     assert err.std() == pytest.approx(sigma, rel=0.15)
-    # and with a wrong recovery factor (ideal probe assumed) the error is visible: a check that can fail
-    V_bad = tas_from_qc(qc, p, static_temperature_from_tat(tat, M, 1.0))
-    assert abs(np.mean(V_bad - tr["tas"][k])) > 0.005
+    # the TAT correction matters: taking TAT for the static temperature reads V/2 (0.2 r M^2) too fast
+    V_bad = tas_from_qc(qc, p, tat)
+    bias = np.mean(V_bad - tr["tas"][k])
+    assert bias == pytest.approx(Vt / 2 * 0.2 * suite.tat.recovery * Mt ** 2, rel=0.1)
 
 
 # ------------------------------------------------------------------ item 5: seeds and stream independence

@@ -26,6 +26,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .config import angle, build, load_toml, resolve_file
 
 REGRESSORS = ("1", "alpha", "alpha2", "beta", "phat", "qhat", "rhat", "alphadot_hat", "de", "da", "dr", "df")
@@ -169,6 +171,10 @@ class Aircraft:
             if c not in COEFFICIENTS or r not in REGRESSORS:
                 raise ValueError(f"uncertain: {entry!r} is not 'coefficient.regressor'")
 
+    def theta(self) -> np.ndarray:
+        """The parameter matrix Theta (len(COEFFICIENTS), len(REGRESSORS)): C = Theta phi."""
+        return np.array([[self.coefficient(c, r) for r in REGRESSORS] for c in COEFFICIENTS])
+
     def coefficient(self, coef: str, regressor: str) -> float:
         """theta for (coefficient, regressor); 0 when the file does not give it."""
         return self.aero.get(coef, {}).get(regressor, 0.0)
@@ -186,6 +192,27 @@ class Aircraft:
         aero = {c: {r: v * factors.get(f"{c}.{r}", 1.0) for r, v in t.items()} for c, t in self.aero.items()}
         mass = dataclasses.replace(self.mass, mass=self.mass.mass * mass_factor)
         return dataclasses.replace(self, aero=aero, mass=mass)
+
+
+def regressors(V: float, alpha: float, beta: float, p: float, q: float, r: float, de: float, da: float,
+               dr: float, df: float, b: float, c: float, alphadot: float = 0.0) -> np.ndarray:
+    """phi (len(REGRESSORS),) of the aerodynamic model; V [m/s], angles [rad], rates [rad/s], b, c [m]."""
+    b2v, c2v = b / (2.0 * V), c / (2.0 * V)
+    return np.array([1.0, alpha, alpha * alpha, beta, p * b2v, q * c2v, r * b2v, alphadot * c2v, de, da, dr, df])
+
+
+def regressor_jacobian(V: float, alpha: float, p: float, q: float, r: float, b: float, c: float,
+                       alphadot: float = 0.0) -> np.ndarray:
+    """d phi / d (V, alpha, beta): shape (len(REGRESSORS), 3)."""
+    J = np.zeros((len(REGRESSORS), 3))
+    J[1, 1] = 1.0
+    J[2, 1] = 2.0 * alpha
+    J[3, 2] = 1.0
+    J[4, 0] = -p * b / (2.0 * V * V)
+    J[5, 0] = -q * c / (2.0 * V * V)
+    J[6, 0] = -r * b / (2.0 * V * V)
+    J[7, 0] = -alphadot * c / (2.0 * V * V)
+    return J
 
 
 def available_aircraft() -> list[str]:

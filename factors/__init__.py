@@ -1,1 +1,2 @@
-"""airtwin GTSAM factors (IMU, GPS, magnetometer, barometer, air data, digital twin). Not yet built: issue 4."""
+"""airtwin GTSAM factors: air-relative kinematics, Pitot and vane factors, digital-twin force and moment
+factors, NED barometer, and the wrappers that make Python factors safe (factors.custom)."""

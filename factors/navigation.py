@@ -1,0 +1,39 @@
+"""Navigation factors: NED barometer (custom), and GTSAM's own factors where they fit.
+
+NED barometric factor (keys X pose, Z barometer bias, a double) [m]:
+
+    e = (alt0 - t_d) + b - h(p_meas)      h: ISA pressure altitude (dynamics.atmosphere.pressure_altitude)
+
+GTSAM's BarometricFactor assumes z up, so its sign is wrong in NED (gtsam-notes); this one is written for
+NED. GPS position: gtsam.GPSFactorArm (error t + R L - z, z in the local NED frame); GPS velocity: a
+PriorFactorVector on the velocity key; magnetometer: gtsam.MagPoseFactorPose3; random walks of wind and
+biases: BetweenFactorVector / BetweenFactorDouble / CombinedImuFactor's bias model.
+"""
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from dynamics.atmosphere import pressure_altitude
+
+from .custom import checked_factor
+
+
+def baro_error(pose: gtsam.Pose3, bias: float, h_meas: float, alt0: float):
+    """e [m] and its Jacobians wrt the pose (1x6) and the bias (1x1)."""
+    R = pose.rotation().matrix()
+    t = pose.translation()
+    e = np.array([alt0 - t[2] + bias - h_meas])
+    # the translation moves by R dp for a tangent step dp: d(t_d)/d dp = R[2, :]
+    Jx = np.hstack([np.zeros((1, 3)), -R[2:3, :]])
+    return e, Jx, np.ones((1, 1))
+
+
+def baro_factor(kx: int, kz: int, p_meas: float, alt0: float, noise) -> gtsam.CustomFactor:
+    """NED barometric factor from a static pressure p_meas [Pa]; alt0 [m]: altitude of the NED origin."""
+    h = float(pressure_altitude(p_meas))
+
+    def fn(values, jac):
+        e, Jx, Jz = baro_error(values.atPose3(kx), values.atDouble(kz), h, alt0)
+        return e, ([Jx, Jz] if jac else [])
+    return checked_factor(noise, [kx, kz], [6, 1], fn)

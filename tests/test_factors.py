@@ -1,0 +1,221 @@
+"""Every custom factor: Jacobians against central differences at random states, zero error at truth,
+and a wrong-shaped Jacobian raises instead of crashing (issue 4, factors/)."""
+import math
+
+import gtsam
+import numpy as np
+import pytest
+from gtsam.symbol_shorthand import B, V, W, X, Z
+
+from dynamics.aircraft import load_aircraft
+from dynamics.atmosphere import pressure_altitude
+from dynamics.rotations import quat_to_dcm_array
+from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_factor,
+                              robust, vane_factor)
+from factors.custom import checked_factor
+from factors.navigation import baro_factor
+from factors.twin import ImuSample, TwinModel, twin_force_factor, twin_moment_factor
+from sensors.pitot import true_impact_pressure
+from sensors.vanes import VanesConfig, vane_angles
+
+UNIT1, UNIT3 = gtsam.noiseModel.Unit.Create(1), gtsam.noiseModel.Unit.Create(3)
+N_STATES = 25
+
+
+def random_values(rng, k=0):
+    vals = gtsam.Values()
+    R = gtsam.Rot3.Expmap(rng.normal(0, 0.4, 3))
+    vals.insert(X(k), gtsam.Pose3(R, rng.normal(0, 100, 3)))
+    heading = rng.uniform(-math.pi, math.pi)
+    # a flyable air-relative velocity: mostly along the body x axis
+    vr_body = np.array([rng.uniform(35, 70), rng.normal(0, 3), rng.normal(0, 4)])
+    w = rng.normal(0, 6, 3) * np.array([1, 1, 0.2])
+    vals.insert(W(k), w)
+    vals.insert(V(k), R.matrix() @ vr_body + w)
+    vals.insert(B(k), gtsam.imuBias.ConstantBias(rng.normal(0, 0.05, 3), rng.normal(0, 0.002, 3)))
+    vals.insert(Z(k), float(rng.normal(0, 5)))
+    return vals
+
+
+def numeric_jacobian(factor, values, h=1e-6):
+    """Central differences of the unwhitened error through Values.retract on each key's tangent."""
+    cols = []
+    for key in factor.keys():
+        dim = _dim(values, key)
+        for j in range(dim):
+            d = np.zeros(dim)
+            d[j] = h
+            plus, minus = gtsam.VectorValues(), gtsam.VectorValues()
+            for k2 in factor.keys():
+                z = np.zeros(_dim(values, k2))
+                plus.insert(k2, d if k2 == key else z)
+                minus.insert(k2, -d if k2 == key else z)
+            cols.append((factor.unwhitenedError(values.retract(plus))
+                         - factor.unwhitenedError(values.retract(minus))) / (2 * h))
+    return np.column_stack(cols)
+
+
+def _dim(values, key):
+    ch = chr(gtsam.Symbol(key).chr())
+    return {"x": 6, "v": 3, "w": 3, "b": 6, "z": 1}[ch]
+
+
+def analytic_jacobian(factor, values):
+    A, b = factor.linearize(values).jacobian()
+    return A
+
+
+def assert_jacobians(factor, values, rtol=1e-5, atol=1e-7):
+    Jn, Ja = numeric_jacobian(factor, values), analytic_jacobian(factor, values)
+    scale = max(1.0, np.max(np.abs(Jn)))
+    assert np.allclose(Ja, Jn, rtol=rtol, atol=atol * scale), np.max(np.abs(Ja - Jn))
+
+
+def _rng(seed):
+    return np.random.default_rng(seed)
+
+
+@pytest.fixture(scope="module")
+def twin():
+    return TwinModel(load_aircraft("navion-nelson"))
+
+
+def _sample(rng, lever=True):
+    return ImuSample(f_imu=tuple(rng.normal([0.5, 0, -9.8], 1.0)), omega=tuple(rng.normal(0, 0.2, 3)),
+                     omega_dot=tuple(rng.normal(0, 0.5, 3)),
+                     controls=(rng.normal(0, 0.05), rng.normal(0, 0.05), rng.normal(0, 0.05), rng.uniform(0.3, 1.0),
+                               0.0),
+                     rho=rng.uniform(0.9, 1.225), lever_arm=tuple(rng.normal(0, 0.5, 3)) if lever else (0, 0, 0),
+                     alphadot=rng.normal(0, 0.1))
+
+
+@pytest.mark.parametrize("seed", range(N_STATES))
+def test_pitot_and_vane_jacobians(seed):
+    rng = _rng(seed)
+    vals = random_values(rng)
+    m = PitotMeasurement(qc=1500.0, p=rng.uniform(7e4, 1.01e5), T=rng.uniform(250, 300),
+                         omega=tuple(rng.normal(0, 0.3, 3)), lever_arm=tuple(rng.normal(0, 2, 3)))
+    assert_jacobians(pitot_factor(X(0), V(0), W(0), m, UNIT1), vals, rtol=1e-5, atol=1e-6)
+    for which in ("alpha", "beta"):
+        vm = VaneMeasurement(angle=0.01, omega=m.omega, lever_arm=m.lever_arm, gain=rng.uniform(-0.1, 0.1))
+        assert_jacobians(vane_factor(X(0), V(0), W(0), vm, which, UNIT1), vals)
+
+
+@pytest.mark.parametrize("seed", range(N_STATES))
+def test_twin_jacobians(seed, twin):
+    rng = _rng(100 + seed)
+    vals = random_values(rng)
+    s = _sample(rng)
+    assert_jacobians(twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3), vals)
+    assert_jacobians(twin_moment_factor(X(0), V(0), W(0), twin, s, UNIT3), vals)
+
+
+@pytest.mark.parametrize("seed", range(N_STATES))
+def test_baro_jacobians(seed):
+    rng = _rng(200 + seed)
+    vals = random_values(rng)
+    assert_jacobians(baro_factor(X(0), Z(0), rng.uniform(8e4, 1.0e5), 500.0, UNIT1), vals)
+
+
+def test_airspeed_angles_of_a_known_vector():
+    V_, a, b, _ = airspeed_angles(np.array([50.0 * math.cos(0.1), 0.0, 50.0 * math.sin(0.1)]))
+    assert (V_, a, b) == pytest.approx((50.0, 0.1, 0.0))
+    vr, *_ = air_velocity(np.eye(3), np.array([10.0, 0, 0]), np.array([-5.0, 0, 0]))
+    assert vr == pytest.approx([15.0, 0, 0])  # a 5 m/s headwind adds to the airspeed
+
+
+# ------------------------------------------------------------------ zero error at truth
+
+def _truth_values(tr, k, alt0):
+    q = np.array([tr["qw"][k], tr["qx"][k], tr["qy"][k], tr["qz"][k]])
+    R = quat_to_dcm_array(q[None])[0]
+    vals = gtsam.Values()
+    vals.insert(X(0), gtsam.Pose3(gtsam.Rot3(R), np.array([tr["pn"][k], tr["pe"][k], tr["pd"][k]])))
+    vals.insert(V(0), np.array([tr["vn"][k], tr["ve"][k], tr["vd"][k]]))
+    vals.insert(W(0), np.array([tr["wn"][k], tr["we"][k], tr["wd"][k]]))
+    vals.insert(B(0), gtsam.imuBias.ConstantBias())
+    vals.insert(Z(0), 0.0)
+    return vals
+
+
+def test_air_data_factors_are_zero_at_truth(windy_flight):
+    """Turbulent, sheared flight: the factors' physics equals the simulator's."""
+    tr = windy_flight.truth
+    lever = (2.5, 0.3, -0.2)
+    qc = true_impact_pressure(tr, lever)
+    va, vb = vane_angles(tr, VanesConfig(lever_arm=lever, upwash=0.05))
+    for k in range(0, len(tr["t"]), 997):
+        vals = _truth_values(tr, k, windy_flight.frame.alt0)
+        om = (tr["p"][k], tr["q"][k], tr["r"][k])
+        m = PitotMeasurement(qc[k], tr["p_static"][k], tr["temperature"][k], om, lever)
+        assert abs(pitot_factor(X(0), V(0), W(0), m, UNIT1).unwhitenedError(vals)[0]) < 1e-6 * qc[k]
+        e = vane_factor(X(0), V(0), W(0), VaneMeasurement(va[k], om, lever, 0.05), "alpha", UNIT1)
+        assert abs(e.unwhitenedError(vals)[0]) < 1e-10
+        e = vane_factor(X(0), V(0), W(0), VaneMeasurement(vb[k], om, lever, 0.0), "beta", UNIT1)
+        assert abs(e.unwhitenedError(vals)[0]) < 1e-10
+        h = float(pressure_altitude(tr["p_static"][k]))
+        f = baro_factor(X(0), Z(0), tr["p_static"][k], windy_flight.frame.alt0, UNIT1)
+        assert abs(f.unwhitenedError(vals)[0] - (tr["alt"][k] - h)) < 1e-9
+        assert abs(tr["alt"][k] - h) < 1e-3  # pressure altitude = altitude in the simulator's ISA
+
+
+def test_twin_factors_are_zero_at_truth_with_the_true_aircraft(windy_flight):
+    """With the simulator's own aircraft, the twin reproduces the simulated specific force and angular
+    acceleration exactly: the estimator's model and the simulator's are the same equations."""
+    tr = windy_flight.truth
+    model = TwinModel(windy_flight.aircraft)
+    lever = (0.2, 0.0, 0.05)
+    for k in range(0, len(tr["t"]), 499):
+        vals = _truth_values(tr, k, windy_flight.frame.alt0)
+        om = np.array([tr["p"][k], tr["q"][k], tr["r"][k]])
+        omd = np.array([tr["pdot"][k], tr["qdot"][k], tr["rdot"][k]])
+        f_cg = np.array([tr["fx"][k], tr["fy"][k], tr["fz"][k]])
+        f_imu = f_cg + np.cross(omd, lever) + np.cross(om, np.cross(om, lever))
+        s = ImuSample(tuple(f_imu), tuple(om), tuple(omd),
+                      (tr["elevator"][k], tr["aileron"][k], tr["rudder"][k], tr["throttle"][k], tr["flaps"][k]),
+                      tr["rho"][k], lever, tr["alphadot"][k])
+        ef = twin_force_factor(X(0), V(0), W(0), B(0), model, s, UNIT3).unwhitenedError(vals)
+        em = twin_moment_factor(X(0), V(0), W(0), model, s, UNIT3).unwhitenedError(vals)
+        assert np.max(np.abs(ef)) < 1e-8 and np.max(np.abs(em)) < 1e-8
+
+
+def test_a_twin_that_is_off_shows_a_force_error(windy_flight):
+    tr = windy_flight.truth
+    off = TwinModel(windy_flight.aircraft.scaled({"CL.alpha": 1.15, "CL.1": 1.15}))
+    k = 1000
+    vals = _truth_values(tr, k, windy_flight.frame.alt0)
+    s = ImuSample((tr["fx"][k], tr["fy"][k], tr["fz"][k]), (tr["p"][k], tr["q"][k], tr["r"][k]),
+                  (tr["pdot"][k], tr["qdot"][k], tr["rdot"][k]),
+                  (tr["elevator"][k], tr["aileron"][k], tr["rudder"][k], tr["throttle"][k], 0.0), tr["rho"][k])
+    ez = twin_force_factor(X(0), V(0), W(0), B(0), off, s, UNIT3).unwhitenedError(vals)[2]
+    assert ez == pytest.approx(-0.15 * 9.81, rel=0.1)  # 15 % more lift: about 0.15 g more along -z
+
+
+# ------------------------------------------------------------------ safety
+
+def test_wrong_jacobian_shape_raises_not_crashes():
+    def bad(values, jac):
+        return np.zeros(1), [np.zeros(3)] if jac else []  # 1-D Jacobian
+    f = checked_factor(UNIT1, [V(0)], [3], bad)
+    vals = gtsam.Values()
+    vals.insert(V(0), np.zeros(3))
+    with pytest.raises(ValueError, match="Jacobian 0 has shape"):
+        f.linearize(vals)
+
+    def bad_error(values, jac):
+        return np.zeros(2), []
+    f = checked_factor(UNIT1, [V(0)], [3], bad_error)
+    with pytest.raises(ValueError, match="error has shape"):
+        f.unwhitenedError(vals)
+
+
+def test_robust_kernels():
+    for kernel in ("none", "huber", "cauchy", "tukey"):
+        nm = robust([2.0], kernel)
+        assert nm.dim() == 1
+    with pytest.raises(ValueError, match="robust kernel"):
+        robust([1.0], "magic")
+    # a robust factor is down-weighted for a large residual, not for a small one
+    nm = robust([1.0], "huber", 1.345)
+    assert float(nm.weight(nm.unweightedWhiten(np.array([0.5])))) == pytest.approx(1.0)
+    assert float(nm.weight(nm.unweightedWhiten(np.array([10.0])))) == pytest.approx(0.1345, rel=1e-3)

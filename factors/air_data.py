@@ -28,6 +28,11 @@ from dynamics.atmosphere import GAMMA_AIR, R_AIR
 from .custom import checked_factor
 
 
+def cross(a, b) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~40 us a call through its axis handling; this ~2 us)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def skew(a) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
@@ -36,7 +41,7 @@ def air_velocity(R: np.ndarray, v: np.ndarray, w: np.ndarray, omega=None, r=None
     """(v_r (3,), dv_r/dtheta, dv_r/dv, dv_r/dw) at a sensor at lever arm r [m] (body)."""
     Rt = R.T
     u = Rt @ (np.asarray(v, dtype=float) - np.asarray(w, dtype=float))
-    vr = u if r is None else u + np.cross(omega, r)
+    vr = u if r is None else u + cross(omega, r)
     return vr, skew(u), Rt, -Rt
 
 

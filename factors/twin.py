@@ -26,7 +26,7 @@ import numpy as np
 
 from dynamics.aircraft import COEFFICIENTS, Aircraft, regressor_jacobian, regressors
 
-from .air_data import _states, air_velocity, airspeed_angles
+from .air_data import _states, air_velocity, airspeed_angles, cross
 from .custom import checked_factor
 
 _CL, _CD, _CY, _Cl, _Cm, _Cn = (COEFFICIENTS.index(c) for c in ("CL", "CD", "CY", "Cl", "Cm", "Cn"))
@@ -88,7 +88,7 @@ class TwinModel:
         dM = qS * scale[:, None] * dC[[_Cl, _Cm, _Cn]]
         dM[:, 0] += rho * V * self.S * scale * cm
         w = np.asarray(omega, dtype=float)
-        wdot = self.I_inv @ (M - np.cross(w, self.I @ w))
+        wdot = self.I_inv @ (M - cross(w, self.I @ w))
         return wdot, self.I_inv @ dM
 
 
@@ -113,7 +113,7 @@ def force_error(model: TwinModel, R, v, w, acc_bias, s: ImuSample):
     V, alpha, beta, Ja = airspeed_angles(vr)
     f, Jf = model.specific_force(V, alpha, beta, s.omega, s.controls, s.rho)
     om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
-    f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - np.cross(omd, r) - np.cross(om, np.cross(om, r))
+    f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
     A = Jf @ Ja
     return f - f_cg, A @ Jt, A @ Jv, A @ Jw, np.eye(3)
 

@@ -1,0 +1,146 @@
+"""From a flight-log folder to keyframes: the times the graph has states at, and what each keyframe sees.
+
+Keyframes sit on a regular grid (rate, default 10 Hz) on IMU sample times, so the IMU is preintegrated
+exactly between them. A GPS fix is valid at its report time less the receiver's delay (meta.toml); it is
+moved to the nearest keyframe along its own velocity, z_k = z + v_gps (t_k - t_fix): over |t_k - t_fix|
+<= h/2 = 0.05 s the error of that step is 1/2 a dt^2, a few millimetres. Each keyframe averages the
+air-data samples (Pitot, vanes, barometer, TAT, controls) and the IMU over its window
+[t_k - h/2, t_k + h/2) (h = 1/rate): one factor per sensor per keyframe, noise sigma / sqrt(n).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dynamics.earth import LocalFrame
+from sensors.flightlog import FlightLog, FlightLogError
+from sensors.pitot import static_temperature_from_tat
+
+
+@dataclass
+class Keyframe:
+    t: float
+    imu_index: int                      # index of the IMU sample at t
+    gps: dict | None = None             # {"ned": (3,), "vel": (3,)} valid at t
+    pitot: dict = field(default_factory=dict)   # column -> mean qc [Pa]
+    n_pitot: int = 0
+    alpha: float | None = None
+    beta: float | None = None
+    n_vanes: int = 0
+    p: float | None = None              # static pressure [Pa]
+    n_baro: int = 0
+    tat: float | None = None            # [K]
+    mag: np.ndarray | None = None       # body field [nT]
+    n_mag: int = 0
+    f_imu: np.ndarray | None = None     # mean specific force [m/s^2]
+    omega: np.ndarray | None = None     # mean gyro [rad/s]
+    omega_dot: np.ndarray | None = None  # gyro slope [rad/s^2]
+    controls: tuple | None = None       # (de, da, dr, throttle, flaps)
+
+
+def _window_means(t_s, cols, edges):
+    """Mean of each column over each window [edges[k], edges[k+1]) and the sample counts."""
+    idx = np.searchsorted(t_s, edges)
+    counts = np.diff(idx)
+    out = {}
+    for name, v in cols.items():
+        csum = np.concatenate([[0.0], np.cumsum(v)])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[name] = (csum[idx[1:]] - csum[idx[:-1]]) / counts
+    return out, counts
+
+
+def gps_delay(meta: dict) -> float:
+    """The receiver's report delay [s] from meta.toml (0 when the log does not say)."""
+    try:
+        pos = meta["sensors"]["config"]["gps"]["position"]
+        return float(pos.get("delay_samples", 0)) * float(pos["sample_time"])
+    except (KeyError, TypeError, ValueError):
+        return float(meta.get("gps_delay", 0.0))
+
+
+def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None) -> tuple[list[Keyframe], LocalFrame]:
+    """Keyframes over the IMU's time span (or up to t_end) and the log's local frame."""
+    imu = log.stream("imu")
+    gps = log.stream("gps")
+    o = log.meta.get("origin", {})
+    try:
+        frame = LocalFrame(math.radians(o["lat_deg"]), math.radians(o["lon_deg"]), float(o["alt"]))
+    except KeyError:
+        frame = LocalFrame(math.radians(gps["lat"][0]), math.radians(gps["lon"][0]), float(gps["alt"][0]))
+    ti = imu["t"]
+    if len(ti) < 10:
+        raise FlightLogError(f"{log.folder}: the IMU stream has {len(ti)} samples: too short to estimate")
+    dt_imu = float(np.median(np.diff(ti)))
+    h = 1.0 / rate
+    t0, t1 = ti[0], ti[-1] if t_end is None else min(ti[-1], t_end)
+    times = np.arange(t0, t1 + 1e-9, h)
+    delay = gps_delay(log.meta)
+    tg = gps["t"] - delay
+    okg = (tg >= t0 - h / 2) & (tg <= t1 + h / 2)
+    # snap to IMU samples and drop duplicates
+    ii = np.clip(np.searchsorted(ti, times - 0.5 * dt_imu), 0, len(ti) - 1)
+    ii = np.unique(ii)
+    times = ti[ii]
+    edges = np.concatenate([[times[0] - h / 2], 0.5 * (times[1:] + times[:-1]), [times[-1] + h / 2]])
+    # windows are at most h wide, centred on the keyframe
+    lo = np.maximum(edges[:-1], times - h / 2)
+    hi = np.minimum(edges[1:], times + h / 2)
+    win = np.concatenate([lo, [hi[-1]]])
+    kfs = [Keyframe(float(t), int(i)) for t, i in zip(times, ii)]
+
+    def fill(stream, cols, setter):
+        if stream not in log.streams:
+            return
+        s = log.streams[stream]
+        means, counts = _window_means(s["t"], {c: s[c] for c in cols}, win)
+        for k, kf in enumerate(kfs):
+            if counts[k] > 0:
+                setter(kf, {c: float(means[c][k]) for c in cols}, int(counts[k]))
+
+    if "pitot" in log.streams:
+        pcols = [c for c in log.streams["pitot"] if c.startswith("qc")]
+        fill("pitot", pcols, lambda kf, m, n: (kf.pitot.update(m), setattr(kf, "n_pitot", n)))
+    fill("vanes", ["alpha", "beta"], lambda kf, m, n: (setattr(kf, "alpha", m["alpha"]),
+                                                         setattr(kf, "beta", m["beta"]), setattr(kf, "n_vanes", n)))
+    fill("baro", ["p"], lambda kf, m, n: (setattr(kf, "p", m["p"]), setattr(kf, "n_baro", n)))
+    fill("tat", ["tat"], lambda kf, m, n: setattr(kf, "tat", m["tat"]))
+    fill("mag", ["mx", "my", "mz"], lambda kf, m, n: (setattr(kf, "mag", np.array([m["mx"], m["my"], m["mz"]])),
+                                                     setattr(kf, "n_mag", n)))
+    fill("controls", ["elevator", "aileron", "rudder", "throttle", "flaps"],
+         lambda kf, m, n: setattr(kf, "controls", (m["elevator"], m["aileron"], m["rudder"], m["throttle"], m["flaps"])))
+    # IMU means and the gyro slope over each window (least squares, centred)
+    idx = np.searchsorted(ti, win)
+    f = np.column_stack([imu["ax"], imu["ay"], imu["az"]])
+    g = np.column_stack([imu["gx"], imu["gy"], imu["gz"]])
+    for k, kf in enumerate(kfs):
+        a, b = idx[k], max(idx[k + 1], idx[k] + 1)
+        a2, b2 = max(0, a - 2), min(len(ti), b + 2)  # a few samples more for the slope
+        kf.f_imu = f[a:b].mean(axis=0)
+        kf.omega = g[a:b].mean(axis=0)
+        tt = ti[a2:b2] - ti[a2:b2].mean()
+        den = float(tt @ tt)
+        kf.omega_dot = (tt @ (g[a2:b2] - g[a2:b2].mean(axis=0))) / den if den > 0 else np.zeros(3)
+    # GPS at its validity time
+    ned = frame.to_ned(np.radians(gps["lat"]), np.radians(gps["lon"]), gps["alt"])
+    pos = np.column_stack(ned)
+    vel = np.column_stack([gps["vn"], gps["ve"], gps["vd"]])
+    kt = np.array([kf.t for kf in kfs])
+    for j in np.flatnonzero(okg):
+        k = int(np.argmin(np.abs(kt - tg[j])))
+        if kfs[k].gps is None or abs(kt[k] - tg[j]) < abs(kfs[k].gps["dt"]):
+            d = kt[k] - tg[j]
+            kfs[k].gps = {"ned": pos[j] + vel[j] * d, "vel": vel[j], "dt": d}
+    return kfs, frame
+
+
+def static_temperature(kf: Keyframe, recovery: float = 1.0, speed: float | None = None) -> float | None:
+    """Static air temperature [K] from the TAT probe, with Mach from `speed` [m/s] (ISA if no TAT)."""
+    if kf.tat is None:
+        return None
+    if speed is None:
+        return kf.tat
+    a = math.sqrt(1.4 * 287.05287 * kf.tat)
+    return float(static_temperature_from_tat(kf.tat, speed / a, recovery))

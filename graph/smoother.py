@@ -1,0 +1,465 @@
+"""The airtwin estimator: an iSAM2 fixed-lag smoother (online) or a whole-log smoother (batch) over
+IMU preintegration, GPS, magnetometer, barometer, Pitot and vanes, and the digital-twin factors.
+
+States per keyframe k (keys from gtsam.symbol_shorthand): X(k) Pose3 (NED, body FRD), V(k) ground
+velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) barometer bias [m].
+
+Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind (vertical held tighter) and
+barometer bias; GPSFactorArm and a velocity prior at GPS fixes; MagPoseFactorPose3 against the World
+Magnetic Model; the NED barometer factor; and one air-data factor stacking the Pitot probes, the vanes,
+and the twin's force and moment residuals (one Python callback per keyframe: the cost lever of
+gtsam-notes), each row with its own sigma, the air-data rows behind a robust kernel.
+
+Online mode reports each keyframe's estimate right after the update that added it, so what it reports
+for time t uses only data up to t. Batch mode refines the whole log by Gauss-Newton from Python,
+starting from the online pass.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import B, V, W, X, Z
+
+from dynamics.aircraft import Aircraft
+from dynamics.atmosphere import R_AIR
+from dynamics.earth import G0
+from factors.air_data import PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_error, vane_error
+from factors.custom import checked_factor
+from dynamics.atmosphere import pressure_altitude
+from factors.navigation import baro_error
+from factors.twin import ImuSample, TwinModel, force_error, moment_error
+from sensors.flightlog import FlightLog, FlightLogError
+from sensors.magnetometer import decimal_year, wmm_field_ned
+
+from .keyframes import Keyframe, build_keyframes, static_temperature
+
+log = logging.getLogger("airtwin.graph")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Estimator settings; sigmas are 1-sigma, per sample for averaged sensors. SI units, rad."""
+
+    mode: str = "online"                 # online | batch
+    keyframe_rate: float = 10.0          # [Hz]
+    lag: float = 5.0                     # fixed-lag window [s]
+    use_pitot: bool = True
+    use_vanes: bool = True
+    use_twin: bool = True
+    use_moment: bool = True
+    pitot_sigma: float = 15.0            # [Pa] per sample
+    vane_sigma: float = 0.004            # [rad] per sample
+    robust_kernel: str = "huber"         # on the Pitot and vane rows
+    robust_k: float = 1.345              # kernel threshold [sigmas]
+    twin_force_sigma: tuple[float, float, float] = (0.4, 0.3, 0.6)   # [m/s^2] (model error dominates)
+    twin_moment_sigma: tuple[float, float, float] = (1.0, 0.5, 0.5)  # [rad/s^2]
+    gps_pos_sigma: tuple[float, float, float] = (1.5, 1.5, 3.0)      # [m]
+    gps_vel_sigma: tuple[float, float, float] = (0.08, 0.08, 0.15)   # [m/s]
+    mag_sigma: float = 400.0             # [nT] per sample (noise + unmodelled hard iron)
+    baro_sigma: float = 0.3              # [m] per sample
+    baro_bias_rw: float = 0.01           # [m/sqrt(s)]
+    wind_rw_h: float = 0.15              # horizontal wind random walk [m/s/sqrt(s)]
+    wind_rw_v: float = 0.05              # vertical wind random walk [m/s/sqrt(s)]
+    wind_prior_sigma: float = 10.0       # [m/s]
+    accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
+    gyro_noise: float = 0.002            # [rad/s] per sample
+    accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
+    gyro_bias_rw: float = 2e-5           # [rad/s/sqrt(s)]
+    relinearize_threshold: float = 0.05  # iSAM2: relinearize a variable when its update exceeds this
+    relinearize_skip: int = 1            # iSAM2: check for relinearization every n-th update
+    batch_iterations: int = 4
+    covariance: bool = True              # compute 1-sigma outputs (costs time)
+
+    def __post_init__(self):
+        if self.mode not in ("online", "batch"):
+            raise ValueError(f"mode must be online or batch, got {self.mode!r}")
+        if not 1.0 <= self.keyframe_rate <= 50.0:
+            raise ValueError("keyframe_rate must be within 1..50 Hz")
+        if self.lag <= 0:
+            raise ValueError("lag must be positive")
+
+
+OUTPUT_COLUMNS = ("t", "tas", "tas_sigma", "alpha", "alpha_sigma", "beta", "beta_sigma", "wn", "we", "wd",
+                  "wn_sigma", "we_sigma", "wd_sigma", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw",
+                  "pn", "pe", "pd", "ba_x", "ba_y", "ba_z", "bg_x", "bg_y", "bg_z", "baro_bias")
+
+
+@dataclass
+class Estimate:
+    columns: dict[str, np.ndarray]
+    info: dict = field(default_factory=dict)
+
+
+def _triad(b1, b2, r1, r2) -> np.ndarray:
+    """Rotation R (body -> NED) with R b1 = r1 exactly and R b2 as close to r2 as it can."""
+    def frame(a, c):
+        t1 = a / np.linalg.norm(a)
+        t2 = np.cross(a, c)
+        t2 /= np.linalg.norm(t2)
+        return np.column_stack([t1, t2, np.cross(t1, t2)])
+    return frame(r1, r2) @ frame(b1, b2).T
+
+
+class Estimator:
+    def __init__(self, flight_log: FlightLog, aircraft: Aircraft, cfg: EstimatorConfig = EstimatorConfig(),
+                 t_end: float | None = None):
+        self.log, self.cfg = flight_log, cfg
+        self.twin = TwinModel(aircraft)
+        self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end)
+        meta = flight_log.meta
+        sens = meta.get("sensors", {})
+        arms = sens.get("lever_arms", {})
+        self.arm = {k: np.asarray(arms.get(k, (0.0, 0.0, 0.0)), dtype=float) for k in ("imu", "gps", "pitot", "vanes")}
+        try:
+            self.upwash = float(sens["config"]["vanes"]["upwash"])
+            self.sidewash = float(sens["config"]["vanes"]["sidewash"])
+            self.recovery = float(sens["config"]["tat"]["recovery"])
+        except (KeyError, TypeError):
+            self.upwash = self.sidewash = 0.0
+            self.recovery = 1.0
+        imu = flight_log.stream("imu")
+        self.imu_t = imu["t"]
+        self.imu_f = np.column_stack([imu["ax"], imu["ay"], imu["az"]])
+        self.imu_g = np.column_stack([imu["gx"], imu["gy"], imu["gz"]])
+        dt = float(np.median(np.diff(self.imu_t)))
+        p = gtsam.PreintegrationCombinedParams.MakeSharedD(G0)
+        p.setAccelerometerCovariance(np.eye(3) * cfg.accel_noise ** 2 * dt)
+        p.setGyroscopeCovariance(np.eye(3) * cfg.gyro_noise ** 2 * dt)
+        p.setIntegrationCovariance(np.eye(3) * 1e-8)
+        p.setBiasAccCovariance(np.eye(3) * cfg.accel_bias_rw ** 2)
+        p.setBiasOmegaCovariance(np.eye(3) * cfg.gyro_bias_rw ** 2)
+        self.pim_params = p
+        o = meta.get("origin", {})
+        year = decimal_year(o.get("date", "2026-01-01T00:00:00Z"))
+        m = wmm_field_ned(math.degrees(self.frame.lat0), math.degrees(self.frame.lon0), self.frame.alt0, year)
+        self.mag_scale = float(np.linalg.norm(m))
+        self.mag_dir = m / self.mag_scale
+        self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
+
+    # ------------------------------------------------------------ factors of one keyframe
+
+    def _air_rows(self, kf: Keyframe, speed_hint: float):
+        """The parts of the stacked air-data factor at this keyframe: list of (kind, payload, sigmas)."""
+        cfg, parts = self.cfg, []
+        T = static_temperature(kf, self.recovery, speed_hint)
+        p = kf.p
+        omega = kf.omega  # bias enters at second order through the lever arms; ignored
+        if cfg.use_pitot and kf.pitot and p is not None and T is not None:
+            for col, qc in kf.pitot.items():
+                m = PitotMeasurement(qc, p, T, tuple(omega), tuple(self.arm["pitot"]))
+                parts.append(("pitot", m, [cfg.pitot_sigma / math.sqrt(kf.n_pitot)]))
+        if cfg.use_vanes and kf.alpha is not None:
+            s = cfg.vane_sigma / math.sqrt(kf.n_vanes)
+            parts.append(("alpha", VaneMeasurement(kf.alpha, tuple(omega), tuple(self.arm["vanes"]), self.upwash), [s]))
+            parts.append(("beta", VaneMeasurement(kf.beta, tuple(omega), tuple(self.arm["vanes"]), self.sidewash), [s]))
+        if cfg.use_twin and kf.controls is not None and p is not None and T is not None:
+            s = ImuSample(tuple(kf.f_imu), tuple(omega), tuple(kf.omega_dot), kf.controls, p / (R_AIR * T),
+                          tuple(self.arm["imu"]))
+            parts.append(("force", s, list(cfg.twin_force_sigma)))
+            if cfg.use_moment:
+                parts.append(("moment", s, list(cfg.twin_moment_sigma)))
+        return parts
+
+    def _air_factor(self, k: int, parts):
+        """One factor for all of keyframe k's per-keyframe measurements (rows stacked, own sigmas)."""
+        kx, kv, kw, kb, kz = X(k), V(k), W(k), B(k), Z(k)
+        alt0 = self.frame.alt0
+        sig = np.concatenate([s for _, _, s in parts])
+        robust_rows = [i for i, (kind, _, s) in enumerate(parts) if kind in ("pitot", "alpha", "beta")]
+        base = gtsam.noiseModel.Diagonal.Sigmas(sig)
+        if self.cfg.robust_kernel != "none" and robust_rows:
+            from factors.air_data import ROBUST
+            est = ROBUST[self.cfg.robust_kernel].Create(self.cfg.robust_k,
+                                                        gtsam.noiseModel.mEstimator.Base.ReweightScheme.Scalar)
+            noise = gtsam.noiseModel.Robust.Create(est, base)
+        else:
+            noise = base
+        twin = self.twin
+
+        def fn(values, jac):
+            pose = values.atPose3(kx)
+            R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)
+            ba = values.atConstantBias(kb).accelerometer()
+            es, Hx, Hv, Hw, Hb, Hz = [], [], [], [], [], []
+            for kind, m, _ in parts:
+                if kind == "baro":
+                    e, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
+                    es.append(e); Hx.append(Jx); Hv.append(np.zeros((1, 3))); Hw.append(np.zeros((1, 3)))
+                    Hb.append(np.zeros((1, 3))); Hz.append(Jz)
+                    continue
+                if kind == "pitot":
+                    e, Jt, Jv, Jw = pitot_error(R, v, w, m)
+                    Jb = None
+                elif kind in ("alpha", "beta"):
+                    e, Jt, Jv, Jw = vane_error(R, v, w, m, kind)
+                    Jb = None
+                elif kind == "force":
+                    e, Jt, Jv, Jw, Jb = force_error(twin, R, v, w, ba, m)
+                else:
+                    e, Jt, Jv, Jw = moment_error(twin, R, v, w, m)
+                    Jb = None
+                es.append(e); Hx.append(np.hstack([Jt, np.zeros((len(e), 3))])); Hv.append(Jv); Hw.append(Jw)
+                Hb.append(np.zeros((len(e), 3)) if Jb is None else Jb)
+                Hz.append(np.zeros((len(e), 1)))
+            e = np.concatenate(es)
+            if not jac:
+                return e, []
+            n = len(e)
+            return e, [np.vstack(Hx), np.vstack(Hv), np.vstack(Hw), np.hstack([np.vstack(Hb), np.zeros((n, 3))]),
+                       np.vstack(Hz)]
+        return checked_factor(noise, [kx, kv, kw, kb, kz], [6, 3, 3, 6, 1], fn)
+
+    def _pim(self, i0: int, i1: int, bias) -> gtsam.PreintegratedCombinedMeasurements:
+        pim = gtsam.PreintegratedCombinedMeasurements(self.pim_params, bias)
+        t = self.imu_t
+        for i in range(i0, i1):
+            pim.integrateMeasurement(self.imu_f[i], self.imu_g[i], t[i + 1] - t[i])
+        return pim
+
+    def _sensor_factors(self, k: int, kf: Keyframe, graph: gtsam.NonlinearFactorGraph, speed_hint: float):
+        cfg = self.cfg
+        if kf.gps is not None:
+            graph.add(gtsam.GPSFactorArm(X(k), kf.gps["ned"], self.arm["gps"],
+                                         gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_pos_sigma))))
+            graph.add(gtsam.PriorFactorVector(V(k), kf.gps["vel"],
+                                              gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_vel_sigma))))
+        if kf.mag is not None:
+            graph.add(gtsam.MagPoseFactorPose3(X(k), kf.mag, self.mag_scale, self.mag_dir, np.zeros(3),
+                                               gtsam.noiseModel.Isotropic.Sigma(3, cfg.mag_sigma / math.sqrt(kf.n_mag))))
+        parts = self._air_rows(kf, speed_hint)
+        if kf.p is not None:
+            parts.append(("baro", float(pressure_altitude(kf.p)), [cfg.baro_sigma / math.sqrt(kf.n_baro)]))
+        if parts:
+            graph.add(self._air_factor(k, parts))
+
+    def _between_factors(self, k: int, dt: float, graph, pim):
+        cfg = self.cfg
+        graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
+        s = math.sqrt(max(dt, 1e-3))
+        graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
+        graph.add(gtsam.BetweenFactorDouble(Z(k - 1), Z(k), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, cfg.baro_bias_rw * s)))
+
+    def _initial_state(self):
+        """Pose from the first GPS fix, accelerometer (down) and magnetometer (TRIAD); wind 0."""
+        kf0 = self.kfs[0]
+        first_gps = next((kf for kf in self.kfs if kf.gps is not None), None)
+        if first_gps is None:
+            raise FlightLogError(f"{self.log.folder}: no GPS fix in the log: the estimator needs one to start")
+        mag = next((kf.mag for kf in self.kfs if kf.mag is not None), None)
+        if mag is None:
+            raise FlightLogError(f"{self.log.folder}: no magnetometer stream: heading cannot be initialised")
+        R = _triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
+        pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
+        vel = first_gps.gps["vel"]
+        z0 = 0.0
+        if kf0.p is not None:
+            from dynamics.atmosphere import pressure_altitude
+            z0 = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
+        return gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0
+
+    def _priors(self, pose, vel, bias, wind, z0, graph):
+        graph.add(gtsam.PriorFactorPose3(X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([0.05, 0.05, 0.1, 3.0, 3.0, 5.0]))))
+        graph.add(gtsam.PriorFactorVector(V(0), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.5)))
+        graph.add(gtsam.PriorFactorConstantBias(B(0), bias, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([0.1, 0.1, 0.1, 0.005, 0.005, 0.005]))))
+        graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([1.0, 1.0, 0.1]) * self.cfg.wind_prior_sigma)))
+        graph.add(gtsam.PriorFactorDouble(Z(0), z0, gtsam.noiseModel.Isotropic.Sigma(1, 10.0)))
+
+    # ------------------------------------------------------------ running
+
+    def run(self, progress=None) -> Estimate:
+        t0 = time.perf_counter()
+        est, factors, values = self._online(progress)
+        self.counters["online_seconds"] = time.perf_counter() - t0
+        if self.cfg.mode == "batch":
+            t1 = time.perf_counter()
+            est = self._batch(factors, values, est)
+            self.counters["batch_seconds"] = time.perf_counter() - t1
+        est.info.update(self.counters)
+        return est
+
+    def _new_smoother(self):
+        params = gtsam.ISAM2Params()
+        params.setFactorization("QR")
+        params.setRelinearizeThreshold(self.cfg.relinearize_threshold)
+        params.relinearizeSkip = self.cfg.relinearize_skip
+        params.findUnusedFactorSlots = True
+        return gtsam.IncrementalFixedLagSmoother(self.cfg.lag, params)
+
+    def _online(self, progress):
+        cfg, kfs = self.cfg, self.kfs
+        smoother = self._new_smoother()
+        pose, vel, bias, wind, z0 = self._initial_state()
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        self._priors(pose, vel, bias, wind, z0, graph)
+        speed = float(np.linalg.norm(vel))
+        self._sensor_factors(0, kfs[0], graph, speed)
+        for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind)):
+            values.insert(key, val)
+        values.insert(Z(0), z0)
+        all_factors = [graph]
+        all_values = gtsam.Values(values)
+        stamps = {X(0): kfs[0].t, V(0): kfs[0].t, B(0): kfs[0].t, W(0): kfs[0].t, Z(0): kfs[0].t}
+        rows = []
+        state = (pose, vel, bias, wind, z0)
+        smoother = self._update(smoother, graph, values, stamps, 0, state)
+        state = self._read(smoother, 0, state)
+        rows.append(self._output_row(smoother, 0, kfs[0], state))
+        every = max(1, len(kfs) // 100)
+        for k in range(1, len(kfs)):
+            kf, prev = kfs[k], kfs[k - 1]
+            pose, vel, bias, wind, z = state
+            pim = self._pim(prev.imu_index, kf.imu_index, bias)
+            nav = pim.predict(gtsam.NavState(pose, vel), bias)
+            graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+            self._between_factors(k, kf.t - prev.t, graph, pim)
+            speed = float(np.linalg.norm(vel - wind))
+            self._sensor_factors(k, kf, graph, speed)
+            values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
+            values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z)
+            all_factors.append(graph)
+            all_values.insert(values)
+            stamps = {key: kf.t for key in (X(k), V(k), B(k), W(k), Z(k))}
+            smoother = self._update(smoother, graph, values, stamps, k, state)
+            state = self._read(smoother, k, state)
+            rows.append(self._output_row(smoother, k, kf, state))
+            if progress is not None and k % every == 0:
+                progress(k, len(kfs))
+        if progress is not None:
+            progress(len(kfs), len(kfs))
+        return self._to_estimate(rows), all_factors, all_values
+
+    def _update(self, smoother, graph, values, stamps, k, state):
+        """smoother.update; on a numerical failure count it, restart a smoother from the last good state
+        (priors at keyframe k-1) and add keyframe k to it. Returns the smoother in use."""
+        ts = gtsam.FixedLagSmootherKeyTimestampMap()
+        for key, t in stamps.items():
+            ts.insert((key, t))
+        try:
+            smoother.update(graph, values, ts)
+            return smoother
+        except RuntimeError as exc:  # indeterminant system, diverging solve
+            self.counters["numerical_failures"] += 1
+            log.warning("keyframe %d (t = %.2f s): %s; restarting the smoother from the last good state",
+                        k, self.kfs[k].t, str(exc).splitlines()[0])
+            if k == 0:
+                raise
+        self.counters["restarts"] += 1
+        smoother = self._new_smoother()
+        pose, vel, bias, wind, z = state
+        g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        j = k - 1
+        g0.add(gtsam.PriorFactorPose3(X(j), pose, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([0.02, 0.02, 0.05, 2.0, 2.0, 3.0]))))
+        g0.add(gtsam.PriorFactorVector(V(j), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.3)))
+        g0.add(gtsam.PriorFactorConstantBias(B(j), bias, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([0.05, 0.05, 0.05, 0.002, 0.002, 0.002]))))
+        g0.add(gtsam.PriorFactorVector(W(j), wind, gtsam.noiseModel.Isotropic.Sigma(3, 3.0)))
+        g0.add(gtsam.PriorFactorDouble(Z(j), z, gtsam.noiseModel.Isotropic.Sigma(1, 3.0)))
+        for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind)):
+            v0.insert(key, val)
+        v0.insert(Z(j), z)
+        g0.push_back(graph)
+        v0.insert(values)
+        ts = gtsam.FixedLagSmootherKeyTimestampMap()
+        for key in (X(j), V(j), B(j), W(j), Z(j)):
+            ts.insert((key, self.kfs[j].t))
+        for key, t in stamps.items():
+            ts.insert((key, t))
+        smoother.update(g0, v0, ts)
+        return smoother
+
+    def _read(self, smoother, k, state):
+        return (smoother.calculateEstimatePose3(X(k)), smoother.calculateEstimateVector(V(k)),
+                smoother.calculateEstimateConstantBias(B(k)), smoother.calculateEstimateVector(W(k)),
+                smoother.calculateEstimateDouble(Z(k)))
+
+    def _output_row(self, smoother, k, kf, state, cov=None):
+        pose, vel, bias, wind, z = state
+        R = pose.rotation().matrix()
+        vr, Jt, Jv, Jw = air_velocity(R, vel, wind)
+        tas, alpha, beta, Ja = airspeed_angles(vr)
+        sig = np.full(6, np.nan)
+        if self.cfg.covariance:
+            try:
+                if cov is None:
+                    jm = smoother.getISAM2().jointMarginalCovariance([X(k), V(k), W(k)])
+                    cov = jm.fullMatrix()
+                J = np.zeros((3, 12))
+                J[:, 0:3] = Ja @ Jt
+                J[:, 6:9] = Ja @ Jv
+                J[:, 9:12] = Ja @ Jw
+                sig[:3] = np.sqrt(np.maximum(np.diag(J @ cov @ J.T), 0.0))
+                sig[3:] = np.sqrt(np.maximum(np.diag(cov[9:12, 9:12]), 0.0))
+            except (RuntimeError, IndexError, ValueError):
+                pass
+        ypr = pose.rotation().ypr()
+        t = pose.translation()
+        lat, lon, alt = self.frame.to_geodetic(t[0], t[1], t[2])
+        ba, bg = bias.accelerometer(), bias.gyroscope()
+        return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
+                math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],
+                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z)
+
+    def _to_estimate(self, rows) -> Estimate:
+        arr = np.array(rows, dtype=float)
+        return Estimate({c: arr[:, i] for i, c in enumerate(OUTPUT_COLUMNS)})
+
+    def _batch(self, factors, values, online: Estimate) -> Estimate:
+        graph = gtsam.NonlinearFactorGraph()
+        for g in factors:
+            graph.push_back(g)
+        # start from the online (filtered) estimates
+        init = gtsam.Values()
+        col = online.columns
+        for k in range(len(self.kfs)):
+            R = gtsam.Rot3.Ypr(col["yaw"][k], col["pitch"][k], col["roll"][k])
+            init.insert(X(k), gtsam.Pose3(R, np.array([col["pn"][k], col["pe"][k], col["pd"][k]])))
+            init.insert(V(k), np.array([col["vn"][k], col["ve"][k], col["vd"][k]]))
+            init.insert(B(k), gtsam.imuBias.ConstantBias(np.array([col["ba_x"][k], col["ba_y"][k], col["ba_z"][k]]),
+                                                         np.array([col["bg_x"][k], col["bg_y"][k], col["bg_z"][k]])))
+            init.insert(W(k), np.array([col["wn"][k], col["we"][k], col["wd"][k]]))
+            init.insert(Z(k), float(col["baro_bias"][k]))
+        vals = init
+        err = graph.error(vals)
+        lin = None
+        for it in range(self.cfg.batch_iterations):
+            lin = graph.linearize(vals)
+            delta = lin.optimize()
+            step = 1.0
+            while step > 1e-3:
+                trial = vals.retract(delta.scale(step)) if step != 1.0 else vals.retract(delta)
+                e2 = graph.error(trial)
+                if e2 <= err:
+                    break
+                step *= 0.5
+            if step <= 1e-3:
+                break
+            vals, improved = trial, err - e2
+            err = e2
+            if improved < 1e-6 * max(err, 1.0):
+                break
+        self.counters["batch_error"] = float(err)
+        rows = []
+        marg = None
+        if self.cfg.covariance:
+            try:
+                marg = gtsam.Marginals(graph.linearize(vals), vals)
+            except (RuntimeError, TypeError) as exc:
+                log.warning("batch marginals failed: %s", exc)
+        for k, kf in enumerate(self.kfs):
+            state = (vals.atPose3(X(k)), vals.atVector(V(k)), vals.atConstantBias(B(k)), vals.atVector(W(k)),
+                     vals.atDouble(Z(k)))
+            cov = None
+            if marg is not None:
+                cov = marg.jointMarginalCovariance([X(k), V(k), W(k)]).fullMatrix()
+            rows.append(self._output_row(None, k, kf, state, cov if cov is not None else np.full((12, 12), np.nan)))
+        return self._to_estimate(rows)

@@ -20,13 +20,12 @@ from sensors.flightlog import FlightLogError
 SCENARIO_SECTIONS = ("sensors", "faults")  # scenario tables the sensors layer owns
 
 
-def _measure(flight, preset, fault_specs):
+def _measure(flight, preset, suite, faults):
     """Sensor streams for a flight (None when preset is 'none')."""
-    from sensors.suite import measure_flight, scenario_sensors
+    from sensors.suite import measure_flight
 
     if preset == "none":
         return None
-    suite, faults = scenario_sensors(flight.scenario, preset, tuple(fault_specs or ()))
     return measure_flight(flight, suite, faults, seed=flight.scenario.seed)
 
 
@@ -46,9 +45,11 @@ def _progress_bar(desc: str, enabled: bool):
     return update, bar.close
 
 
-def _run_simulation(scenario_name, seed=None, duration=None, progress=True):
+def _run_simulation(scenario_name, seed=None, duration=None, progress=True, preset=None, fault_specs=()):
+    """(flight, suite, faults): the sensor tables and faults are checked before the flight is flown."""
     from dynamics.scenario import load_scenario
     from dynamics.simulate import simulate
+    from sensors.suite import scenario_sensors
 
     sc = load_scenario(scenario_name, extra_sections=SCENARIO_SECTIONS)
     if seed is not None:
@@ -58,9 +59,10 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True):
             raise ConfigError("--duration", "", f"must be a positive number of seconds, got {duration}")
         sc = dataclasses.replace(sc, duration=duration,
                                  plan=tuple(s for s in sc.plan if s.t <= duration))
+    suite, faults = scenario_sensors(sc, None if preset == "none" else preset, tuple(fault_specs or ()))
     update, close = _progress_bar(f"simulating {sc.name}", progress)
     try:
-        return simulate(sc, progress=update)
+        return simulate(sc, progress=update), suite, faults
     finally:
         close()
 
@@ -87,8 +89,9 @@ def cmd_simulate(args) -> int:
     from airtwin.plots import plot_flight, plot_sensors
     from sensors.flightlog import write_flight
 
-    flight = _run_simulation(args.scenario, args.seed, args.duration, progress=not args.quiet)
-    data = _measure(flight, args.sensors, args.fault)
+    flight, suite, faults = _run_simulation(args.scenario, args.seed, args.duration, not args.quiet,
+                                            args.sensors, args.fault)
+    data = _measure(flight, args.sensors, suite, faults)
     out = write_flight(args.output, flight, data)
     written = ["truth.csv", "meta.toml"]
     if data is not None:
@@ -115,8 +118,9 @@ def cmd_demo(args) -> int:
 
     print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, its instruments, and a Pitot")
     print("that ices over (ram port and drain blocked) at the start of the climb")
-    flight = _run_simulation("paper-200s", progress=not args.quiet)
-    data = _measure(flight, "realistic", ["pitot:trapped@120"])
+    flight, suite, faults = _run_simulation("paper-200s", progress=not args.quiet, preset="realistic",
+                                            fault_specs=["pitot:trapped@120"])
+    data = _measure(flight, "realistic", suite, faults)
     out = write_flight(Path(args.output), flight, data, command="demo")
     png = plot_flight(flight, out / "flight.png",
                       title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, "
@@ -204,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate a scenario and write a flight-log folder")
     s.add_argument("--scenario", required=True, help="built-in scenario name or a scenario .toml file")
-    s.add_argument("--seed", type=int, help="random seed (turbulence, later the sensors)")
+    s.add_argument("--seed", type=int, help="random seed (turbulence and sensors)")
     s.add_argument("--duration", type=float, help="override the scenario's duration [s]")
     s.add_argument("-o", "--output", required=True, help="output folder")
     s.add_argument("--sensors", choices=("paper", "realistic", "none"), default=None,

@@ -118,7 +118,9 @@ def plot_sensors(flight, data, path: str | Path, title: str | None = None) -> Pa
         ax.plot(m["t"], m["mx"], lw=0.5, label="m_x"); ax.plot(m["t"], m["my"], lw=0.5, label="m_y")
     ax.set_ylabel("nT"); ax.set_title("magnetometer (body)"); ax.set_xlabel("time [s]")
     for ax in axes.flat:
-        shade(ax); ax.grid(alpha=0.3); ax.legend(fontsize=7, loc="best")
+        shade(ax); ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
     faults = ", ".join(f"{f.sensor}:{f.kind}@{f.t_start:g}" for f in data.faults) or "none"
     fig.suptitle(title or f"{flight.scenario.name}: sensors ({data.suite.preset}), faults: {faults} (shaded)",
                  fontsize=12)

@@ -77,7 +77,11 @@ def _convert(tp: Any, value: Any, source: str, where: str) -> Any:
                 return _convert(arg, value, source, where)
             except ConfigError as exc:
                 errors.append(exc)
-        raise errors[-1]
+        if len(errors) == 1:
+            raise errors[0]
+        kinds = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
+        names = [kinds.get(a, "a list" if get_origin(a) in (tuple, list) else _typename(a)) for a in args]
+        raise ConfigError(source, where, f"expected {' or '.join(names)}, got {value!r}")
     if origin is typing.Literal:
         if value not in get_args(tp):
             allowed = ", ".join(repr(a) for a in get_args(tp))

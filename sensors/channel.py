@@ -10,8 +10,9 @@
   truth steps;
 - delay: the sample taken at t_{k - delay_samples} is reported at t_k (GPS: one sample).
 
-Departure from the paper: its white noise passes through the lag; here it is added at the output, so
-that noise_std is what the instrument's output shows. Everything is numpy over the whole flight.
+Departures from the paper: its white noise and bias pass through the lag; here both are added at the
+output, so that noise_std is what the instrument's output shows (for the slowly varying bias the lag
+makes no difference). Everything is numpy over the whole flight.
 """
 from __future__ import annotations
 

@@ -81,6 +81,13 @@ class Fault:
             raise ValueError("magnitude and vector must be finite numbers")
         if self.tau is not None and not self.tau > 0:
             raise ValueError("tau must be positive")
+        uses = {"magnitude": self.kind in ("bias", "ramp", "partial", "erratic", "scale"),
+                "tau": self.kind in ("drain_open", "partial", "intermittent"),
+                "vector": self.kind == "disturbance"}
+        given = {"magnitude": self.magnitude is not None, "tau": self.tau is not None, "vector": any(self.vector)}
+        unused = [k for k in uses if given[k] and not uses[k]]
+        if unused:
+            raise ValueError(f"a {self.kind} fault takes no {' or '.join(unused)}")
 
     @property
     def value(self) -> float:
@@ -101,11 +108,11 @@ class Fault:
     def parameters(self) -> str:
         out = []
         if self.magnitude is not None:
-            out.append(f"magnitude={self.magnitude:g}")
+            out.append(f"magnitude={self.magnitude!r}")
         if self.tau is not None:
-            out.append(f"tau={self.tau:g}")
+            out.append(f"tau={self.tau!r}")
         if any(self.vector):
-            out.append("vector=" + "/".join(f"{v:g}" for v in self.vector))
+            out.append("vector=" + "/".join(repr(float(v)) for v in self.vector))
         return ";".join(out)
 
 

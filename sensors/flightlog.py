@@ -207,15 +207,24 @@ def _check_units(path: Path, stream: str, cols: dict[str, np.ndarray]) -> None:
             k = int(np.argmax(bad))
             raise FlightLogError(f"{path}: column {name}: {v[k]:g} is outside [{lo:g}, {hi:g}] {unit} "
                                  f"(wrong unit? this column is in {unit})")
-    if stream == "imu" and {"ax", "ay", "az"} <= cols.keys() and len(cols["ax"]) > 10:
+    n = len(cols["t"])
+    if stream == "imu" and {"ax", "ay", "az"} <= cols.keys() and n > 10:
         g = np.median(np.sqrt(cols["ax"] ** 2 + cols["ay"] ** 2 + cols["az"] ** 2))
-        if not 2.0 < g < 50.0:
+        if not 5.0 < g < 20.0:
             raise FlightLogError(f"{path}: columns ax, ay, az: median specific force {g:.3g} is not about "
-                                 "9.8 m/s^2 (wrong unit? this stream is in m/s^2)")
-    if stream == "mag" and {"mx", "my", "mz"} <= cols.keys() and len(cols["mx"]) > 10:
+                                 "9.8 m/s^2 (wrong unit? this stream is in m/s^2; g x 9.80665, ft/s^2 x 0.3048)")
+    if stream == "imu" and {"gx", "gy", "gz"} <= cols.keys() and n > 10:
+        rms = np.sqrt(np.mean(cols["gx"] ** 2 + cols["gy"] ** 2 + cols["gz"] ** 2))
+        if rms > 3.0:
+            raise FlightLogError(f"{path}: columns gx, gy, gz: rms rate {rms:.3g} rad/s is not plausible for a "
+                                 "flight (wrong unit? this stream is in rad/s, not deg/s)")
+    if stream == "vanes" and "alpha" in cols and n > 10 and np.median(np.abs(cols["alpha"])) > 0.35:
+        raise FlightLogError(f"{path}: column alpha: median |alpha| {np.median(np.abs(cols['alpha'])):.3g} is "
+                             "more than 20 deg (wrong unit? this column is in rad)")
+    if stream == "mag" and {"mx", "my", "mz"} <= cols.keys() and n > 10:
         b = np.median(np.sqrt(cols["mx"] ** 2 + cols["my"] ** 2 + cols["mz"] ** 2))
         if not 5.0e3 < b < 1.0e5:
-            raise FlightLogError(f"{path}: columns mx, my, mz: median field {b:.3g} is not 20000-70000 nT "
+            raise FlightLogError(f"{path}: columns mx, my, mz: median field {b:.3g} is not within 5000-100000 nT "
                                  "(wrong unit? gauss x 1e5 = nT, uT x 1e3 = nT)")
 
 
@@ -303,13 +312,15 @@ def read_faults(folder: str | Path) -> list:
         parts = line.split(",")
         if len(parts) != len(FAULT_COLUMNS):
             raise FlightLogError(f"{path}: row {i}: {len(parts)} fields, expected {len(FAULT_COLUMNS)}")
-        kw = {}
-        for item in filter(None, parts[4].split(";")):
-            k, _, v = item.partition("=")
-            kw[k] = tuple(float(x) for x in v.split("/")) if k == "vector" else float(v)
         try:
+            kw = {}
+            for item in filter(None, parts[4].split(";")):
+                k, _, v = item.partition("=")
+                if k not in ("magnitude", "tau", "vector"):
+                    raise ValueError(f"unknown parameter {k!r}")
+                kw[k] = tuple(float(x) for x in v.split("/")) if k == "vector" else float(v)
             out.append(Fault(parts[0], parts[1], float(parts[2]), float(parts[3]) if parts[3] else None, **kw))
-        except ValueError as exc:
+        except (ValueError, TypeError) as exc:
             raise FlightLogError(f"{path}: row {i}: {exc}") from None
     return out
 
@@ -323,6 +334,8 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    for name in (*STREAM_UNITS, "faults"):  # a previous run's streams must not mix with this one's
+        (folder / f"{name}.csv").unlink(missing_ok=True)
     truth = quantize("truth", {k: flight.truth[k] for k in TRUTH_COLUMNS})
     write_stream(folder, "truth", truth)
     sc, fr = flight.scenario, flight.frame
@@ -346,7 +359,7 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
             write_stream(folder, name, cols)
             tt = cols["t"]
             streams[name] = {"file": f"{name}.csv", "rows": len(tt),
-                             "rate": float(1.0 / (tt[1] - tt[0])) if len(tt) > 1 else 0.0,
+                             "rate": float(1.0 / np.median(np.diff(tt))) if len(tt) > 1 else 0.0,
                              "columns": list(cols), "units": [units(name, c) for c in cols]}
         write_faults(folder, sensors.faults)
         meta["sensors"] = {"preset": suite.preset, "seed": sensors.seed,
@@ -389,6 +402,12 @@ def read_log(folder: str | Path, streams: tuple[str, ...] | None = None) -> Flig
         required = tuple(c for c in (STREAM_UNITS.get(n) or {"t": "s"}) if not (n == "pitot" and c == "qc"))
         reports[n] = StreamReport()
         out[n] = read_stream(folder, n, required, reports[n])
+        if n == "gps" and "origin" in meta and len(out[n]["t"]):
+            d = max(abs(np.median(out[n]["lat"]) - float(meta["origin"].get("lat_deg", np.median(out[n]["lat"])))),
+                    abs(np.median(out[n]["lon"]) - float(meta["origin"].get("lon_deg", np.median(out[n]["lon"])))))
+            if d > 2.0:
+                raise FlightLogError(f"{folder / 'gps.csv'}: columns lat, lon: the fixes are {d:.1f} deg from the "
+                                     "log's origin in meta.toml (wrong unit? these columns are in degrees)")
         if n == "pitot" and not any(c == "qc" or c.startswith("qc_") for c in out[n]):
             raise FlightLogError(f"{folder / 'pitot.csv'}: row 1: needs a qc or qc_1 ... qc_n column")
     return FlightLog(folder, meta, out, read_faults(folder), reports)

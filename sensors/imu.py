@@ -22,6 +22,8 @@ class ImuConfig:
 
     def __post_init__(self):
         self.accel.check_axes(3, "accel"), self.gyro.check_axes(3, "gyro")
+        if self.accel.sample_time != self.gyro.sample_time or self.accel.delay_samples != self.gyro.delay_samples:
+            raise ValueError("accel and gyro must share sample_time and delay_samples (one imu.csv)")
 
 
 def specific_force_at(truth: dict, r) -> np.ndarray:

@@ -17,9 +17,9 @@ import numpy as np
 from dynamics.config import ConfigError, build, load_toml, resolve_file
 
 from .barometer import BarometerConfig
-from .channel import measure
+from .channel import decimation, measure
 from .controls import CONTROL_COLUMNS, ControlsConfig
-from .faults import Fault, apply_signal_faults, static_line, total_line
+from .faults import Fault, apply_signal_faults, family, static_line, total_line
 from .flightlog import quantize
 from .gps import GpsConfig, measure_gps
 from .imu import ImuConfig, measure_imu
@@ -51,6 +51,14 @@ class SensorSuite:
         if bad:
             raise ValueError(f"streams: unknown {', '.join(bad)} (known: {', '.join(STREAMS)})")
 
+    def channels(self):
+        """(label, ChannelConfig) of every channel, for checks."""
+        return [("imu.accel", self.imu.accel), ("imu.gyro", self.imu.gyro), ("gps.position", self.gps.position),
+                ("gps.velocity", self.gps.velocity), ("magnetometer.channel", self.magnetometer.channel),
+                ("barometer.channel", self.barometer.channel), ("pitot.channel", self.pitot.channel),
+                ("vanes.alpha", self.vanes.alpha), ("vanes.beta", self.vanes.beta), ("tat.channel", self.tat.channel),
+                ("controls.channel", self.controls.channel)]
+
 
 def _merge(base: dict, over: dict) -> dict:
     out = copy.deepcopy(base)
@@ -81,20 +89,39 @@ def scenario_sensors(scenario, preset: str | None = None, fault_specs: tuple[str
     table = dict(scenario.extra.get("sensors", {}))
     if preset is not None:
         table["preset"] = preset
-    suite = load_suite(table.pop("preset", "realistic"), table, src)
-    faults = []
+    name = table.pop("preset", "realistic")
+    if scenario.source and isinstance(name, str) and name.endswith(".toml") and not Path(name).is_absolute():
+        name = str(Path(scenario.source).parent / name)  # a relative preset file is beside the scenario
+    suite = load_suite(name, table, src)
+    for label, ch in suite.channels():
+        try:
+            decimation(scenario.dt, ch.sample_time)
+        except ValueError as exc:
+            raise ConfigError(src, f"sensors.{label}.sample_time", str(exc)) from None
+    faults, where = [], []
     for i, ft in enumerate(scenario.extra.get("faults", [])):
         if not isinstance(ft, dict):
             raise ConfigError(src, f"faults[{i}]", "expected a table ([[faults]])")
-        faults.append(build(Fault, ft, src, f"faults[{i}]"))
+        f = build(Fault, ft, src, f"faults[{i}]")
+        if f.t_start <= scenario.duration:  # faults after a shortened flight (--duration) are dropped
+            faults.append(f)
+            where.append((src, f"faults[{i}]"))
     for spec in fault_specs:
         try:
             faults.append(parse_fault(spec))
         except ValueError as exc:
             raise ConfigError("--fault", "", str(exc)) from None
-    for i, f in enumerate(faults):
-        if f.t_start > scenario.duration:
-            raise ConfigError(src, f"faults[{i}]", f"starts at {f.t_start} s, after the flight ends")
+        where.append(("--fault", spec))
+        if faults[-1].t_start > scenario.duration:
+            raise ConfigError("--fault", spec, f"starts at {faults[-1].t_start:g} s, after the flight ends "
+                              f"({scenario.duration:g} s)")
+    for f, (s_, w_) in zip(faults, where):
+        stream = {"pitot": "pitot", "static": "baro", "alpha_vane": "vanes", "beta_vane": "vanes", "gps": "gps",
+                  "mag": "mag"}[family(f.sensor)]
+        if stream not in suite.streams and not (f.sensor == "static" and "pitot" in suite.streams):
+            raise ConfigError(s_, w_, f"{f.sensor} fault, but the {stream} stream is switched off")
+        if f.sensor.startswith("pitot_") and int(f.sensor[6:]) > suite.pitot.count:
+            raise ConfigError(s_, w_, f"the suite has {suite.pitot.count} Pitot probe(s)")
     return suite, faults
 
 
@@ -127,9 +154,10 @@ def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: i
     if "gps" in want:
         cols, err = measure_gps(tr, flight.frame, suite.gps, rngs["gps"])
         keep = np.ones(len(cols["t"]), bool)
+        delay = suite.gps.position.delay_samples * suite.gps.position.sample_time
         for f in faults:
             if f.sensor == "gps":
-                keep &= ~f.active(cols["t"])
+                keep &= ~f.active(cols["t"] - delay)  # no fix is measured during the outage
         out["gps"] = {k: v[keep] for k, v in cols.items()}
         errors["gps_position_bias"] = err["position_bias"][keep]
     if "mag" in want:

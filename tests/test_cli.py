@@ -130,7 +130,7 @@ def test_simulate_with_sensors_and_faults_round_trip_and_determinism(tmp_path, c
         for c, v in cols.items():
             assert np.array_equal(log.streams[name][c], v), (name, c)
     gps_t = log.streams["gps"]["t"]
-    assert not np.any((gps_t >= 12) & (gps_t < 14))
+    assert not np.any((gps_t - 0.25 >= 12) & (gps_t - 0.25 < 14))  # no fix measured in the outage (delay 0.25 s)
     meta = read_meta(tmp_path / "a")
     assert meta["sensors"]["preset"] == "realistic" and meta["faults"]["count"] == 2
     assert set(meta["streams"]) >= {"truth", "imu", "gps", "pitot"}
@@ -174,3 +174,29 @@ def test_scenario_sensors_and_faults_tables(tmp_path):
     assert main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o2")]) == 2
     p.write_text('name = "s"\n[[faults]]\nsensor = "pitot"\nkind = "trapped"\nstart = 4.0\n')
     assert main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o3")]) == 2
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--sensors", "none", "--fault", "garbage"], "expected SENSOR:KIND@T_START"),
+    (["--fault", "pitot:trapped@10:magnitude=5"], "takes no magnitude"),
+    (["--duration", "5", "--fault", "pitot:trapped@100"], "--fault: pitot:trapped@100: starts at 100 s"),
+])
+def test_fault_checks_with_and_without_sensors(tmp_path, capsys, args, expect):
+    rc = main(["simulate", "--scenario", "paper-200s", "--duration", "10", *args, "--no-plots", "-q", "-o", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and expect in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("body, expect", [
+    ('dt = 0.004\nduration = 2.0\n', "sensors.imu.accel.sample_time"),
+    ('duration = 2.0\n[sensors.imu.gyro]\ndelay_samples = 1\n', "share sample_time and delay"),
+    ('duration = 2.0\n[sensors]\nstreams = ["imu", "gps", "mag"]\n[[faults]]\nsensor = "pitot"\nkind = "trapped"\n'
+     't_start = 1.0\n', "pitot stream is switched off"),
+    ('duration = 2.0\n[sensors.imu.accel]\nnoise_std = "big"\n', "expected a number or a list"),
+])
+def test_sensor_table_problems_are_caught_before_flying(tmp_path, capsys, body, expect):
+    p = tmp_path / "s.toml"
+    p.write_text('name = "s"\n' + body)
+    rc = main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and expect in err and "s.toml" in err and "Traceback" not in err

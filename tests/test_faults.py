@@ -262,10 +262,11 @@ def test_gps_outage_removes_fixes(paper_flight):
     suite = load_suite("paper", {"streams": ["gps"]})
     full = measure_flight(paper_flight, suite, seed=2).streams["gps"]
     g = _run(paper_flight, ["gps:outage@50-80"], suite, seed=2).streams["gps"]
-    assert not np.any(_window(g["t"], 50, 80))
+    delay = 0.25  # the paper's receiver reports each fix one 0.25 s sample late
+    assert not np.any(_window(g["t"] - delay, 50, 80))      # no fix was measured during the outage
     assert len(full["t"]) - len(g["t"]) == 120              # 30 s at 4 Hz
-    assert np.any(_window(g["t"], 49, 50)) and np.any(_window(g["t"], 80, 81))
-    keep = ~_window(full["t"], 50, 80)
+    assert np.any(_window(g["t"] - delay, 49, 50)) and np.any(_window(g["t"] - delay, 80, 81))
+    keep = ~_window(full["t"] - delay, 50, 80)
     for c in full:
         np.testing.assert_array_equal(g[c], full[c][keep])
 

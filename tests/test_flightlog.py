@@ -106,3 +106,44 @@ def test_faults_csv_round_trip(tmp_path):
     (tmp_path / "faults.csv").write_text("sensor,kind,t_start,t_end,parameters\npitot,melted,1.0,,\n")
     with pytest.raises(FlightLogError, match="row 2: .*unknown fault kind 'melted'"):
         read_faults(tmp_path)
+
+
+def test_unit_heuristics(tmp_path):
+    n = 50
+    (tmp_path / "imu.csv").write_text("t,ax,ay,az,gx,gy,gz\n" + "".join(
+        f"{k * 0.01:.2f},0,0,-9.81,5.0,-4.0,3.0\n" for k in range(n)))  # deg/s
+    with pytest.raises(FlightLogError, match="not deg/s"):
+        read_stream(tmp_path, "imu")
+    (tmp_path / "imu.csv").write_text("t,ax,ay,az,gx,gy,gz\n" + "".join(
+        f"{k * 0.01:.2f},0,0,-32.2,0,0,0\n" for k in range(n)))  # ft/s^2
+    with pytest.raises(FlightLogError, match="ft/s"):
+        read_stream(tmp_path, "imu")
+    (tmp_path / "vanes.csv").write_text("t,alpha,beta\n" + "".join(f"{k * 0.02:.2f},0.9,0.0\n" for k in range(n)))
+    with pytest.raises(FlightLogError, match="more than 20 deg"):
+        read_stream(tmp_path, "vanes")
+
+
+def test_gps_in_radians_is_caught_against_the_origin(tmp_path):
+    write_meta(tmp_path, {"origin": {"lat_deg": -37.9, "lon_deg": 144.75, "alt": 500.0}})
+    (tmp_path / "gps.csv").write_text("t,lat,lon,alt,vn,ve,vd\n" + "".join(
+        f"{k * 0.25:.2f},-0.6615,2.5264,500,50,0,0\n" for k in range(10)))
+    with pytest.raises(FlightLogError, match="deg from the log's origin"):
+        read_log(tmp_path)
+
+
+def test_a_new_run_replaces_the_old_streams(tmp_path):
+    from airtwin.cli import main
+    assert main(["simulate", "--scenario", "paper-200s", "--duration", "4", "-o", str(tmp_path), "-q", "--no-plots"]) == 0
+    assert (tmp_path / "imu.csv").exists()
+    assert main(["simulate", "--scenario", "paper-200s", "--duration", "2", "--sensors", "none", "-o", str(tmp_path),
+                 "-q", "--no-plots"]) == 0
+    assert set(read_log(tmp_path).streams) == {"truth"}
+
+
+def test_faults_csv_parameters_are_exact(tmp_path):
+    f = Fault("pitot", "bias", 10.0, magnitude=3.14159265358979)
+    write_faults(tmp_path, [f])
+    assert read_faults(tmp_path)[0].magnitude == 3.14159265358979
+    (tmp_path / "faults.csv").write_text("sensor,kind,t_start,t_end,parameters\npitot,bias,1.0,,foo=2\n")
+    with pytest.raises(FlightLogError, match="unknown parameter 'foo'"):
+        read_faults(tmp_path)

@@ -144,6 +144,82 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=False, no_twin=False,
+                  progress=True, t_end=None):
+    """Read a flight-log folder and run the estimator; returns (log, estimate, config)."""
+    from dynamics.aircraft import load_aircraft
+    from dynamics.config import build, load_toml
+    from graph.smoother import Estimator, EstimatorConfig
+    from sensors.flightlog import read_log
+
+    log = read_log(logdir)
+    if not any(k in log.streams for k in ("imu",)):
+        raise FlightLogError(f"{logdir}: no imu.csv: the estimator needs the IMU (write sensors with "
+                             "airtwin simulate --sensors ..., or convert a log)")
+    name = aircraft or log.meta.get("aircraft", {}).get("name")
+    if not name:
+        raise ConfigError(str(logdir), "aircraft", "the log does not name its aircraft: give --aircraft")
+    ac = load_aircraft(name)
+    data = load_toml(config) if config else {}
+    if mode:
+        data["mode"] = mode
+    if no_air_data:
+        data["use_pitot"] = data["use_vanes"] = False
+    if no_twin:
+        data["use_twin"] = False
+    cfg = build(EstimatorConfig, data, Path(config).name if config else "estimator settings")
+    est = Estimator(log, ac, cfg, t_end=t_end)
+    update, close = _progress_bar(f"estimating ({cfg.mode})", progress)
+    try:
+        out = est.run(progress=update)
+    finally:
+        close()
+    return log, out, cfg
+
+
+def cmd_estimate(args) -> int:
+    import time as _time
+
+    from airtwin.metrics import estimate_metrics
+    from airtwin.plots import plot_estimate
+    from sensors.flightlog import write_stream
+
+    t0 = _time.perf_counter()
+    log, est, cfg = run_estimator(args.logdir, args.aircraft, args.config, args.mode, args.no_air_data,
+                                  args.no_twin, not args.quiet)
+    wall = _time.perf_counter() - t0
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    write_stream(out, "estimate", est.columns, allow_nan=True)
+    c = est.columns
+    span = float(c["t"][-1] - c["t"][0])
+    summary = {"mode": cfg.mode, "keyframes": len(c["t"]), "flight_seconds": span, "wall_seconds": wall,
+               "real_time_factor": span / wall if wall > 0 else None, **est.info}
+    truth = log.streams.get("truth")
+    written = ["estimate.csv"]
+    if truth is not None:
+        m = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
+        summary["metrics"] = m
+        written.append("metrics.json")
+    (out / "metrics.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    if not args.no_plots:
+        plot_estimate(c, truth, out / "estimate.png",
+                      title=f"airtwin {cfg.mode} estimate of {Path(args.logdir).name}"
+                            + (" (no air data)" if args.no_air_data else "") + (" (no twin)" if args.no_twin else ""))
+        written.append("estimate.png")
+    print(f"estimated {span:.0f} s ({len(c['t'])} keyframes, {cfg.mode}) in {wall:.1f} s: "
+          f"{span / max(wall, 1e-9):.1f}x real time; numerical failures {est.info.get('numerical_failures', 0)}")
+    if truth is not None:
+        m = summary["metrics"]
+        print(f"  against truth from {m['t_from']:.0f} s: TAS RMSE {m['tas_rmse']:.3f} m/s, alpha {m['alpha_rmse_deg']:.3f} deg, "
+              f"beta {m['beta_rmse_deg']:.3f} deg, wind n/e/d {m['wn_rmse']:.2f}/{m['we_rmse']:.2f}/{m['wd_rmse']:.2f} m/s")
+        if "tas_inside_2sigma" in m:
+            print(f"  inside 2 sigma: TAS {m['tas_inside_2sigma'] * 100:.0f} %, alpha {m['alpha_inside_2sigma'] * 100:.0f} %, "
+                  f"beta {m['beta_inside_2sigma'] * 100:.0f} %")
+    print(f"wrote {out}/: " + ", ".join(written))
+    return 0
+
+
 def cmd_trim(args) -> int:
     from dynamics.aircraft import load_aircraft
     from dynamics.atmosphere import Atmosphere
@@ -232,6 +308,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="full 6-DOF model, or Nelson's simplifications (thrust independent of speed, Zq = 0)")
     t.add_argument("--json", action="store_true", help="print JSON")
     t.set_defaults(func=cmd_trim)
+
+    e = sub.add_parser("estimate", help="estimate airspeed, alpha, beta and wind from a flight-log folder")
+    e.add_argument("logdir", help="flight-log folder (docs/flight-log.md)")
+    e.add_argument("-o", "--output", required=True, help="output folder")
+    e.add_argument("--mode", choices=("online", "batch"), help="online fixed-lag smoother (default) or batch")
+    e.add_argument("--aircraft", help="the digital twin: aircraft name or .toml (default: the log's aircraft)")
+    e.add_argument("--config", help="estimator settings TOML (graph.smoother.EstimatorConfig fields)")
+    e.add_argument("--no-air-data", action="store_true", help="do not fuse the Pitot and vanes")
+    e.add_argument("--no-twin", action="store_true", help="do not use the digital-twin factors (kinematics only)")
+    e.add_argument("--no-plots", action="store_true", help="do not write estimate.png")
+    e.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=cmd_estimate)
 
     ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")
     ls.set_defaults(func=cmd_list)

@@ -51,3 +51,39 @@ def autopilot_tracking(flight, capture_deg: float = 0.5) -> dict:
     out["turn_overshoot_pct_max"] = max((x["overshoot_pct"] for x in turns), default=0.0)
     out["climb_overshoot_pct_max"] = max((x["overshoot_pct"] for x in climbs), default=0.0)
     return out
+
+
+def _rmse(x):
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x ** 2))) if len(x) else float("nan")
+
+
+def estimate_errors(est: dict, truth: dict) -> dict:
+    """Estimate minus truth at the keyframes (truth sampled at the keyframe times), SI units and rad."""
+    k = np.clip(np.searchsorted(truth["t"], est["t"] - 1e-9), 0, len(truth["t"]) - 1)
+    err = {}
+    for c in ("tas", "alpha", "beta", "wn", "we", "wd", "vn", "ve", "vd"):
+        err[c] = est[c] - truth[c][k]
+    for c in ("roll", "pitch", "yaw"):
+        err[c] = _wrap(est[c] - truth[c][k])
+    err["alt"] = est["alt"] - truth["alt"][k]
+    return err
+
+
+def estimate_metrics(est: dict, truth: dict, t_from: float = 0.0, t_to: float | None = None) -> dict:
+    """RMSE per quantity and 2-sigma coverage over t_from <= t <= t_to (angles reported in deg)."""
+    err = estimate_errors(est, truth)
+    t = est["t"]
+    sel = (t >= t_from) & (t <= (t[-1] if t_to is None else t_to))
+    out = {"t_from": float(t_from), "t_to": float(t[sel][-1]) if sel.any() else None, "keyframes": int(sel.sum())}
+    deg = {"alpha", "beta", "roll", "pitch", "yaw"}
+    for c, e in err.items():
+        r = _rmse(e[sel])
+        out[f"{c}_rmse" + ("_deg" if c in deg else "")] = math.degrees(r) if c in deg else r
+    for c in ("tas", "alpha", "beta", "wn", "we", "wd"):
+        s = est.get(f"{c}_sigma")
+        if s is not None and np.isfinite(s[sel]).any():
+            ok = np.isfinite(s[sel])
+            out[f"{c}_inside_2sigma"] = float(np.mean(np.abs(err[c][sel][ok]) <= 2 * s[sel][ok]))
+    return out

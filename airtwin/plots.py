@@ -128,3 +128,43 @@ def plot_sensors(flight, data, path: str | Path, title: str | None = None) -> Pa
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = "", events=()) -> Path:
+    """TAS, alpha, beta and wind: estimate with its 1-sigma band, truth when known, and the errors."""
+    t = est["t"]
+    rows = [("tas", "TAS", "m/s", 1.0), ("alpha", "alpha", "deg", 180 / np.pi), ("beta", "beta", "deg", 180 / np.pi),
+            ("wn", "wind north", "m/s", 1.0), ("we", "wind east", "m/s", 1.0), ("wd", "wind down", "m/s", 1.0)]
+    fig, axes = plt.subplots(len(rows), 2 if truth is not None else 1, figsize=(14, 13), constrained_layout=True,
+                             sharex=True, squeeze=False)
+    if truth is not None:
+        k = np.clip(np.searchsorted(truth["t"], t - 1e-9), 0, len(truth["t"]) - 1)
+    for i, (c, name, unit, s) in enumerate(rows):
+        ax = axes[i, 0]
+        sig = est.get(f"{c}_sigma")
+        if sig is not None:
+            ax.fill_between(t, (est[c] - sig) * s, (est[c] + sig) * s, color="tab:blue", alpha=0.25, lw=0,
+                            label="1 sigma")
+        ax.plot(t, est[c] * s, color="tab:blue", lw=1.0, label="airtwin")
+        if truth is not None:
+            ax.plot(truth["t"], truth[c] * s, "k", lw=0.7, alpha=0.8, label="truth")
+            e = (est[c] - truth[c][k]) * s
+            a2 = axes[i, 1]
+            if sig is not None:
+                a2.fill_between(t, -2 * sig * s, 2 * sig * s, color="tab:orange", alpha=0.2, lw=0, label="+-2 sigma")
+            a2.plot(t, e, color="tab:red", lw=0.8, label="error")
+            a2.axhline(0, color="0.5", lw=0.5)
+            a2.set_ylabel(unit); a2.set_title(f"{name} error", fontsize=10); a2.grid(alpha=0.3)
+            a2.legend(fontsize=7, loc="upper right")
+        ax.set_ylabel(unit); ax.set_title(name, fontsize=10); ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+        for tt, label in events:
+            for a in axes[i]:
+                a.axvline(tt, color="tab:purple", ls="--", lw=0.8)
+    for a in axes[-1]:
+        a.set_xlabel("time [s]")
+    fig.suptitle(title or "airtwin estimate", fontsize=12)
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

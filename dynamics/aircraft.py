@@ -186,6 +186,17 @@ class Aircraft:
             aero.setdefault(coef, {}).update(terms)
         return dataclasses.replace(self, aero=aero)
 
+    def perturbed(self, seed: int, low: float = 0.10, high: float = 0.20, mass_error: float = 0.03) -> "Aircraft":
+        """A deliberately imperfect twin: every aero term off by a seeded random fraction in [low, high]
+        of either sign, the mass off by mass_error of a random sign."""
+        rng = np.random.default_rng(seed)
+        factors = {}
+        for c in COEFFICIENTS:
+            for r in REGRESSORS:
+                if self.coefficient(c, r) != 0.0:
+                    factors[f"{c}.{r}"] = 1.0 + rng.choice([-1.0, 1.0]) * rng.uniform(low, high)
+        return self.scaled(factors, 1.0 + rng.choice([-1.0, 1.0]) * mass_error)
+
     def scaled(self, factors: dict[str, float], mass_factor: float = 1.0) -> "Aircraft":
         """A copy with each aero term multiplied by factors['coef.regressor'] and the mass by mass_factor
         (used to build deliberately imperfect digital twins). Inertias are left as they are."""

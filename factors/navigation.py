@@ -6,8 +6,9 @@ NED barometric factor (keys X pose, Z barometer bias, a double) [m]:
 
 GTSAM's BarometricFactor assumes z up, so its sign is wrong in NED (gtsam-notes); this one is written for
 NED. GPS position: gtsam.GPSFactorArm (error t + R L - z, z in the local NED frame); GPS velocity: a
-PriorFactorVector on the velocity key; magnetometer: gtsam.MagPoseFactorPose3; random walks of wind and
-biases: BetweenFactorVector / BetweenFactorDouble / CombinedImuFactor's bias model.
+PriorFactorVector on the velocity key; magnetometer with a hard-iron bias state (mag_error; GTSAM's
+MagPoseFactorPose3 takes the bias as a constant); random walks of wind and biases: BetweenFactorVector /
+BetweenFactorDouble / CombinedImuFactor's bias model.
 """
 from __future__ import annotations
 
@@ -37,3 +38,12 @@ def baro_factor(kx: int, kz: int, p_meas: float, alt0: float, noise) -> gtsam.Cu
         e, Jx, Jz = baro_error(values.atPose3(kx), values.atDouble(kz), h, alt0)
         return e, ([Jx, Jz] if jac else [])
     return checked_factor(noise, [kx, kz], [6, 1], fn)
+
+
+def mag_error(R: np.ndarray, hard_iron: np.ndarray, m_meas: np.ndarray, m_ned: np.ndarray):
+    """e = R^T m_ned + h - m_meas [nT] (3,) and its Jacobians wrt dtheta (3x3) and h (3x3).
+
+    With the hard-iron bias h a state, the magnetometer no longer pins roll and pitch to a biased field."""
+    u = R.T @ m_ned
+    from .air_data import skew
+    return u + hard_iron - m_meas, skew(u), np.eye(3)

@@ -2,7 +2,9 @@
 IMU preintegration, GPS, magnetometer, barometer, Pitot and vanes, and the digital-twin factors.
 
 States per keyframe k (keys from gtsam.symbol_shorthand): X(k) Pose3 (NED, body FRD), V(k) ground
-velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) barometer bias [m].
+velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) barometer bias [m], M(k)
+magnetometer hard-iron bias, body, as a fraction of the field strength (so that iSAM2's relinearisation
+threshold means the same for it as for the other states; reported in nT).
 
 Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind (vertical held tighter) and
 barometer bias; GPSFactorArm and a velocity prior at GPS fixes; MagPoseFactorPose3 against the World
@@ -23,7 +25,7 @@ from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
-from gtsam.symbol_shorthand import B, V, W, X, Z
+from gtsam.symbol_shorthand import B, M, V, W, X, Z
 
 from dynamics.aircraft import Aircraft
 from dynamics.atmosphere import R_AIR
@@ -31,7 +33,7 @@ from dynamics.earth import G0
 from factors.air_data import PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_error, vane_error
 from factors.custom import checked_factor
 from dynamics.atmosphere import pressure_altitude
-from factors.navigation import baro_error
+from factors.navigation import baro_error, mag_error
 from factors.twin import ImuSample, TwinModel, force_error, moment_error
 from sensors.flightlog import FlightLog, FlightLogError
 from sensors.magnetometer import decimal_year, wmm_field_ned
@@ -60,7 +62,9 @@ class EstimatorConfig:
     twin_moment_sigma: tuple[float, float, float] = (1.0, 0.5, 0.5)  # [rad/s^2]
     gps_pos_sigma: tuple[float, float, float] = (1.5, 1.5, 3.0)      # [m]
     gps_vel_sigma: tuple[float, float, float] = (0.08, 0.08, 0.15)   # [m/s]
-    mag_sigma: float = 400.0             # [nT] per sample (noise + unmodelled hard iron)
+    mag_sigma: float = 200.0             # [nT] per sample
+    hard_iron_prior: float = 300.0       # [nT] residual after calibration (the hard-iron bias is estimated)
+    hard_iron_rw: float = 1.0            # [nT/sqrt(s)]
     baro_sigma: float = 0.3              # [m] per sample
     baro_bias_rw: float = 0.01           # [m/sqrt(s)]
     wind_rw_h: float = 0.15              # horizontal wind random walk [m/s/sqrt(s)]
@@ -86,7 +90,7 @@ class EstimatorConfig:
 
 OUTPUT_COLUMNS = ("t", "tas", "tas_sigma", "alpha", "alpha_sigma", "beta", "beta_sigma", "wn", "we", "wd",
                   "wn_sigma", "we_sigma", "wd_sigma", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw",
-                  "pn", "pe", "pd", "ba_x", "ba_y", "ba_z", "bg_x", "bg_y", "bg_z", "baro_bias")
+                  "pn", "pe", "pd", "ba_x", "ba_y", "ba_z", "bg_x", "bg_y", "bg_z", "baro_bias", "hx", "hy", "hz")
 
 
 @dataclass
@@ -140,6 +144,14 @@ class Estimator:
         self.mag_scale = float(np.linalg.norm(m))
         self.mag_dir = m / self.mag_scale
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
+        self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane); default True
+
+    def set_fused(self, sensor: str, fused: bool) -> None:
+        """Fuse a sensor's measurements from the next keyframe on, or stop (the fault monitor's switch)."""
+        self.fused[sensor] = bool(fused)
+
+    def is_fused(self, sensor: str) -> bool:
+        return self.fused.get(sensor, True)
 
     # ------------------------------------------------------------ factors of one keyframe
 
@@ -151,12 +163,18 @@ class Estimator:
         omega = kf.omega  # bias enters at second order through the lever arms; ignored
         if cfg.use_pitot and kf.pitot and p is not None and T is not None:
             for col, qc in kf.pitot.items():
+                if not self.is_fused("pitot_1" if col == "qc" else "pitot_" + col[3:]):
+                    continue
                 m = PitotMeasurement(qc, p, T, tuple(omega), tuple(self.arm["pitot"]))
                 parts.append(("pitot", m, [cfg.pitot_sigma / math.sqrt(kf.n_pitot)]))
         if cfg.use_vanes and kf.alpha is not None:
             s = cfg.vane_sigma / math.sqrt(kf.n_vanes)
-            parts.append(("alpha", VaneMeasurement(kf.alpha, tuple(omega), tuple(self.arm["vanes"]), self.upwash), [s]))
-            parts.append(("beta", VaneMeasurement(kf.beta, tuple(omega), tuple(self.arm["vanes"]), self.sidewash), [s]))
+            if self.is_fused("alpha_vane"):
+                parts.append(("alpha", VaneMeasurement(kf.alpha, tuple(omega), tuple(self.arm["vanes"]),
+                                                       self.upwash), [s]))
+            if self.is_fused("beta_vane"):
+                parts.append(("beta", VaneMeasurement(kf.beta, tuple(omega), tuple(self.arm["vanes"]),
+                                                      self.sidewash), [s]))
         if cfg.use_twin and kf.controls is not None and p is not None and T is not None:
             s = ImuSample(tuple(kf.f_imu), tuple(omega), tuple(kf.omega_dot), kf.controls, p / (R_AIR * T),
                           tuple(self.arm["imu"]))
@@ -167,10 +185,12 @@ class Estimator:
 
     def _air_factor(self, k: int, parts):
         """One factor for all of keyframe k's per-keyframe measurements (rows stacked, own sigmas)."""
-        kx, kv, kw, kb, kz = X(k), V(k), W(k), B(k), Z(k)
+        kx, kv, kw, kb, kz, km = X(k), V(k), W(k), B(k), Z(k), M(k)
         alt0 = self.frame.alt0
+        m_ned = self.mag_scale * self.mag_dir
+        mag_scale = self.mag_scale
         sig = np.concatenate([s for _, _, s in parts])
-        robust_rows = [i for i, (kind, _, s) in enumerate(parts) if kind in ("pitot", "alpha", "beta")]
+        robust_rows = [kind for kind, _, _ in parts if kind in ("pitot", "alpha", "beta")]
         base = gtsam.noiseModel.Diagonal.Sigmas(sig)
         if self.cfg.robust_kernel != "none" and robust_rows:
             from factors.air_data import ROBUST
@@ -185,12 +205,19 @@ class Estimator:
             pose = values.atPose3(kx)
             R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)
             ba = values.atConstantBias(kb).accelerometer()
-            es, Hx, Hv, Hw, Hb, Hz = [], [], [], [], [], []
+            es, Hx, Hv, Hw, Hb, Hz, Hm = [], [], [], [], [], [], []
             for kind, m, _ in parts:
                 if kind == "baro":
                     e, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
                     es.append(e); Hx.append(Jx); Hv.append(np.zeros((1, 3))); Hw.append(np.zeros((1, 3)))
-                    Hb.append(np.zeros((1, 3))); Hz.append(Jz)
+                    Hb.append(np.zeros((1, 3))); Hz.append(Jz); Hm.append(np.zeros((1, 3)))
+                    continue
+                if kind == "mag":
+                    e, Jt, Jh = mag_error(R, mag_scale * values.atVector(km), m, m_ned)
+                    Jh = Jh * mag_scale
+                    es.append(e); Hx.append(np.hstack([Jt, np.zeros((3, 3))])); Hv.append(np.zeros((3, 3)))
+                    Hw.append(np.zeros((3, 3))); Hb.append(np.zeros((3, 3))); Hz.append(np.zeros((3, 1)))
+                    Hm.append(Jh)
                     continue
                 if kind == "pitot":
                     e, Jt, Jv, Jw = pitot_error(R, v, w, m)
@@ -205,14 +232,14 @@ class Estimator:
                     Jb = None
                 es.append(e); Hx.append(np.hstack([Jt, np.zeros((len(e), 3))])); Hv.append(Jv); Hw.append(Jw)
                 Hb.append(np.zeros((len(e), 3)) if Jb is None else Jb)
-                Hz.append(np.zeros((len(e), 1)))
+                Hz.append(np.zeros((len(e), 1))); Hm.append(np.zeros((len(e), 3)))
             e = np.concatenate(es)
             if not jac:
                 return e, []
             n = len(e)
             return e, [np.vstack(Hx), np.vstack(Hv), np.vstack(Hw), np.hstack([np.vstack(Hb), np.zeros((n, 3))]),
-                       np.vstack(Hz)]
-        return checked_factor(noise, [kx, kv, kw, kb, kz], [6, 3, 3, 6, 1], fn)
+                       np.vstack(Hz), np.vstack(Hm)]
+        return checked_factor(noise, [kx, kv, kw, kb, kz, km], [6, 3, 3, 6, 1, 3], fn)
 
     def _pim(self, i0: int, i1: int, bias) -> gtsam.PreintegratedCombinedMeasurements:
         pim = gtsam.PreintegratedCombinedMeasurements(self.pim_params, bias)
@@ -228,10 +255,9 @@ class Estimator:
                                          gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_pos_sigma))))
             graph.add(gtsam.PriorFactorVector(V(k), kf.gps["vel"],
                                               gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_vel_sigma))))
-        if kf.mag is not None:
-            graph.add(gtsam.MagPoseFactorPose3(X(k), kf.mag, self.mag_scale, self.mag_dir, np.zeros(3),
-                                               gtsam.noiseModel.Isotropic.Sigma(3, cfg.mag_sigma / math.sqrt(kf.n_mag))))
         parts = self._air_rows(kf, speed_hint)
+        if kf.mag is not None:
+            parts.append(("mag", kf.mag, [cfg.mag_sigma / math.sqrt(kf.n_mag)] * 3))
         if kf.p is not None:
             parts.append(("baro", float(pressure_altitude(kf.p)), [cfg.baro_sigma / math.sqrt(kf.n_baro)]))
         if parts:
@@ -244,6 +270,8 @@ class Estimator:
         graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
         graph.add(gtsam.BetweenFactorDouble(Z(k - 1), Z(k), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, cfg.baro_bias_rw * s)))
+        graph.add(gtsam.BetweenFactorVector(M(k - 1), M(k), np.zeros(3),
+                                            gtsam.noiseModel.Isotropic.Sigma(3, cfg.hard_iron_rw * s / self.mag_scale)))
 
     def _initial_state(self):
         """Pose from the first GPS fix, accelerometer (down) and magnetometer (TRIAD); wind 0."""
@@ -261,9 +289,9 @@ class Estimator:
         if kf0.p is not None:
             from dynamics.atmosphere import pressure_altitude
             z0 = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
-        return gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0
+        return gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0, np.zeros(3)
 
-    def _priors(self, pose, vel, bias, wind, z0, graph):
+    def _priors(self, pose, vel, bias, wind, z0, h0, graph):
         graph.add(gtsam.PriorFactorPose3(X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([0.05, 0.05, 0.1, 3.0, 3.0, 5.0]))))
         graph.add(gtsam.PriorFactorVector(V(0), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.5)))
@@ -272,6 +300,8 @@ class Estimator:
         graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([1.0, 1.0, 0.1]) * self.cfg.wind_prior_sigma)))
         graph.add(gtsam.PriorFactorDouble(Z(0), z0, gtsam.noiseModel.Isotropic.Sigma(1, 10.0)))
+        graph.add(gtsam.PriorFactorVector(M(0), h0, gtsam.noiseModel.Isotropic.Sigma(
+            3, self.cfg.hard_iron_prior / self.mag_scale)))
 
     # ------------------------------------------------------------ running
 
@@ -297,26 +327,26 @@ class Estimator:
     def _online(self, progress):
         cfg, kfs = self.cfg, self.kfs
         smoother = self._new_smoother()
-        pose, vel, bias, wind, z0 = self._initial_state()
+        pose, vel, bias, wind, z0, h0 = self._initial_state()
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        self._priors(pose, vel, bias, wind, z0, graph)
+        self._priors(pose, vel, bias, wind, z0, h0, graph)
         speed = float(np.linalg.norm(vel))
         self._sensor_factors(0, kfs[0], graph, speed)
-        for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind)):
+        for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind), (M(0), h0)):
             values.insert(key, val)
         values.insert(Z(0), z0)
         all_factors = [graph]
         all_values = gtsam.Values(values)
-        stamps = {X(0): kfs[0].t, V(0): kfs[0].t, B(0): kfs[0].t, W(0): kfs[0].t, Z(0): kfs[0].t}
+        stamps = {key: kfs[0].t for key in self._keys(0)}
         rows = []
-        state = (pose, vel, bias, wind, z0)
+        state = (pose, vel, bias, wind, z0, h0)
         smoother = self._update(smoother, graph, values, stamps, 0, state)
         state = self._read(smoother, 0, state)
         rows.append(self._output_row(smoother, 0, kfs[0], state))
         every = max(1, len(kfs) // 100)
         for k in range(1, len(kfs)):
             kf, prev = kfs[k], kfs[k - 1]
-            pose, vel, bias, wind, z = state
+            pose, vel, bias, wind, z, h = state
             pim = self._pim(prev.imu_index, kf.imu_index, bias)
             nav = pim.predict(gtsam.NavState(pose, vel), bias)
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -324,10 +354,10 @@ class Estimator:
             speed = float(np.linalg.norm(vel - wind))
             self._sensor_factors(k, kf, graph, speed)
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
-            values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z)
+            values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
             all_factors.append(graph)
             all_values.insert(values)
-            stamps = {key: kf.t for key in (X(k), V(k), B(k), W(k), Z(k))}
+            stamps = {key: kf.t for key in self._keys(k)}
             smoother = self._update(smoother, graph, values, stamps, k, state)
             state = self._read(smoother, k, state)
             rows.append(self._output_row(smoother, k, kf, state))
@@ -336,6 +366,10 @@ class Estimator:
         if progress is not None:
             progress(len(kfs), len(kfs))
         return self._to_estimate(rows), all_factors, all_values
+
+    @staticmethod
+    def _keys(k):
+        return (X(k), V(k), B(k), W(k), Z(k), M(k))
 
     def _update(self, smoother, graph, values, stamps, k, state):
         """smoother.update; on a numerical failure count it, restart a smoother from the last good state
@@ -354,7 +388,7 @@ class Estimator:
                 raise
         self.counters["restarts"] += 1
         smoother = self._new_smoother()
-        pose, vel, bias, wind, z = state
+        pose, vel, bias, wind, z, h = state
         g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()
         j = k - 1
         g0.add(gtsam.PriorFactorPose3(X(j), pose, gtsam.noiseModel.Diagonal.Sigmas(
@@ -364,13 +398,14 @@ class Estimator:
             np.array([0.05, 0.05, 0.05, 0.002, 0.002, 0.002]))))
         g0.add(gtsam.PriorFactorVector(W(j), wind, gtsam.noiseModel.Isotropic.Sigma(3, 3.0)))
         g0.add(gtsam.PriorFactorDouble(Z(j), z, gtsam.noiseModel.Isotropic.Sigma(1, 3.0)))
-        for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind)):
+        g0.add(gtsam.PriorFactorVector(M(j), h, gtsam.noiseModel.Isotropic.Sigma(3, 200.0 / self.mag_scale)))
+        for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h)):
             v0.insert(key, val)
         v0.insert(Z(j), z)
         g0.push_back(graph)
         v0.insert(values)
         ts = gtsam.FixedLagSmootherKeyTimestampMap()
-        for key in (X(j), V(j), B(j), W(j), Z(j)):
+        for key in self._keys(j):
             ts.insert((key, self.kfs[j].t))
         for key, t in stamps.items():
             ts.insert((key, t))
@@ -380,10 +415,10 @@ class Estimator:
     def _read(self, smoother, k, state):
         return (smoother.calculateEstimatePose3(X(k)), smoother.calculateEstimateVector(V(k)),
                 smoother.calculateEstimateConstantBias(B(k)), smoother.calculateEstimateVector(W(k)),
-                smoother.calculateEstimateDouble(Z(k)))
+                smoother.calculateEstimateDouble(Z(k)), smoother.calculateEstimateVector(M(k)))
 
     def _output_row(self, smoother, k, kf, state, cov=None):
-        pose, vel, bias, wind, z = state
+        pose, vel, bias, wind, z, h = state
         R = pose.rotation().matrix()
         vr, Jt, Jv, Jw = air_velocity(R, vel, wind)
         tas, alpha, beta, Ja = airspeed_angles(vr)
@@ -407,7 +442,7 @@ class Estimator:
         ba, bg = bias.accelerometer(), bias.gyroscope()
         return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
                 math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],
-                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z)
+                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z, *(h * self.mag_scale))
 
     def _to_estimate(self, rows) -> Estimate:
         arr = np.array(rows, dtype=float)
@@ -428,6 +463,7 @@ class Estimator:
                                                          np.array([col["bg_x"][k], col["bg_y"][k], col["bg_z"][k]])))
             init.insert(W(k), np.array([col["wn"][k], col["we"][k], col["wd"][k]]))
             init.insert(Z(k), float(col["baro_bias"][k]))
+            init.insert(M(k), np.array([col["hx"][k], col["hy"][k], col["hz"][k]]) / self.mag_scale)
         vals = init
         err = graph.error(vals)
         lin = None
@@ -457,7 +493,7 @@ class Estimator:
                 log.warning("batch marginals failed: %s", exc)
         for k, kf in enumerate(self.kfs):
             state = (vals.atPose3(X(k)), vals.atVector(V(k)), vals.atConstantBias(B(k)), vals.atVector(W(k)),
-                     vals.atDouble(Z(k)))
+                     vals.atDouble(Z(k)), vals.atVector(M(k)))
             cov = None
             if marg is not None:
                 cov = marg.jointMarginalCovariance([X(k), V(k), W(k)]).fullMatrix()

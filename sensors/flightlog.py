@@ -53,6 +53,13 @@ STREAM_UNITS: dict[str, dict[str, str]] = {
     "tat": {"t": "s", "tat": "K"},
     "controls": {"t": "s", "elevator": "rad", "aileron": "rad", "rudder": "rad", "throttle": "-", "flaps": "rad"},
 }
+# outputs of the estimator (estimate.csv), not a log stream
+OUTPUT_UNITS: dict[str, str] = {
+    "t": "s", "tas": "m/s", "tas_sigma": "m/s", "alpha": "rad", "alpha_sigma": "rad", "beta": "rad",
+    "beta_sigma": "rad", "wn": "m/s", "we": "m/s", "wd": "m/s", "wn_sigma": "m/s", "we_sigma": "m/s",
+    "wd_sigma": "m/s", "lat": "deg", "lon": "deg", "alt": "m", "vn": "m/s", "ve": "m/s", "vd": "m/s",
+    "roll": "rad", "pitch": "rad", "yaw": "rad", "pn": "m", "pe": "m", "pd": "m", "ba_x": "m/s^2",
+    "ba_y": "m/s^2", "ba_z": "m/s^2", "bg_x": "rad/s", "bg_y": "rad/s", "bg_z": "rad/s", "baro_bias": "m", "hx": "nT", "hy": "nT", "hz": "nT"}
 
 # decimals written per column (the file's resolution)
 _DECIMALS_BY_UNIT = {"s": 6, "deg": 10, "m": 4, "m/s": 6, "rad": 9, "-": 9, "rad/s": 9, "m/s^2": 7,
@@ -71,7 +78,8 @@ _RANGES = {("baro", "p"): (1.0e4, 1.2e5, "Pa"), ("truth", "p_static"): (1.0e4, 1
 
 def units(stream: str, column: str) -> str:
     """The unit of a column ('' when the format does not fix it)."""
-    table = _truth_units() if stream == "truth" else STREAM_UNITS.get(stream, {})
+    table = _truth_units() if stream == "truth" else (OUTPUT_UNITS if stream == "estimate" else
+                                                      STREAM_UNITS.get(stream, {}))
     if column in table:
         return table[column]
     if stream == "pitot" and column.startswith("qc_"):
@@ -88,13 +96,14 @@ def quantize(stream: str, columns: dict[str, np.ndarray]) -> dict[str, np.ndarra
     return {k: np.round(np.asarray(v, dtype=float), decimals(stream, k)) for k, v in columns.items()}
 
 
-def write_stream(folder: str | Path, stream: str, columns: dict[str, np.ndarray]) -> Path:
-    """Write `<stream>.csv` with the columns in the given order (`t` must come first)."""
+def write_stream(folder: str | Path, stream: str, columns: dict[str, np.ndarray], allow_nan: bool = False) -> Path:
+    """Write `<stream>.csv` with the columns in the given order (`t` must come first). Only outputs
+    (allow_nan, e.g. an estimate's unknown sigma) may hold NaN, written as `nan`."""
     names = list(columns)
     if not names or names[0] != "t":
         raise ValueError(f"{stream}: the first column must be 't', got {names[:1]}")
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    if not np.all(np.isfinite(data)):
+    if np.any(np.isinf(data)) or (not allow_nan and np.any(np.isnan(data))):
         raise ValueError(f"{stream}: refusing to write NaN or infinity")
     path = Path(folder) / f"{stream}.csv"
     np.savetxt(path, data, delimiter=",", header=",".join(names), comments="",

@@ -94,6 +94,8 @@ def cmd_simulate(args) -> int:
     data = _measure(flight, args.sensors, suite, faults)
     out = write_flight(args.output, flight, data)
     written = ["truth.csv", "meta.toml"]
+    for stale in ("flight.png", "sensors.png"):  # plots of an earlier run in this folder
+        (out / stale).unlink(missing_ok=True)
     if data is not None:
         written[1:1] = [f"{n}.csv" for n in data.streams] + ["faults.csv"]
     if not args.no_plots:

@@ -87,7 +87,8 @@ class Fault:
         given = {"magnitude": self.magnitude is not None, "tau": self.tau is not None, "vector": any(self.vector)}
         unused = [k for k in uses if given[k] and not uses[k]]
         if unused:
-            raise ValueError(f"a {self.kind} fault takes no {' or '.join(unused)}")
+            article = "an" if self.kind[0] in "aeiou" else "a"
+            raise ValueError(f"{article} {self.kind} fault takes no {' or '.join(unused)}")
 
     @property
     def value(self) -> float:

@@ -368,7 +368,7 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
             write_stream(folder, name, cols)
             tt = cols["t"]
             streams[name] = {"file": f"{name}.csv", "rows": len(tt),
-                             "rate": float(1.0 / np.median(np.diff(tt))) if len(tt) > 1 else 0.0,
+                             "rate": round(float(1.0 / np.median(np.diff(tt))), 6) if len(tt) > 1 else 0.0,
                              "columns": list(cols), "units": [units(name, c) for c in cols]}
         write_faults(folder, sensors.faults)
         meta["sensors"] = {"preset": suite.preset, "seed": sensors.seed,

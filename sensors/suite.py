@@ -9,6 +9,7 @@ gives the same files, and switching one stream off leaves the others unchanged.
 from __future__ import annotations
 
 import copy
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -103,9 +104,12 @@ def scenario_sensors(scenario, preset: str | None = None, fault_specs: tuple[str
         if not isinstance(ft, dict):
             raise ConfigError(src, f"faults[{i}]", "expected a table ([[faults]])")
         f = build(Fault, ft, src, f"faults[{i}]")
-        if f.t_start <= scenario.duration:  # faults after a shortened flight (--duration) are dropped
+        if f.t_start <= scenario.duration:
             faults.append(f)
             where.append((src, f"faults[{i}]"))
+        else:  # e.g. a flight shortened with --duration
+            logging.getLogger("airtwin.sensors").warning("%s: faults[%d] starts at %g s, after the flight ends "
+                                                         "(%g s): not injected", src, i, f.t_start, scenario.duration)
     for spec in fault_specs:
         try:
             faults.append(parse_fault(spec))

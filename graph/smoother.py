@@ -4,7 +4,9 @@ IMU preintegration, GPS, magnetometer, barometer, Pitot and vanes, and the digit
 States per keyframe k (keys from gtsam.symbol_shorthand): X(k) Pose3 (NED, body FRD), V(k) ground
 velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) barometer bias [m], M(k)
 magnetometer hard-iron bias, body, as a fraction of the field strength (so that iSAM2's relinearisation
-threshold means the same for it as for the other states; reported in nT).
+threshold means the same for it as for the other states; reported in nT), C(k) the twin's correction:
+an additive specific-force [m/s^2] and angular-acceleration [rad/s^2] bias (6), a slow random walk,
+learned while the air data are healthy and carried through an outage (a twin 10-20 % off is biased).
 
 Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind (vertical held tighter) and
 barometer bias; GPSFactorArm and a velocity prior at GPS fixes; MagPoseFactorPose3 against the World
@@ -25,7 +27,7 @@ from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
-from gtsam.symbol_shorthand import B, M, V, W, X, Z
+from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 
 from dynamics.aircraft import Aircraft
 from dynamics.atmosphere import R_AIR
@@ -67,8 +69,12 @@ class EstimatorConfig:
     hard_iron_rw: float = 1.0            # [nT/sqrt(s)]
     baro_sigma: float = 0.3              # [m] per sample
     baro_bias_rw: float = 0.01           # [m/sqrt(s)]
-    wind_rw_h: float = 0.15              # horizontal wind random walk [m/s/sqrt(s)]
-    wind_rw_v: float = 0.05              # vertical wind random walk [m/s/sqrt(s)]
+    twin_correction_prior: tuple[float, ...] = (2.0, 1.0, 2.0, 2.0, 2.0, 2.0)   # [m/s^2 x3, rad/s^2 x3]
+    twin_correction_rw: tuple[float, ...] = (0.01, 0.01, 0.01, 0.02, 0.02, 0.02)  # [unit/sqrt(s)]
+    # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts
+    # (moderate Dryden turbulence changes the air-mass velocity by ~1 m/s/sqrt(s))
+    wind_rw_h: float = 1.0
+    wind_rw_v: float = 1.0
     wind_prior_sigma: float = 10.0       # [m/s]
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
     gyro_noise: float = 0.002            # [rad/s] per sample
@@ -90,7 +96,8 @@ class EstimatorConfig:
 
 OUTPUT_COLUMNS = ("t", "tas", "tas_sigma", "alpha", "alpha_sigma", "beta", "beta_sigma", "wn", "we", "wd",
                   "wn_sigma", "we_sigma", "wd_sigma", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw",
-                  "pn", "pe", "pd", "ba_x", "ba_y", "ba_z", "bg_x", "bg_y", "bg_z", "baro_bias", "hx", "hy", "hz")
+                  "pn", "pe", "pd", "ba_x", "ba_y", "ba_z", "bg_x", "bg_y", "bg_z", "baro_bias", "hx", "hy", "hz",
+                  "cfx", "cfy", "cfz", "cmx", "cmy", "cmz")
 
 
 @dataclass
@@ -190,34 +197,40 @@ class Estimator:
         m_ned = self.mag_scale * self.mag_dir
         mag_scale = self.mag_scale
         sig = np.concatenate([s for _, _, s in parts])
-        robust_rows = [kind for kind, _, _ in parts if kind in ("pitot", "alpha", "beta")]
-        base = gtsam.noiseModel.Diagonal.Sigmas(sig)
-        if self.cfg.robust_kernel != "none" and robust_rows:
+        noise = gtsam.noiseModel.Diagonal.Sigmas(sig)
+        # the robust kernel acts on the air-data rows only (Pitot, vanes): IRLS weights applied inside the
+        # callback, so the twin, barometer and magnetometer rows keep their Gaussian weight
+        rows, n0 = [], 0
+        for kind, _, s in parts:
+            if kind in ("pitot", "alpha", "beta"):
+                rows.append(n0)
+            n0 += len(s)
+        robust_rows = np.array(rows, dtype=int)
+        kernel = None
+        if self.cfg.robust_kernel != "none" and len(robust_rows):
             from factors.air_data import ROBUST
-            est = ROBUST[self.cfg.robust_kernel].Create(self.cfg.robust_k,
-                                                        gtsam.noiseModel.mEstimator.Base.ReweightScheme.Scalar)
-            noise = gtsam.noiseModel.Robust.Create(est, base)
-        else:
-            noise = base
+            kernel = ROBUST[self.cfg.robust_kernel].Create(self.cfg.robust_k)
+        kc = C(k)
         twin = self.twin
 
         def fn(values, jac):
             pose = values.atPose3(kx)
             R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)
             ba = values.atConstantBias(kb).accelerometer()
-            es, Hx, Hv, Hw, Hb, Hz, Hm = [], [], [], [], [], [], []
+            corr = values.atVector(kc)
+            es, Hx, Hv, Hw, Hb, Hz, Hm, Hc = [], [], [], [], [], [], [], []
             for kind, m, _ in parts:
                 if kind == "baro":
                     e, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
                     es.append(e); Hx.append(Jx); Hv.append(np.zeros((1, 3))); Hw.append(np.zeros((1, 3)))
-                    Hb.append(np.zeros((1, 3))); Hz.append(Jz); Hm.append(np.zeros((1, 3)))
+                    Hb.append(np.zeros((1, 3))); Hz.append(Jz); Hm.append(np.zeros((1, 3))); Hc.append(np.zeros((1, 6)))
                     continue
                 if kind == "mag":
                     e, Jt, Jh = mag_error(R, mag_scale * values.atVector(km), m, m_ned)
                     Jh = Jh * mag_scale
                     es.append(e); Hx.append(np.hstack([Jt, np.zeros((3, 3))])); Hv.append(np.zeros((3, 3)))
                     Hw.append(np.zeros((3, 3))); Hb.append(np.zeros((3, 3))); Hz.append(np.zeros((3, 1)))
-                    Hm.append(Jh)
+                    Hm.append(Jh); Hc.append(np.zeros((3, 6)))
                     continue
                 if kind == "pitot":
                     e, Jt, Jv, Jw = pitot_error(R, v, w, m)
@@ -227,19 +240,37 @@ class Estimator:
                     Jb = None
                 elif kind == "force":
                     e, Jt, Jv, Jw, Jb = force_error(twin, R, v, w, ba, m)
+                    e = e + corr[:3]
                 else:
                     e, Jt, Jv, Jw = moment_error(twin, R, v, w, m)
+                    e = e + corr[3:]
                     Jb = None
                 es.append(e); Hx.append(np.hstack([Jt, np.zeros((len(e), 3))])); Hv.append(Jv); Hw.append(Jw)
                 Hb.append(np.zeros((len(e), 3)) if Jb is None else Jb)
                 Hz.append(np.zeros((len(e), 1))); Hm.append(np.zeros((len(e), 3)))
+                Jc = np.zeros((len(e), 6))
+                if kind == "force":
+                    Jc[:, :3] = np.eye(3)
+                elif kind == "moment":
+                    Jc[:, 3:] = np.eye(3)
+                Hc.append(Jc)
             e = np.concatenate(es)
+            scale = None
+            if kernel is not None:
+                r = e[robust_rows] / sig[robust_rows]
+                scale = np.sqrt(np.array([kernel.weight(float(x)) for x in r]))
+                e = e.copy()
+                e[robust_rows] *= scale
             if not jac:
                 return e, []
             n = len(e)
-            return e, [np.vstack(Hx), np.vstack(Hv), np.vstack(Hw), np.hstack([np.vstack(Hb), np.zeros((n, 3))]),
-                       np.vstack(Hz), np.vstack(Hm)]
-        return checked_factor(noise, [kx, kv, kw, kb, kz, km], [6, 3, 3, 6, 1, 3], fn)
+            Hs = [np.vstack(Hx), np.vstack(Hv), np.vstack(Hw), np.hstack([np.vstack(Hb), np.zeros((n, 3))]),
+                  np.vstack(Hz), np.vstack(Hm), np.vstack(Hc)]
+            if scale is not None:
+                for H in Hs:
+                    H[robust_rows] *= scale[:, None]
+            return e, Hs
+        return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 3, 6, 1, 3, 6], fn)
 
     def _pim(self, i0: int, i1: int, bias) -> gtsam.PreintegratedCombinedMeasurements:
         pim = gtsam.PreintegratedCombinedMeasurements(self.pim_params, bias)
@@ -270,6 +301,8 @@ class Estimator:
         graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
         graph.add(gtsam.BetweenFactorDouble(Z(k - 1), Z(k), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, cfg.baro_bias_rw * s)))
+        graph.add(gtsam.BetweenFactorVector(C(k - 1), C(k), np.zeros(6), gtsam.noiseModel.Diagonal.Sigmas(
+            np.asarray(cfg.twin_correction_rw) * s)))
         graph.add(gtsam.BetweenFactorVector(M(k - 1), M(k), np.zeros(3),
                                             gtsam.noiseModel.Isotropic.Sigma(3, cfg.hard_iron_rw * s / self.mag_scale)))
 
@@ -289,9 +322,10 @@ class Estimator:
         if kf0.p is not None:
             from dynamics.atmosphere import pressure_altitude
             z0 = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
-        return gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0, np.zeros(3)
+        return (gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0, np.zeros(3),
+                np.zeros(6))
 
-    def _priors(self, pose, vel, bias, wind, z0, h0, graph):
+    def _priors(self, pose, vel, bias, wind, z0, h0, c0, graph):
         graph.add(gtsam.PriorFactorPose3(X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([0.05, 0.05, 0.1, 3.0, 3.0, 5.0]))))
         graph.add(gtsam.PriorFactorVector(V(0), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.5)))
@@ -300,6 +334,8 @@ class Estimator:
         graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([1.0, 1.0, 0.1]) * self.cfg.wind_prior_sigma)))
         graph.add(gtsam.PriorFactorDouble(Z(0), z0, gtsam.noiseModel.Isotropic.Sigma(1, 10.0)))
+        graph.add(gtsam.PriorFactorVector(C(0), np.zeros(6), gtsam.noiseModel.Diagonal.Sigmas(
+            np.asarray(self.cfg.twin_correction_prior))))  # c0 is zero: the twin as its file says
         graph.add(gtsam.PriorFactorVector(M(0), h0, gtsam.noiseModel.Isotropic.Sigma(
             3, self.cfg.hard_iron_prior / self.mag_scale)))
 
@@ -327,26 +363,28 @@ class Estimator:
     def _online(self, progress):
         cfg, kfs = self.cfg, self.kfs
         smoother = self._new_smoother()
-        pose, vel, bias, wind, z0, h0 = self._initial_state()
+        pose, vel, bias, wind, z0, h0, c0 = self._initial_state()
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        self._priors(pose, vel, bias, wind, z0, h0, graph)
+        self._priors(pose, vel, bias, wind, z0, h0, c0, graph)
         speed = float(np.linalg.norm(vel))
         self._sensor_factors(0, kfs[0], graph, speed)
-        for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind), (M(0), h0)):
+        for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind), (M(0), h0), (C(0), c0)):
             values.insert(key, val)
         values.insert(Z(0), z0)
         all_factors = [graph]
         all_values = gtsam.Values(values)
         stamps = {key: kfs[0].t for key in self._keys(0)}
         rows = []
-        state = (pose, vel, bias, wind, z0, h0)
+        state = (pose, vel, bias, wind, z0, h0, c0)
         smoother = self._update(smoother, graph, values, stamps, 0, state)
         state = self._read(smoother, 0, state)
         rows.append(self._output_row(smoother, 0, kfs[0], state))
         every = max(1, len(kfs) // 100)
+        lat = self.latencies = []
         for k in range(1, len(kfs)):
+            tic = time.perf_counter()
             kf, prev = kfs[k], kfs[k - 1]
-            pose, vel, bias, wind, z, h = state
+            pose, vel, bias, wind, z, h, c = state
             pim = self._pim(prev.imu_index, kf.imu_index, bias)
             nav = pim.predict(gtsam.NavState(pose, vel), bias)
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -355,21 +393,26 @@ class Estimator:
             self._sensor_factors(k, kf, graph, speed)
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
+            values.insert(C(k), c)
             all_factors.append(graph)
             all_values.insert(values)
             stamps = {key: kf.t for key in self._keys(k)}
             smoother = self._update(smoother, graph, values, stamps, k, state)
             state = self._read(smoother, k, state)
             rows.append(self._output_row(smoother, k, kf, state))
+            lat.append(time.perf_counter() - tic)
             if progress is not None and k % every == 0:
                 progress(k, len(kfs))
         if progress is not None:
             progress(len(kfs), len(kfs))
+        if lat:
+            self.counters["latency_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
+            self.counters["latency_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
         return self._to_estimate(rows), all_factors, all_values
 
     @staticmethod
     def _keys(k):
-        return (X(k), V(k), B(k), W(k), Z(k), M(k))
+        return (X(k), V(k), B(k), W(k), Z(k), M(k), C(k))
 
     def _update(self, smoother, graph, values, stamps, k, state):
         """smoother.update; on a numerical failure count it, restart a smoother from the last good state
@@ -388,7 +431,7 @@ class Estimator:
                 raise
         self.counters["restarts"] += 1
         smoother = self._new_smoother()
-        pose, vel, bias, wind, z, h = state
+        pose, vel, bias, wind, z, h, c = state
         g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()
         j = k - 1
         g0.add(gtsam.PriorFactorPose3(X(j), pose, gtsam.noiseModel.Diagonal.Sigmas(
@@ -399,7 +442,9 @@ class Estimator:
         g0.add(gtsam.PriorFactorVector(W(j), wind, gtsam.noiseModel.Isotropic.Sigma(3, 3.0)))
         g0.add(gtsam.PriorFactorDouble(Z(j), z, gtsam.noiseModel.Isotropic.Sigma(1, 3.0)))
         g0.add(gtsam.PriorFactorVector(M(j), h, gtsam.noiseModel.Isotropic.Sigma(3, 200.0 / self.mag_scale)))
-        for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h)):
+        g0.add(gtsam.PriorFactorVector(C(j), c, gtsam.noiseModel.Diagonal.Sigmas(
+            np.asarray(self.cfg.twin_correction_rw) * 10.0)))
+        for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h), (C(j), c)):
             v0.insert(key, val)
         v0.insert(Z(j), z)
         g0.push_back(graph)
@@ -415,10 +460,11 @@ class Estimator:
     def _read(self, smoother, k, state):
         return (smoother.calculateEstimatePose3(X(k)), smoother.calculateEstimateVector(V(k)),
                 smoother.calculateEstimateConstantBias(B(k)), smoother.calculateEstimateVector(W(k)),
-                smoother.calculateEstimateDouble(Z(k)), smoother.calculateEstimateVector(M(k)))
+                smoother.calculateEstimateDouble(Z(k)), smoother.calculateEstimateVector(M(k)),
+                smoother.calculateEstimateVector(C(k)))
 
     def _output_row(self, smoother, k, kf, state, cov=None):
-        pose, vel, bias, wind, z, h = state
+        pose, vel, bias, wind, z, h, c = state
         R = pose.rotation().matrix()
         vr, Jt, Jv, Jw = air_velocity(R, vel, wind)
         tas, alpha, beta, Ja = airspeed_angles(vr)
@@ -442,7 +488,7 @@ class Estimator:
         ba, bg = bias.accelerometer(), bias.gyroscope()
         return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
                 math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],
-                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z, *(h * self.mag_scale))
+                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z, *(h * self.mag_scale), *c)
 
     def _to_estimate(self, rows) -> Estimate:
         arr = np.array(rows, dtype=float)
@@ -464,6 +510,7 @@ class Estimator:
             init.insert(W(k), np.array([col["wn"][k], col["we"][k], col["wd"][k]]))
             init.insert(Z(k), float(col["baro_bias"][k]))
             init.insert(M(k), np.array([col["hx"][k], col["hy"][k], col["hz"][k]]) / self.mag_scale)
+            init.insert(C(k), np.array([col[c][k] for c in ("cfx", "cfy", "cfz", "cmx", "cmy", "cmz")]))
         vals = init
         err = graph.error(vals)
         lin = None
@@ -493,7 +540,8 @@ class Estimator:
                 log.warning("batch marginals failed: %s", exc)
         for k, kf in enumerate(self.kfs):
             state = (vals.atPose3(X(k)), vals.atVector(V(k)), vals.atConstantBias(B(k)), vals.atVector(W(k)),
-                     vals.atDouble(Z(k)), vals.atVector(M(k)))
+                     vals.atDouble(Z(k)), vals.atVector(M(k)),
+                     vals.atVector(C(k)))
             cov = None
             if marg is not None:
                 cov = marg.jointMarginalCovariance([X(k), V(k), W(k)]).fullMatrix()

@@ -82,6 +82,7 @@ class EstimatorConfig:
     gyro_bias_rw: float = 2e-5           # [rad/s/sqrt(s)]
     relinearize_threshold: float = 0.05  # iSAM2: relinearize a variable when its update exceeds this
     relinearize_skip: int = 1            # iSAM2: check for relinearization every n-th update
+    marginalize_every: float = 0.0       # marginalise old keyframes in blocks of this many seconds (0: each update) [s]
     batch_iterations: int = 4
     covariance: bool = True              # compute 1-sigma outputs (costs time)
 
@@ -373,7 +374,7 @@ class Estimator:
         values.insert(Z(0), z0)
         all_factors = [graph]
         all_values = gtsam.Values(values)
-        stamps = {key: kfs[0].t for key in self._keys(0)}
+        stamps = {key: self._stamp(kfs[0].t) for key in self._keys(0)}
         rows = []
         state = (pose, vel, bias, wind, z0, h0, c0)
         smoother = self._update(smoother, graph, values, stamps, 0, state)
@@ -396,7 +397,7 @@ class Estimator:
             values.insert(C(k), c)
             all_factors.append(graph)
             all_values.insert(values)
-            stamps = {key: kf.t for key in self._keys(k)}
+            stamps = {key: self._stamp(kf.t) for key in self._keys(k)}
             smoother = self._update(smoother, graph, values, stamps, k, state)
             state = self._read(smoother, k, state)
             rows.append(self._output_row(smoother, k, kf, state))
@@ -409,6 +410,13 @@ class Estimator:
             self.counters["latency_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
             self.counters["latency_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
         return self._to_estimate(rows), all_factors, all_values
+
+    def _stamp(self, t: float) -> float:
+        """Smoother timestamp of a keyframe: quantised to marginalize_every seconds, so iSAM2 marginalises
+        a block of keyframes at once instead of one per update (each marginalisation re-eliminates the
+        whole window); the window then spans lag to lag + marginalize_every."""
+        q = self.cfg.marginalize_every
+        return math.floor(t / q + 1e-9) * q if q > 0 else t
 
     @staticmethod
     def _keys(k):
@@ -451,7 +459,7 @@ class Estimator:
         v0.insert(values)
         ts = gtsam.FixedLagSmootherKeyTimestampMap()
         for key in self._keys(j):
-            ts.insert((key, self.kfs[j].t))
+            ts.insert((key, self._stamp(self.kfs[j].t)))
         for key, t in stamps.items():
             ts.insert((key, t))
         smoother.update(g0, v0, ts)

@@ -14,6 +14,7 @@ from pathlib import Path
 from dynamics.config import ConfigError
 from dynamics.simulate import SimulationError
 from dynamics.trim import TrimError
+from graph import EstimatorError
 from sensors.flightlog import FlightLogError
 
 
@@ -332,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, TrimError, SimulationError, FlightLogError) as exc:
+    except (ConfigError, TrimError, SimulationError, FlightLogError, EstimatorError) as exc:
         print(f"airtwin: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -40,6 +40,7 @@ from factors.twin import ImuSample, TwinModel, force_error, moment_error
 from sensors.flightlog import FlightLog, FlightLogError
 from sensors.magnetometer import decimal_year, wmm_field_ned
 
+from . import EstimatorError
 from .keyframes import Keyframe, build_keyframes, static_temperature
 
 log = logging.getLogger("airtwin.graph")
@@ -69,7 +70,9 @@ class EstimatorConfig:
     hard_iron_rw: float = 1.0            # [nT/sqrt(s)]
     baro_sigma: float = 0.3              # [m] per sample
     baro_bias_rw: float = 0.01           # [m/sqrt(s)]
-    twin_correction_prior: tuple[float, ...] = (2.0, 1.0, 2.0, 2.0, 2.0, 2.0)   # [m/s^2 x3, rad/s^2 x3]
+    # the twin's correction prior: what a twin 10-20 % off gets wrong in cruise (x: drag and thrust,
+    # z: lift) [m/s^2 x3, rad/s^2 x3]
+    twin_correction_prior: tuple[float, ...] = (0.3, 0.3, 1.5, 0.5, 0.5, 0.5)
     twin_correction_rw: tuple[float, ...] = (0.01, 0.01, 0.01, 0.02, 0.02, 0.02)  # [unit/sqrt(s)]
     # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts
     # (moderate Dryden turbulence changes the air-mass velocity by ~1 m/s/sqrt(s))
@@ -390,6 +393,7 @@ class Estimator:
             nav = pim.predict(gtsam.NavState(pose, vel), bias)
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
             self._between_factors(k, kf.t - prev.t, graph, pim)
+            n_between = graph.size()
             speed = float(np.linalg.norm(vel - wind))
             self._sensor_factors(k, kf, graph, speed)
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
@@ -398,7 +402,7 @@ class Estimator:
             all_factors.append(graph)
             all_values.insert(values)
             stamps = {key: self._stamp(kf.t) for key in self._keys(k)}
-            smoother = self._update(smoother, graph, values, stamps, k, state)
+            smoother = self._update(smoother, graph, values, stamps, k, state, n_between)
             state = self._read(smoother, k, state)
             rows.append(self._output_row(smoother, k, kf, state))
             lat.append(time.perf_counter() - tic)
@@ -422,9 +426,10 @@ class Estimator:
     def _keys(k):
         return (X(k), V(k), B(k), W(k), Z(k), M(k), C(k))
 
-    def _update(self, smoother, graph, values, stamps, k, state):
+    def _update(self, smoother, graph, values, stamps, k, state, n_between=None):
         """smoother.update; on a numerical failure count it, restart a smoother from the last good state
-        (priors at keyframe k-1) and add keyframe k to it. Returns the smoother in use."""
+        (priors at keyframe k-1) and add keyframe k to it; if that fails too, add keyframe k with its IMU
+        and random-walk factors only (its measurements are dropped and counted). Returns the smoother."""
         ts = gtsam.FixedLagSmootherKeyTimestampMap()
         for key, t in stamps.items():
             ts.insert((key, t))
@@ -438,7 +443,6 @@ class Estimator:
             if k == 0:
                 raise
         self.counters["restarts"] += 1
-        smoother = self._new_smoother()
         pose, vel, bias, wind, z, h, c = state
         g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()
         j = k - 1
@@ -455,15 +459,33 @@ class Estimator:
         for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h), (C(j), c)):
             v0.insert(key, val)
         v0.insert(Z(j), z)
-        g0.push_back(graph)
         v0.insert(values)
         ts = gtsam.FixedLagSmootherKeyTimestampMap()
         for key in self._keys(j):
             ts.insert((key, self._stamp(self.kfs[j].t)))
         for key, t in stamps.items():
             ts.insert((key, t))
-        smoother.update(g0, v0, ts)
-        return smoother
+        attempts = [graph]
+        if n_between is not None and n_between < graph.size():
+            reduced = gtsam.NonlinearFactorGraph()
+            for i in range(n_between):
+                reduced.add(graph.at(i))
+            attempts.append(reduced)
+        for i, g in enumerate(attempts):
+            trial = self._new_smoother()
+            full = gtsam.NonlinearFactorGraph(g0)
+            full.push_back(g)
+            try:
+                trial.update(full, v0, ts)
+                if i > 0:
+                    self.counters["dropped_keyframe_measurements"] = \
+                        self.counters.get("dropped_keyframe_measurements", 0) + 1
+                return trial
+            except RuntimeError as exc:
+                self.counters["numerical_failures"] += 1
+                log.warning("keyframe %d: restart failed too (%s)", k, str(exc).splitlines()[0])
+        raise EstimatorError(f"keyframe {k} (t = {self.kfs[k].t:.2f} s): the smoother cannot be restarted "
+                             "even from IMU and priors alone: the log is inconsistent there")
 
     def _read(self, smoother, k, state):
         return (smoother.calculateEstimatePose3(X(k)), smoother.calculateEstimateVector(V(k)),

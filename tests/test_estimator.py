@@ -1,0 +1,355 @@
+"""The estimator end to end (issue 4): simulate -> write -> read -> estimate, judged against the truth.
+
+One 40 s stretch of the paper's flight (still air, realistic sensors, seed 1) is simulated once per module
+and written as a flight-log folder; the variants (air data cut, a Pitot bias, streams missing, a 15 s log
+for the command line) are built from it or beside it. The online estimator runs at about 7x real time,
+so every run here is a few seconds.
+"""
+import dataclasses
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from airtwin.cli import main, run_estimator
+from airtwin.metrics import estimate_errors, estimate_metrics
+from dynamics.config import ConfigError
+from dynamics.scenario import load_scenario
+from dynamics.simulate import simulate
+from graph.keyframes import build_keyframes, gps_delay
+from graph.smoother import OUTPUT_COLUMNS, Estimator, EstimatorConfig
+from sensors.faults import parse_fault
+from sensors.flightlog import FlightLogError, read_log, read_stream, write_flight
+from sensors.suite import load_suite, measure_flight
+
+T_CAUSAL = 25.0      # the cut of the t_end causality test [s]
+T_TRUNC = 15.0       # the cut of the truncated-log causality test [s]
+T_AIR_LOST = 20.0    # pitot.csv and vanes.csv end here [s]
+T_FROM = 10.0        # convergence time before the accuracy checks [s]
+SIGMA_COLUMNS = ("tas_sigma", "alpha_sigma", "beta_sigma", "wn_sigma", "we_sigma", "wd_sigma")
+
+
+def _short_flight(duration):
+    sc = load_scenario("paper-200s")
+    sc = dataclasses.replace(sc, duration=duration, plan=tuple(s for s in sc.plan if s.t <= duration))
+    return simulate(sc)
+
+
+def _cut(data, streams, t_end):
+    """A copy of SensorData with the named streams ending at t_end (the others untouched)."""
+    out = dict(data.streams)
+    for name in streams:
+        cols = data.streams[name]
+        keep = cols["t"] <= t_end
+        out[name] = {c: v[keep] for c, v in cols.items()}
+    return dataclasses.replace(data, streams=out)
+
+
+def _tas_error(est, truth, t_from, t_to=None):
+    """|TAS error| [m/s] at the keyframes with t_from <= t <= t_to."""
+    c = est.columns
+    t = c["t"]
+    sel = (t >= t_from) & (t <= (t[-1] if t_to is None else t_to))
+    return np.abs(estimate_errors(c, truth)["tas"][sel])
+
+
+# ------------------------------------------------------------------ module fixtures
+
+@pytest.fixture(scope="module")
+def flight40():
+    return _short_flight(40.0)
+
+
+@pytest.fixture(scope="module")
+def sensors40(flight40):
+    return measure_flight(flight40, load_suite("realistic"), [], seed=1)
+
+
+@pytest.fixture(scope="module")
+def log40(tmp_path_factory, flight40, sensors40):
+    folder = write_flight(tmp_path_factory.mktemp("log40"), flight40, sensors40)
+    return read_log(folder)
+
+
+@pytest.fixture(scope="module")
+def truth40(log40):
+    return log40.streams["truth"]
+
+
+@pytest.fixture(scope="module")
+def online40(log40, flight40):
+    return Estimator(log40, flight40.aircraft, EstimatorConfig()).run()
+
+
+@pytest.fixture(scope="module")
+def lost_log(tmp_path_factory, flight40, sensors40):
+    """The same flight, but the Pitot and the vanes stop logging at 20 s (the other streams go on)."""
+    folder = write_flight(tmp_path_factory.mktemp("air_lost"), flight40,
+                          _cut(sensors40, ("pitot", "vanes"), T_AIR_LOST))
+    return read_log(folder)
+
+
+@pytest.fixture(scope="module")
+def lost_runs(lost_log, flight40):
+    """Max |TAS error| over 25..40 s after the air data is lost: true twin, no twin, perturbed twin."""
+    truth = lost_log.streams["truth"]
+    runs = {"twin": (flight40.aircraft, EstimatorConfig()),
+            "no twin": (flight40.aircraft, EstimatorConfig(use_twin=False)),
+            "perturbed twin": (flight40.aircraft.perturbed(seed=3), EstimatorConfig())}
+    out = {}
+    for name, (ac, cfg) in runs.items():
+        est = Estimator(lost_log, ac, cfg).run()
+        assert est.info["numerical_failures"] == 0, name
+        out[name] = float(_tas_error(est, truth, 25.0, 40.0).max())
+    return out
+
+
+@pytest.fixture(scope="module")
+def log15(tmp_path_factory):
+    """15 s of the paper's flight with realistic sensors, for the command line."""
+    fl = _short_flight(15.0)
+    return write_flight(tmp_path_factory.mktemp("log15"), fl, measure_flight(fl, load_suite("realistic"), [], seed=1))
+
+
+# ------------------------------------------------------------------ 1. the whole chain
+
+def test_whole_chain_on_a_short_flight(log40, truth40, online40):
+    """Issue 4, acceptance 6: simulate -> write -> read_log -> Estimator.run -> metrics against truth."""
+    c = online40.columns
+    assert tuple(c) == OUTPUT_COLUMNS
+    t = c["t"]
+    assert len(t) == 401 and t[0] == pytest.approx(0.0) and t[-1] == pytest.approx(40.0)
+    assert np.allclose(np.diff(t), 0.1, atol=1e-9)  # keyframes at 10 Hz
+    for col in OUTPUT_COLUMNS:
+        if not col.endswith("_sigma"):
+            assert np.all(np.isfinite(c[col])), col
+    for col in SIGMA_COLUMNS:
+        assert np.all(np.isfinite(c[col])) and np.all(c[col] > 0), col
+    # the sigmas must say something: a huge sigma would make the coverage check below trivial
+    assert np.max(c["tas_sigma"][t >= T_FROM]) < 0.3
+    assert online40.info["numerical_failures"] == 0 and online40.info["restarts"] == 0
+    assert online40.info["keyframes"] == 401
+
+    m = estimate_metrics(c, truth40, t_from=T_FROM)
+    assert m["keyframes"] == 301
+    msg = json.dumps(m, default=float)
+    assert m["tas_rmse"] < 0.3, msg
+    assert m["alpha_rmse_deg"] < 0.3 and m["beta_rmse_deg"] < 0.3, msg
+    assert max(m["roll_rmse_deg"], m["pitch_rmse_deg"], m["yaw_rmse_deg"]) < 0.5, msg
+    assert max(m["vn_rmse"], m["ve_rmse"], m["vd_rmse"]) < 0.1, msg
+    assert m["tas_inside_2sigma"] >= 0.9, msg
+    assert m["alt_rmse"] < 1.0, msg
+
+
+# ------------------------------------------------------------------ 2. causality and batch
+
+def test_online_estimate_does_not_change_when_the_log_is_cut_at_t_end(log40, flight40, online40):
+    """Acceptance 5: what online reports for time t is final at t: the run to t_end = 25 s gives the
+    same numbers, bit for bit, at every keyframe up to 25 s."""
+    short = Estimator(log40, flight40.aircraft, EstimatorConfig(), t_end=T_CAUSAL).run()
+    ts = short.columns["t"]
+    assert ts[-1] == pytest.approx(T_CAUSAL) and len(ts) == 251
+    n = len(ts)
+    for col in OUTPUT_COLUMNS:
+        assert np.array_equal(short.columns[col], online40.columns[col][:n], equal_nan=True), col
+
+
+def test_online_estimate_uses_no_data_valid_after_its_time(log40, flight40, online40):
+    """Stronger than t_end: remove from the log every sample valid after 15 s (GPS by its validity time,
+    report time less the receiver's delay); the keyframes whose averaging windows end before 15 s are
+    unchanged, so nothing later in the log (whole-log statistics, later fixes) reaches them."""
+    delay = gps_delay(log40.meta)
+    assert delay > 0  # the realistic GPS reports late: the cut below is not the report time
+    streams = {}
+    for name, cols in log40.streams.items():
+        tv = cols["t"] - (delay if name == "gps" else 0.0)
+        keep = tv <= T_TRUNC
+        streams[name] = {c: v[keep] for c, v in cols.items()}
+    cut = dataclasses.replace(log40, streams=streams)
+    est = Estimator(cut, flight40.aircraft, EstimatorConfig()).run()
+    t = online40.columns["t"]
+    k = np.flatnonzero(t <= T_TRUNC - 0.1 + 1e-9)  # window [t - 0.05, t + 0.05) and the gyro slope inside
+    assert len(k) == 150 and len(est.columns["t"]) == 151
+    for col in OUTPUT_COLUMNS:
+        assert np.array_equal(est.columns[col][k], online40.columns[col][k], equal_nan=True), col
+
+
+def test_batch_smooths_with_the_future_and_is_no_worse(log40, flight40, truth40, online40):
+    batch = Estimator(log40, flight40.aircraft, EstimatorConfig(mode="batch")).run()
+    b, o = batch.columns, online40.columns
+    assert tuple(b) == OUTPUT_COLUMNS and np.array_equal(b["t"], o["t"])
+    before = o["t"] < T_CAUSAL
+    d_tas = np.max(np.abs(b["tas"] - o["tas"])[before])
+    d_pos = np.max(np.abs(np.column_stack([b[c] - o[c] for c in ("pn", "pe", "pd")]))[before])
+    assert d_tas > 1e-3 or d_pos > 1e-2, (d_tas, d_pos)  # the batch moved the past: it used the future
+    assert np.isfinite(batch.info["batch_error"])
+    for col in SIGMA_COLUMNS:
+        assert np.all(np.isfinite(b[col])) and np.all(b[col] > 0), col
+    mb = estimate_metrics(b, truth40, t_from=T_FROM)
+    mo = estimate_metrics(o, truth40, t_from=T_FROM)
+    assert mb["tas_rmse"] <= mo["tas_rmse"], (mb["tas_rmse"], mo["tas_rmse"])
+    assert mb["tas_inside_2sigma"] >= 0.9
+
+
+# ------------------------------------------------------------------ 3. air data lost
+
+def test_the_estimator_sees_no_air_data_after_the_cut(lost_log):
+    kfs, _ = build_keyframes(lost_log)
+    after = [kf for kf in kfs if kf.t > T_AIR_LOST + 0.05]
+    before = [kf for kf in kfs if kf.t < T_AIR_LOST - 0.05]
+    assert len(after) > 150
+    assert all(not kf.pitot and kf.alpha is None and kf.beta is None for kf in after)
+    assert all(kf.pitot and kf.alpha is not None for kf in before)
+    assert all(kf.gps is not None or kf.mag is not None for kf in after)  # navigation goes on
+
+
+def test_air_data_lost_true_twin_and_no_twin(lost_runs):
+    msg = ", ".join(f"{k}: max |TAS error| {v:.3f} m/s" for k, v in lost_runs.items()) + " over 25..40 s"
+    assert lost_runs["twin"] < 1.0, msg
+    assert lost_runs["no twin"] < 1.0, msg
+
+
+def test_air_data_lost_twin_is_at_least_as_good_as_no_twin(lost_runs):
+    msg = ", ".join(f"{k}: max |TAS error| {v:.3f} m/s" for k, v in lost_runs.items()) + " over 25..40 s"
+    assert lost_runs["twin"] <= lost_runs["no twin"], msg
+
+
+def test_air_data_lost_perturbed_twin(lost_runs):
+    msg = ", ".join(f"{k}: max |TAS error| {v:.3f} m/s" for k, v in lost_runs.items()) + " over 25..40 s"
+    assert lost_runs["perturbed twin"] < 1.5, msg
+
+
+# ------------------------------------------------------------------ 4. the fuse switch
+
+def test_unfusing_a_biased_pitot(tmp_path_factory, flight40):
+    """A Pitot reading 5 m/s high from 5 s: fused, it pulls the airspeed; switched off, no Pitot row
+    enters the graph and the twin, vanes and kinematics keep the airspeed."""
+    data = measure_flight(flight40, load_suite("realistic"), [parse_fault("pitot:bias@5:magnitude=5")], seed=1)
+    log = read_log(write_flight(tmp_path_factory.mktemp("pitot_bias"), flight40, data))
+    truth = log.streams["truth"]
+    t_end = 20.0
+    errs = {}
+    # still air: the wind random walk tuned for it (the default, 1 m/s/sqrt(s), is sized for moderate
+    # turbulence), and the twin is the simulator's own aircraft, trusted as exact: no correction freedom
+    # (with the default correction prior the x-force, the only airspeed information left, is free)
+    still_air = EstimatorConfig(wind_rw_h=0.15, wind_rw_v=0.05, twin_correction_prior=(1e-3,) * 6)
+    for fused in (True, False):
+        est = Estimator(log, flight40.aircraft, still_air, t_end=t_end)
+        est.set_fused("pitot_1", fused)
+        assert est.is_fused("pitot_1") is fused and est.is_fused("alpha_vane")
+        kinds = [kind for kf in est.kfs[::25] for kind, _, _ in est._air_rows(kf, 53.0)]
+        assert ("pitot" in kinds) is fused and "alpha" in kinds and "force" in kinds
+        errs[fused] = _tas_error(est.run(), truth, T_FROM, t_end)
+    msg = (f"max |TAS error| over {T_FROM:g}..{t_end:g} s: fused {errs[True].max():.3f} m/s "
+           f"(mean {errs[True].mean():.3f}), unfused {errs[False].max():.3f} m/s")
+    assert errs[False].max() < 0.5, msg
+    assert errs[True].max() > errs[False].max(), msg
+    assert errs[True].mean() > 1.0, msg  # measurably pulled by the 5 m/s bias, not just noisier
+
+
+# ------------------------------------------------------------------ 5. bad input and the command line
+
+@pytest.mark.parametrize("stream, expect", [("imu", "imu"), ("gps", "gps"), ("mag", "magnetometer")])
+def test_a_log_without_a_needed_stream_is_a_clear_error(tmp_path, capsys, log15, stream, expect):
+    folder = tmp_path / "log"
+    shutil.copytree(log15, folder)
+    (folder / f"{stream}.csv").unlink()
+    with pytest.raises(FlightLogError, match=expect) as exc:
+        run_estimator(folder, progress=False)
+    assert str(folder) in str(exc.value)
+    assert main(["estimate", str(folder), "-o", str(tmp_path / "out"), "-q", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("airtwin: error:") and expect in err and "Traceback" not in err
+    assert not (tmp_path / "out" / "estimate.csv").exists()
+
+
+def test_an_unknown_config_key_names_the_file_and_key(tmp_path, capsys, log15):
+    cfg = tmp_path / "tuning.toml"
+    cfg.write_text("lag = 3.0\nwind_rw = 0.2\n")
+    with pytest.raises(ConfigError, match="wind_rw: unknown key") as exc:
+        run_estimator(log15, config=cfg, progress=False)
+    assert "tuning.toml" in str(exc.value)
+    assert main(["estimate", str(log15), "-o", str(tmp_path / "out"), "--config", str(cfg), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("airtwin: error:") and "tuning.toml" in err and "wind_rw" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("args, mode, max_tas_rmse", [
+    (["--mode", "batch"], "batch", 0.3),
+    (["--no-twin"], "online", 0.3),
+    (["--no-air-data"], "online", 1.0),
+])
+def test_cli_estimate_writes_its_outputs(tmp_path, capsys, log15, args, mode, max_tas_rmse):
+    out = tmp_path / "est"
+    assert main(["estimate", str(log15), "-o", str(out), "-q", *args]) == 0
+    stdout = capsys.readouterr().out
+    assert "estimated 15 s (151 keyframes, " + mode in stdout and "TAS RMSE" in stdout
+    est = read_stream(out, "estimate", required=OUTPUT_COLUMNS)
+    assert list(est) == list(OUTPUT_COLUMNS) and len(est["t"]) == 151
+    summary = json.loads((out / "metrics.json").read_text())
+    assert summary["mode"] == mode and summary["keyframes"] == 151 and summary["numerical_failures"] == 0
+    m = summary["metrics"]
+    assert 0 < m["tas_rmse"] < max_tas_rmse, m
+    assert (out / "estimate.png").stat().st_size > 20000
+
+
+def test_cli_flags_reach_the_estimator_config(log15):
+    """--no-air-data and --no-twin switch the estimator's sensors off (not just the plot title)."""
+    _, est, cfg = run_estimator(log15, no_air_data=True, no_twin=True, progress=False, t_end=2.0)
+    assert cfg.use_pitot is False and cfg.use_vanes is False and cfg.use_twin is False
+    assert len(est.columns["t"]) == 21
+
+
+# ------------------------------------------------------------------ 6. numerical failure
+
+class _FailingSmoother:
+    """A smoother whose update raises on the chosen calls (counted over every smoother of a run)."""
+
+    def __init__(self, inner, calls, fail_on):
+        self._inner, self._calls, self._fail_on = inner, calls, fail_on
+
+    def update(self, *args):
+        self._calls.append(1)
+        if len(self._calls) in self._fail_on:
+            raise RuntimeError("Indeterminant linear system detected while working near variable 0 (Symbol: x0).")
+        return self._inner.update(*args)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+def _failing_run(monkeypatch, log, aircraft, fail_on, t_end):
+    calls = []
+    original = Estimator._new_smoother
+    monkeypatch.setattr(Estimator, "_new_smoother", lambda self: _FailingSmoother(original(self), calls, fail_on))
+    est = Estimator(log, aircraft, EstimatorConfig(), t_end=t_end)
+    return est.run(), calls
+
+
+def test_a_numerical_failure_restarts_the_smoother_and_the_run_goes_on(monkeypatch, log40, flight40, truth40,
+                                                                        online40):
+    """The 50th update (keyframe 49, t = 4.9 s) fails: counted, one restart from the last good state, and
+    the run completes with the estimate still on the truth."""
+    t_end = 15.0
+    est, calls = _failing_run(monkeypatch, log40, flight40.aircraft, {50}, t_end)
+    assert est.info["numerical_failures"] == 1 and est.info["restarts"] == 1
+    c = est.columns
+    assert len(c["t"]) == 151 and len(calls) == 152  # one update per keyframe, plus the restart's
+    # before the failure: exactly the undisturbed run
+    assert np.array_equal(c["tas"][:49], online40.columns["tas"][:49])
+    err = _tas_error(est, truth40, c["t"][49], t_end)
+    assert len(err) == 102 and err.max() < 0.5, f"max |TAS error| after the restart {err.max():.3f} m/s"
+    assert np.all(np.isfinite(c["tas"])) and np.all(np.isfinite(c["pn"]))
+
+
+def test_a_failure_that_repeats_on_the_restart_does_not_end_the_run(monkeypatch, log40, flight40, truth40):
+    """The update that failed is retried on the fresh smoother with the same keyframe's factors: when
+    that fails as well (the keyframe itself is degenerate) the run must still go on."""
+    t_end = 15.0
+    est, _ = _failing_run(monkeypatch, log40, flight40.aircraft, {50, 51}, t_end)
+    assert est.info["numerical_failures"] >= 2
+    assert len(est.columns["t"]) == 151
+    err = _tas_error(est, truth40, 5.5, t_end)
+    assert err.max() < 0.5, f"max |TAS error| after the restarts {err.max():.3f} m/s"

@@ -59,6 +59,10 @@ class EstimatorConfig:
     use_moment: bool = True
     pitot_sigma: float = 15.0            # [Pa] per sample
     vane_sigma: float = 0.004            # [rad] per sample
+    # a keyframe's air data are window means, the states are instants: in turbulence they differ by
+    # more than the averaged noise, so each keyframe's sigma is sqrt(sigma^2 / n + floor^2)
+    pitot_sigma_floor: float = 8.0       # [Pa]
+    vane_sigma_floor: float = 0.002      # [rad]
     robust_kernel: str = "huber"         # on the Pitot and vane rows
     robust_k: float = 1.345              # kernel threshold [sigmas]
     twin_force_sigma: tuple[float, float, float] = (0.4, 0.3, 0.6)   # [m/s^2] (model error dominates)
@@ -74,6 +78,7 @@ class EstimatorConfig:
     # z: lift) [m/s^2 x3, rad/s^2 x3]
     twin_correction_prior: tuple[float, ...] = (0.3, 0.3, 1.5, 0.5, 0.5, 0.5)
     twin_correction_rw: tuple[float, ...] = (0.01, 0.01, 0.01, 0.02, 0.02, 0.02)  # [unit/sqrt(s)]
+    twin_correction_hold: float = 0.02   # random-walk scale at keyframes without air data (held)
     # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts
     # (moderate Dryden turbulence changes the air-mass velocity by ~1 m/s/sqrt(s))
     wind_rw_h: float = 1.0
@@ -177,9 +182,9 @@ class Estimator:
                 if not self.is_fused("pitot_1" if col == "qc" else "pitot_" + col[3:]):
                     continue
                 m = PitotMeasurement(qc, p, T, tuple(omega), tuple(self.arm["pitot"]))
-                parts.append(("pitot", m, [cfg.pitot_sigma / math.sqrt(kf.n_pitot)]))
+                parts.append(("pitot", m, [math.hypot(cfg.pitot_sigma / math.sqrt(kf.n_pitot), cfg.pitot_sigma_floor)]))
         if cfg.use_vanes and kf.alpha is not None:
-            s = cfg.vane_sigma / math.sqrt(kf.n_vanes)
+            s = math.hypot(cfg.vane_sigma / math.sqrt(kf.n_vanes), cfg.vane_sigma_floor)
             if self.is_fused("alpha_vane"):
                 parts.append(("alpha", VaneMeasurement(kf.alpha, tuple(omega), tuple(self.arm["vanes"]),
                                                        self.upwash), [s]))
@@ -298,6 +303,13 @@ class Estimator:
         if parts:
             graph.add(self._air_factor(k, parts))
 
+    def _air_data_present(self, kf: Keyframe) -> bool:
+        """Does keyframe kf fuse any Pitot or vane measurement?"""
+        cfg = self.cfg
+        pitot = cfg.use_pitot and any(self.is_fused("pitot_1" if c == "qc" else "pitot_" + c[3:]) for c in kf.pitot)
+        vanes = cfg.use_vanes and kf.alpha is not None and (self.is_fused("alpha_vane") or self.is_fused("beta_vane"))
+        return bool(pitot or vanes)
+
     def _between_factors(self, k: int, dt: float, graph, pim):
         cfg = self.cfg
         graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
@@ -305,8 +317,10 @@ class Estimator:
         graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
         graph.add(gtsam.BetweenFactorDouble(Z(k - 1), Z(k), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, cfg.baro_bias_rw * s)))
+        # the twin's correction is learned while air data are fused and held (nearly frozen) without them
+        hold = 1.0 if self._air_data_present(self.kfs[k]) else cfg.twin_correction_hold
         graph.add(gtsam.BetweenFactorVector(C(k - 1), C(k), np.zeros(6), gtsam.noiseModel.Diagonal.Sigmas(
-            np.asarray(cfg.twin_correction_rw) * s)))
+            np.asarray(cfg.twin_correction_rw) * s * hold)))
         graph.add(gtsam.BetweenFactorVector(M(k - 1), M(k), np.zeros(3),
                                             gtsam.noiseModel.Isotropic.Sigma(3, cfg.hard_iron_rw * s / self.mag_scale)))
 

@@ -1,4 +1,4 @@
-"""airtwin command line: demo, simulate, trim, list.
+"""airtwin command line: demo, simulate, estimate, trim, list.
 
 Every command turns bad input into one clear line on stderr and exit status 2, never a traceback.
 """
@@ -54,6 +54,8 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True, pres
 
     sc = load_scenario(scenario_name, extra_sections=SCENARIO_SECTIONS)
     if seed is not None:
+        if seed < 0:
+            raise ConfigError("--seed", "", f"must be >= 0, got {seed}")
         sc = dataclasses.replace(sc, seed=seed)
     if duration is not None:
         if not (math.isfinite(duration) and duration > 0):
@@ -61,6 +63,8 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True, pres
         sc = dataclasses.replace(sc, duration=duration,
                                  plan=tuple(s for s in sc.plan if s.t <= duration))
     suite, faults = scenario_sensors(sc, None if preset == "none" else preset, tuple(fault_specs or ()))
+    if preset == "none" and faults:
+        raise ConfigError("--sensors none", "", f"{len(faults)} fault(s) given, but no sensors are simulated")
     update, close = _progress_bar(f"simulating {sc.name}", progress)
     try:
         return simulate(sc, progress=update), suite, faults
@@ -180,6 +184,18 @@ def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=Fal
     return log, out, cfg
 
 
+def _json_safe(obj):
+    """NaN and infinities become null (JSON has neither)."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float) or hasattr(obj, "dtype"):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
 def cmd_estimate(args) -> int:
     import time as _time
 
@@ -199,12 +215,15 @@ def cmd_estimate(args) -> int:
     summary = {"mode": cfg.mode, "keyframes": len(c["t"]), "flight_seconds": span, "wall_seconds": wall,
                "real_time_factor": span / wall if wall > 0 else None, **est.info}
     truth = log.streams.get("truth")
-    written = ["estimate.csv"]
+    needed = {"t", "tas", "alpha", "beta", "wn", "we", "wd", "vn", "ve", "vd", "roll", "pitch", "yaw", "alt"}
+    if truth is not None and not needed <= truth.keys():
+        print(f"airtwin: warning: truth.csv lacks {', '.join(sorted(needed - truth.keys()))}: no metrics",
+              file=sys.stderr)
+        truth = None
+    written = ["estimate.csv", "metrics.json"]
     if truth is not None:
-        m = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
-        summary["metrics"] = m
-        written.append("metrics.json")
-    (out / "metrics.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+        summary["metrics"] = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
+    (out / "metrics.json").write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n")
     if not args.no_plots:
         plot_estimate(c, truth, out / "estimate.png",
                       title=f"airtwin {cfg.mode} estimate of {Path(args.logdir).name}"
@@ -238,13 +257,17 @@ def cmd_trim(args) -> int:
             raise ConfigError(name, "", f"must be a finite number, got {v}")
     if abs(args.climb_rate) >= tas:
         raise ConfigError("--climb-rate", "", f"|climb rate| must be below the airspeed ({tas} m/s)")
-    atm = Atmosphere(args.delta_t)
+    try:
+        atm = Atmosphere(args.delta_t)
+        atm.at(alt)
+    except ValueError as exc:
+        raise ConfigError("--delta-t/--altitude", "", str(exc)) from None
     cond = TrimCondition(tas, alt, math.asin(args.climb_rate / tas), math.radians(args.turn_rate))
     tr = trim(ac, cond, atm)
     ms = modes(linearize(ac, tr, atm, args.assumptions), tas)
     if args.json:
-        print(json.dumps({"aircraft": ac.name, "assumptions": args.assumptions, "trim": tr.as_dict(),
-                          "modes": [m.as_dict() for m in ms]}, indent=2))
+        print(json.dumps(_json_safe({"aircraft": ac.name, "assumptions": args.assumptions, "trim": tr.as_dict(),
+                                     "modes": [m.as_dict() for m in ms]}), indent=2, allow_nan=False))
         return 0
     d = math.degrees
     print(f"{ac.name}: trim at TAS {tas:.2f} m/s, altitude {alt:.0f} m, climb {args.climb_rate:.2f} m/s, "
@@ -270,7 +293,7 @@ def cmd_list(args) -> int:
         print(f"  {n:16s} {load_aircraft(n).description}")
     print("scenarios:")
     for n in available_scenarios():
-        print(f"  {n:16s} {load_scenario(n).description}")
+        print(f"  {n:16s} {load_scenario(n, extra_sections=SCENARIO_SECTIONS).description}")
     return 0
 
 

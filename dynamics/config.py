@@ -51,7 +51,7 @@ def load_toml(path: str | Path) -> dict:
 def resolve_file(name_or_path: str | Path, data_dir: Path, kind: str) -> Path:
     """A shipped file by name (`data_dir/<name>.toml`) or any .toml path; ConfigError lists the shipped ones."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or path.is_file():
         return path
     path = data_dir / f"{name_or_path}.toml"
     if not path.exists():

@@ -38,6 +38,12 @@ class Initial:
             raise ValueError("initial.tas must be positive")
         if self.alt <= self.ground_alt:
             raise ValueError("initial.alt must be above initial.ground_alt")
+        import datetime as _dt
+        try:
+            _dt.datetime.fromisoformat(self.date.replace("Z", "+00:00"))
+        except ValueError:
+            raise ValueError(f"initial.date {self.date!r} is not an ISO 8601 date-time "
+                             "(e.g. 2026-06-01T00:00:00Z)") from None
 
 
 @dataclass(frozen=True)
@@ -147,6 +153,8 @@ class Scenario:
     def __post_init__(self):
         if self.duration <= 0:
             raise ValueError("duration must be positive")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
         if not 0 < self.dt <= 0.01:
             raise ValueError(f"dt must be in (0, 0.01] s (100 Hz or faster), got {self.dt}")
         ts = [s.t for s in self.plan]

@@ -48,8 +48,9 @@ def air_velocity(R: np.ndarray, v: np.ndarray, w: np.ndarray, omega=None, r=None
 def airspeed_angles(vr: np.ndarray):
     """(TAS [m/s], alpha [rad], beta [rad], J) with J = d(TAS, alpha, beta)/d v_r (3x3)."""
     x, y, z = vr
-    V = math.sqrt(x * x + y * y + z * z)
-    xz2 = x * x + z * z
+    # floors keep a standing-still state finite (the smoother gives such keyframes no air-data rows)
+    V = max(math.sqrt(x * x + y * y + z * z), 1e-6)
+    xz2 = max(x * x + z * z, 1e-12)
     alpha = math.atan2(z, x)
     s = y / V
     beta = math.asin(max(-1.0, min(1.0, s)))

@@ -5,7 +5,8 @@ exactly between them. A GPS fix is valid at its report time less the receiver's 
 moved to the nearest keyframe along its own velocity, z_k = z + v_gps (t_k - t_fix): over |t_k - t_fix|
 <= h/2 = 0.05 s the error of that step is 1/2 a dt^2, a few millimetres. Each keyframe averages the
 air-data samples (Pitot, vanes, barometer, TAT, controls) and the IMU over its window
-[t_k - h/2, t_k + h/2) (h = 1/rate): one factor per sensor per keyframe, noise sigma / sqrt(n).
+[t_k - h/2, t_k + h/2) (h = 1/rate): the smoother stacks them in one factor per keyframe, with noise
+sigma / sqrt(n) (and, for Pitot and vanes, a floor: see EstimatorConfig).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dynamics.atmosphere import GAMMA_AIR, R_AIR
 from dynamics.earth import LocalFrame
 from sensors.flightlog import FlightLog, FlightLogError
 from sensors.pitot import static_temperature_from_tat
@@ -66,10 +68,14 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
     imu = log.stream("imu")
     gps = log.stream("gps")
     o = log.meta.get("origin", {})
+    if not len(gps["t"]):
+        raise FlightLogError(f"{log.folder}: gps.csv has no fix: the estimator needs GPS to start")
     try:
-        frame = LocalFrame(math.radians(o["lat_deg"]), math.radians(o["lon_deg"]), float(o["alt"]))
+        frame = LocalFrame(math.radians(float(o["lat_deg"])), math.radians(float(o["lon_deg"])), float(o["alt"]))
     except KeyError:
         frame = LocalFrame(math.radians(gps["lat"][0]), math.radians(gps["lon"][0]), float(gps["alt"][0]))
+    except (TypeError, ValueError):
+        raise FlightLogError(f"{log.folder}/meta.toml: origin.lat_deg, lon_deg and alt must be numbers") from None
     ti = imu["t"]
     if len(ti) < 10:
         raise FlightLogError(f"{log.folder}: the IMU stream has {len(ti)} samples: too short to estimate")
@@ -137,10 +143,14 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
 
 
 def static_temperature(kf: Keyframe, recovery: float = 1.0, speed: float | None = None) -> float | None:
-    """Static air temperature [K] from the TAT probe, with Mach from `speed` [m/s] (ISA if no TAT)."""
+    """Static air temperature [K] from the TAT probe, with Mach from `speed` [m/s]; None without a TAT
+    (the smoother then takes the ISA temperature at the pressure altitude)."""
     if kf.tat is None:
         return None
     if speed is None:
         return kf.tat
-    a = math.sqrt(1.4 * 287.05287 * kf.tat)
-    return float(static_temperature_from_tat(kf.tat, speed / a, recovery))
+    # T = TAT / (1 + 0.2 r M^2) with M = V / sqrt(gamma R T): one fixed-point step from T = TAT is enough
+    T = kf.tat
+    for _ in range(2):
+        T = float(static_temperature_from_tat(kf.tat, speed / math.sqrt(GAMMA_AIR * R_AIR * T), recovery))
+    return T

@@ -8,11 +8,12 @@ threshold means the same for it as for the other states; reported in nT), C(k) t
 an additive specific-force [m/s^2] and angular-acceleration [rad/s^2] bias (6), a slow random walk,
 learned while the air data are healthy and carried through an outage (a twin 10-20 % off is biased).
 
-Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind (vertical held tighter) and
-barometer bias; GPSFactorArm and a velocity prior at GPS fixes; MagPoseFactorPose3 against the World
-Magnetic Model; the NED barometer factor; and one air-data factor stacking the Pitot probes, the vanes,
-and the twin's force and moment residuals (one Python callback per keyframe: the cost lever of
-gtsam-notes), each row with its own sigma, the air-data rows behind a robust kernel.
+Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind, barometer bias, hard iron and
+the twin's correction; GPSFactorArm and a velocity prior (lever-arm corrected) at GPS fixes; and one
+stacked factor (one Python callback per keyframe: the cost lever of GTSAM's CustomFactor) with the
+Pitot probes, the vanes, the twin's force and moment residuals, the NED barometer and the magnetometer
+against the World Magnetic Model, each row with its own sigma, the Pitot and vane rows behind a robust
+kernel. Keyframes slower than min_airspeed get no air-data or twin rows (counted).
 
 Online mode reports each keyframe's estimate right after the update that added it, so what it reports
 for time t uses only data up to t. Batch mode refines the whole log by Gauss-Newton from Python,
@@ -91,6 +92,7 @@ class EstimatorConfig:
     relinearize_threshold: float = 0.05  # iSAM2: relinearize a variable when its update exceeds this
     relinearize_skip: int = 1            # iSAM2: check for relinearization every n-th update
     marginalize_every: float = 0.0       # marginalise old keyframes in blocks of this many seconds (0: each update) [s]
+    min_airspeed: float = 15.0           # below it a keyframe gets no air-data or twin rows [m/s]
     batch_iterations: int = 4
     covariance: bool = True              # compute 1-sigma outputs (costs time)
 
@@ -101,6 +103,20 @@ class EstimatorConfig:
             raise ValueError("keyframe_rate must be within 1..50 Hz")
         if self.lag <= 0:
             raise ValueError("lag must be positive")
+        from factors.air_data import ROBUST
+        if self.robust_kernel != "none" and self.robust_kernel not in ROBUST:
+            raise ValueError(f"robust_kernel must be none or one of {', '.join(ROBUST)}, got {self.robust_kernel!r}")
+        sigmas = [self.pitot_sigma, self.vane_sigma, self.mag_sigma, self.baro_sigma, self.accel_noise,
+                  self.gyro_noise, self.robust_k, self.wind_prior_sigma, self.hard_iron_prior,
+                  *self.twin_force_sigma, *self.twin_moment_sigma, *self.gps_pos_sigma, *self.gps_vel_sigma,
+                  *self.twin_correction_prior]
+        if not all(s > 0 for s in sigmas):
+            raise ValueError("every sigma, noise and prior must be positive")
+        rws = [self.baro_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,
+               self.hard_iron_rw, *self.twin_correction_rw, self.twin_correction_hold, self.pitot_sigma_floor,
+               self.vane_sigma_floor, self.marginalize_every, self.min_airspeed]
+        if not all(s >= 0 for s in rws) or self.batch_iterations < 0 or self.relinearize_skip < 1:
+            raise ValueError("random walks, floors and counts must be >= 0 (relinearize_skip >= 1)")
 
 
 OUTPUT_COLUMNS = ("t", "tas", "tas_sigma", "alpha", "alpha_sigma", "beta", "beta_sigma", "wn", "we", "wd",
@@ -133,13 +149,18 @@ class Estimator:
         self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end)
         meta = flight_log.meta
         sens = meta.get("sensors", {})
-        arms = sens.get("lever_arms", {})
-        self.arm = {k: np.asarray(arms.get(k, (0.0, 0.0, 0.0)), dtype=float) for k in ("imu", "gps", "pitot", "vanes")}
+        arms = sens.get("lever_arms", {}) if isinstance(sens, dict) else {}
+        try:
+            self.arm = {k: np.asarray(arms.get(k, (0.0, 0.0, 0.0)), dtype=float).reshape(3)
+                        for k in ("imu", "gps", "pitot", "vanes")}
+        except (TypeError, ValueError, AttributeError):
+            raise FlightLogError(f"{flight_log.folder}/meta.toml: sensors.lever_arms must hold three numbers "
+                                 "[m] per sensor") from None
         try:
             self.upwash = float(sens["config"]["vanes"]["upwash"])
             self.sidewash = float(sens["config"]["vanes"]["sidewash"])
             self.recovery = float(sens["config"]["tat"]["recovery"])
-        except (KeyError, TypeError):
+        except (KeyError, TypeError, ValueError):
             self.upwash = self.sidewash = 0.0
             self.recovery = 1.0
         imu = flight_log.stream("imu")
@@ -155,11 +176,17 @@ class Estimator:
         p.setBiasOmegaCovariance(np.eye(3) * cfg.gyro_bias_rw ** 2)
         self.pim_params = p
         o = meta.get("origin", {})
-        year = decimal_year(o.get("date", "2026-01-01T00:00:00Z"))
+        try:
+            year = decimal_year(str(o.get("date", "2026-01-01T00:00:00Z")))
+        except ValueError:
+            raise FlightLogError(f"{flight_log.folder}/meta.toml: origin.date {o.get('date')!r} is not an ISO 8601 "
+                                 "date-time") from None
         m = wmm_field_ned(math.degrees(self.frame.lat0), math.degrees(self.frame.lon0), self.frame.alt0, year)
         self.mag_scale = float(np.linalg.norm(m))
         self.mag_dir = m / self.mag_scale
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
+        from dynamics.atmosphere import Atmosphere
+        self._isa = Atmosphere()
         self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane); default True
 
     def set_fused(self, sensor: str, fused: bool) -> None:
@@ -174,7 +201,13 @@ class Estimator:
     def _air_rows(self, kf: Keyframe, speed_hint: float):
         """The parts of the stacked air-data factor at this keyframe: list of (kind, payload, sigmas)."""
         cfg, parts = self.cfg, []
+        if not speed_hint >= cfg.min_airspeed:  # on the ground, at rest, or a state gone wrong
+            self.counters["keyframes_below_min_airspeed"] = self.counters.get("keyframes_below_min_airspeed", 0) + 1
+            return parts
         T = static_temperature(kf, self.recovery, speed_hint)
+        if T is None and kf.p is not None:  # no TAT probe: ISA temperature at the pressure altitude
+            T = self._isa.at(float(pressure_altitude(kf.p)))[2]
+            self.counters["keyframes_isa_temperature"] = self.counters.get("keyframes_isa_temperature", 0) + 1
         p = kf.p
         omega = kf.omega  # bias enters at second order through the lever arms; ignored
         if cfg.use_pitot and kf.pitot and p is not None and T is not None:
@@ -288,12 +321,16 @@ class Estimator:
             pim.integrateMeasurement(self.imu_f[i], self.imu_g[i], t[i + 1] - t[i])
         return pim
 
-    def _sensor_factors(self, k: int, kf: Keyframe, graph: gtsam.NonlinearFactorGraph, speed_hint: float):
+    def _sensor_factors(self, k: int, kf: Keyframe, graph: gtsam.NonlinearFactorGraph, speed_hint: float,
+                        R_pred: np.ndarray | None = None):
         cfg = self.cfg
         if kf.gps is not None:
             graph.add(gtsam.GPSFactorArm(X(k), kf.gps["ned"], self.arm["gps"],
                                          gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_pos_sigma))))
-            graph.add(gtsam.PriorFactorVector(V(k), kf.gps["vel"],
+            v = kf.gps["vel"]
+            if R_pred is not None:  # the antenna moves by R (omega x r) besides the CG (predicted attitude)
+                v = v - R_pred @ np.cross(kf.omega, self.arm["gps"])
+            graph.add(gtsam.PriorFactorVector(V(k), v,
                                               gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_vel_sigma))))
         parts = self._air_rows(kf, speed_hint)
         if kf.mag is not None:
@@ -385,7 +422,7 @@ class Estimator:
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         self._priors(pose, vel, bias, wind, z0, h0, c0, graph)
         speed = float(np.linalg.norm(vel))
-        self._sensor_factors(0, kfs[0], graph, speed)
+        self._sensor_factors(0, kfs[0], graph, speed, pose.rotation().matrix())
         for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind), (M(0), h0), (C(0), c0)):
             values.insert(key, val)
         values.insert(Z(0), z0)
@@ -408,8 +445,8 @@ class Estimator:
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
             self._between_factors(k, kf.t - prev.t, graph, pim)
             n_between = graph.size()
-            speed = float(np.linalg.norm(vel - wind))
-            self._sensor_factors(k, kf, graph, speed)
+            speed = float(np.linalg.norm(nav.velocity() - wind))
+            self._sensor_factors(k, kf, graph, speed, nav.pose().rotation().matrix())
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
             values.insert(C(k), c)
@@ -455,7 +492,8 @@ class Estimator:
             log.warning("keyframe %d (t = %.2f s): %s; restarting the smoother from the last good state",
                         k, self.kfs[k].t, str(exc).splitlines()[0])
             if k == 0:
-                raise
+                raise EstimatorError(f"the first keyframe (t = {self.kfs[0].t:.2f} s) cannot be solved: "
+                                     f"{str(exc).splitlines()[0]}") from None
         self.counters["restarts"] += 1
         pose, vel, bias, wind, z, h, c = state
         g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()

@@ -107,6 +107,7 @@ def measure(t: np.ndarray, truth: np.ndarray, cfg: ChannelConfig, rng: np.random
     d = cfg.delay_samples
     y = lagged + bias + noise
     if d:
-        y, bias, lagged = y[:n - d], bias[:n - d], lagged[:n - d]
+        keep = max(n - d, 0)
+        y, bias, lagged = y[:keep], bias[:keep], lagged[:keep]
         ts = ts[d:]
     return Measured(ts, y, bias, lagged)

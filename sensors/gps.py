@@ -56,7 +56,7 @@ def measure_gps(truth: dict, frame, cfg: GpsConfig, rng) -> tuple[dict, dict]:
     n = len(decimation_index(t, pc.sample_time))
     bv = np.cumsum(rng.standard_normal((n, 3)) * np.asarray(pc.bias_rw) * math.sqrt(pc.sample_time), axis=0)
     bp = np.cumsum(bv, axis=0) * pc.sample_time
-    bp = bp[:n - pc.delay_samples] if pc.delay_samples else bp
+    bp = bp[:max(n - pc.delay_samples, 0)] if pc.delay_samples else bp
     ned = mp.y + bp
     mv = measure(t, vel, cfg.velocity, rng)
     lat, lon, alt = frame.to_geodetic(ned[:, 0], ned[:, 1], ned[:, 2])

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynamics.atmosphere import GAMMA_AIR, R_AIR
 from dynamics.config import ConfigError, build, load_toml, resolve_file
 
 from .barometer import BarometerConfig
@@ -87,10 +88,17 @@ def scenario_sensors(scenario, preset: str | None = None, fault_specs: tuple[str
     from .faults import parse_fault
 
     src = Path(scenario.source).name if scenario.source else scenario.name
-    table = dict(scenario.extra.get("sensors", {}))
+    raw = scenario.extra.get("sensors", {})
+    if not isinstance(raw, dict):
+        raise ConfigError(src, "sensors", f"expected a table ([sensors]), got {raw!r}")
+    if not isinstance(scenario.extra.get("faults", []), list):
+        raise ConfigError(src, "faults", "expected an array of tables ([[faults]])")
+    table = dict(raw)
     if preset is not None:
         table["preset"] = preset
     name = table.pop("preset", "realistic")
+    if not isinstance(name, str):
+        raise ConfigError(src, "sensors.preset", f"expected a preset name or file, got {name!r}")
     if scenario.source and isinstance(name, str) and name.endswith(".toml") and not Path(name).is_absolute():
         name = str(Path(scenario.source).parent / name)  # a relative preset file is beside the scenario
     suite = load_suite(name, table, src)
@@ -185,7 +193,7 @@ def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: i
         cols = {}
         names = ["qc"] if pc.count == 1 else [f"qc_{i + 1}" for i in range(pc.count)]
         v_probe = probe_airspeed(tr, pc.lever_arm)
-        a_snd = np.sqrt(1.4 * 287.05287 * tr["temperature"])
+        a_snd = np.sqrt(GAMMA_AIR * R_AIR * tr["temperature"])
         for i, name in enumerate(names):
             sensor = f"pitot_{i + 1}"
             mine = [f for f in faults if f.applies_to(sensor)]

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from airtwin.cli import main
+from dynamics.config import ConfigError
 from sensors.flightlog import read_meta, read_stream
 from dynamics.simulate import TRUTH_COLUMNS
 
@@ -200,3 +201,50 @@ def test_sensor_table_problems_are_caught_before_flying(tmp_path, capsys, body, 
     rc = main(["simulate", "--scenario", str(p), "--no-plots", "-q", "-o", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert rc == 2 and expect in err and "s.toml" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["trim", "--delta-t", "-300"], "--delta-t"),
+    (["trim", "--delta-t", "nan"], "--delta-t"),
+    (["simulate", "--scenario", "paper-200s", "--duration", "2", "--seed", "-1", "-q", "--no-plots"], "--seed"),
+    (["simulate", "--scenario", "paper-200s", "--duration", "2", "--sensors", "none", "--fault", "pitot:trapped@1",
+      "-q", "--no-plots"], "no sensors are simulated"),
+])
+def test_more_bad_command_lines(tmp_path, capsys, argv, expect):
+    if argv[0] == "simulate":
+        argv = argv + ["-o", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("body, expect", [
+    ('[initial]\ndate = "tomorrow"\n', "initial.date"),
+    ('seed = -1\n', "seed must be >= 0"),
+    ('sensors = 3\n', "sensors: expected a table"),
+    ('faults = 3\n', "faults: expected an array of tables"),
+    ('[sensors]\npreset = 5\n', "sensors.preset"),
+])
+def test_more_bad_scenario_tables(tmp_path, capsys, body, expect):
+    p = tmp_path / "s.toml"
+    p.write_text('name = "s"\nduration = 2.0\n' + body)
+    assert main(["simulate", "--scenario", str(p), "-q", "--no-plots", "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+
+
+def test_a_folder_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper-200s").mkdir()
+    (tmp_path / "navion-nelson").mkdir()
+    assert main(["simulate", "--scenario", "paper-200s", "--duration", "2", "-q", "--no-plots", "-o", "out"]) == 0
+    assert main(["trim", "--aircraft", "navion-nelson"]) == 0
+
+
+def test_estimator_settings_are_checked(tmp_path):
+    from dynamics.config import build
+    from graph.smoother import EstimatorConfig
+    with pytest.raises(ConfigError, match="robust_kernel"):
+        build(EstimatorConfig, {"robust_kernel": "bisquare"}, "est.toml")
+    with pytest.raises(ConfigError, match="must be positive"):
+        build(EstimatorConfig, {"pitot_sigma": 0.0}, "est.toml")

@@ -255,59 +255,49 @@ class Estimator:
         kc = C(k)
         twin = self.twin
 
+        n_rows = len(sig)
+        offsets = np.cumsum([0] + [len(sg) for _, _, sg in parts])
+
         def fn(values, jac):
             pose = values.atPose3(kx)
             R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)
             ba = values.atConstantBias(kb).accelerometer()
             corr = values.atVector(kc)
-            es, Hx, Hv, Hw, Hb, Hz, Hm, Hc = [], [], [], [], [], [], [], []
-            for kind, m, _ in parts:
+            e = np.empty(n_rows)
+            # Jacobians filled block by block into preallocated arrays (key order X, V, W, B, Z, M, C)
+            Hx, Hv, Hw = np.zeros((n_rows, 6)), np.zeros((n_rows, 3)), np.zeros((n_rows, 3))
+            Hb, Hz, Hm, Hc = np.zeros((n_rows, 6)), np.zeros((n_rows, 1)), np.zeros((n_rows, 3)), np.zeros((n_rows, 6))
+            for (kind, m, _), i0, i1 in zip(parts, offsets[:-1], offsets[1:]):
                 if kind == "baro":
-                    e, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
-                    es.append(e); Hx.append(Jx); Hv.append(np.zeros((1, 3))); Hw.append(np.zeros((1, 3)))
-                    Hb.append(np.zeros((1, 3))); Hz.append(Jz); Hm.append(np.zeros((1, 3))); Hc.append(np.zeros((1, 6)))
+                    ei, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
+                    e[i0:i1] = ei; Hx[i0:i1] = Jx; Hz[i0:i1] = Jz
                     continue
                 if kind == "mag":
-                    e, Jt, Jh = mag_error(R, mag_scale * values.atVector(km), m, m_ned)
-                    Jh = Jh * mag_scale
-                    es.append(e); Hx.append(np.hstack([Jt, np.zeros((3, 3))])); Hv.append(np.zeros((3, 3)))
-                    Hw.append(np.zeros((3, 3))); Hb.append(np.zeros((3, 3))); Hz.append(np.zeros((3, 1)))
-                    Hm.append(Jh); Hc.append(np.zeros((3, 6)))
+                    ei, Jt, Jh = mag_error(R, mag_scale * values.atVector(km), m, m_ned)
+                    e[i0:i1] = ei; Hx[i0:i1, :3] = Jt; Hm[i0:i1] = Jh * mag_scale
                     continue
                 if kind == "pitot":
-                    e, Jt, Jv, Jw = pitot_error(R, v, w, m)
-                    Jb = None
+                    ei, Jt, Jv, Jw = pitot_error(R, v, w, m)
                 elif kind in ("alpha", "beta"):
-                    e, Jt, Jv, Jw = vane_error(R, v, w, m, kind)
-                    Jb = None
+                    ei, Jt, Jv, Jw = vane_error(R, v, w, m, kind)
                 elif kind == "force":
-                    e, Jt, Jv, Jw, Jb = force_error(twin, R, v, w, ba, m)
-                    e = e + corr[:3]
+                    ei, Jt, Jv, Jw, Jb = force_error(twin, R, v, w, ba, m)
+                    ei = ei + corr[:3]
+                    Hb[i0:i1, :3] = Jb
+                    Hc[i0:i1, :3] = np.eye(3)
                 else:
-                    e, Jt, Jv, Jw = moment_error(twin, R, v, w, m)
-                    e = e + corr[3:]
-                    Jb = None
-                es.append(e); Hx.append(np.hstack([Jt, np.zeros((len(e), 3))])); Hv.append(Jv); Hw.append(Jw)
-                Hb.append(np.zeros((len(e), 3)) if Jb is None else Jb)
-                Hz.append(np.zeros((len(e), 1))); Hm.append(np.zeros((len(e), 3)))
-                Jc = np.zeros((len(e), 6))
-                if kind == "force":
-                    Jc[:, :3] = np.eye(3)
-                elif kind == "moment":
-                    Jc[:, 3:] = np.eye(3)
-                Hc.append(Jc)
-            e = np.concatenate(es)
+                    ei, Jt, Jv, Jw = moment_error(twin, R, v, w, m)
+                    ei = ei + corr[3:]
+                    Hc[i0:i1, 3:] = np.eye(3)
+                e[i0:i1] = ei; Hx[i0:i1, :3] = Jt; Hv[i0:i1] = Jv; Hw[i0:i1] = Jw
             scale = None
             if kernel is not None:
                 r = e[robust_rows] / sig[robust_rows]
                 scale = np.sqrt(np.array([kernel.weight(float(x)) for x in r]))
-                e = e.copy()
                 e[robust_rows] *= scale
             if not jac:
                 return e, []
-            n = len(e)
-            Hs = [np.vstack(Hx), np.vstack(Hv), np.vstack(Hw), np.hstack([np.vstack(Hb), np.zeros((n, 3))]),
-                  np.vstack(Hz), np.vstack(Hm), np.vstack(Hc)]
+            Hs = [Hx, Hv, Hw, Hb, Hz, Hm, Hc]
             if scale is not None:
                 for H in Hs:
                     H[robust_rows] *= scale[:, None]

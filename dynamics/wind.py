@@ -268,6 +268,25 @@ _C2 = 0.5 * (1.0 - math.sqrt(3.0))
 _BLOCK = 4096                        # rows of 5 normals drawn per refill
 
 
+def _second_order_step(x: float, x1: float, x2: float, n1: float, n2: float) -> tuple[float, float]:
+    """One exact step of the v/w shaping filter's normalised states (see DrydenTurbulence.step).
+
+    Q12, Q22 are built on expm1 so that small y loses little to cancellation: relative error ~ 6 eps / y^2,
+    below 1e-6 for V dt / L > 1e-5 (cruise at 100 Hz is ~1e-3)."""
+    e = math.exp(-x)
+    y = 2.0 * x
+    ey = e * e
+    q11 = -math.expm1(-y)
+    p2 = q11 - y * ey
+    q12 = p2 / _SQRT2
+    q22 = p2 - 0.5 * y * y * ey
+    l11 = math.sqrt(q11)
+    l21 = q12 / l11
+    l22 = q22 - l21 * l21
+    l22 = math.sqrt(l22) if l22 > 0.0 else 0.0
+    return e * x1 + l11 * n1, e * (_SQRT2 * x * x1 + x2) + l21 * n1 + l22 * n2
+
+
 class DrydenTurbulence:
     """Dryden gusts (u_g, v_g, w_g) [m/s] from white noise through the MIL-F-8785C shaping filters:
 
@@ -348,44 +367,10 @@ class DrydenTurbulence:
         self._xu = xu
         self._ug = su * xu
 
-        # v and w share the same second-order update, written out twice to save a call. Q12, Q22 are
-        # built on expm1 so that small y loses little to cancellation: relative error ~ 6 eps / y^2,
-        # below 1e-6 for V dt / L > 1e-5 (cruise at 100 Hz is ~1e-3).
-        x = vdt / lv
-        e = exp(-x)
-        y = 2.0 * x
-        ey = e * e
-        q11 = -expm1(-y)
-        p2 = q11 - y * ey
-        q12 = p2 / _SQRT2
-        q22 = p2 - 0.5 * y * y * ey
-        l11 = sqrt(q11)
-        l21 = q12 / l11
-        l22 = q22 - l21 * l21
-        l22 = sqrt(l22) if l22 > 0.0 else 0.0
-        x1, x2 = self._v1, self._v2
-        x1n = e * x1 + l11 * n1
-        x2n = e * (_SQRT2 * x * x1 + x2) + l21 * n1 + l22 * n2
-        self._v1, self._v2 = x1n, x2n
-        self._vg = sv * (_C1 * x1n + _C2 * x2n)
-
-        x = vdt / lw
-        e = exp(-x)
-        y = 2.0 * x
-        ey = e * e
-        q11 = -expm1(-y)
-        p2 = q11 - y * ey
-        q12 = p2 / _SQRT2
-        q22 = p2 - 0.5 * y * y * ey
-        l11 = sqrt(q11)
-        l21 = q12 / l11
-        l22 = q22 - l21 * l21
-        l22 = sqrt(l22) if l22 > 0.0 else 0.0
-        x1, x2 = self._w1, self._w2
-        x1n = e * x1 + l11 * n3
-        x2n = e * (_SQRT2 * x * x1 + x2) + l21 * n3 + l22 * n4
-        self._w1, self._w2 = x1n, x2n
-        self._wg = sw * (_C1 * x1n + _C2 * x2n)
+        self._v1, self._v2 = _second_order_step(vdt / lv, self._v1, self._v2, n1, n2)
+        self._vg = sv * (_C1 * self._v1 + _C2 * self._v2)
+        self._w1, self._w2 = _second_order_step(vdt / lw, self._w1, self._w2, n3, n4)
+        self._wg = sw * (_C1 * self._w1 + _C2 * self._w2)
 
     def body_components(self) -> tuple[float, float, float]:
         """(u_g, v_g, w_g) [m/s]: current gusts along the turbulence axes (see ned)."""

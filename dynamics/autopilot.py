@@ -138,7 +138,8 @@ class Autopilot:
             cmd[i] = base + value
         else:
             self.frozen.clear()
-        # integrators with anti-windup (held while their axis saturates or is frozen)
+        # integrators with anti-windup: clamped; held while their axis is frozen, the airspeed one also
+        # while the throttle saturates
         cs = self.ac.controls
         if "elevator" not in self.frozen:
             self.i_vs = max(-g.i_vs_max, min(g.i_vs_max, self.i_vs + g.ki_vs * e_vs * dt))

@@ -171,9 +171,6 @@ class Scenario:
         gusts = tuple(Gust(g.t_start, g.duration, g.amplitude) for g in self.gusts)
         return WindField(self.wind.mean_wind(), turb, gusts)
 
-    def with_changes(self, **changes) -> "Scenario":
-        return dataclasses.replace(self, **changes)
-
 
 class FlightPlan:
     """Walks the plan segments in time order and yields the autopilot targets."""

@@ -11,10 +11,6 @@ from typing import Callable, Sequence
 import gtsam
 import numpy as np
 
-# tangent dimensions of the value types airtwin uses
-DIM = {"pose": 6, "vector3": 3, "bias": 6, "double": 1}
-
-
 def checked_factor(noise, keys: Sequence[int], dims: Sequence[int],
                    fn: Callable[[gtsam.Values, bool], tuple[np.ndarray, list[np.ndarray]]]) -> gtsam.CustomFactor:
     """A CustomFactor whose callback fn(values, want_jacobians) -> (error (m,), [H_i (m, dims[i])])."""

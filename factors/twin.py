@@ -95,7 +95,8 @@ class TwinModel:
 @dataclass(frozen=True)
 class ImuSample:
     """What the twin factors take from the instruments at a keyframe: specific force at the IMU [m/s^2],
-    bias-corrected body rate [rad/s] and its derivative [rad/s^2], controls (de, da, dr [rad], throttle,
+    body rate [rad/s] (the smoother passes the gyro mean: the gyro bias, ~1e-3 rad/s, enters only the
+    rate regressors and lever-arm terms) and its derivative [rad/s^2], controls (de, da, dr [rad], throttle,
     flaps [rad]), air density [kg/m^3], the IMU lever arm [m] and alpha-dot [rad/s] (0 if unknown)."""
 
     f_imu: tuple[float, float, float]

@@ -38,7 +38,7 @@ from factors.custom import checked_factor
 from dynamics.atmosphere import pressure_altitude
 from factors.navigation import baro_error, mag_error
 from factors.twin import ImuSample, TwinModel, force_error, moment_error
-from sensors.flightlog import FlightLog, FlightLogError
+from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
 from sensors.magnetometer import decimal_year, wmm_field_ned
 
 from . import EstimatorError
@@ -119,10 +119,7 @@ class EstimatorConfig:
             raise ValueError("random walks, floors and counts must be >= 0 (relinearize_skip >= 1)")
 
 
-OUTPUT_COLUMNS = ("t", "tas", "tas_sigma", "alpha", "alpha_sigma", "beta", "beta_sigma", "wn", "we", "wd",
-                  "wn_sigma", "we_sigma", "wd_sigma", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw",
-                  "pn", "pe", "pd", "ba_x", "ba_y", "ba_z", "bg_x", "bg_y", "bg_z", "baro_bias", "hx", "hy", "hz",
-                  "cfx", "cfy", "cfz", "cmx", "cmy", "cmz")
+OUTPUT_COLUMNS = tuple(OUTPUT_UNITS)  # estimate.csv: columns and units in sensors.flightlog
 
 
 @dataclass
@@ -365,12 +362,12 @@ class Estimator:
         vel = first_gps.gps["vel"]
         z0 = 0.0
         if kf0.p is not None:
-            from dynamics.atmosphere import pressure_altitude
             z0 = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
         return (gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0, np.zeros(3),
                 np.zeros(6))
 
     def _priors(self, pose, vel, bias, wind, z0, h0, c0, graph):
+        """Priors on keyframe 0's states (c0: the twin's correction, zero = the twin as its file says)."""
         graph.add(gtsam.PriorFactorPose3(X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([0.05, 0.05, 0.1, 3.0, 3.0, 5.0]))))
         graph.add(gtsam.PriorFactorVector(V(0), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.5)))
@@ -379,14 +376,15 @@ class Estimator:
         graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([1.0, 1.0, 0.1]) * self.cfg.wind_prior_sigma)))
         graph.add(gtsam.PriorFactorDouble(Z(0), z0, gtsam.noiseModel.Isotropic.Sigma(1, 10.0)))
-        graph.add(gtsam.PriorFactorVector(C(0), np.zeros(6), gtsam.noiseModel.Diagonal.Sigmas(
-            np.asarray(self.cfg.twin_correction_prior))))  # c0 is zero: the twin as its file says
+        graph.add(gtsam.PriorFactorVector(C(0), c0, gtsam.noiseModel.Diagonal.Sigmas(
+            np.asarray(self.cfg.twin_correction_prior))))
         graph.add(gtsam.PriorFactorVector(M(0), h0, gtsam.noiseModel.Isotropic.Sigma(
             3, self.cfg.hard_iron_prior / self.mag_scale)))
 
     # ------------------------------------------------------------ running
 
     def run(self, progress=None) -> Estimate:
+        self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
         t0 = time.perf_counter()
         est, factors, values = self._online(progress)
         self.counters["online_seconds"] = time.perf_counter() - t0

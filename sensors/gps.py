@@ -53,7 +53,8 @@ def measure_gps(truth: dict, frame, cfg: GpsConfig, rng) -> tuple[dict, dict]:
     white = ChannelConfig(noise_std=pc.noise_std, bias=pc.bias, bandwidth=pc.bandwidth,
                           sample_time=pc.sample_time, delay_samples=pc.delay_samples)
     mp = measure(t, pos, white, rng)
-    n = len(decimation_index(t, pc.sample_time))
+    dt = float(t[1] - t[0]) if len(t) > 1 else pc.sample_time
+    n = -(-len(t) // decimation(dt, pc.sample_time))  # samples before the delay drops any
     bv = np.cumsum(rng.standard_normal((n, 3)) * np.asarray(pc.bias_rw) * math.sqrt(pc.sample_time), axis=0)
     bp = np.cumsum(bv, axis=0) * pc.sample_time
     bp = bp[:max(n - pc.delay_samples, 0)] if pc.delay_samples else bp
@@ -62,10 +63,5 @@ def measure_gps(truth: dict, frame, cfg: GpsConfig, rng) -> tuple[dict, dict]:
     lat, lon, alt = frame.to_geodetic(ned[:, 0], ned[:, 1], ned[:, 2])
     cols = {"t": mp.t, "lat": np.degrees(lat), "lon": np.degrees(lon), "alt": alt,
             "vn": mv.y[:, 0], "ve": mv.y[:, 1], "vd": mv.y[:, 2]}
-    return cols, {"position_bias": mp.bias + bp, "velocity_bias": mv.bias, "position_true": mp.lagged,
-                  "velocity_true": mv.lagged}
+    return cols, {"position_bias": mp.bias + bp, "velocity_bias": mv.bias}
 
-
-def decimation_index(t: np.ndarray, sample_time: float) -> np.ndarray:
-    dt = float(t[1] - t[0]) if len(t) > 1 else sample_time
-    return np.arange(0, len(t), decimation(dt, sample_time))

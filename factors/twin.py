@@ -13,8 +13,8 @@ Moment (keys X, V, W):
 
 (V, alpha, beta) come from the air-relative velocity of factors.air_data, so these factors tie airspeed
 and wind to the IMU: they keep airspeed observable when the Pitot is gone. The model's parameters are the
-aircraft file's Theta (dynamics.aircraft: linear in its parameters); an estimator that learns corrections
-can pass a corrected aircraft (Aircraft.scaled / with_aero) without changing these factors.
+aircraft file's Theta (dynamics.aircraft: linear in its parameters) plus optional learned corrections c of
+its main terms (TwinModel, CORRECTIONS), a state the smoother estimates while the air data are healthy.
 """
 from __future__ import annotations
 
@@ -24,18 +24,39 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from dynamics.aircraft import COEFFICIENTS, Aircraft, regressor_jacobian, regressors
+from dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressor_jacobian, regressors
 
-from .air_data import _states, air_velocity, airspeed_angles, cross
+from .air_data import _states, air_velocity, airspeed_angles, cross, skew
 from .custom import checked_factor
 
 _CL, _CD, _CY, _Cl, _Cm, _Cn = (COEFFICIENTS.index(c) for c in ("CL", "CD", "CY", "Cl", "Cm", "Cn"))
 
 
-class TwinModel:
-    """The aircraft model the estimator believes in, with Jacobians wrt (V, alpha, beta)."""
+#: The twin's coefficient corrections the estimator learns: (coefficient, regressor) terms of Theta, and
+#: ("thrust", "") for the propeller. The intercepts and the main slopes of each equation: what a twin
+#: 10-20 % off gets wrong that changes with the flight condition (speed, alpha, controls, rates).
+CORRECTIONS = (("CL", "1"), ("CL", "alpha"), ("CL", "de"), ("CD", "1"), ("CD", "alpha"),
+               ("CY", "1"), ("CY", "beta"), ("CY", "dr"),
+               ("Cl", "1"), ("Cl", "beta"), ("Cl", "da"), ("Cl", "phat"),
+               ("Cm", "1"), ("Cm", "alpha"), ("Cm", "de"), ("Cm", "qhat"),
+               ("Cn", "1"), ("Cn", "beta"), ("Cn", "dr"), ("Cn", "rhat"), ("thrust", ""))
 
-    def __init__(self, aircraft: Aircraft):
+# typical regressor magnitudes in flight: they size the correction of an intercept the file gives as 0
+_TYPICAL = {"1": 1.0, "alpha": 0.1, "alpha2": 0.01, "beta": 0.05, "phat": 0.02, "qhat": 0.01, "rhat": 0.02,
+            "alphadot_hat": 0.005, "de": 0.05, "da": 0.05, "dr": 0.05, "df": 0.1}
+
+
+class TwinModel:
+    """The aircraft model the estimator believes in, with Jacobians wrt (V, alpha, beta) and wrt the
+    coefficient corrections c (dimensionless, prior N(0, 1)):
+
+        theta_jk' = theta_jk + s_jk c_i,   T' = T (1 + s_T c_T)
+
+    with s_jk = uncertainty |theta_jk| (uncertainty: the twin's relative 1-sigma, e.g. 0.2), or, for an
+    intercept the file gives as 0, uncertainty times the coefficient's other terms at typical regressor
+    values; s_T = uncertainty."""
+
+    def __init__(self, aircraft: Aircraft, uncertainty: float = 0.2, corrections=CORRECTIONS):
         self.aircraft = aircraft
         self.theta = aircraft.theta()
         g = aircraft.geometry
@@ -45,25 +66,91 @@ class TwinModel:
         self.I = np.array([[m.Ixx, 0.0, -m.Ixz], [0.0, m.Iyy, 0.0], [-m.Ixz, 0.0, m.Izz]])
         self.I_inv = np.linalg.inv(self.I)
         self.prop = aircraft.propulsion
+        typ = np.array([_TYPICAL[r] for r in REGRESSORS])
+        terms, scales, self.thrust_index = [], [], None
+        for coef, reg in corrections:
+            if coef == "thrust":
+                self.thrust_index, self.thrust_scale = len(terms), uncertainty
+                terms.append((-1, -1)); scales.append(uncertainty)
+                continue
+            j, k = COEFFICIENTS.index(coef), REGRESSORS.index(reg)
+            th = self.theta[j, k]
+            if th != 0.0:
+                s = uncertainty * abs(th)
+            elif reg == "1":
+                s = uncertainty * float(np.abs(self.theta[j]) @ typ)
+            else:
+                continue  # a term the model does not have: nothing to correct
+            if s > 0.0:
+                terms.append((j, k)); scales.append(s)
+        self.corrections = tuple(corrections)
+        self.n_corr = len(terms)
+        self._cj = np.array([t[0] for t in terms], dtype=int)
+        self._ck = np.array([t[1] for t in terms], dtype=int)
+        self._cs = np.array(scales)
+        self._aero = self._cj >= 0
 
-    def _coefficients(self, V, alpha, beta, omega, u, alphadot=0.0):
+    def _coefficients(self, V, alpha, beta, omega, u, alphadot=0.0, corr=None):
+        """C (6,), dC/d(V, alpha, beta) (6, 3) and dC/dc (6, n_corr)."""
         p, q, r = omega
         de, da, dr, thr, df = u
         phi = regressors(V, alpha, beta, p, q, r, de, da, dr, df, self.b, self.c, alphadot)
-        C = self.theta @ phi
-        dC = self.theta @ regressor_jacobian(V, alpha, p, q, r, self.b, self.c, alphadot)  # (6, 3)
-        return C, dC
+        theta = self.theta
+        a = self._aero
+        j, k, s = self._cj[a], self._ck[a], self._cs[a]
+        if corr is not None:
+            theta = theta.copy()
+            theta[j, k] += s * np.asarray(corr)[a]
+        C = theta @ phi
+        dC = theta @ regressor_jacobian(V, alpha, p, q, r, self.b, self.c, alphadot)  # (6, 3)
+        Dc = np.zeros((6, self.n_corr))
+        Dc[j, np.flatnonzero(a)] = s * phi[k]
+        return C, dC, Dc
+
+    def evaluate(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None):
+        """Specific force and angular acceleration together (one coefficient evaluation, the estimator's
+        hot path): (f, df/d(V, alpha, beta), df/dc, omega', d omega'/d(V, alpha, beta), d omega'/dc),
+        equal to specific_force and angular_acceleration with the same alpha-dot."""
+        C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        CL, CD, CY = C[_CL], C[_CD], C[_CY]
+        cf = np.array([-CD * ca + CL * sa, CY, -CD * sa - CL * ca])
+        dcf = np.vstack([-dC[_CD] * ca + dC[_CL] * sa, dC[_CY], -dC[_CD] * sa - dC[_CL] * ca])
+        dcf[0, 1] += CD * sa + CL * ca
+        dcf[2, 1] += -CD * ca + CL * sa
+        qS = 0.5 * rho * V * V * self.S
+        dqS = rho * V * self.S
+        T, dT = self.thrust(V, u[3], rho)
+        Jcf = (qS / self.mass) * np.vstack([-Dc[_CD] * ca + Dc[_CL] * sa, Dc[_CY], -Dc[_CD] * sa - Dc[_CL] * ca])
+        if self.thrust_index is not None:
+            Jcf[0, self.thrust_index] = T * self.thrust_scale / self.mass
+            if corr is not None:
+                g = 1.0 + self.thrust_scale * corr[self.thrust_index]
+                T, dT = T * g, dT * g
+        f = (qS * cf + np.array([T, 0.0, 0.0])) / self.mass
+        Jf = qS * dcf / self.mass
+        Jf[:, 0] += dqS * cf / self.mass
+        Jf[0, 0] += dT / self.mass
+        scale = np.array([self.b, self.c, self.b])
+        cm = C[3:6]
+        M = qS * scale * cm
+        dM = qS * scale[:, None] * dC[3:6]
+        dM[:, 0] += dqS * scale * cm
+        w = np.asarray(omega, dtype=float)
+        wdot = self.I_inv @ (M - cross(w, self.I @ w))
+        return f, Jf, Jcf, wdot, self.I_inv @ dM, self.I_inv @ (qS * scale[:, None] * Dc[3:6])
 
     def thrust(self, V: float, throttle: float, rho: float) -> tuple[float, float]:
-        """T [N] and dT/dV [N/(m/s)]."""
+        """T [N] and dT/dV [N/(m/s)] (the file's propulsion model, uncorrected)."""
         pr = self.prop
         T = pr.thrust(throttle, V, rho)
         dT = -T / V if pr.kind == "power" and V > pr.v_min else 0.0
         return T, dT
 
-    def specific_force(self, V, alpha, beta, omega, u, rho):
-        """f at the CG [m/s^2] (3,) and df/d(V, alpha, beta) (3, 3); u = (de, da, dr, throttle, df)."""
-        C, dC = self._coefficients(V, alpha, beta, omega, u)
+    def specific_force(self, V, alpha, beta, omega, u, rho, corr=None, alphadot=0.0):
+        """f at the CG [m/s^2] (3,), df/d(V, alpha, beta) (3, 3) and df/dc (3, n_corr);
+        u = (de, da, dr, throttle, df), corr: the corrections c (None: the file's model), alpha-dot [rad/s]."""
+        C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
         ca, sa = math.cos(alpha), math.sin(alpha)
         CL, CD, CY = C[_CL], C[_CD], C[_CY]
         cf = np.array([-CD * ca + CL * sa, CY, -CD * sa - CL * ca])
@@ -72,24 +159,31 @@ class TwinModel:
         dcf[2, 1] += -CD * ca + CL * sa
         qS = 0.5 * rho * V * V * self.S
         T, dT = self.thrust(V, u[3], rho)
+        Jc = (qS / self.mass) * np.vstack([-Dc[_CD] * ca + Dc[_CL] * sa, Dc[_CY], -Dc[_CD] * sa - Dc[_CL] * ca])
+        if self.thrust_index is not None:
+            Jc[0, self.thrust_index] = T * self.thrust_scale / self.mass
+            if corr is not None:
+                g = 1.0 + self.thrust_scale * corr[self.thrust_index]
+                T, dT = T * g, dT * g
         f = (qS * cf + np.array([T, 0.0, 0.0])) / self.mass
         J = qS * dcf / self.mass
         J[:, 0] += rho * V * self.S * cf / self.mass
         J[0, 0] += dT / self.mass
-        return f, J
+        return f, J, Jc
 
-    def angular_acceleration(self, V, alpha, beta, omega, u, rho, alphadot=0.0):
-        """omega' [rad/s^2] (3,) and d omega'/d(V, alpha, beta) (3, 3)."""
-        C, dC = self._coefficients(V, alpha, beta, omega, u, alphadot)
+    def angular_acceleration(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None):
+        """omega' [rad/s^2] (3,), d omega'/d(V, alpha, beta) (3, 3) and d omega'/dc (3, n_corr)."""
+        C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
         qS = 0.5 * rho * V * V * self.S
         scale = np.array([self.b, self.c, self.b])
-        cm = C[[_Cl, _Cm, _Cn]]
+        rows = [_Cl, _Cm, _Cn]
+        cm = C[rows]
         M = qS * scale * cm
-        dM = qS * scale[:, None] * dC[[_Cl, _Cm, _Cn]]
+        dM = qS * scale[:, None] * dC[rows]
         dM[:, 0] += rho * V * self.S * scale * cm
         w = np.asarray(omega, dtype=float)
         wdot = self.I_inv @ (M - cross(w, self.I @ w))
-        return wdot, self.I_inv @ dM
+        return wdot, self.I_inv @ dM, self.I_inv @ (qS * scale[:, None] * Dc[rows])
 
 
 @dataclass(frozen=True)
@@ -108,39 +202,68 @@ class ImuSample:
     alphadot: float = 0.0
 
 
-def force_error(model: TwinModel, R, v, w, acc_bias, s: ImuSample):
-    """e_F (3,) and its Jacobians wrt dtheta, v, w (3x3 each) and the accelerometer bias (3x3)."""
+def force_error(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
+    """e_F (3,) and its Jacobians wrt dtheta, v, w (3x3 each), the accelerometer bias (3x3) and the
+    corrections c (3 x n_corr)."""
     vr, Jt, Jv, Jw = air_velocity(R, v, w)
     V, alpha, beta, Ja = airspeed_angles(vr)
-    f, Jf = model.specific_force(V, alpha, beta, s.omega, s.controls, s.rho)
+    f, Jf, Jc = model.specific_force(V, alpha, beta, s.omega, s.controls, s.rho, corr, s.alphadot)
     om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
     f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
     A = Jf @ Ja
-    return f - f_cg, A @ Jt, A @ Jv, A @ Jw, np.eye(3)
+    return f - f_cg, A @ Jt, A @ Jv, A @ Jw, np.eye(3), Jc
 
 
-def twin_force_factor(kx, kv, kw, kb, model: TwinModel, s: ImuSample, noise) -> gtsam.CustomFactor:
+def _keys_dims(keys, dims, kc, model):
+    return (list(keys) + [kc], list(dims) + [model.n_corr]) if kc is not None else (list(keys), list(dims))
+
+
+def twin_force_factor(kx, kv, kw, kb, model: TwinModel, s: ImuSample, noise, kc=None) -> gtsam.CustomFactor:
+    """Force factor; with kc, the key of the corrections c (a Vector of model.n_corr)."""
     def fn(values, jac):
         R, v, w = _states(values, kx, kv, kw)
         bias = values.atConstantBias(kb)
-        e, Jt, Jv, Jw, Jb = force_error(model, R, v, w, bias.accelerometer(), s)
+        corr = values.atVector(kc) if kc is not None else None
+        e, Jt, Jv, Jw, Jb, Jc = force_error(model, R, v, w, bias.accelerometer(), s, corr)
         if not jac:
             return e, []
-        return e, [np.hstack([Jt, np.zeros((3, 3))]), Jv, Jw, np.hstack([Jb, np.zeros((3, 3))])]
-    return checked_factor(noise, [kx, kv, kw, kb], [6, 3, 3, 6], fn)
+        H = [np.hstack([Jt, np.zeros((3, 3))]), Jv, Jw, np.hstack([Jb, np.zeros((3, 3))])]
+        return e, H + ([Jc] if kc is not None else [])
+    keys, dims = _keys_dims([kx, kv, kw, kb], [6, 3, 3, 6], kc, model)
+    return checked_factor(noise, keys, dims, fn)
 
 
-def moment_error(model: TwinModel, R, v, w, s: ImuSample):
+def moment_error(model: TwinModel, R, v, w, s: ImuSample, corr=None):
+    """e_M (3,) and its Jacobians wrt dtheta, v, w (3x3 each) and the corrections c (3 x n_corr)."""
     vr, Jt, Jv, Jw = air_velocity(R, v, w)
     V, alpha, beta, Ja = airspeed_angles(vr)
-    wd, Jm = model.angular_acceleration(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot)
+    wd, Jm, Jc = model.angular_acceleration(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr)
     A = Jm @ Ja
-    return wd - np.asarray(s.omega_dot), A @ Jt, A @ Jv, A @ Jw
+    return wd - np.asarray(s.omega_dot), A @ Jt, A @ Jv, A @ Jw, Jc
 
 
-def twin_moment_factor(kx, kv, kw, model: TwinModel, s: ImuSample, noise) -> gtsam.CustomFactor:
+def twin_moment_factor(kx, kv, kw, model: TwinModel, s: ImuSample, noise, kc=None) -> gtsam.CustomFactor:
     def fn(values, jac):
         R, v, w = _states(values, kx, kv, kw)
-        e, Jt, Jv, Jw = moment_error(model, R, v, w, s)
-        return e, ([np.hstack([Jt, np.zeros((3, 3))]), Jv, Jw] if jac else [])
-    return checked_factor(noise, [kx, kv, kw], [6, 3, 3], fn)
+        corr = values.atVector(kc) if kc is not None else None
+        e, Jt, Jv, Jw, Jc = moment_error(model, R, v, w, s, corr)
+        if not jac:
+            return e, []
+        return e, [np.hstack([Jt, np.zeros((3, 3))]), Jv, Jw] + ([Jc] if kc is not None else [])
+    keys, dims = _keys_dims([kx, kv, kw], [6, 3, 3], kc, model)
+    return checked_factor(noise, keys, dims, fn)
+
+
+def twin_errors(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
+    """force_error and moment_error stacked (6 rows), from one coefficient evaluation: e (6,), and the
+    Jacobians wrt dtheta, v, w (6x3 each), the accelerometer bias (6x3) and the corrections (6 x n_corr)."""
+    Rt = R.T
+    u = Rt @ (v - w)
+    V, alpha, beta, Ja = airspeed_angles(u)
+    f, Jf, Jcf, wd, Jm, Jcm = model.evaluate(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr)
+    om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
+    f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
+    A = np.vstack([Jf @ Ja, Jm @ Ja])          # d e / d v_r
+    Jb = np.zeros((6, 3))
+    Jb[:3] = np.eye(3)
+    return (np.concatenate([f - f_cg, wd - omd]), A @ skew(u), A @ Rt, -(A @ Rt), Jb, np.vstack([Jcf, Jcm]))

@@ -4,8 +4,8 @@ Keyframes sit on a regular grid (rate, default 10 Hz) on IMU sample times, so th
 exactly between them. A GPS fix is valid at its report time less the receiver's delay (meta.toml); it is
 moved to the nearest keyframe along its own velocity, z_k = z + v_gps (t_k - t_fix): over |t_k - t_fix|
 <= h/2 = 0.05 s the error of that step is 1/2 a dt^2, a few millimetres. Each keyframe averages the
-air-data samples (Pitot, vanes, barometer, TAT, controls) and the IMU over its window
-[t_k - h/2, t_k + h/2) (h = 1/rate): the smoother stacks them in one factor per keyframe, with noise
+air-data samples (Pitot, vanes, barometer, TAT, controls) over its window [t_k - h/2, t_k + h/2)
+(h = 1/rate) and takes the IMU at its instant: the smoother stacks them in one factor per keyframe, with noise
 sigma / sqrt(n) (and, for Pitot and vanes, a floor: see EstimatorConfig).
 """
 from __future__ import annotations
@@ -36,9 +36,9 @@ class Keyframe:
     tat: float | None = None            # [K]
     mag: np.ndarray | None = None       # body field [nT]
     n_mag: int = 0
-    f_imu: np.ndarray | None = None     # mean specific force [m/s^2]
-    omega: np.ndarray | None = None     # mean gyro [rad/s]
-    omega_dot: np.ndarray | None = None  # gyro slope [rad/s^2]
+    f_imu: np.ndarray | None = None     # specific force at t [m/s^2] (the IMU sample)
+    omega: np.ndarray | None = None     # body rate at t [rad/s] (the gyro sample)
+    omega_dot: np.ndarray | None = None  # gyro slope at t [rad/s^2] (fit over +-0.05 s)
     controls: tuple | None = None       # (de, da, dr, throttle, flaps)
 
 
@@ -117,15 +117,21 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
                                                      setattr(kf, "n_mag", n)))
     fill("controls", ["elevator", "aileron", "rudder", "throttle", "flaps"],
          lambda kf, m, n: setattr(kf, "controls", (m["elevator"], m["aileron"], m["rudder"], m["throttle"], m["flaps"])))
-    # IMU means and the gyro slope over each window (least squares, centred)
-    idx = np.searchsorted(ti, win)
+    # The IMU at the keyframe's instant, not its window mean: in turbulence the air-relative state changes
+    # within a window (moderate turbulence: 0.15 deg of alpha between the instant and the 0.1 s mean), and the
+    # accelerometer sees it at once (the twin turns specific force into alpha and airspeed), so the twin
+    # compares the instant's state with the instant's specific force and rate; the rate's slope is a least-
+    # squares fit over +-0.05 s (shorter fits pass more gyro noise, longer ones smooth the rate's own
+    # changes: on the paper's IMU in moderate turbulence +-0.05 s errs least, 0.02-0.04 rad/s^2).
     f = np.column_stack([imu["ax"], imu["ay"], imu["az"]])
     g = np.column_stack([imu["gx"], imu["gy"], imu["gz"]])
-    for k, kf in enumerate(kfs):
-        a, b = idx[k], max(idx[k + 1], idx[k] + 1)
-        a2, b2 = max(0, a - 2), min(len(ti), b + 2)  # a few samples more for the slope
-        kf.f_imu = f[a:b].mean(axis=0)
-        kf.omega = g[a:b].mean(axis=0)
+    n_imu = len(ti)
+    hw = max(2, int(round(0.05 / dt_imu)))
+    for kf in kfs:
+        i = kf.imu_index
+        a2, b2 = max(0, i - hw), min(n_imu, i + hw + 1)
+        kf.f_imu = f[i].copy()
+        kf.omega = g[i].copy()
         tt = ti[a2:b2] - ti[a2:b2].mean()
         den = float(tt @ tt)
         kf.omega_dot = (tt @ (g[a2:b2] - g[a2:b2].mean(axis=0))) / den if den > 0 else np.zeros(3)

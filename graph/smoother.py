@@ -4,9 +4,11 @@ IMU preintegration, GPS, magnetometer, barometer, Pitot and vanes, and the digit
 States per keyframe k (keys from gtsam.symbol_shorthand): X(k) Pose3 (NED, body FRD), V(k) ground
 velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) barometer bias [m], M(k)
 magnetometer hard-iron bias, body, as a fraction of the field strength (so that iSAM2's relinearisation
-threshold means the same for it as for the other states; reported in nT), C(k) the twin's correction:
-an additive specific-force [m/s^2] and angular-acceleration [rad/s^2] bias (6), a slow random walk,
-learned while the air data are healthy and carried through an outage (a twin 10-20 % off is biased).
+threshold means the same for it as for the other states; reported in nT), C(k) the twin's coefficient
+corrections (factors.twin.CORRECTIONS: intercepts and main slopes of the six coefficients and the thrust,
+in units of the twin's stated uncertainty, prior N(0, I)), a slow random walk learned while the air data
+are healthy and held through an outage (a twin 10-20 % off is biased, and by how much depends on the
+flight condition: a correction of its coefficients carries over to other speeds, angles and controls).
 
 Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind, barometer bias, hard iron and
 the twin's correction; GPSFactorArm and a velocity prior (lever-arm corrected) at GPS fixes; and one
@@ -33,11 +35,12 @@ from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 from dynamics.aircraft import Aircraft
 from dynamics.atmosphere import R_AIR
 from dynamics.earth import G0
-from factors.air_data import PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_error, vane_error
+from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, cross,
+                              impact_pressure_and_slope, skew)
 from factors.custom import checked_factor
 from dynamics.atmosphere import pressure_altitude
 from factors.navigation import baro_error, mag_error
-from factors.twin import ImuSample, TwinModel, force_error, moment_error
+from factors.twin import ImuSample, TwinModel
 from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
 from sensors.magnetometer import decimal_year, wmm_field_ned
 
@@ -62,12 +65,20 @@ class EstimatorConfig:
     vane_sigma: float = 0.004            # [rad] per sample
     # a keyframe's air data are window means, the states are instants: in turbulence they differ by
     # more than the averaged noise, so each keyframe's sigma is sqrt(sigma^2 / n + floor^2)
+    # (moderate turbulence: instant minus 0.1 s mean is 0.11 m/s of TAS (7 Pa), 0.15 deg of alpha and beta)
     pitot_sigma_floor: float = 8.0       # [Pa]
-    vane_sigma_floor: float = 0.002      # [rad]
+    vane_sigma_floor: float = 0.0027     # [rad]
     robust_kernel: str = "huber"         # on the Pitot and vane rows
     robust_k: float = 1.345              # kernel threshold [sigmas]
-    twin_force_sigma: tuple[float, float, float] = (0.4, 0.3, 0.6)   # [m/s^2] (model error dominates)
-    twin_moment_sigma: tuple[float, float, float] = (1.0, 0.5, 0.5)  # [rad/s^2]
+    # the twin's residual per keyframe with its coefficients corrected: with the simulator's own aircraft
+    # at the true states, the instant's IMU sample leaves 0.006 / 0.016 / 0.10 m/s^2 (sensor lag and noise)
+    # and, through the rate's slope, 0.038 / 0.018 / 0.013 rad/s^2; the terms the twin does not correct add
+    # to that, and the moment rows are held looser: they are the twin's weakest link to the flow angles
+    twin_force_sigma: tuple[float, float, float] = (0.03, 0.02, 0.15)   # [m/s^2]
+    twin_moment_sigma: tuple[float, float, float] = (0.08, 0.05, 0.03)  # [rad/s^2]
+    twin_uncertainty: float = 0.2        # the twin's coefficients' relative 1-sigma (prior of the corrections)
+    twin_correction_rw: float = 0.003    # corrections' random walk [1/sqrt(s)], in units of twin_uncertainty
+    twin_correction_hold: float = 0.3    # random-walk scale at keyframes without air data (held)
     gps_pos_sigma: tuple[float, float, float] = (1.5, 1.5, 3.0)      # [m]
     gps_vel_sigma: tuple[float, float, float] = (0.08, 0.08, 0.15)   # [m/s]
     mag_sigma: float = 200.0             # [nT] per sample
@@ -75,28 +86,32 @@ class EstimatorConfig:
     hard_iron_rw: float = 1.0            # [nT/sqrt(s)]
     baro_sigma: float = 0.3              # [m] per sample
     baro_bias_rw: float = 0.01           # [m/sqrt(s)]
-    # the twin's correction prior: what a twin 10-20 % off gets wrong in cruise (x: drag and thrust,
-    # z: lift) [m/s^2 x3, rad/s^2 x3]
-    twin_correction_prior: tuple[float, ...] = (0.3, 0.3, 1.5, 0.5, 0.5, 0.5)
-    twin_correction_rw: tuple[float, ...] = (0.01, 0.01, 0.01, 0.02, 0.02, 0.02)  # [unit/sqrt(s)]
-    twin_correction_hold: float = 0.02   # random-walk scale at keyframes without air data (held)
-    # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts
-    # (moderate Dryden turbulence changes the air-mass velocity by ~1 m/s/sqrt(s))
-    wind_rw_h: float = 1.0
-    wind_rw_v: float = 1.0
+    # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts:
+    # moderate Dryden turbulence moves the air mass like a random walk of 1.3-1.5 m/s/sqrt(s) on every
+    # scale from 0.01 to 1 s, vertically as much as horizontally. Twice that lets the twin's rows (at the
+    # keyframe's instant) set the air velocity of each keyframe rather than the previous keyframe's wind:
+    # measured on survey-20min, alpha and beta errors fall by a third and the sigmas come out honest.
+    wind_rw_h: float = 3.0
+    wind_rw_v: float = 3.0
     wind_prior_sigma: float = 10.0       # [m/s]
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
     gyro_noise: float = 0.002            # [rad/s] per sample
     accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
     gyro_bias_rw: float = 2e-5           # [rad/s/sqrt(s)]
+    integration_sigma: float = 1e-3      # preintegration's position integration noise [m/sqrt(s)]
+    factorization: str = "CHOLESKY"      # iSAM2: CHOLESKY (fast) or QR (more robust)
     relinearize_threshold: float = 0.05  # iSAM2: relinearize a variable when its update exceeds this
-    relinearize_skip: int = 1            # iSAM2: check for relinearization every n-th update
+    # iSAM2 checks for relinearization every n-th update: each check that fires re-linearises the Python
+    # factors of the affected part of the window, the bulk of an update's cost
+    relinearize_skip: int = 10
     marginalize_every: float = 0.0       # marginalise old keyframes in blocks of this many seconds (0: each update) [s]
     min_airspeed: float = 15.0           # below it a keyframe gets no air-data or twin rows [m/s]
     batch_iterations: int = 4
     covariance: bool = True              # compute 1-sigma outputs (costs time)
 
     def __post_init__(self):
+        if self.factorization not in ("CHOLESKY", "QR"):
+            raise ValueError(f"factorization must be CHOLESKY or QR, got {self.factorization!r}")
         if self.mode not in ("online", "batch"):
             raise ValueError(f"mode must be online or batch, got {self.mode!r}")
         if not 1.0 <= self.keyframe_rate <= 50.0:
@@ -109,11 +124,11 @@ class EstimatorConfig:
         sigmas = [self.pitot_sigma, self.vane_sigma, self.mag_sigma, self.baro_sigma, self.accel_noise,
                   self.gyro_noise, self.robust_k, self.wind_prior_sigma, self.hard_iron_prior,
                   *self.twin_force_sigma, *self.twin_moment_sigma, *self.gps_pos_sigma, *self.gps_vel_sigma,
-                  *self.twin_correction_prior]
+                  self.twin_uncertainty, self.integration_sigma]
         if not all(s > 0 for s in sigmas):
             raise ValueError("every sigma, noise and prior must be positive")
         rws = [self.baro_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,
-               self.hard_iron_rw, *self.twin_correction_rw, self.twin_correction_hold, self.pitot_sigma_floor,
+               self.hard_iron_rw, self.twin_correction_rw, self.twin_correction_hold, self.pitot_sigma_floor,
                self.vane_sigma_floor, self.marginalize_every, self.min_airspeed]
         if not all(s >= 0 for s in rws) or self.batch_iterations < 0 or self.relinearize_skip < 1:
             raise ValueError("random walks, floors and counts must be >= 0 (relinearize_skip >= 1)")
@@ -142,7 +157,9 @@ class Estimator:
     def __init__(self, flight_log: FlightLog, aircraft: Aircraft, cfg: EstimatorConfig = EstimatorConfig(),
                  t_end: float | None = None):
         self.log, self.cfg = flight_log, cfg
-        self.twin = TwinModel(aircraft)
+        self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
+        self.n_corr = self.twin.n_corr
+        self._twin_samples: dict[int, ImuSample] = {}  # keyframe -> the twin's inputs (for the outputs)
         self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end)
         meta = flight_log.meta
         sens = meta.get("sensors", {})
@@ -168,7 +185,7 @@ class Estimator:
         p = gtsam.PreintegrationCombinedParams.MakeSharedD(G0)
         p.setAccelerometerCovariance(np.eye(3) * cfg.accel_noise ** 2 * dt)
         p.setGyroscopeCovariance(np.eye(3) * cfg.gyro_noise ** 2 * dt)
-        p.setIntegrationCovariance(np.eye(3) * 1e-8)
+        p.setIntegrationCovariance(np.eye(3) * cfg.integration_sigma ** 2)
         p.setBiasAccCovariance(np.eye(3) * cfg.accel_bias_rw ** 2)
         p.setBiasOmegaCovariance(np.eye(3) * cfg.gyro_bias_rw ** 2)
         self.pim_params = p
@@ -252,41 +269,74 @@ class Estimator:
         kc = C(k)
         twin = self.twin
 
-        n_rows = len(sig)
-        offsets = np.cumsum([0] + [len(sg) for _, _, sg in parts])
+        n_rows, n_corr = len(sig), self.n_corr
+        # the rows' constants, prepared once: every row that depends on the air-relative velocity takes it
+        # from one u = R^T (v - w) (plus omega x r at its lever arm), and the twin's force and moment come
+        # from one coefficient evaluation (factors.twin.twin_errors): the callback is the cost lever
+        air, other, i = [], [], 0
+        for kind, m, sg in parts:
+            n = len(sg)
+            if kind == "pitot":
+                air.append(("pitot", i, (m.qc, m.p, m.T, cross(np.asarray(m.omega), np.asarray(m.lever_arm)))))
+            elif kind in ("alpha", "beta"):
+                air.append((kind, i, (m.angle, 1.0 + m.gain,
+                                      cross(np.asarray(m.omega), np.asarray(m.lever_arm)))))
+            elif kind == "force":
+                # _air_rows puts the moment rows (if any) right after the force rows
+                air.append(("twin", i, (m, any(kk == "moment" for kk, _, _ in parts))))
+            elif kind == "moment":
+                pass  # evaluated with the force
+            else:
+                other.append((kind, i, m))
+            i += n
 
         def fn(values, jac):
             pose = values.atPose3(kx)
             R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)
-            ba = values.atConstantBias(kb).accelerometer()
-            corr = values.atVector(kc)
+            Rt = R.T
+            u = Rt @ (v - w)
             e = np.empty(n_rows)
-            # Jacobians filled block by block into preallocated arrays (key order X, V, W, B, Z, M, C)
-            Hx, Hv, Hw = np.zeros((n_rows, 6)), np.zeros((n_rows, 3)), np.zeros((n_rows, 3))
-            Hb, Hz, Hm, Hc = np.zeros((n_rows, 6)), np.zeros((n_rows, 1)), np.zeros((n_rows, 3)), np.zeros((n_rows, 6))
-            for (kind, m, _), i0, i1 in zip(parts, offsets[:-1], offsets[1:]):
+            # d e / d v_r for the air-relative rows; Jacobians (key order X, V, W, B, Z, M, C) follow from it
+            D = np.zeros((n_rows, 3))
+            Hx, Hb, Hz = np.zeros((n_rows, 6)), np.zeros((n_rows, 6)), np.zeros((n_rows, 1))
+            Hm, Hc = np.zeros((n_rows, 3)), np.zeros((n_rows, n_corr))
+            for kind, i, c in air:
+                if kind == "pitot":
+                    qc, p, T, wr = c
+                    vr = u + wr
+                    Va = math.sqrt(vr @ vr)
+                    q_pred, slope = impact_pressure_and_slope(Va, p, T)
+                    e[i] = q_pred - qc
+                    D[i] = (slope / Va) * vr
+                elif kind == "twin":
+                    m, moment = c
+                    Va, alpha, beta, Ja = airspeed_angles(u)
+                    f, Jf, Jcf, wd, Jm, Jcm = twin.evaluate(Va, alpha, beta, m.omega, m.controls, m.rho,
+                                                            m.alphadot, values.atVector(kc))
+                    om, omd, r = np.asarray(m.omega), np.asarray(m.omega_dot), np.asarray(m.lever_arm)
+                    ba = values.atConstantBias(kb).accelerometer()
+                    f_cg = np.asarray(m.f_imu) - ba - cross(omd, r) - cross(om, cross(om, r))
+                    e[i:i + 3] = f - f_cg
+                    D[i:i + 3] = Jf @ Ja
+                    Hb[i:i + 3, :3] = np.eye(3)
+                    Hc[i:i + 3] = Jcf
+                    if moment:
+                        e[i + 3:i + 6] = wd - omd
+                        D[i + 3:i + 6] = Jm @ Ja
+                        Hc[i + 3:i + 6] = Jcm
+                else:  # a vane
+                    angle, k, wr = c
+                    Va, alpha, beta, J = airspeed_angles(u + wr)
+                    row = 1 if kind == "alpha" else 2
+                    e[i] = k * (alpha if row == 1 else beta) - angle
+                    D[i] = k * J[row]
+            for kind, i, m in other:
                 if kind == "baro":
                     ei, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
-                    e[i0:i1] = ei; Hx[i0:i1] = Jx; Hz[i0:i1] = Jz
-                    continue
-                if kind == "mag":
+                    e[i] = ei[0]; Hx[i] = Jx[0]; Hz[i] = Jz[0]
+                else:  # magnetometer
                     ei, Jt, Jh = mag_error(R, mag_scale * values.atVector(km), m, m_ned)
-                    e[i0:i1] = ei; Hx[i0:i1, :3] = Jt; Hm[i0:i1] = Jh * mag_scale
-                    continue
-                if kind == "pitot":
-                    ei, Jt, Jv, Jw = pitot_error(R, v, w, m)
-                elif kind in ("alpha", "beta"):
-                    ei, Jt, Jv, Jw = vane_error(R, v, w, m, kind)
-                elif kind == "force":
-                    ei, Jt, Jv, Jw, Jb = force_error(twin, R, v, w, ba, m)
-                    ei = ei + corr[:3]
-                    Hb[i0:i1, :3] = Jb
-                    Hc[i0:i1, :3] = np.eye(3)
-                else:
-                    ei, Jt, Jv, Jw = moment_error(twin, R, v, w, m)
-                    ei = ei + corr[3:]
-                    Hc[i0:i1, 3:] = np.eye(3)
-                e[i0:i1] = ei; Hx[i0:i1, :3] = Jt; Hv[i0:i1] = Jv; Hw[i0:i1] = Jw
+                    e[i:i + 3] = ei; Hx[i:i + 3, :3] = Jt; Hm[i:i + 3] = Jh * mag_scale
             scale = None
             if kernel is not None:
                 r = e[robust_rows] / sig[robust_rows]
@@ -294,12 +344,15 @@ class Estimator:
                 e[robust_rows] *= scale
             if not jac:
                 return e, []
-            Hs = [Hx, Hv, Hw, Hb, Hz, Hm, Hc]
+            # v_r = R^T (v - w): d/dtheta = [u]x, d/dv = R^T, d/dw = -R^T
+            Hx[:, :3] += D @ skew(u)
+            Hv = D @ Rt
+            Hs = [Hx, Hv, -Hv, Hb, Hz, Hm, Hc]
             if scale is not None:
                 for H in Hs:
                     H[robust_rows] *= scale[:, None]
             return e, Hs
-        return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 3, 6, 1, 3, 6], fn)
+        return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 3, 6, 1, 3, n_corr], fn)
 
     def _pim(self, i0: int, i1: int, bias) -> gtsam.PreintegratedCombinedMeasurements:
         pim = gtsam.PreintegratedCombinedMeasurements(self.pim_params, bias)
@@ -320,6 +373,9 @@ class Estimator:
             graph.add(gtsam.PriorFactorVector(V(k), v,
                                               gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_vel_sigma))))
         parts = self._air_rows(kf, speed_hint)
+        for kind, payload, _ in parts:
+            if kind == "force":
+                self._twin_samples[k] = payload
         if kf.mag is not None:
             parts.append(("mag", kf.mag, [cfg.mag_sigma / math.sqrt(kf.n_mag)] * 3))
         if kf.p is not None:
@@ -343,8 +399,8 @@ class Estimator:
         graph.add(gtsam.BetweenFactorDouble(Z(k - 1), Z(k), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, cfg.baro_bias_rw * s)))
         # the twin's correction is learned while air data are fused and held (nearly frozen) without them
         hold = 1.0 if self._air_data_present(self.kfs[k]) else cfg.twin_correction_hold
-        graph.add(gtsam.BetweenFactorVector(C(k - 1), C(k), np.zeros(6), gtsam.noiseModel.Diagonal.Sigmas(
-            np.asarray(cfg.twin_correction_rw) * s * hold)))
+        graph.add(gtsam.BetweenFactorVector(C(k - 1), C(k), np.zeros(self.n_corr), gtsam.noiseModel.Isotropic.Sigma(
+            self.n_corr, cfg.twin_correction_rw * s * hold)))
         graph.add(gtsam.BetweenFactorVector(M(k - 1), M(k), np.zeros(3),
                                             gtsam.noiseModel.Isotropic.Sigma(3, cfg.hard_iron_rw * s / self.mag_scale)))
 
@@ -364,7 +420,7 @@ class Estimator:
         if kf0.p is not None:
             z0 = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
         return (gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0, np.zeros(3),
-                np.zeros(6))
+                np.zeros(self.n_corr))
 
     def _priors(self, pose, vel, bias, wind, z0, h0, c0, graph):
         """Priors on keyframe 0's states (c0: the twin's correction, zero = the twin as its file says)."""
@@ -376,8 +432,7 @@ class Estimator:
         graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([1.0, 1.0, 0.1]) * self.cfg.wind_prior_sigma)))
         graph.add(gtsam.PriorFactorDouble(Z(0), z0, gtsam.noiseModel.Isotropic.Sigma(1, 10.0)))
-        graph.add(gtsam.PriorFactorVector(C(0), c0, gtsam.noiseModel.Diagonal.Sigmas(
-            np.asarray(self.cfg.twin_correction_prior))))
+        graph.add(gtsam.PriorFactorVector(C(0), c0, gtsam.noiseModel.Isotropic.Sigma(self.n_corr, 1.0)))
         graph.add(gtsam.PriorFactorVector(M(0), h0, gtsam.noiseModel.Isotropic.Sigma(
             3, self.cfg.hard_iron_prior / self.mag_scale)))
 
@@ -395,9 +450,9 @@ class Estimator:
         est.info.update(self.counters)
         return est
 
-    def _new_smoother(self):
+    def _new_smoother(self, factorization: str | None = None):
         params = gtsam.ISAM2Params()
-        params.setFactorization("QR")
+        params.setFactorization(factorization or self.cfg.factorization)
         params.setRelinearizeThreshold(self.cfg.relinearize_threshold)
         params.relinearizeSkip = self.cfg.relinearize_skip
         params.findUnusedFactorSlots = True
@@ -422,6 +477,7 @@ class Estimator:
         smoother = self._update(smoother, graph, values, stamps, 0, state)
         state = self._read(smoother, 0, state)
         rows.append(self._output_row(smoother, 0, kfs[0], state))
+        self._online_states = [state]
         every = max(1, len(kfs) // 100)
         lat = self.latencies = []
         for k in range(1, len(kfs)):
@@ -444,6 +500,7 @@ class Estimator:
             smoother = self._update(smoother, graph, values, stamps, k, state, n_between)
             state = self._read(smoother, k, state)
             rows.append(self._output_row(smoother, k, kf, state))
+            self._online_states.append(state)
             lat.append(time.perf_counter() - tic)
             if progress is not None and k % every == 0:
                 progress(k, len(kfs))
@@ -494,8 +551,7 @@ class Estimator:
         g0.add(gtsam.PriorFactorVector(W(j), wind, gtsam.noiseModel.Isotropic.Sigma(3, 3.0)))
         g0.add(gtsam.PriorFactorDouble(Z(j), z, gtsam.noiseModel.Isotropic.Sigma(1, 3.0)))
         g0.add(gtsam.PriorFactorVector(M(j), h, gtsam.noiseModel.Isotropic.Sigma(3, 200.0 / self.mag_scale)))
-        g0.add(gtsam.PriorFactorVector(C(j), c, gtsam.noiseModel.Diagonal.Sigmas(
-            np.asarray(self.cfg.twin_correction_rw) * 10.0)))
+        g0.add(gtsam.PriorFactorVector(C(j), c, gtsam.noiseModel.Isotropic.Sigma(self.n_corr, 0.3)))
         for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h), (C(j), c)):
             v0.insert(key, val)
         v0.insert(Z(j), z)
@@ -512,7 +568,9 @@ class Estimator:
                 reduced.add(graph.at(i))
             attempts.append(reduced)
         for i, g in enumerate(attempts):
-            trial = self._new_smoother()
+            # a restarted smoother factors by QR: slower than Cholesky, but it solves the poorly conditioned
+            # systems Cholesky gives up on (a fresh window held only by priors is one)
+            trial = self._new_smoother("QR")
             full = gtsam.NonlinearFactorGraph(g0)
             full.push_back(g)
             try:
@@ -523,7 +581,7 @@ class Estimator:
                 return trial
             except RuntimeError as exc:
                 self.counters["numerical_failures"] += 1
-                log.warning("keyframe %d: restart failed too (%s)", k, str(exc).splitlines()[0])
+                log.warning("keyframe %d: restart failed too (%s)", k, (str(exc).splitlines() or [type(exc).__name__])[0])
         raise EstimatorError(f"keyframe {k} (t = {self.kfs[k].t:.2f} s): the smoother cannot be restarted "
                              "even from IMU and priors alone: the log is inconsistent there")
 
@@ -556,9 +614,17 @@ class Estimator:
         t = pose.translation()
         lat, lon, alt = self.frame.to_geodetic(t[0], t[1], t[2])
         ba, bg = bias.accelerometer(), bias.gyroscope()
+        # the learned correction as what it changes at this keyframe's condition (exact: linear in c);
+        # 0 where the twin is not used
+        dfm = np.zeros(6)
+        s = self._twin_samples.get(k)
+        if s is not None and tas > 1.0:
+            _, _, Jf = self.twin.specific_force(tas, alpha, beta, s.omega, s.controls, s.rho)
+            _, _, Jm = self.twin.angular_acceleration(tas, alpha, beta, s.omega, s.controls, s.rho, s.alphadot)
+            dfm = np.concatenate([Jf @ c, Jm @ c])
         return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
                 math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],
-                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z, *(h * self.mag_scale), *c)
+                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z, *(h * self.mag_scale), *dfm)
 
     def _to_estimate(self, rows) -> Estimate:
         arr = np.array(rows, dtype=float)
@@ -570,17 +636,9 @@ class Estimator:
             graph.push_back(g)
         # start from the online (filtered) estimates
         init = gtsam.Values()
-        col = online.columns
-        for k in range(len(self.kfs)):
-            R = gtsam.Rot3.Ypr(col["yaw"][k], col["pitch"][k], col["roll"][k])
-            init.insert(X(k), gtsam.Pose3(R, np.array([col["pn"][k], col["pe"][k], col["pd"][k]])))
-            init.insert(V(k), np.array([col["vn"][k], col["ve"][k], col["vd"][k]]))
-            init.insert(B(k), gtsam.imuBias.ConstantBias(np.array([col["ba_x"][k], col["ba_y"][k], col["ba_z"][k]]),
-                                                         np.array([col["bg_x"][k], col["bg_y"][k], col["bg_z"][k]])))
-            init.insert(W(k), np.array([col["wn"][k], col["we"][k], col["wd"][k]]))
-            init.insert(Z(k), float(col["baro_bias"][k]))
-            init.insert(M(k), np.array([col["hx"][k], col["hy"][k], col["hz"][k]]) / self.mag_scale)
-            init.insert(C(k), np.array([col[c][k] for c in ("cfx", "cfy", "cfz", "cmx", "cmy", "cmz")]))
+        for k, st in enumerate(self._online_states):
+            for key, val in zip(self._keys(k), st):
+                init.insert(key, val)
         vals = init
         err = graph.error(vals)
         lin = None

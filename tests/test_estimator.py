@@ -210,9 +210,29 @@ def test_air_data_lost_true_twin_and_no_twin(lost_runs):
     assert lost_runs["no twin"] < 1.0, msg
 
 
-def test_air_data_lost_twin_is_at_least_as_good_as_no_twin(lost_runs):
-    msg = ", ".join(f"{k}: max |TAS error| {v:.3f} m/s" for k, v in lost_runs.items()) + " over 25..40 s"
-    assert lost_runs["twin"] <= lost_runs["no twin"], msg
+@pytest.fixture(scope="module")
+def windy_lost_runs(tmp_path_factory, windy_flight):
+    """Moderate turbulence, a 1-cos gust at 40 s and wind shear; Pitot and vanes end at 20 s. RMS and max
+    |TAS error| over 22..60 s: true twin, perturbed twin (10-20 % off, mass 3 %), no twin."""
+    data = _cut(measure_flight(windy_flight, load_suite("realistic"), [], seed=1), ("pitot", "vanes"), 20.0)
+    log = read_log(write_flight(tmp_path_factory.mktemp("windy_lost"), windy_flight, data))
+    out = {}
+    for name, ac, cfg in (("twin", windy_flight.aircraft, EstimatorConfig()),
+                          ("perturbed twin", windy_flight.aircraft.perturbed(3), EstimatorConfig()),
+                          ("no twin", windy_flight.aircraft, EstimatorConfig(use_twin=False))):
+        err = _tas_error(Estimator(log, ac, cfg).run(), log.streams["truth"], 22.0, 60.0)
+        out[name] = (float(np.sqrt(np.mean(err ** 2))), float(err.max()))
+    return out
+
+
+def test_in_turbulence_the_twin_carries_the_airspeed_that_kinematics_lose(windy_lost_runs):
+    """Without air data the kinematics alone hold the last wind: gusts and turbulence become airspeed
+    error (moderate turbulence: several m/s). The twin turns the IMU's specific force back into the air-
+    relative velocity, gust by gust."""
+    r = windy_lost_runs
+    msg = ", ".join(f"{k}: TAS RMSE {v[0]:.3f}, max {v[1]:.3f} m/s" for k, v in r.items()) + " over 22..60 s"
+    assert r["twin"][0] < 0.6 and r["perturbed twin"][0] < 0.8, msg
+    assert r["no twin"][0] > 2.0 and r["no twin"][0] > 4 * r["perturbed twin"][0], msg
 
 
 def test_air_data_lost_perturbed_twin(lost_runs):
@@ -233,7 +253,7 @@ def test_unfusing_a_biased_pitot(tmp_path_factory, flight40):
     # still air: the wind random walk tuned for it (the default, 1 m/s/sqrt(s), is sized for moderate
     # turbulence), and the twin is the simulator's own aircraft, trusted as exact: no correction freedom
     # (with the default correction prior the x-force, the only airspeed information left, is free)
-    still_air = EstimatorConfig(wind_rw_h=0.15, wind_rw_v=0.05, twin_correction_prior=(1e-3,) * 6)
+    still_air = EstimatorConfig(wind_rw_h=0.15, wind_rw_v=0.05, twin_uncertainty=1e-3)
     for fused in (True, False):
         est = Estimator(log, flight40.aircraft, still_air, t_end=t_end)
         est.set_fused("pitot_1", fused)
@@ -279,7 +299,8 @@ def test_an_unknown_config_key_names_the_file_and_key(tmp_path, capsys, log15):
 @pytest.mark.parametrize("args, mode, max_tas_rmse", [
     (["--mode", "batch"], "batch", 0.3),
     (["--no-twin"], "online", 0.3),
-    (["--no-air-data"], "online", 1.0),
+    # no air data from the start: the twin is never calibrated, its coefficients 20 % uncertain (1 sigma)
+    (["--no-air-data"], "online", 3.0),
 ])
 def test_cli_estimate_writes_its_outputs(tmp_path, capsys, log15, args, mode, max_tas_rmse):
     out = tmp_path / "est"
@@ -292,6 +313,7 @@ def test_cli_estimate_writes_its_outputs(tmp_path, capsys, log15, args, mode, ma
     assert summary["mode"] == mode and summary["keyframes"] == 151 and summary["numerical_failures"] == 0
     m = summary["metrics"]
     assert 0 < m["tas_rmse"] < max_tas_rmse, m
+    assert m["tas_inside_2sigma"] >= 0.9, m  # whatever the accuracy, the uncertainty says it
     assert (out / "estimate.png").stat().st_size > 20000
 
 
@@ -323,7 +345,8 @@ class _FailingSmoother:
 def _failing_run(monkeypatch, log, aircraft, fail_on, t_end):
     calls = []
     original = Estimator._new_smoother
-    monkeypatch.setattr(Estimator, "_new_smoother", lambda self: _FailingSmoother(original(self), calls, fail_on))
+    monkeypatch.setattr(Estimator, "_new_smoother",
+                        lambda self, *a: _FailingSmoother(original(self, *a), calls, fail_on))
     est = Estimator(log, aircraft, EstimatorConfig(), t_end=t_end)
     return est.run(), calls
 

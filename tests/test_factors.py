@@ -5,7 +5,7 @@ import math
 import gtsam
 import numpy as np
 import pytest
-from gtsam.symbol_shorthand import B, V, W, X, Z
+from gtsam.symbol_shorthand import B, C, V, W, X, Z
 
 from dynamics.aircraft import load_aircraft
 from dynamics.atmosphere import pressure_altitude
@@ -57,6 +57,8 @@ def numeric_jacobian(factor, values, h=1e-6):
 
 def _dim(values, key):
     ch = chr(gtsam.Symbol(key).chr())
+    if ch == "c":
+        return values.atVector(key).shape[0]
     return {"x": 6, "v": 3, "w": 3, "b": 6, "z": 1}[ch]
 
 
@@ -108,6 +110,10 @@ def test_twin_jacobians(seed, twin):
     s = _sample(rng)
     assert_jacobians(twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3), vals)
     assert_jacobians(twin_moment_factor(X(0), V(0), W(0), twin, s, UNIT3), vals)
+    # with the learned coefficient corrections as a state (a twin 0 to 3 sigma off)
+    vals.insert(C(0), rng.normal(0.0, 1.5, twin.n_corr))
+    assert_jacobians(twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3, kc=C(0)), vals)
+    assert_jacobians(twin_moment_factor(X(0), V(0), W(0), twin, s, UNIT3, kc=C(0)), vals)
 
 
 @pytest.mark.parametrize("seed", range(N_STATES))
@@ -191,6 +197,34 @@ def test_a_twin_that_is_off_shows_a_force_error(windy_flight):
     assert ez == pytest.approx(-0.15 * 9.81, rel=0.1)  # 15 % more lift: about 0.15 g more along -z
 
 
+def test_coefficient_corrections_undo_a_twin_that_is_off(windy_flight):
+    """The corrections are the coefficients' errors: c = (theta_true - theta_twin) / s puts the twin back on
+    the simulator's aircraft, so force and moment errors vanish at truth (and c = 0 is the file's model)."""
+    ac = windy_flight.aircraft
+    factors = {"CL.1": 1.15, "CL.alpha": 0.88, "Cm.alpha": 1.2, "Cm.de": 0.9, "CY.beta": 1.1, "Cn.beta": 0.85,
+               "Cl.beta": 1.12, "CD.1": 0.9}
+    off = TwinModel(ac.scaled(factors))
+    truth = TwinModel(ac)
+    c = np.zeros(off.n_corr)
+    for i, (j, k, s) in enumerate(zip(off._cj, off._ck, off._cs)):
+        if j >= 0:
+            c[i] = (truth.theta[j, k] - off.theta[j, k]) / s
+    tr = windy_flight.truth
+    for k in (1000, 5000):
+        vals = _truth_values(tr, k, windy_flight.frame.alt0)
+        om = (tr["p"][k], tr["q"][k], tr["r"][k])
+        s = ImuSample((tr["fx"][k], tr["fy"][k], tr["fz"][k]), om, (tr["pdot"][k], tr["qdot"][k], tr["rdot"][k]),
+                      (tr["elevator"][k], tr["aileron"][k], tr["rudder"][k], tr["throttle"][k], 0.0), tr["rho"][k],
+                      (0.0, 0.0, 0.0), tr["alphadot"][k])
+        vals.insert(C(0), c)
+        ef = twin_force_factor(X(0), V(0), W(0), B(0), off, s, UNIT3, kc=C(0)).unwhitenedError(vals)
+        em = twin_moment_factor(X(0), V(0), W(0), off, s, UNIT3, kc=C(0)).unwhitenedError(vals)
+        assert np.max(np.abs(ef)) < 1e-8 and np.max(np.abs(em)) < 1e-8
+        vals.update(C(0), np.zeros(off.n_corr))
+        e0 = twin_force_factor(X(0), V(0), W(0), B(0), off, s, UNIT3, kc=C(0)).unwhitenedError(vals)
+        assert np.max(np.abs(e0)) > 0.1  # without the corrections the twin is visibly off
+
+
 # ------------------------------------------------------------------ safety
 
 def test_wrong_jacobian_shape_raises_not_crashes():
@@ -219,3 +253,22 @@ def test_robust_kernels():
     nm = robust([1.0], "huber", 1.345)
     assert float(nm.weight(nm.unweightedWhiten(np.array([0.5])))) == pytest.approx(1.0)
     assert float(nm.weight(nm.unweightedWhiten(np.array([10.0])))) == pytest.approx(0.1345, rel=1e-3)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_stacked_twin_errors_equal_the_separate_factors(seed, twin):
+    """twin_errors (the smoother's one-call path) is force_error and moment_error stacked, Jacobians too."""
+    from factors.twin import force_error, moment_error, twin_errors
+    rng = _rng(300 + seed)
+    vals = random_values(rng)
+    s = _sample(rng)
+    R, v, w = vals.atPose3(X(0)).rotation().matrix(), vals.atVector(V(0)), vals.atVector(W(0))
+    ba = vals.atConstantBias(B(0)).accelerometer()
+    c = rng.normal(0, 1, twin.n_corr)
+    e, Jt, Jv, Jw, Jb, Jc = twin_errors(twin, R, v, w, ba, s, c)
+    ef, *Hf = force_error(twin, R, v, w, ba, s, c)
+    em, Jtm, Jvm, Jwm, Jcm = moment_error(twin, R, v, w, s, c)
+    assert np.allclose(e, np.concatenate([ef, em]), rtol=1e-12, atol=1e-12)
+    for got, want in ((Jt, (Hf[0], Jtm)), (Jv, (Hf[1], Jvm)), (Jw, (Hf[2], Jwm)), (Jc, (Hf[4], Jcm))):
+        assert np.allclose(got, np.vstack(want), rtol=1e-12, atol=1e-12)
+    assert np.allclose(Jb[:3], Hf[3]) and not Jb[3:].any()

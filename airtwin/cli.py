@@ -120,35 +120,51 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from airtwin.plots import plot_flight, plot_sensors
-    from sensors.flightlog import write_flight
+    import time as _time
 
-    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, its instruments, and a Pitot")
-    print("that ices over (ram port and drain blocked) at the start of the climb")
+    import numpy as np
+
+    from airtwin.plots import plot_flight, plot_sensors
+    from graph.smoother import Estimator, EstimatorConfig
+    from sensors.flightlog import read_log, write_flight
+
+    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, its instruments, and airtwin's")
+    print("estimate of airspeed, alpha, beta and wind from them, with a digital twin 10-20 % off the aircraft")
     flight, suite, faults = _run_simulation("paper-200s", progress=not args.quiet, preset="realistic",
-                                            fault_specs=["pitot:trapped@120"])
+                                            fault_specs=[])
     data = _measure(flight, "realistic", suite, faults)
     out = write_flight(Path(args.output), flight, data, command="demo")
     png = plot_flight(flight, out / "flight.png",
-                      title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, "
-                            "climb 120-180 s)")
-    png2 = plot_sensors(flight, data, out / "sensors.png",
-                        title="airtwin demo: realistic sensors; the Pitot's ram port and drain block at 120 s "
-                              "(shaded): indicated airspeed climbs with the aircraft")
+                      title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, climb 120-180 s)")
+    png2 = plot_sensors(flight, data, out / "sensors.png", title="airtwin demo: realistic sensors against truth")
     for line in _summary_lines(flight):
         print(line)
-    from sensors.pitot import tas_from_qc
-    import numpy as np
-    p = data.streams["pitot"]
+    # the estimator reads the log as written (the flight-log folder is the interface); its twin is the
+    # simulator's aircraft with every aerodynamic coefficient 10-20 % off and the mass 3 %, as a real twin is
+    log = read_log(out)
+    twin = flight.aircraft.perturbed(7)
+    cfg = EstimatorConfig()
+    update, close = _progress_bar("estimating (online)", not args.quiet)
+    t0 = _time.perf_counter()
+    try:
+        est = Estimator(log, twin, cfg).run(progress=update)
+    finally:
+        close()
+    wall = _time.perf_counter() - t0
+    summary = _write_estimate(out, log, est, cfg, wall,
+                              "airtwin demo: online estimate of the paper's flight (twin 10-20 % off the aircraft)")
+    c = est.columns
     tr = flight.truth
-    k = np.searchsorted(tr["t"], p["t"])
-    err = tas_from_qc(p["qc"], tr["p_static"][k], tr["temperature"][k]) - tr["tas"][k]
-    for tt in (110.0, 150.0, 180.0, 200.0):
-        i = int(np.searchsorted(p["t"], tt - 1e-9))
-        i = min(i, len(err) - 1)
-        print(f"  Pitot airspeed error at {p['t'][i]:5.0f} s: {err[i]:+6.2f} m/s")
-    print(f"wrote {out}/ (truth, {len(data.streams)} sensor streams, faults.csv, meta.toml), plots {png} and {png2}")
-    return 0
+    k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
+    print("  at time  TAS error (1 sigma) [m/s]  alpha error (1 sigma) [deg]")
+    for tt in (20.0, 60.0, 150.0, 200.0):
+        j = min(int(np.searchsorted(c["t"], tt - 1e-9)), len(c["t"]) - 1)
+        print(f"  {c['t'][j]:5.0f} s  {c['tas'][j] - tr['tas'][k[j]]:+8.3f} ({c['tas_sigma'][j]:.3f})"
+              f"            {np.degrees(c['alpha'][j] - tr['alpha'][k[j]]):+7.3f} ({np.degrees(c['alpha_sigma'][j]):.3f})")
+    print(f"wrote {out}/ (truth, {len(data.streams)} sensor streams, meta.toml, estimate.csv, metrics.json), plots "
+          f"{png}, {png2} and {out / 'estimate.png'}")
+    print("next: `airtwin estimate DIR -o OUT --no-air-data` flies the same log on the twin and kinematics alone")
+    return 0 if summary is not None else 1
 
 
 def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=False, no_twin=False,
@@ -199,15 +215,24 @@ def _json_safe(obj):
 def cmd_estimate(args) -> int:
     import time as _time
 
-    from airtwin.metrics import estimate_metrics
-    from airtwin.plots import plot_estimate
-    from sensors.flightlog import write_stream
-
     t0 = _time.perf_counter()
     log, est, cfg = run_estimator(args.logdir, args.aircraft, args.config, args.mode, args.no_air_data,
                                   args.no_twin, not args.quiet)
     wall = _time.perf_counter() - t0
-    out = Path(args.output)
+    title = (f"airtwin {cfg.mode} estimate of {Path(args.logdir).name}" + (" (no air data)" if args.no_air_data else "")
+             + (" (no twin)" if args.no_twin else ""))
+    _write_estimate(Path(args.output), log, est, cfg, wall, title, plots=not args.no_plots)
+    return 0
+
+
+def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bool = True, overlays=None,
+                    events=()) -> dict:
+    """estimate.csv, metrics.json (with metrics when the log holds truth) and estimate.png; prints a summary.
+    Returns the summary."""
+    from airtwin.metrics import estimate_metrics
+    from airtwin.plots import plot_estimate
+    from sensors.flightlog import write_stream
+
     out.mkdir(parents=True, exist_ok=True)
     write_stream(out, "estimate", est.columns, allow_nan=True)
     c = est.columns
@@ -224,10 +249,8 @@ def cmd_estimate(args) -> int:
     if truth is not None:
         summary["metrics"] = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
     (out / "metrics.json").write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n")
-    if not args.no_plots:
-        plot_estimate(c, truth, out / "estimate.png",
-                      title=f"airtwin {cfg.mode} estimate of {Path(args.logdir).name}"
-                            + (" (no air data)" if args.no_air_data else "") + (" (no twin)" if args.no_twin else ""))
+    if plots:
+        plot_estimate(c, truth, out / "estimate.png", title=title, overlays=overlays, events=events)
         written.append("estimate.png")
     print(f"estimated {span:.0f} s ({len(c['t'])} keyframes, {cfg.mode}) in {wall:.1f} s: "
           f"{span / max(wall, 1e-9):.1f}x real time; numerical failures {est.info.get('numerical_failures', 0)}")
@@ -239,7 +262,7 @@ def cmd_estimate(args) -> int:
             print(f"  inside 2 sigma: TAS {m['tas_inside_2sigma'] * 100:.0f} %, alpha {m['alpha_inside_2sigma'] * 100:.0f} %, "
                   f"beta {m['beta_inside_2sigma'] * 100:.0f} %")
     print(f"wrote {out}/: " + ", ".join(written))
-    return 0
+    return summary
 
 
 def cmd_trim(args) -> int:

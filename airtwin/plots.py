@@ -130,8 +130,12 @@ def plot_sensors(flight, data, path: str | Path, title: str | None = None) -> Pa
     return path
 
 
-def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = "", events=()) -> Path:
-    """TAS, alpha, beta and wind: estimate with its 1-sigma band, truth when known, and the errors."""
+def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = "", events=(),
+                  overlays: dict | None = None) -> Path:
+    """TAS, alpha, beta and wind: estimate with its 1-sigma band, truth when known, and the errors.
+    overlays: {column: (t, values, label)} drawn on that row in SI units and rad (e.g. a failing Pitot's
+    own airspeed), with its error beside airtwin's."""
+    overlays = overlays or {}
     t = est["t"]
     rows = [("tas", "TAS", "m/s", 1.0), ("alpha", "alpha", "deg", 180 / np.pi), ("beta", "beta", "deg", 180 / np.pi),
             ("wn", "wind north", "m/s", 1.0), ("we", "wind east", "m/s", 1.0), ("wd", "wind down", "m/s", 1.0)]
@@ -146,13 +150,23 @@ def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = 
             ax.fill_between(t, (est[c] - sig) * s, (est[c] + sig) * s, color="tab:blue", alpha=0.25, lw=0,
                             label="1 sigma")
         ax.plot(t, est[c] * s, color="tab:blue", lw=1.0, label="airtwin")
+        if c in overlays:
+            to, vo, lo = overlays[c]
+            ax.plot(to, np.asarray(vo) * s, color="tab:red", lw=0.8, alpha=0.8, label=lo)
+            if truth is not None:
+                ko = np.clip(np.searchsorted(truth["t"], to - 1e-9), 0, len(truth["t"]) - 1)
+                axes[i, 1].plot(to, (np.asarray(vo) - truth[c][ko]) * s, color="tab:gray", lw=0.7,
+                                label=f"{lo} error")
         if truth is not None:
             ax.plot(truth["t"], truth[c] * s, "k", lw=0.7, alpha=0.8, label="truth")
             e = (est[c] - truth[c][k]) * s
             a2 = axes[i, 1]
             if sig is not None:
                 a2.fill_between(t, -2 * sig * s, 2 * sig * s, color="tab:orange", alpha=0.2, lw=0, label="+-2 sigma")
-            a2.plot(t, e, color="tab:red", lw=0.8, label="error")
+            a2.plot(t, e, color="tab:blue", lw=0.8, label="airtwin error")
+            if c in overlays:  # keep airtwin's error readable next to a sensor that is far off
+                lim = max(4 * float(np.nanmax(np.abs(e))), 1e-6)
+                a2.set_ylim(-lim, lim)
             a2.axhline(0, color="0.5", lw=0.5)
             a2.set_ylabel(unit); a2.set_title(f"{name} error", fontsize=10); a2.grid(alpha=0.3)
             a2.legend(fontsize=7, loc="upper right")
@@ -161,6 +175,9 @@ def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = 
         for tt, label in events:
             for a in axes[i]:
                 a.axvline(tt, color="tab:purple", ls="--", lw=0.8)
+            if i == 0:
+                axes[0, 0].annotate(label, (tt, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
+                                    textcoords="offset points", fontsize=8, color="tab:purple")
     for a in axes[-1]:
         a.set_xlabel("time [s]")
     fig.suptitle(title or "airtwin estimate", fontsize=12)

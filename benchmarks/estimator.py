@@ -1,11 +1,12 @@
 """The estimator against truth (issue 4): accuracy, the air-data outage with and without the twin,
-calibration, speed.
+calibration, speed online and offline.
 
     python benchmarks/estimator.py [--duration S] [--twin-seed N] [--skip-batch]
 
 Flight: survey-20min (turns and climbs, moderate turbulence, 8 m/s wind veering with height), realistic
 sensors; the estimator's twin is navion-nelson with every aerodynamic coefficient off by a seeded random
-10-20 % and the mass by 3 % (Aircraft.perturbed). Prints one table per acceptance item.
+10-20 % and the mass by 3 % (Aircraft.perturbed). Prints one table per acceptance item. Timings are wall
+clock on this machine (printed first); run it alone, other jobs on the cores slow it.
 """
 import argparse
 import dataclasses
@@ -15,12 +16,18 @@ import time
 import numpy as np
 from _machine import machine
 
-from airtwin.metrics import estimate_metrics
+from airtwin.metrics import estimate_errors, estimate_metrics
 from dynamics.scenario import load_scenario
 from dynamics.simulate import simulate
 from graph.smoother import Estimator, EstimatorConfig
 from sensors.flightlog import read_log, write_flight
 from sensors.suite import load_suite, measure_flight
+
+T_FROM = 60.0  # convergence allowance before the figures [s]
+
+# the paper's navigation filter on its flight profile (section V): errors in the climb, and before convergence
+PAPER = {"horizontal velocity in the climb": (0.15, "m/s"), "vertical velocity in the climb": (1.0, "m/s"),
+         "pitch": (1.0, "deg (1 to 2)"), "altitude before convergence": (100.0, "m")}
 
 
 def cut(log, streams, t_cut):
@@ -31,12 +38,36 @@ def cut(log, streams, t_cut):
 
 
 def run(folder, twin, cfg, outage=None):
+    """(log, estimate, wall seconds of read + estimate)."""
+    t0 = time.perf_counter()
     lg = read_log(folder)
     if outage is not None:
         cut(lg, ("pitot", "vanes"), outage)
-    t0 = time.perf_counter()
     est = Estimator(lg, twin, cfg).run()
     return lg, est, time.perf_counter() - t0
+
+
+def fmt(v, target=None, unit=""):
+    if target is None:
+        return f"{v:.3f} {unit}"
+    return f"{v:.3f} {unit} | <= {target} {unit} {'pass' if v <= target else 'FAIL'}"
+
+
+def navigation_vs_paper(est, truth):
+    """Our errors on the paper filter's figures: velocity in the climbs (|vd| > 0.5 m/s), pitch, altitude."""
+    err = estimate_errors(est.columns, truth)
+    t = est.columns["t"]
+    k = np.clip(np.searchsorted(truth["t"], t - 1e-9), 0, len(truth["t"]) - 1)
+    climb = (np.abs(truth["vd"][k]) > 0.5) & (t >= T_FROM)
+    rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
+    return {"horizontal velocity in the climb": rms(np.hypot(err["vn"][climb], err["ve"][climb])),
+            "vertical velocity in the climb": rms(err["vd"][climb]),
+            "pitch": float(np.degrees(rms(err["pitch"][t >= T_FROM]))),
+            "altitude before convergence": float(np.max(np.abs(err["alt"][t < T_FROM])))}, int(climb.sum())
+
+
+def calibration_rows(label, m):
+    return f"| {label} | " + " | ".join(f"{m[f'{c}_inside_2sigma'] * 100:.1f} %" for c in ("tas", "alpha", "beta")) + " |"
 
 
 def main():
@@ -57,9 +88,9 @@ def main():
         print(f"\nflight: {sc.name}, {args.duration:.0f} s, turbulence {sc.turbulence.intensity}, wind table "
               f"{sc.wind.table_speed} m/s; twin: coefficients 10-20 % off (seed {args.twin_seed}), mass 3 % off\n")
         lg, est, wall = run(d, twin, EstimatorConfig())
-        m = estimate_metrics(est.columns, truth, t_from=60.0)
+        m = estimate_metrics(est.columns, truth, t_from=T_FROM)
         span = est.columns["t"][-1] - est.columns["t"][0]
-        print("1. air data healthy, online (from 60 s)")
+        print(f"1. air data healthy, online (from {T_FROM:.0f} s)")
         print("| quantity | RMSE | target |\n|---|---|---|")
         for label, key, unit, target in (("TAS", "tas_rmse", "m/s", 0.3), ("alpha", "alpha_rmse_deg", "deg", 0.3),
                                          ("beta", "beta_rmse_deg", "deg", 0.3), ("wind north", "wn_rmse", "m/s", 0.5),
@@ -68,34 +99,49 @@ def main():
                                          ("yaw", "yaw_rmse_deg", "deg", 0.5), ("v north", "vn_rmse", "m/s", 0.1),
                                          ("v east", "ve_rmse", "m/s", 0.1), ("v down", "vd_rmse", "m/s", 0.1),
                                          ("altitude", "alt_rmse", "m", None)):
-            v = m[key]
-            ok = "" if target is None else ("pass" if v <= target else "FAIL")
-            print(f"| {label} | {v:.3f} {unit} | {'' if target is None else f'<= {target} {unit}'} {ok} |")
-        print("\n3. calibration: truth inside the 2-sigma band (target >= 90 %)")
-        print("| quantity | inside 2 sigma |\n|---|---|")
-        for c in ("tas", "alpha", "beta", "wn", "we", "wd"):
-            print(f"| {c} | {m[f'{c}_inside_2sigma'] * 100:.1f} % |")
-        print("\n4. speed, online (10 Hz keyframes, 100 Hz IMU, 5 s lag, all factors)")
+            print(f"| {label} | {fmt(m[key], target, unit)} |")
+        nav, n_climb = navigation_vs_paper(est, truth)
+        print(f"\n1b. against the paper's navigation filter (climbs: {n_climb} keyframes with |vd| > 0.5 m/s)")
+        print("| figure | airtwin | paper's EKF | better |\n|---|---|---|---|")
+        for k, (ref, unit) in PAPER.items():
+            print(f"| {k} | {nav[k]:.3f} | {ref} {unit} | {'yes' if nav[k] < ref else 'NO'} |")
+
+        print("\n4. speed, online (10 Hz keyframes, 100 Hz IMU, 5 s lag, all factors; wall includes reading the log)")
         print("| flight [s] | wall [s] | real-time factor | latency p50 [ms] | p99 [ms] | target |\n|---|---|---|---|---|---|")
         rt = span / wall
         print(f"| {span:.0f} | {wall:.1f} | {rt:.1f}x | {est.info['latency_p50_ms']:.1f} | "
               f"{est.info['latency_p99_ms']:.1f} | >= 10x: {'pass' if rt >= 10 else 'FAIL'} |")
         print(f"numerical failures: {est.info['numerical_failures']}, restarts: {est.info['restarts']}")
-        print("\n2. all air data (Pitot and vanes) lost from t = 60 s: RMSE over the outage")
+
+        print(f"\n2. all air data (Pitot and vanes) lost from t = {T_FROM:.0f} s: RMSE over the outage")
         print("| run | TAS [m/s] | alpha [deg] | beta [deg] | wind n/e/d [m/s] | target |\n|---|---|---|---|---|---|")
+        outage = {}
         for label, cfg in (("airtwin (twin + kinematics)", EstimatorConfig()),
                            ("--no-twin (kinematics only)", EstimatorConfig(use_twin=False))):
-            _, e2, _ = run(d, twin, cfg, outage=60.0)
-            m2 = estimate_metrics(e2.columns, truth, t_from=60.0)
+            _, e2, _ = run(d, twin, cfg, outage=T_FROM)
+            m2 = outage[label] = estimate_metrics(e2.columns, truth, t_from=T_FROM)
+            ok = m2["tas_rmse"] <= 1.0 and m2["alpha_rmse_deg"] <= 0.5 and m2["beta_rmse_deg"] <= 0.5
             print(f"| {label} | {m2['tas_rmse']:.3f} | {m2['alpha_rmse_deg']:.3f} | {m2['beta_rmse_deg']:.3f} | "
-                  f"{m2['wn_rmse']:.2f}/{m2['we_rmse']:.2f}/{m2['wd_rmse']:.2f} | TAS <= 1.0, alpha, beta <= 0.5 |")
+                  f"{m2['wn_rmse']:.2f}/{m2['we_rmse']:.2f}/{m2['wd_rmse']:.2f} | TAS <= 1.0, alpha, beta <= 0.5: "
+                  f"{'pass' if ok else 'FAIL'} |")
+
+        print("\n3. calibration: truth inside the 2-sigma band (target >= 90 %)")
+        print("| run | TAS | alpha | beta |\n|---|---|---|---|")
+        print(calibration_rows("healthy, online", m))
+        print(calibration_rows("outage from 60 s, online", outage["airtwin (twin + kinematics)"]))
         if not args.skip_batch:
             _, eb, wb = run(d, twin, EstimatorConfig(mode="batch"))
-            mb = estimate_metrics(eb.columns, truth, t_from=60.0)
-            print("\n4b. offline (batch) over the flight")
-            print("| wall [s] | of which online pass [s] | TAS RMSE [m/s] | target |\n|---|---|---|---|")
-            print(f"| {wb:.1f} | {eb.info['online_seconds']:.1f} | {mb['tas_rmse']:.3f} | <= 60 s: "
+            mb = estimate_metrics(eb.columns, truth, t_from=T_FROM)
+            print(calibration_rows("healthy, batch", mb))
+            i = eb.info
+            print("\n4b. offline (batch) over the flight (wall includes reading the log)")
+            print("| wall [s] | first pass [s] | Gauss-Newton + covariances [s] | TAS / alpha / beta RMSE | target |"
+                  "\n|---|---|---|---|---|")
+            print(f"| {wb:.1f} | {i['online_seconds']:.1f} | {i['batch_seconds']:.1f} | {mb['tas_rmse']:.3f} m/s / "
+                  f"{mb['alpha_rmse_deg']:.3f} / {mb['beta_rmse_deg']:.3f} deg | <= 60 s: "
                   f"{'pass' if wb <= 60 else 'FAIL'} |")
+            print("Gauss-Newton cost per iteration: " + ", ".join(f"{c:.1f}" for c in i["batch_cost_history"])
+                  + f" -> {i['batch_error']:.1f}")
 
 
 if __name__ == "__main__":

@@ -46,6 +46,7 @@ from sensors.magnetometer import decimal_year, wmm_field_ned
 
 from . import EstimatorError
 from .keyframes import Keyframe, build_keyframes, static_temperature
+from .marginals import chain_marginals
 
 log = logging.getLogger("airtwin.graph")
 
@@ -65,17 +66,21 @@ class EstimatorConfig:
     vane_sigma: float = 0.004            # [rad] per sample
     # a keyframe's air data are window means, the states are instants: in turbulence they differ by
     # more than the averaged noise, so each keyframe's sigma is sqrt(sigma^2 / n + floor^2)
-    # (moderate turbulence: instant minus 0.1 s mean is 0.11 m/s of TAS (7 Pa), 0.15 deg of alpha and beta)
+    # (moderate turbulence: instant minus 0.1 s mean is 0.11 m/s of TAS (7 Pa), 0.15 deg of alpha and beta;
+    # the vanes' floor is held higher: their error and the twin's rows share that cause, see below)
     pitot_sigma_floor: float = 8.0       # [Pa]
-    vane_sigma_floor: float = 0.0027     # [rad]
+    vane_sigma_floor: float = 0.0035     # [rad]
     robust_kernel: str = "huber"         # on the Pitot and vane rows
     robust_k: float = 1.345              # kernel threshold [sigmas]
     # the twin's residual per keyframe with its coefficients corrected: with the simulator's own aircraft
     # at the true states, the instant's IMU sample leaves 0.006 / 0.016 / 0.10 m/s^2 (sensor lag and noise)
     # and, through the rate's slope, 0.038 / 0.018 / 0.013 rad/s^2; the terms the twin does not correct add
-    # to that, and the moment rows are held looser: they are the twin's weakest link to the flow angles
-    twin_force_sigma: tuple[float, float, float] = (0.03, 0.02, 0.15)   # [m/s^2]
-    twin_moment_sigma: tuple[float, float, float] = (0.08, 0.05, 0.03)  # [rad/s^2]
+    # to that. The sigmas sit 2-3 times above those residuals because the rows' errors are correlated (the
+    # same gust moves the side force, both lateral moments and the sideslip vane within a keyframe): at the
+    # residuals' own values the fused beta sigma came out half the true error (72 % inside 2 sigma), at
+    # these 94 %, with the same accuracy (survey-20min, benchmarks/estimator.py)
+    twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.15)   # [m/s^2]
+    twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)   # [rad/s^2]
     twin_uncertainty: float = 0.2        # the twin's coefficients' relative 1-sigma (prior of the corrections)
     twin_correction_rw: float = 0.003    # corrections' random walk [1/sqrt(s)], in units of twin_uncertainty
     twin_correction_hold: float = 0.3    # random-walk scale at keyframes without air data (held)
@@ -106,7 +111,9 @@ class EstimatorConfig:
     relinearize_skip: int = 10
     marginalize_every: float = 0.0       # marginalise old keyframes in blocks of this many seconds (0: each update) [s]
     min_airspeed: float = 15.0           # below it a keyframe gets no air-data or twin rows [m/s]
-    batch_iterations: int = 4
+    batch_iterations: int = 2            # Gauss-Newton iterations at most (batch mode; 2 converge: benchmarks)
+    batch_tolerance: float = 1e-3        # stop when an iteration lowers the cost by less than this fraction
+    batch_init_lag: float = 0.5          # lag of the batch mode's first pass [s] (its initial values)
     covariance: bool = True              # compute 1-sigma outputs (costs time)
 
     def __post_init__(self):
@@ -130,6 +137,8 @@ class EstimatorConfig:
         rws = [self.baro_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,
                self.hard_iron_rw, self.twin_correction_rw, self.twin_correction_hold, self.pitot_sigma_floor,
                self.vane_sigma_floor, self.marginalize_every, self.min_airspeed]
+        if self.batch_init_lag <= 0 or self.batch_tolerance < 0:
+            raise ValueError("batch_init_lag must be positive and batch_tolerance >= 0")
         if not all(s >= 0 for s in rws) or self.batch_iterations < 0 or self.relinearize_skip < 1:
             raise ValueError("random walks, floors and counts must be >= 0 (relinearize_skip >= 1)")
 
@@ -440,12 +449,17 @@ class Estimator:
 
     def run(self, progress=None) -> Estimate:
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
+        # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
+        # values and the keyframes' factors; Gauss-Newton then smooths the whole log
+        batch = self.cfg.mode == "batch"
+        self._lag = self.cfg.batch_init_lag if batch else self.cfg.lag
+        self._want_cov = self.cfg.covariance and not batch
         t0 = time.perf_counter()
-        est, factors, values = self._online(progress)
+        est, factors = self._online(progress)
         self.counters["online_seconds"] = time.perf_counter() - t0
-        if self.cfg.mode == "batch":
+        if batch:
             t1 = time.perf_counter()
-            est = self._batch(factors, values, est)
+            est = self._batch(factors)
             self.counters["batch_seconds"] = time.perf_counter() - t1
         est.info.update(self.counters)
         return est
@@ -456,7 +470,7 @@ class Estimator:
         params.setRelinearizeThreshold(self.cfg.relinearize_threshold)
         params.relinearizeSkip = self.cfg.relinearize_skip
         params.findUnusedFactorSlots = True
-        return gtsam.IncrementalFixedLagSmoother(self.cfg.lag, params)
+        return gtsam.IncrementalFixedLagSmoother(getattr(self, "_lag", self.cfg.lag), params)
 
     def _online(self, progress):
         cfg, kfs = self.cfg, self.kfs
@@ -470,13 +484,14 @@ class Estimator:
             values.insert(key, val)
         values.insert(Z(0), z0)
         all_factors = [graph]
-        all_values = gtsam.Values(values)
         stamps = {key: self._stamp(kfs[0].t) for key in self._keys(0)}
         rows = []
         state = (pose, vel, bias, wind, z0, h0, c0)
         smoother = self._update(smoother, graph, values, stamps, 0, state)
         state = self._read(smoother, 0, state)
-        rows.append(self._output_row(smoother, 0, kfs[0], state))
+        first_pass = cfg.mode == "batch"  # its states start the batch solve; its outputs are not needed
+        if not first_pass:
+            rows.append(self._output_row(smoother, 0, kfs[0], state))
         self._online_states = [state]
         every = max(1, len(kfs) // 100)
         lat = self.latencies = []
@@ -495,11 +510,11 @@ class Estimator:
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
             values.insert(C(k), c)
             all_factors.append(graph)
-            all_values.insert(values)
             stamps = {key: self._stamp(kf.t) for key in self._keys(k)}
             smoother = self._update(smoother, graph, values, stamps, k, state, n_between)
             state = self._read(smoother, k, state)
-            rows.append(self._output_row(smoother, k, kf, state))
+            if not first_pass:
+                rows.append(self._output_row(smoother, k, kf, state))
             self._online_states.append(state)
             lat.append(time.perf_counter() - tic)
             if progress is not None and k % every == 0:
@@ -509,7 +524,7 @@ class Estimator:
         if lat:
             self.counters["latency_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
             self.counters["latency_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
-        return self._to_estimate(rows), all_factors, all_values
+        return (None if first_pass else self._to_estimate(rows)), all_factors
 
     def _stamp(self, t: float) -> float:
         """Smoother timestamp of a keyframe: quantised to marginalize_every seconds, so iSAM2 marginalises
@@ -597,7 +612,7 @@ class Estimator:
         vr, Jt, Jv, Jw = air_velocity(R, vel, wind)
         tas, alpha, beta, Ja = airspeed_angles(vr)
         sig = np.full(6, np.nan)
-        if self.cfg.covariance:
+        if getattr(self, "_want_cov", self.cfg.covariance):
             try:
                 if cov is None:
                     jm = smoother.getISAM2().jointMarginalCovariance([X(k), V(k), W(k)])
@@ -630,48 +645,80 @@ class Estimator:
         arr = np.array(rows, dtype=float)
         return Estimate({c: arr[:, i] for i, c in enumerate(OUTPUT_COLUMNS)})
 
-    def _batch(self, factors, values, online: Estimate) -> Estimate:
+    def _batch(self, factors) -> Estimate:
+        """Gauss-Newton over the whole log from Python (GTSAM's optimizers copy the Values into every Python
+        callback: gtsam-notes), from the initial pass's estimates, with a backtracking line search; the
+        covariances come from the last linearisation (at the iterate before the converged step)."""
+        tic = time.perf_counter
+        t0 = tic()
         graph = gtsam.NonlinearFactorGraph()
         for g in factors:
             graph.push_back(g)
-        # start from the online (filtered) estimates
-        init = gtsam.Values()
+        vals = gtsam.Values()
         for k, st in enumerate(self._online_states):
             for key, val in zip(self._keys(k), st):
-                init.insert(key, val)
-        vals = init
-        err = graph.error(vals)
-        lin = None
-        for it in range(self.cfg.batch_iterations):
-            lin = graph.linearize(vals)
+                vals.insert(key, val)
+        timers = {"linearize": 0.0, "solve": 0.0, "error": 0.0}
+
+        def error(v):
+            t1 = tic()
+            e = graph.error(v)
+            timers["error"] += tic() - t1
+            return e
+
+        lin, lin_at = None, None
+        iterations, history = 0, []
+        for _ in range(self.cfg.batch_iterations):
+            t1 = tic()
+            lin, lin_at = graph.linearize(vals), "current"
+            t2 = tic()
             delta = lin.optimize()
-            step = 1.0
-            while step > 1e-3:
-                trial = vals.retract(delta.scale(step)) if step != 1.0 else vals.retract(delta)
-                e2 = graph.error(trial)
-                if e2 <= err:
-                    break
+            timers["linearize"] += t2 - t1
+            timers["solve"] += tic() - t2
+            iterations += 1
+            # the cost at vals is the linearisation's at delta = 0 (no separate evaluation), and the linear
+            # model's decrease says when Gauss-Newton has converged, before any trial step is spent
+            err = lin.error(delta.scale(0.0))
+            history.append(float(err))
+            predicted = err - lin.error(delta)
+            if predicted < self.cfg.batch_tolerance * max(err, 1.0):
+                break
+            step, trial = 1.0, vals.retract(delta)
+            e2 = error(trial)
+            while e2 > err and step > 1.0 / 16:
                 step *= 0.5
-            if step <= 1e-3:
+                trial = vals.retract(delta.scale(step))
+                e2 = error(trial)
+            if e2 > err:  # no descent along the Gauss-Newton step: keep the current values
                 break
-            vals, improved = trial, err - e2
-            err = e2
-            if improved < 1e-6 * max(err, 1.0):
+            improved = err - e2
+            vals, err, lin_at = trial, e2, "previous"
+            if improved < self.cfg.batch_tolerance * max(err, 1.0):
                 break
-        self.counters["batch_error"] = float(err)
-        rows = []
-        marg = None
+        self.counters.update({"batch_error": float(err) if lin is not None else float("nan"),
+                              "batch_iterations": iterations, "batch_cost_history": history,
+                              **{f"batch_{k}_seconds": v for k, v in timers.items()}})
+        covs = None
         if self.cfg.covariance:
+            t1 = tic()
+            blocks = [list(self._keys(k)) for k in range(len(self.kfs))]
+            dims = dict(zip(self._keys(0), (6, 3, 6, 3, 1, 3, self.n_corr)))
+            dims = {key: dims[blocks[0][i]] for b in blocks for i, key in enumerate(b)}
             try:
-                marg = gtsam.Marginals(graph.linearize(vals), vals)
-            except (RuntimeError, TypeError) as exc:
+                covs = chain_marginals(lin if lin is not None else graph.linearize(vals), blocks, dims, [0, 1, 3])
+            except (RuntimeError, ValueError) as exc:
                 log.warning("batch marginals failed: %s", exc)
+                self.counters["batch_marginals_failed"] = 1
+            self.counters["batch_marginals_seconds"] = tic() - t1
+        self._want_cov = True
+        t1 = tic()
+        rows = []
+        nan_cov = np.full((12, 12), np.nan)
         for k, kf in enumerate(self.kfs):
-            state = (vals.atPose3(X(k)), vals.atVector(V(k)), vals.atConstantBias(B(k)), vals.atVector(W(k)),
-                     vals.atDouble(Z(k)), vals.atVector(M(k)),
-                     vals.atVector(C(k)))
-            cov = None
-            if marg is not None:
-                cov = marg.jointMarginalCovariance([X(k), V(k), W(k)]).fullMatrix()
-            rows.append(self._output_row(None, k, kf, state, cov if cov is not None else np.full((12, 12), np.nan)))
+            state = tuple(getter(key) for getter, key in zip(
+                (vals.atPose3, vals.atVector, vals.atConstantBias, vals.atVector, vals.atDouble, vals.atVector,
+                 vals.atVector), self._keys(k)))
+            rows.append(self._output_row(None, k, kf, state, covs[k] if covs is not None else nan_cov))
+        self.counters["batch_output_seconds"] = tic() - t1
+        self.counters["batch_linearized_at"] = lin_at or "none"
         return self._to_estimate(rows)

@@ -96,6 +96,11 @@ def test_demo(tmp_path, capsys):
     assert "altitude hold" in out and "overshoot" in out
     assert (tmp_path / "demo" / "flight.png").exists()
     assert (tmp_path / "demo" / "truth.csv").exists()
+    # the demo estimates the flight (issue 4) from the log it wrote, with a twin 10-20 % off
+    assert "estimated 200 s (2001 keyframes, online)" in out
+    m = json.loads((tmp_path / "demo" / "metrics.json").read_text())["metrics"]
+    assert m["tas_rmse"] < 0.3 and m["alpha_rmse_deg"] < 0.3 and m["beta_rmse_deg"] < 0.3, m
+    assert (tmp_path / "demo" / "estimate.png").stat().st_size > 20000
 
 
 def test_list(capsys):

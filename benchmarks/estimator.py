@@ -54,11 +54,13 @@ def fmt(v, target=None, unit=""):
 
 
 def navigation_vs_paper(est, truth):
-    """Our errors on the paper filter's figures: velocity in the climbs (|vd| > 0.5 m/s), pitch, altitude."""
+    """Our errors on the paper filter's figures: velocity in the climbs and descents (altitude changing by
+    more than 0.5 m/s over 10 s: turbulence alone moves vd by more than that), pitch, altitude."""
     err = estimate_errors(est.columns, truth)
     t = est.columns["t"]
-    k = np.clip(np.searchsorted(truth["t"], t - 1e-9), 0, len(truth["t"]) - 1)
-    climb = (np.abs(truth["vd"][k]) > 0.5) & (t >= T_FROM)
+    tt = truth["t"]
+    rate = (np.interp(t + 5.0, tt, truth["alt"]) - np.interp(t - 5.0, tt, truth["alt"])) / 10.0
+    climb = (np.abs(rate) > 0.5) & (t >= T_FROM)
     rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
     return {"horizontal velocity in the climb": rms(np.hypot(err["vn"][climb], err["ve"][climb])),
             "vertical velocity in the climb": rms(err["vd"][climb]),
@@ -101,7 +103,7 @@ def main():
                                          ("altitude", "alt_rmse", "m", None)):
             print(f"| {label} | {fmt(m[key], target, unit)} |")
         nav, n_climb = navigation_vs_paper(est, truth)
-        print(f"\n1b. against the paper's navigation filter (climbs: {n_climb} keyframes with |vd| > 0.5 m/s)")
+        print(f"\n1b. against the paper's navigation filter (climbs and descents: {n_climb} keyframes)")
         print("| figure | airtwin | paper's EKF | better |\n|---|---|---|---|")
         for k, (ref, unit) in PAPER.items():
             print(f"| {k} | {nav[k]:.3f} | {ref} {unit} | {'yes' if nav[k] < ref else 'NO'} |")

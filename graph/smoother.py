@@ -79,7 +79,7 @@ class EstimatorConfig:
     # same gust moves the side force, both lateral moments and the sideslip vane within a keyframe): at the
     # residuals' own values the fused beta sigma came out half the true error (72 % inside 2 sigma), at
     # these 94 %, with the same accuracy (survey-20min, benchmarks/estimator.py)
-    twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.15)   # [m/s^2]
+    twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)    # [m/s^2]
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)   # [rad/s^2]
     twin_uncertainty: float = 0.2        # the twin's coefficients' relative 1-sigma (prior of the corrections)
     twin_correction_rw: float = 0.003    # corrections' random walk [1/sqrt(s)], in units of twin_uncertainty
@@ -115,6 +115,7 @@ class EstimatorConfig:
     batch_tolerance: float = 1e-3        # stop when an iteration lowers the cost by less than this fraction
     batch_init_lag: float = 0.5          # lag of the batch mode's first pass [s] (its initial values)
     covariance: bool = True              # compute 1-sigma outputs (costs time)
+    covariance_every: int = 2            # online: the joint marginal every n-th keyframe, reused in between
 
     def __post_init__(self):
         if self.factorization not in ("CHOLESKY", "QR"):
@@ -139,7 +140,8 @@ class EstimatorConfig:
                self.vane_sigma_floor, self.marginalize_every, self.min_airspeed]
         if self.batch_init_lag <= 0 or self.batch_tolerance < 0:
             raise ValueError("batch_init_lag must be positive and batch_tolerance >= 0")
-        if not all(s >= 0 for s in rws) or self.batch_iterations < 0 or self.relinearize_skip < 1:
+        if not all(s >= 0 for s in rws) or self.batch_iterations < 0 or self.relinearize_skip < 1 \
+                or self.covariance_every < 1:
             raise ValueError("random walks, floors and counts must be >= 0 (relinearize_skip >= 1)")
 
 
@@ -449,6 +451,7 @@ class Estimator:
 
     def run(self, progress=None) -> Estimate:
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
+        self._last_cov = None
         # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
         # values and the keyframes' factors; Gauss-Newton then smooths the whole log
         batch = self.cfg.mode == "batch"
@@ -464,10 +467,22 @@ class Estimator:
         est.info.update(self.counters)
         return est
 
+    def _threshold_map(self):
+        """iSAM2 relinearises a variable when its update exceeds these, per tangent component: one number
+        cannot fit radians of attitude and metres of position at once (the Python rows hardly depend on
+        position, yet a 5 cm position threshold relinearised them on every GPS fix)."""
+        th = gtsam.ISAM2ThresholdMap()
+        r = self.cfg.relinearize_threshold
+        x = np.array([r / 5] * 3 + [r * 10] * 3)       # attitude [rad], position [m]
+        for ch, vec in (("x", x), ("v", np.full(3, r)), ("b", np.full(6, r / 5)), ("w", np.full(3, 2 * r)),
+                        ("z", np.full(1, r * 10)), ("m", np.full(3, r / 5)), ("c", np.full(self.n_corr, r))):
+            th.insert((ch, vec))
+        return th
+
     def _new_smoother(self, factorization: str | None = None):
         params = gtsam.ISAM2Params()
         params.setFactorization(factorization or self.cfg.factorization)
-        params.setRelinearizeThreshold(self.cfg.relinearize_threshold)
+        params.setRelinearizeThreshold(self._threshold_map())
         params.relinearizeSkip = self.cfg.relinearize_skip
         params.findUnusedFactorSlots = True
         return gtsam.IncrementalFixedLagSmoother(getattr(self, "_lag", self.cfg.lag), params)
@@ -615,8 +630,12 @@ class Estimator:
         if getattr(self, "_want_cov", self.cfg.covariance):
             try:
                 if cov is None:
-                    jm = smoother.getISAM2().jointMarginalCovariance([X(k), V(k), W(k)])
-                    cov = jm.fullMatrix()
+                    # the first marginal after an update costs about as much as the update itself: with
+                    # covariance_every = n, keyframes in between reuse the last one (at most (n-1)/rate s old)
+                    n = self.cfg.covariance_every
+                    if k % n == 0 or self._last_cov is None:
+                        self._last_cov = smoother.getISAM2().jointMarginalCovariance([X(k), V(k), W(k)]).fullMatrix()
+                    cov = self._last_cov
                 J = np.zeros((3, 12))
                 J[:, 0:3] = Ja @ Jt
                 J[:, 6:9] = Ja @ Jv
@@ -634,8 +653,7 @@ class Estimator:
         dfm = np.zeros(6)
         s = self._twin_samples.get(k)
         if s is not None and tas > 1.0:
-            _, _, Jf = self.twin.specific_force(tas, alpha, beta, s.omega, s.controls, s.rho)
-            _, _, Jm = self.twin.angular_acceleration(tas, alpha, beta, s.omega, s.controls, s.rho, s.alphadot)
+            _, _, Jf, _, _, Jm = self.twin.evaluate(tas, alpha, beta, s.omega, s.controls, s.rho, s.alphadot)
             dfm = np.concatenate([Jf @ c, Jm @ c])
         return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
                 math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],

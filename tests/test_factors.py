@@ -59,7 +59,7 @@ def _dim(values, key):
     ch = chr(gtsam.Symbol(key).chr())
     if ch == "c":
         return values.atVector(key).shape[0]
-    return {"x": 6, "v": 3, "w": 3, "b": 6, "z": 1}[ch]
+    return {"x": 6, "v": 3, "w": 3, "b": 6, "z": 1, "m": 3}[ch]
 
 
 def analytic_jacobian(factor, values):

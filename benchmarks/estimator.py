@@ -55,12 +55,12 @@ def fmt(v, target=None, unit=""):
 
 def navigation_vs_paper(est, truth):
     """Our errors on the paper filter's figures: velocity in the climbs and descents (altitude changing by
-    more than 0.5 m/s over 10 s: turbulence alone moves vd by more than that), pitch, altitude."""
+    more than 0.8 m/s over 10 s; the plan climbs at 1.2 to 2.5 m/s, turbulence alone moves vd by 0.5), pitch, altitude."""
     err = estimate_errors(est.columns, truth)
     t = est.columns["t"]
     tt = truth["t"]
     rate = (np.interp(t + 5.0, tt, truth["alt"]) - np.interp(t - 5.0, tt, truth["alt"])) / 10.0
-    climb = (np.abs(rate) > 0.5) & (t >= T_FROM)
+    climb = (np.abs(rate) > 0.8) & (t >= T_FROM)
     rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
     return {"horizontal velocity in the climb": rms(np.hypot(err["vn"][climb], err["ve"][climb])),
             "vertical velocity in the climb": rms(err["vd"][climb]),
@@ -116,7 +116,8 @@ def main():
         print(f"numerical failures: {est.info['numerical_failures']}, restarts: {est.info['restarts']}")
 
         print(f"\n2. all air data (Pitot and vanes) lost from t = {T_FROM:.0f} s: RMSE over the outage")
-        print("| run | TAS [m/s] | alpha [deg] | beta [deg] | wind n/e/d [m/s] | target |\n|---|---|---|---|---|---|")
+        print("| run | TAS [m/s] | alpha [deg] | beta [deg] | wind n/e/d [m/s] | numerical failures | target |\n"
+              "|---|---|---|---|---|---|---|")
         outage = {}
         for label, cfg in (("airtwin (twin + kinematics)", EstimatorConfig()),
                            ("--no-twin (kinematics only)", EstimatorConfig(use_twin=False))):
@@ -124,7 +125,8 @@ def main():
             m2 = outage[label] = estimate_metrics(e2.columns, truth, t_from=T_FROM)
             ok = m2["tas_rmse"] <= 1.0 and m2["alpha_rmse_deg"] <= 0.5 and m2["beta_rmse_deg"] <= 0.5
             print(f"| {label} | {m2['tas_rmse']:.3f} | {m2['alpha_rmse_deg']:.3f} | {m2['beta_rmse_deg']:.3f} | "
-                  f"{m2['wn_rmse']:.2f}/{m2['we_rmse']:.2f}/{m2['wd_rmse']:.2f} | TAS <= 1.0, alpha, beta <= 0.5: "
+                  f"{m2['wn_rmse']:.2f}/{m2['we_rmse']:.2f}/{m2['wd_rmse']:.2f} | {e2.info['numerical_failures']} | "
+                  "TAS <= 1.0, alpha, beta <= 0.5: "
                   f"{'pass' if ok else 'FAIL'} |")
 
         print("\n3. calibration: truth inside the 2-sigma band (target >= 90 %)")

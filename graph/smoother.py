@@ -47,6 +47,7 @@ from sensors.magnetometer import decimal_year, wmm_field_ned
 from . import EstimatorError
 from .keyframes import Keyframe, build_keyframes, static_temperature
 from .marginals import chain_marginals
+from .monitor import Monitor, pitot_innovation, twin_air_velocity, vane_innovation
 
 log = logging.getLogger("airtwin.graph")
 
@@ -145,7 +146,17 @@ class EstimatorConfig:
             raise ValueError("random walks, floors and counts must be >= 0 (relinearize_skip >= 1)")
 
 
-OUTPUT_COLUMNS = tuple(OUTPUT_UNITS)  # estimate.csv: columns and units in sensors.flightlog
+OUTPUT_COLUMNS = tuple(OUTPUT_UNITS)
+
+
+def _pitot_name(col: str) -> str:
+    """pitot.csv column -> sensor name: qc -> pitot_1, qc_2 -> pitot_2."""
+    return "pitot_1" if col == "qc" else "pitot_" + col[3:]
+
+
+def _first_line(exc: Exception) -> str:
+    """The first non-blank line of an exception's message (GTSAM's start with a newline)."""
+    return next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)  # estimate.csv: columns and units in sensors.flightlog
 
 
 @dataclass
@@ -166,8 +177,10 @@ def _triad(b1, b2, r1, r2) -> np.ndarray:
 
 class Estimator:
     def __init__(self, flight_log: FlightLog, aircraft: Aircraft, cfg: EstimatorConfig = EstimatorConfig(),
-                 t_end: float | None = None):
-        self.log, self.cfg = flight_log, cfg
+                 t_end: float | None = None, monitor: Monitor | None = None):
+        """monitor: a graph.monitor.Monitor that tests every air-data sensor at each keyframe and switches
+        the faulty ones off (online pass; None: every sensor fused unless set_fused says otherwise)."""
+        self.log, self.cfg, self.monitor = flight_log, cfg, monitor
         self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
         self.n_corr = self.twin.n_corr
         self._twin_samples: dict[int, ImuSample] = {}  # keyframe -> the twin's inputs (for the outputs)
@@ -223,21 +236,67 @@ class Estimator:
 
     # ------------------------------------------------------------ factors of one keyframe
 
+    def _static_temperature(self, kf: Keyframe, speed_hint: float, count: bool = True):
+        """Static air temperature [K]: from the TAT probe, else ISA at the pressure altitude (counted)."""
+        T = static_temperature(kf, self.recovery, speed_hint)
+        if T is None and kf.p is not None:
+            T = self._isa.at(float(pressure_altitude(kf.p)))[2]
+            if count:
+                self.counters["keyframes_isa_temperature"] = self.counters.get("keyframes_isa_temperature", 0) + 1
+        return T
+
+    def _innovations(self, kf: Keyframe, R, v, wind, bias, corr, speed_hint: float) -> dict:
+        """Each air-data sensor's innovation {sensor: (nu, S)} at this keyframe against the twin's air
+        velocity from the predicted navigation state and the keyframe's IMU (graph.monitor)."""
+        cfg, out = self.cfg, {}
+        if not speed_hint >= cfg.min_airspeed or kf.controls is None or kf.p is None:
+            return out
+        T = self._static_temperature(kf, speed_hint, count=False)
+        if T is None:
+            return out
+        omega = np.asarray(kf.omega)
+        s = ImuSample(tuple(kf.f_imu - bias.accelerometer()), tuple(omega), tuple(kf.omega_dot), kf.controls,
+                      kf.p / (R_AIR * T), tuple(self.arm["imu"]))
+        mc = self.monitor.cfg
+        res = twin_air_velocity(self.twin, R, v, R.T @ (v - wind), s, corr, mc.twin_force_sigma,
+                                mc.twin_moment_sigma)
+        if res is None:
+            self.counters["monitor_no_prediction"] = self.counters.get("monitor_no_prediction", 0) + 1
+            return out
+        u, P = res
+        if kf.pitot:
+            wr = cross(omega, self.arm["pitot"])
+            sig = math.hypot(cfg.pitot_sigma / math.sqrt(kf.n_pitot), cfg.pitot_sigma_floor)
+            for col, qc in kf.pitot.items():
+                out[_pitot_name(col)] = pitot_innovation(u, P, qc, kf.p, T, wr, sig)
+        if kf.alpha is not None:
+            wr = cross(omega, self.arm["vanes"])
+            sig = math.hypot(cfg.vane_sigma / math.sqrt(kf.n_vanes), cfg.vane_sigma_floor)
+            out["alpha_vane"] = vane_innovation(u, P, kf.alpha, self.upwash, wr, sig, "alpha")
+            out["beta_vane"] = vane_innovation(u, P, kf.beta, self.sidewash, wr, sig, "beta")
+        return out
+
+    def _monitor_step(self, k, kf, R, v, wind, bias, corr, speed_hint):
+        """Innovations, tests and decisions for keyframe k, before its rows are built: a sensor the
+        monitor holds out is not fused from this keyframe on."""
+        innov = self._innovations(kf, R, v, wind, bias, corr, speed_hint)
+        for e in self.monitor.update(kf.t, innov):
+            log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
+        for sensor in innov:
+            self.fused[sensor] = self.monitor.is_fused(sensor)
+
     def _air_rows(self, kf: Keyframe, speed_hint: float):
         """The parts of the stacked air-data factor at this keyframe: list of (kind, payload, sigmas)."""
         cfg, parts = self.cfg, []
         if not speed_hint >= cfg.min_airspeed:  # on the ground, at rest, or a state gone wrong
             self.counters["keyframes_below_min_airspeed"] = self.counters.get("keyframes_below_min_airspeed", 0) + 1
             return parts
-        T = static_temperature(kf, self.recovery, speed_hint)
-        if T is None and kf.p is not None:  # no TAT probe: ISA temperature at the pressure altitude
-            T = self._isa.at(float(pressure_altitude(kf.p)))[2]
-            self.counters["keyframes_isa_temperature"] = self.counters.get("keyframes_isa_temperature", 0) + 1
+        T = self._static_temperature(kf, speed_hint)
         p = kf.p
         omega = kf.omega  # bias enters at second order through the lever arms; ignored
         if cfg.use_pitot and kf.pitot and p is not None and T is not None:
             for col, qc in kf.pitot.items():
-                if not self.is_fused("pitot_1" if col == "qc" else "pitot_" + col[3:]):
+                if not self.is_fused(_pitot_name(col)):
                     continue
                 m = PitotMeasurement(qc, p, T, tuple(omega), tuple(self.arm["pitot"]))
                 parts.append(("pitot", m, [math.hypot(cfg.pitot_sigma / math.sqrt(kf.n_pitot), cfg.pitot_sigma_floor)]))
@@ -397,7 +456,7 @@ class Estimator:
     def _air_data_present(self, kf: Keyframe) -> bool:
         """Does keyframe kf fuse any Pitot or vane measurement?"""
         cfg = self.cfg
-        pitot = cfg.use_pitot and any(self.is_fused("pitot_1" if c == "qc" else "pitot_" + c[3:]) for c in kf.pitot)
+        pitot = cfg.use_pitot and any(self.is_fused(_pitot_name(c)) for c in kf.pitot)
         vanes = cfg.use_vanes and kf.alpha is not None and (self.is_fused("alpha_vane") or self.is_fused("beta_vane"))
         return bool(pitot or vanes)
 
@@ -520,6 +579,8 @@ class Estimator:
             self._between_factors(k, kf.t - prev.t, graph, pim)
             n_between = graph.size()
             speed = float(np.linalg.norm(nav.velocity() - wind))
+            if self.monitor is not None:
+                self._monitor_step(k, kf, nav.pose().rotation().matrix(), nav.velocity(), wind, bias, c, speed)
             self._sensor_factors(k, kf, graph, speed, nav.pose().rotation().matrix())
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
@@ -565,23 +626,35 @@ class Estimator:
         except RuntimeError as exc:  # indeterminant system, diverging solve
             self.counters["numerical_failures"] += 1
             log.warning("keyframe %d (t = %.2f s): %s; restarting the smoother from the last good state",
-                        k, self.kfs[k].t, str(exc).splitlines()[0])
+                        k, self.kfs[k].t, _first_line(exc))
             if k == 0:
                 raise EstimatorError(f"the first keyframe (t = {self.kfs[0].t:.2f} s) cannot be solved: "
-                                     f"{str(exc).splitlines()[0]}") from None
+                                     f"{_first_line(exc)}") from None
         self.counters["restarts"] += 1
         pose, vel, bias, wind, z, h, c = state
         g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()
         j = k - 1
-        g0.add(gtsam.PriorFactorPose3(X(j), pose, gtsam.noiseModel.Diagonal.Sigmas(
-            np.array([0.02, 0.02, 0.05, 2.0, 2.0, 3.0]))))
-        g0.add(gtsam.PriorFactorVector(V(j), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.3)))
-        g0.add(gtsam.PriorFactorConstantBias(B(j), bias, gtsam.noiseModel.Diagonal.Sigmas(
-            np.array([0.05, 0.05, 0.05, 0.002, 0.002, 0.002]))))
-        g0.add(gtsam.PriorFactorVector(W(j), wind, gtsam.noiseModel.Isotropic.Sigma(3, 3.0)))
-        g0.add(gtsam.PriorFactorDouble(Z(j), z, gtsam.noiseModel.Isotropic.Sigma(1, 3.0)))
-        g0.add(gtsam.PriorFactorVector(M(j), h, gtsam.noiseModel.Isotropic.Sigma(3, 200.0 / self.mag_scale)))
-        g0.add(gtsam.PriorFactorVector(C(j), c, gtsam.noiseModel.Isotropic.Sigma(self.n_corr, 0.3)))
+        # priors at keyframe k-1: each state's marginal in the failed smoother where it still answers
+        # (what was learned, the twin's corrections above all, keeps its certainty), else fixed sigmas
+        fallback = {X(j): [0.02, 0.02, 0.05, 2.0, 2.0, 3.0], V(j): [0.3] * 3,
+                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 3, Z(j): [3.0],
+                    M(j): [200.0 / self.mag_scale] * 3, C(j): [0.05] * self.n_corr}
+        noise = {}
+        for key, sig in fallback.items():
+            try:
+                cov = np.asarray(smoother.marginalCovariance(key))
+                np.linalg.cholesky(cov)
+                noise[key] = gtsam.noiseModel.Gaussian.Covariance(cov * 1.21)  # 10 % wider in sigma
+            except (RuntimeError, IndexError, ValueError, np.linalg.LinAlgError):
+                noise[key] = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sig, dtype=float))
+                self.counters["restart_fixed_priors"] = self.counters.get("restart_fixed_priors", 0) + 1
+        g0.add(gtsam.PriorFactorPose3(X(j), pose, noise[X(j)]))
+        g0.add(gtsam.PriorFactorVector(V(j), vel, noise[V(j)]))
+        g0.add(gtsam.PriorFactorConstantBias(B(j), bias, noise[B(j)]))
+        g0.add(gtsam.PriorFactorVector(W(j), wind, noise[W(j)]))
+        g0.add(gtsam.PriorFactorDouble(Z(j), z, noise[Z(j)]))
+        g0.add(gtsam.PriorFactorVector(M(j), h, noise[M(j)]))
+        g0.add(gtsam.PriorFactorVector(C(j), c, noise[C(j)]))
         for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h), (C(j), c)):
             v0.insert(key, val)
         v0.insert(Z(j), z)
@@ -611,7 +684,7 @@ class Estimator:
                 return trial
             except RuntimeError as exc:
                 self.counters["numerical_failures"] += 1
-                log.warning("keyframe %d: restart failed too (%s)", k, (str(exc).splitlines() or [type(exc).__name__])[0])
+                log.warning("keyframe %d: restart failed too (%s)", k, _first_line(exc))
         raise EstimatorError(f"keyframe {k} (t = {self.kfs[k].t:.2f} s): the smoother cannot be restarted "
                              "even from IMU and priors alone: the log is inconsistent there")
 

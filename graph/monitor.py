@@ -1,0 +1,357 @@
+"""The air-data fault monitor: innovations against the digital twin, statistical tests, decisions.
+
+Innovation. At each keyframe, before its measurements enter the graph, the twin predicts every air-data
+measurement from the IMU and the navigation state alone: the air-relative velocity u (body) that best
+explains the keyframe's specific force and angular acceleration through the aircraft model (the twin's
+force and moment rows, with the learned coefficient corrections; Gauss-Newton on the 6 rows), with its
+covariance P_u = (D^T W D)^-1. No air-data sensor enters that prediction, so each sensor's innovation
+depends on that sensor alone (a common-mode failure of every Pitot shows in every Pitot's innovation,
+where voting among them sees nothing):
+
+    Pitot i:  nu = qc_i - qc(|u + omega x r_i|, p, T)      S = h P_u h^T + sigma_qc^2     [Pa]
+    vanes:    nu = angle - (1 + k) angle(u + omega x r)     S = h P_u h^T + sigma^2        [rad]
+
+The normalised innovation r = nu / sqrt(S) is autocorrelated (turbulence and the twin's model error move
+neighbouring keyframes alike); it is whitened by an AR(1) fit on healthy data, z = (r - phi r_prev) /
+(s sqrt(1 - phi^2)), so that z ~ N(0, 1), white, on a healthy sensor.
+
+Tests on z (each a class with its statistic and a threshold from a false-alarm probability):
+  instant    chi-square of one keyframe, z^2 (dof 1)
+  window     sum of z^2 over the last n keyframes (dof n)
+  cusum      two-sided CUSUM for a mean shift of `cusum_shift` sigmas
+  ewma       exponentially weighted mean of z
+  glrt       generalised likelihood ratio for a constant bias over the window: (sum z)^2 / n (dof 1)
+
+Decisions per sensor (SensorHealth): healthy -> suspect (a test fires: the sensor's rows are held out of
+the graph from that keyframe on, tentatively) -> failed and isolated (the suspicion lasts confirm_time,
+or the instant test fires beyond its hard threshold) -> readmitted (every statistic below readmit_fraction
+of its threshold for hold_time). A suspicion that clears before confirmation returns to healthy (and
+the rows are fused again). Every change is an Event.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from factors.air_data import airspeed_angles, cross, impact_pressure_and_slope
+
+HEALTHY, SUSPECT, ISOLATED = "healthy", "suspect", "isolated"
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Every threshold of the monitor, with its unit; false-alarm probabilities are per sensor."""
+
+    false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of each test on a healthy sensor [1/h]
+    hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
+    confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
+    hold_time: float = 5.0               # all tests quiet this long before re-admission [s]
+    readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
+    window: float = 3.0                  # window of the window-sum and GLRT tests [s]
+    cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
+    ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
+    # whitening (AR(1) coefficient and scale of the normalised innovation), fitted on healthy flights:
+    # benchmarks/monitor.py (survey-20min, moderate turbulence, twin 10-20 % off)
+    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.0, "beta": 0.0})
+    whiten_scale: dict = field(default_factory=lambda: {"pitot": 1.0, "alpha": 1.0, "beta": 1.0})
+    # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
+    twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
+    twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
+
+    def __post_init__(self):
+        if not 0 < self.false_alarms_per_hour < 3600:
+            raise ValueError("false_alarms_per_hour must be in (0, 3600)")
+        if not (self.hard_sigma > 0 and self.confirm_time >= 0 and self.hold_time >= 0 and self.window > 0
+                and 0 < self.readmit_fraction <= 1 and self.cusum_shift > 0 and 0 < self.ewma_lambda < 1):
+            raise ValueError("monitor thresholds must be positive (readmit_fraction and ewma_lambda in (0, 1])")
+
+
+@dataclass(frozen=True)
+class Event:
+    t: float
+    sensor: str
+    event: str          # suspect | failed | isolated | readmitted | cleared | common_mode
+    test: str           # the test that decided it ("" when none)
+
+
+def sensor_kind(sensor: str) -> str:
+    return "pitot" if sensor.startswith("pitot") else sensor.split("_")[0]
+
+
+# ------------------------------------------------------------------ the twin's air data
+
+def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, iterations: int = 3):
+    """The body air-relative velocity u [m/s] that best explains the keyframe's IMU through the twin, and
+    its covariance (3x3): Gauss-Newton on the 6 force and moment rows from u0. None when degenerate."""
+    om, omd, r = np.asarray(sample.omega), np.asarray(sample.omega_dot), np.asarray(sample.lever_arm)
+    f_cg = np.asarray(sample.f_imu) - cross(omd, r) - cross(om, cross(om, r))
+    w = 1.0 / np.concatenate([force_sigma, moment_sigma]) ** 2
+    u = np.asarray(u0, dtype=float).copy()
+    for _ in range(iterations):
+        V, alpha, beta, Ja = airspeed_angles(u)
+        if not V > 5.0:
+            return None
+        f, Jf, _, wd, Jm, _ = twin.evaluate(V, alpha, beta, sample.omega, sample.controls, sample.rho,
+                                            sample.alphadot, corr)
+        e = np.concatenate([f - f_cg, wd - omd])
+        D = np.vstack([Jf @ Ja, Jm @ Ja])
+        H = D.T @ (w[:, None] * D)
+        try:
+            du = -np.linalg.solve(H, D.T @ (w * e))
+        except np.linalg.LinAlgError:
+            return None
+        u = u + du
+        if float(du @ du) < 1e-8:
+            break
+    try:
+        P = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        return None
+    return u, P
+
+
+def pitot_innovation(u, P, qc, p, T, wr, sigma):
+    """(nu [Pa], S [Pa^2]) of one Pitot against the twin's air velocity u (body) with covariance P."""
+    vr = u + wr
+    V = math.sqrt(vr @ vr)
+    q_pred, slope = impact_pressure_and_slope(V, p, T)
+    h = (slope / V) * vr
+    return qc - q_pred, float(h @ P @ h) + sigma * sigma
+
+
+def vane_innovation(u, P, angle, gain, wr, sigma, which: str):
+    """(nu [rad], S [rad^2]) of the alpha or beta vane against the twin's air velocity."""
+    V, alpha, beta, J = airspeed_angles(u + wr)
+    i = 1 if which == "alpha" else 2
+    h = (1.0 + gain) * J[i]
+    return angle - (1.0 + gain) * (alpha if i == 1 else beta), float(h @ P @ h) + sigma * sigma
+
+
+# ------------------------------------------------------------------ tests
+
+class _Test:
+    name = ""
+
+    def __init__(self, p: float):
+        self.p = p
+
+    def reset(self):
+        pass
+
+
+class InstantChiSquare(_Test):
+    """z^2 of one keyframe against chi2(1)."""
+    name = "instant"
+
+    def __init__(self, p):
+        super().__init__(p)
+        self.threshold = float(stats.chi2.isf(p, 1))
+
+    def update(self, z):
+        return z * z
+
+
+class WindowSum(_Test):
+    """sum of z^2 over the last n keyframes against chi2(n)."""
+    name = "window"
+
+    def __init__(self, p, n):
+        super().__init__(p)
+        self.n, self.threshold = n, float(stats.chi2.isf(p, n))
+        self.reset()
+
+    def reset(self):
+        self.buf, self.i, self.sum, self.count = np.zeros(self.n), 0, 0.0, 0
+
+    def update(self, z):
+        self.sum += z * z - self.buf[self.i]
+        self.buf[self.i] = z * z
+        self.i = (self.i + 1) % self.n
+        self.count = min(self.count + 1, self.n)
+        return self.sum if self.count == self.n else 0.0
+
+
+class Glrt(_Test):
+    """GLRT for a constant bias over the last n keyframes: (sum z)^2 / n against chi2(1)."""
+    name = "glrt"
+
+    def __init__(self, p, n):
+        super().__init__(p)
+        self.n, self.threshold = n, float(stats.chi2.isf(p, 1))
+        self.reset()
+
+    def reset(self):
+        self.buf, self.i, self.sum, self.count = np.zeros(self.n), 0, 0.0, 0
+
+    def update(self, z):
+        self.sum += z - self.buf[self.i]
+        self.buf[self.i] = z
+        self.i = (self.i + 1) % self.n
+        self.count = min(self.count + 1, self.n)
+        return self.sum * self.sum / self.n if self.count == self.n else 0.0
+
+
+class Cusum(_Test):
+    """Two-sided CUSUM for a mean shift of `shift` sigmas: g = max(0, g +- z - shift / 2); the threshold h
+    gives an average run length of 1/p keyframes between false alarms (Siegmund's approximation)."""
+    name = "cusum"
+
+    def __init__(self, p, shift):
+        super().__init__(p)
+        self.k = shift / 2.0
+        arl = 1.0 / p
+        # Siegmund: ARL0 = (exp(2 k (h + 1.166)) - 2 k (h + 1.166) - 1) / (2 k^2); solve for h (two sides: 2 ARL)
+        target = 2.0 * arl
+        h = 1.0
+        for _ in range(100):
+            b = h + 1.166
+            val = (math.exp(2 * self.k * b) - 2 * self.k * b - 1) / (2 * self.k ** 2)
+            if val >= target:
+                break
+            h *= 1.1
+        self.threshold = h
+        self.reset()
+
+    def reset(self):
+        self.gp = self.gm = 0.0
+
+    def update(self, z):
+        self.gp = max(0.0, self.gp + z - self.k)
+        self.gm = max(0.0, self.gm - z - self.k)
+        return max(self.gp, self.gm)
+
+
+class Ewma(_Test):
+    """|EWMA of z| against its stationary sigma sqrt(lambda / (2 - lambda)) times a Gaussian quantile."""
+    name = "ewma"
+
+    def __init__(self, p, lam):
+        super().__init__(p)
+        self.lam = lam
+        # consecutive EWMA values are correlated: the effective number of independent samples per keyframe
+        # is about lambda, so the per-keyframe probability is scaled by it
+        self.threshold = float(stats.norm.isf(p * lam / 2.0)) * math.sqrt(lam / (2.0 - lam))
+        self.reset()
+
+    def reset(self):
+        self.m = 0.0
+
+    def update(self, z):
+        self.m = self.lam * z + (1.0 - self.lam) * self.m
+        return abs(self.m)
+
+
+# ------------------------------------------------------------------ decisions
+
+class SensorHealth:
+    """One sensor's whitening, tests and state machine."""
+
+    def __init__(self, sensor: str, cfg: MonitorConfig, rate: float):
+        self.sensor, self.cfg, self.rate = sensor, cfg, rate
+        kind = sensor_kind(sensor)
+        self.phi = float(cfg.whiten_phi.get(kind, 0.0))
+        self.scale = float(cfg.whiten_scale.get(kind, 1.0))
+        per_keyframe = cfg.false_alarms_per_hour / (3600.0 * rate)
+        n = max(2, int(round(cfg.window * rate)))
+        # five tests share the designed rate (Bonferroni)
+        p = per_keyframe / 5.0
+        self.tests = [InstantChiSquare(p), WindowSum(p, n), Glrt(p, n), Cusum(p, cfg.cusum_shift),
+                      Ewma(p, cfg.ewma_lambda)]
+        self.state = HEALTHY
+        self.r_prev = 0.0
+        self.since = None           # time the current suspicion / quiet spell started
+        self.last = {}              # test -> (statistic, threshold) of the latest keyframe
+
+    @property
+    def fused(self) -> bool:
+        return self.state == HEALTHY
+
+    def update(self, t: float, nu: float, S: float) -> list[Event]:
+        cfg = self.cfg
+        r = nu / math.sqrt(S)
+        z = (r - self.phi * self.r_prev) / (self.scale * math.sqrt(1.0 - self.phi ** 2))
+        self.r_prev = r
+        fired, quiet = None, True
+        for test in self.tests:
+            s = test.update(z)
+            self.last[test.name] = (s, test.threshold)
+            if s > test.threshold and fired is None:
+                fired = test.name
+            if s > cfg.readmit_fraction * test.threshold:
+                quiet = False
+        hard = abs(z) > cfg.hard_sigma
+        events = []
+        if self.state == HEALTHY:
+            if hard:
+                events += self._isolate(t, "instant")
+            elif fired:
+                self.state, self.since = SUSPECT, t
+                events.append(Event(t, self.sensor, "suspect", fired))
+        elif self.state == SUSPECT:
+            if hard or (fired and t - self.since >= cfg.confirm_time - 1e-9):
+                events += self._isolate(t, "instant" if hard else fired)
+            elif not fired:
+                self.state, self.since = HEALTHY, None
+                events.append(Event(t, self.sensor, "cleared", ""))
+        else:  # isolated: re-admission after hold_time of quiet statistics
+            if quiet:
+                self.since = t if self.since is None else self.since
+                if t - self.since >= cfg.hold_time - 1e-9:
+                    self.state, self.since = HEALTHY, None
+                    for test in self.tests:
+                        test.reset()
+                    events.append(Event(t, self.sensor, "readmitted", ""))
+            else:
+                self.since = None
+                if fired:  # the fault goes on: the tests restart, so their memory of it does not outlast it
+                    for test in self.tests:
+                        test.reset()
+        return events
+
+    def _isolate(self, t, test):
+        """Isolate; the tests restart from here, so re-admission judges the sensor from isolation on
+        (a CUSUM that climbed during the fault would otherwise take minutes to come down)."""
+        self.state, self.since = ISOLATED, None
+        for tst in self.tests:
+            tst.reset()
+        return [Event(t, self.sensor, "failed", test), Event(t, self.sensor, "isolated", test)]
+
+
+class Monitor:
+    """The bank of SensorHealth; `update` takes one keyframe's innovations {sensor: (nu, S)}."""
+
+    def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0):
+        self.cfg, self.rate = cfg, rate
+        self.sensors: dict[str, SensorHealth] = {}
+        self.events: list[Event] = []
+        self.health: list[tuple] = []   # (t, sensor, statistic name, value, threshold, state)
+        self.common_mode_reported = False
+
+    def is_fused(self, sensor: str) -> bool:
+        h = self.sensors.get(sensor)
+        return h is None or h.fused
+
+    def update(self, t: float, innovations: dict[str, tuple[float, float]]) -> list[Event]:
+        events = []
+        for sensor, (nu, S) in innovations.items():
+            if not (math.isfinite(nu) and S > 0):
+                continue
+            h = self.sensors.get(sensor)
+            if h is None:
+                h = self.sensors[sensor] = SensorHealth(sensor, self.cfg, self.rate)
+            events += h.update(t, nu, S)
+            worst = max(h.last.items(), key=lambda kv: kv[1][0] / kv[1][1])
+            self.health.append((t, sensor, worst[0], worst[1][0], worst[1][1], h.state))
+        pitots = [h for s, h in self.sensors.items() if sensor_kind(s) == "pitot"]
+        if len(pitots) > 1:
+            all_out = all(h.state == ISOLATED for h in pitots)
+            if all_out and not self.common_mode_reported:
+                events.append(Event(t, "pitot", "common_mode", "every Pitot isolated"))
+                self.common_mode_reported = True
+            elif not all_out:
+                self.common_mode_reported = False
+        self.events += events
+        return events

@@ -1,0 +1,125 @@
+"""graph.monitor: the tests' false-alarm rates against their design, detection of a bias, the decision
+state machine, and the twin's air velocity against truth (issue 5)."""
+import math
+
+import numpy as np
+import pytest
+
+from dynamics.rotations import quat_to_dcm_array
+from factors.twin import ImuSample, TwinModel
+from graph.monitor import (ISOLATED, SUSPECT, HEALTHY, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, MonitorConfig,
+                           SensorHealth, WindowSum, pitot_innovation, twin_air_velocity)
+
+
+@pytest.mark.parametrize("make", [lambda p: InstantChiSquare(p), lambda p: WindowSum(p, 30), lambda p: Glrt(p, 30)])
+def test_false_alarm_rate_of_the_chi_square_tests(make):
+    """On white N(0, 1) the statistic exceeds its threshold with the designed probability per keyframe."""
+    p = 0.01
+    test = make(p)
+    z = np.random.default_rng(1).standard_normal(200_000)
+    s = np.array([test.update(x) for x in z])[100:]
+    rate = np.mean(s > test.threshold)
+    assert rate == pytest.approx(p, rel=0.15), rate
+
+
+def test_cusum_average_run_length_matches_its_design():
+    """Siegmund's threshold: the mean number of keyframes between false alarms is about 1/p (within a
+    factor of 2: the approximation is for one side, the test has two)."""
+    p = 1e-3
+    c = Cusum(p, 1.0)
+    z = np.random.default_rng(2).standard_normal(400_000)
+    alarms, runs, n = 0, [], 0
+    for x in z:
+        n += 1
+        if c.update(x) > c.threshold:
+            runs.append(n)
+            n = 0
+            c.reset()
+    arl = float(np.mean(runs))
+    assert 0.5 / p < arl < 2.0 / p, arl
+
+
+def test_ewma_false_alarms_stay_below_design():
+    p = 1e-3
+    e = Ewma(p, 0.05)
+    z = np.random.default_rng(3).standard_normal(300_000)
+    s = np.array([e.update(x) for x in z])[200:]
+    assert np.mean(s > e.threshold) < 2 * p
+
+
+def test_a_bias_is_found_by_the_cusum_and_glrt_within_the_expected_time():
+    """A 1-sigma shift: CUSUM (tuned to 1 sigma) and GLRT (30 keyframes) fire within ~ a few dozen samples."""
+    p = 1e-6
+    rng = np.random.default_rng(4)
+    for test in (Cusum(p, 1.0), Glrt(p, 30)):
+        z = rng.standard_normal(2000)
+        for x in z[:1000]:
+            assert test.update(x) <= test.threshold  # no alarm before
+        delay = next(i for i, x in enumerate(z[1000:] + 1.0) if test.update(x) > test.threshold)
+        assert delay < 80, (test.name, delay)
+
+
+def _feed(h, t0, t1, rate, value, S=1.0):
+    events = []
+    for t in np.arange(t0, t1, 1.0 / rate):
+        events += h.update(float(t), value, S)
+    return events
+
+
+def test_state_machine_suspect_isolate_readmit():
+    cfg = MonitorConfig(hard_sigma=50.0, confirm_time=0.3, hold_time=5.0)
+    h = SensorHealth("pitot_1", cfg, 10.0)
+    assert _feed(h, 0.0, 10.0, 10.0, 0.0) == [] and h.state == HEALTHY and h.fused
+    ev = _feed(h, 10.0, 12.0, 10.0, 10.0)  # a 10-sigma fault: suspect at once, failed 0.3 s later
+    kinds = [e.event for e in ev]
+    assert kinds[:3] == ["suspect", "failed", "isolated"] and h.state == ISOLATED and not h.fused
+    assert ev[1].t - ev[0].t == pytest.approx(0.3, abs=1e-9)
+    ev = _feed(h, 12.0, 30.0, 10.0, 0.0)  # healthy again: quiet for hold_time, then readmitted once
+    assert [e.event for e in ev] == ["readmitted"] and h.fused
+    assert ev[0].t >= 12.0 + cfg.hold_time - 1e-9
+
+
+def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
+    cfg = MonitorConfig(hard_sigma=8.0)
+    h = SensorHealth("alpha_vane", cfg, 10.0)
+    _feed(h, 0.0, 5.0, 10.0, 0.0)
+    ev = h.update(5.0, 20.0, 1.0)
+    assert [e.event for e in ev] == ["failed", "isolated"] and ev[0].test == "instant"
+    h2 = SensorHealth("beta_vane", cfg, 10.0)
+    _feed(h2, 0.0, 5.0, 10.0, 0.0)
+    ev = h2.update(5.0, 6.0, 1.0) + h2.update(5.1, 0.0, 1.0)  # one 6-sigma keyframe, then nothing
+    assert [e.event for e in ev] == ["suspect", "cleared"] and h2.state == HEALTHY
+
+
+def test_common_mode_is_reported_when_every_pitot_is_isolated():
+    m = Monitor(MonitorConfig(hard_sigma=8.0), 10.0)
+    for t in np.arange(0.0, 3.0, 0.1):
+        m.update(float(t), {f"pitot_{i}": (0.0, 1.0) for i in (1, 2, 3)})
+    ev = m.update(3.0, {f"pitot_{i}": (30.0, 1.0) for i in (1, 2, 3)})
+    assert [e.event for e in ev if e.sensor == "pitot"] == ["common_mode"]
+    assert all(not m.is_fused(f"pitot_{i}") for i in (1, 2, 3))
+
+
+def test_the_twin_air_velocity_is_the_truth_with_the_true_aircraft(windy_flight):
+    """With the simulator's aircraft and noise-free IMU values, the twin's air velocity is the truth's and
+    a Pitot reading the true qc has a zero innovation."""
+    tr = windy_flight.truth
+    twin = TwinModel(windy_flight.aircraft)
+    for k in (500, 2500, 4500):
+        R = quat_to_dcm_array(np.array([[tr["qw"][k], tr["qx"][k], tr["qy"][k], tr["qz"][k]]]))[0]
+        u_true = np.array([tr["u"][k], tr["v"][k], tr["w"][k]])
+        v = np.array([tr["vn"][k], tr["ve"][k], tr["vd"][k]])
+        wind = np.array([tr["wn"][k], tr["we"][k], tr["wd"][k]])
+        u_air = R.T @ (v - wind)
+        s = ImuSample((tr["fx"][k], tr["fy"][k], tr["fz"][k]), (tr["p"][k], tr["q"][k], tr["r"][k]),
+                      (tr["pdot"][k], tr["qdot"][k], tr["rdot"][k]),
+                      (tr["elevator"][k], tr["aileron"][k], tr["rudder"][k], tr["throttle"][k], tr["flaps"][k]),
+                      tr["rho"][k], (0.0, 0.0, 0.0), tr["alphadot"][k])
+        u, P = twin_air_velocity(twin, R, v, u_air + np.array([2.0, 1.0, -1.0]), s, None,
+                                 (0.03, 0.03, 0.2), (0.1, 0.06, 0.04), iterations=10)
+        assert np.allclose(u, u_air, atol=1e-6), (u, u_air)
+        assert np.all(np.linalg.eigvalsh(P) > 0)
+        from factors.air_data import impact_pressure_and_slope
+        qc, _ = impact_pressure_and_slope(float(np.linalg.norm(u_air)), tr["p_static"][k], tr["temperature"][k])
+        nu, S = pitot_innovation(u, P, qc, tr["p_static"][k], tr["temperature"][k], np.zeros(3), 5.0)
+        assert abs(nu) < 1e-6 * qc and S > 25.0

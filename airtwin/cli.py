@@ -125,53 +125,72 @@ def cmd_demo(args) -> int:
     import numpy as np
 
     from airtwin.plots import plot_flight, plot_sensors
+    from graph.monitor import Monitor, MonitorConfig
     from graph.smoother import Estimator, EstimatorConfig
     from sensors.flightlog import read_log, write_flight
+    from sensors.pitot import tas_from_qc
 
-    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, its instruments, and airtwin's")
-    print("estimate of airspeed, alpha, beta and wind from them, with a digital twin 10-20 % off the aircraft")
+    print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, a Pitot that ices over (ram port")
+    print("and drain blocked) at the start of the climb, and airtwin's estimate through it: the fault monitor")
+    print("finds the Pitot lying, stops fusing it, and the digital twin (10-20 % off the aircraft) carries on")
     flight, suite, faults = _run_simulation("paper-200s", progress=not args.quiet, preset="realistic",
-                                            fault_specs=[])
+                                            fault_specs=["pitot:trapped@120"])
     data = _measure(flight, "realistic", suite, faults)
     out = write_flight(Path(args.output), flight, data, command="demo")
     png = plot_flight(flight, out / "flight.png",
                       title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, climb 120-180 s)")
-    png2 = plot_sensors(flight, data, out / "sensors.png", title="airtwin demo: realistic sensors against truth")
+    png2 = plot_sensors(flight, data, out / "sensors.png",
+                        title="airtwin demo: realistic sensors; the Pitot's ram port and drain block at 120 s "
+                              "(shaded): indicated airspeed climbs with the aircraft")
     for line in _summary_lines(flight):
         print(line)
+    # what the iced Pitot alone says (its impact pressure with the true static pressure and temperature)
+    p = data.streams["pitot"]
+    tr = flight.truth
+    kp = np.clip(np.searchsorted(tr["t"], p["t"]), 0, len(tr["t"]) - 1)
+    pitot_tas = tas_from_qc(p["qc"], tr["p_static"][kp], tr["temperature"][kp])
     # the estimator reads the log as written (the flight-log folder is the interface); its twin is the
     # simulator's aircraft with every aerodynamic coefficient 10-20 % off and the mass 3 %, as a real twin is
     log = read_log(out)
     twin = flight.aircraft.perturbed(7)
     cfg = EstimatorConfig()
-    update, close = _progress_bar("estimating (online)", not args.quiet)
+    monitor = Monitor(MonitorConfig(), cfg.keyframe_rate)
+    update, close = _progress_bar("estimating (online, fault monitor on)", not args.quiet)
     t0 = _time.perf_counter()
     try:
-        est = Estimator(log, twin, cfg).run(progress=update)
+        est = Estimator(log, twin, cfg, monitor=monitor).run(progress=update)
     finally:
         close()
     wall = _time.perf_counter() - t0
+    isolated = [e.t for e in monitor.events if e.event == "isolated"]
+    events = [(120.0, "Pitot ices")] + [(t, "isolated") for t in isolated[:1]]
     summary = _write_estimate(out, log, est, cfg, wall,
-                              "airtwin demo: online estimate of the paper's flight (twin 10-20 % off the aircraft)")
+                              "airtwin demo: the Pitot ices at 120 s; the monitor isolates it, the twin carries the "
+                              "airspeed", overlays={"tas": (p["t"], pitot_tas, "iced Pitot alone")}, events=events)
     c = est.columns
-    tr = flight.truth
     k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
-    print("  at time  TAS error (1 sigma) [m/s]  alpha error (1 sigma) [deg]")
-    for tt in (20.0, 60.0, 150.0, 200.0):
-        j = min(int(np.searchsorted(c["t"], tt - 1e-9)), len(c["t"]) - 1)
-        print(f"  {c['t'][j]:5.0f} s  {c['tas'][j] - tr['tas'][k[j]]:+8.3f} ({c['tas_sigma'][j]:.3f})"
-              f"            {np.degrees(c['alpha'][j] - tr['alpha'][k[j]]):+7.3f} ({np.degrees(c['alpha_sigma'][j]):.3f})")
-    print(f"wrote {out}/ (truth, {len(data.streams)} sensor streams, meta.toml, estimate.csv, metrics.json), plots "
-          f"{png}, {png2} and {out / 'estimate.png'}")
-    print("next: `airtwin estimate DIR -o OUT --no-air-data` flies the same log on the twin and kinematics alone")
+    est_err = c["tas"] - tr["tas"][k]
+    pit_err = pitot_tas - tr["tas"][kp]
+    print("  airspeed error [m/s]    Pitot alone   airtwin (1 sigma)")
+    for tt in (110.0, 125.0, 150.0, 180.0, 200.0):
+        i = min(int(np.searchsorted(p["t"], tt - 1e-9)), len(pit_err) - 1)
+        j = min(int(np.searchsorted(c["t"], tt - 1e-9)), len(est_err) - 1)
+        print(f"    at {c['t'][j]:5.0f} s            {pit_err[i]:+8.2f}      {est_err[j]:+6.2f} ({c['tas_sigma'][j]:.2f})")
+    after = c["t"] >= 120.0
+    print(f"  after the icing: airtwin TAS RMSE {np.sqrt(np.mean(est_err[after] ** 2)):.2f} m/s, max "
+          f"{np.abs(est_err[after]).max():.2f} m/s; the Pitot alone ends {pit_err[-1]:+.1f} m/s off")
+    print(f"wrote {out}/ (truth, {len(data.streams)} sensor streams, faults.csv, meta.toml, estimate.csv, "
+          f"health.csv, events.csv, metrics.json), plots {png}, {png2} and {out / 'estimate.png'}")
     return 0 if summary is not None else 1
 
 
 def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=False, no_twin=False,
-                  progress=True, t_end=None):
-    """Read a flight-log folder and run the estimator; returns (log, estimate, config)."""
+                  progress=True, t_end=None, monitor=False, monitor_config=None):
+    """Read a flight-log folder and run the estimator (with the fault monitor when monitor is True, its
+    settings from the TOML file monitor_config); returns (log, estimate, config)."""
     from dynamics.aircraft import load_aircraft
     from dynamics.config import build, load_toml
+    from graph.monitor import Monitor, MonitorConfig
     from graph.smoother import Estimator, EstimatorConfig
     from sensors.flightlog import read_log
 
@@ -191,7 +210,12 @@ def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=Fal
     if no_twin:
         data["use_twin"] = False
     cfg = build(EstimatorConfig, data, Path(config).name if config else "estimator settings")
-    est = Estimator(log, ac, cfg, t_end=t_end)
+    mon = None
+    if monitor and not no_air_data:
+        mdata = load_toml(monitor_config) if monitor_config else {}
+        mon = Monitor(build(MonitorConfig, mdata, Path(monitor_config).name if monitor_config else "monitor settings"),
+                      cfg.keyframe_rate)
+    est = Estimator(log, ac, cfg, t_end=t_end, monitor=mon)
     update, close = _progress_bar(f"estimating ({cfg.mode})", progress)
     try:
         out = est.run(progress=update)
@@ -217,7 +241,8 @@ def cmd_estimate(args) -> int:
 
     t0 = _time.perf_counter()
     log, est, cfg = run_estimator(args.logdir, args.aircraft, args.config, args.mode, args.no_air_data,
-                                  args.no_twin, not args.quiet)
+                                  args.no_twin, not args.quiet, monitor=not args.no_monitor,
+                                  monitor_config=args.monitor_config)
     wall = _time.perf_counter() - t0
     title = (f"airtwin {cfg.mode} estimate of {Path(args.logdir).name}" + (" (no air data)" if args.no_air_data else "")
              + (" (no twin)" if args.no_twin else ""))
@@ -246,6 +271,10 @@ def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bo
               file=sys.stderr)
         truth = None
     written = ["estimate.csv", "metrics.json"]
+    if est.monitor is not None:
+        written += _write_monitor(out, est.monitor)
+        summary["events"] = [{"t": e.t, "sensor": e.sensor, "event": e.event, "test": e.test}
+                             for e in est.monitor.events]
     if truth is not None:
         summary["metrics"] = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
     (out / "metrics.json").write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n")
@@ -261,8 +290,33 @@ def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bo
         if "tas_inside_2sigma" in m:
             print(f"  inside 2 sigma: TAS {m['tas_inside_2sigma'] * 100:.0f} %, alpha {m['alpha_inside_2sigma'] * 100:.0f} %, "
                   f"beta {m['beta_inside_2sigma'] * 100:.0f} %")
+    if est.monitor is not None:
+        ev = est.monitor.events
+        print(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else " (every air-data sensor healthy throughout)"))
+        for e in ev[:12]:
+            print(f"    {e.t:8.2f} s  {e.sensor:11s} {e.event:10s} {e.test}")
+        if len(ev) > 12:
+            print(f"    ... {len(ev) - 12} more in events.csv")
     print(f"wrote {out}/: " + ", ".join(written))
     return summary
+
+
+def _write_monitor(out: Path, monitor) -> list[str]:
+    """health.csv (t [s], sensor, test, statistic, threshold, state: one row per sensor and keyframe, the
+    test nearest its threshold) and events.csv (t [s], sensor, event, test)."""
+    import csv
+
+    with open(out / "health.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "sensor", "test", "statistic", "threshold", "state"])
+        for t, sensor, test, value, thr, state in monitor.health:
+            w.writerow([f"{t:.3f}", sensor, test, f"{value:.6g}", f"{thr:.6g}", state])
+    with open(out / "events.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "sensor", "event", "test"])
+        for e in monitor.events:
+            w.writerow([f"{e.t:.3f}", e.sensor, e.event, e.test])
+    return ["health.csv", "events.csv"]
 
 
 def cmd_trim(args) -> int:
@@ -367,6 +421,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-air-data", action="store_true", help="do not fuse the Pitot and vanes")
     e.add_argument("--no-twin", action="store_true", help="do not use the digital-twin factors (kinematics only)")
     e.add_argument("--no-plots", action="store_true", help="do not write estimate.png")
+    e.add_argument("--no-monitor", action="store_true",
+                   help="fuse every air-data sensor throughout (no fault detection, no health.csv)")
+    e.add_argument("--monitor-config", help="fault-monitor settings TOML (graph.monitor.MonitorConfig fields)")
     e.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_estimate)
 

@@ -172,11 +172,11 @@ def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = 
             a2.legend(fontsize=7, loc="upper right")
         ax.set_ylabel(unit); ax.set_title(name, fontsize=10); ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
-        for tt, label in events:
+        for n, (tt, label) in enumerate(events):
             for a in axes[i]:
                 a.axvline(tt, color="tab:purple", ls="--", lw=0.8)
-            if i == 0:
-                axes[0, 0].annotate(label, (tt, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
+            if i == 0:  # labels stacked down the panel, so neighbouring events stay readable
+                axes[0, 0].annotate(label, (tt, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12 - 11 * n),
                                     textcoords="offset points", fontsize=8, color="tab:purple")
     for a in axes[-1]:
         a.set_xlabel("time [s]")

@@ -46,6 +46,7 @@ class MonitorConfig:
     """Every threshold of the monitor, with its unit; false-alarm probabilities are per sensor."""
 
     false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of each test on a healthy sensor [1/h]
+    settle_time: float = 20.0            # no test before the estimator has run this long (start-up) [s]
     hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
     confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
     hold_time: float = 5.0               # all tests quiet this long before re-admission [s]
@@ -55,8 +56,8 @@ class MonitorConfig:
     ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
     # whitening (AR(1) coefficient and scale of the normalised innovation), fitted on healthy flights:
     # benchmarks/monitor.py (survey-20min, moderate turbulence, twin 10-20 % off)
-    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.0, "beta": 0.0})
-    whiten_scale: dict = field(default_factory=lambda: {"pitot": 1.0, "alpha": 1.0, "beta": 1.0})
+    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05})
+    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.31, "alpha": 0.53, "beta": 0.46})
     # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
     twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
@@ -329,6 +330,7 @@ class Monitor:
         self.events: list[Event] = []
         self.health: list[tuple] = []   # (t, sensor, statistic name, value, threshold, state)
         self.common_mode_reported = False
+        self.t0 = None
 
     def is_fused(self, sensor: str) -> bool:
         h = self.sensors.get(sensor)
@@ -336,6 +338,10 @@ class Monitor:
 
     def update(self, t: float, innovations: dict[str, tuple[float, float]]) -> list[Event]:
         events = []
+        if self.t0 is None:
+            self.t0 = t
+        if t - self.t0 < self.cfg.settle_time:
+            return events
         for sensor, (nu, S) in innovations.items():
             if not (math.isfinite(nu) and S > 0):
                 continue

@@ -163,6 +163,7 @@ def _first_line(exc: Exception) -> str:
 class Estimate:
     columns: dict[str, np.ndarray]
     info: dict = field(default_factory=dict)
+    monitor: Monitor | None = None       # the fault monitor of the run (events, health), if any
 
 
 def _triad(b1, b2, r1, r2) -> np.ndarray:
@@ -524,6 +525,10 @@ class Estimator:
             est = self._batch(factors)
             self.counters["batch_seconds"] = time.perf_counter() - t1
         est.info.update(self.counters)
+        if self.monitor is not None:
+            est.monitor = self.monitor
+            est.info["monitor_events"] = len(self.monitor.events)
+            est.info["sensors_isolated_at_end"] = sorted(s for s, h in self.monitor.sensors.items() if not h.fused)
         return est
 
     def _threshold_map(self):

@@ -67,7 +67,7 @@ def _feed(h, t0, t1, rate, value, S=1.0):
 
 
 def test_state_machine_suspect_isolate_readmit():
-    cfg = MonitorConfig(hard_sigma=50.0, confirm_time=0.3, hold_time=5.0)
+    cfg = MonitorConfig(hard_sigma=50.0, confirm_time=0.3, hold_time=5.0, whiten_phi={}, whiten_scale={})
     h = SensorHealth("pitot_1", cfg, 10.0)
     assert _feed(h, 0.0, 10.0, 10.0, 0.0) == [] and h.state == HEALTHY and h.fused
     ev = _feed(h, 10.0, 12.0, 10.0, 10.0)  # a 10-sigma fault: suspect at once, failed 0.3 s later
@@ -80,7 +80,7 @@ def test_state_machine_suspect_isolate_readmit():
 
 
 def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
-    cfg = MonitorConfig(hard_sigma=8.0)
+    cfg = MonitorConfig(hard_sigma=8.0, whiten_phi={}, whiten_scale={})  # z = nu / sqrt(S)
     h = SensorHealth("alpha_vane", cfg, 10.0)
     _feed(h, 0.0, 5.0, 10.0, 0.0)
     ev = h.update(5.0, 20.0, 1.0)
@@ -91,8 +91,15 @@ def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
     assert [e.event for e in ev] == ["suspect", "cleared"] and h2.state == HEALTHY
 
 
+def test_no_decision_while_the_estimator_settles():
+    m = Monitor(MonitorConfig(settle_time=20.0), 10.0)
+    assert m.update(0.0, {"pitot_1": (0.0, 1.0)}) == []
+    assert m.update(5.0, {"pitot_1": (1e3, 1.0)}) == [] and m.is_fused("pitot_1")  # start-up transient
+    assert [e.event for e in m.update(21.0, {"pitot_1": (1e3, 1.0)})] == ["failed", "isolated"]
+
+
 def test_common_mode_is_reported_when_every_pitot_is_isolated():
-    m = Monitor(MonitorConfig(hard_sigma=8.0), 10.0)
+    m = Monitor(MonitorConfig(hard_sigma=8.0, settle_time=0.0, whiten_phi={}, whiten_scale={}), 10.0)
     for t in np.arange(0.0, 3.0, 0.1):
         m.update(float(t), {f"pitot_{i}": (0.0, 1.0) for i in (1, 2, 3)})
     ev = m.update(3.0, {f"pitot_{i}": (30.0, 1.0) for i in (1, 2, 3)})

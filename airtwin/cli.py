@@ -8,6 +8,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -319,6 +320,26 @@ def _write_monitor(out: Path, monitor) -> list[str]:
     return ["health.csv", "events.csv"]
 
 
+def cmd_campaign(args) -> int:
+    import time as _time
+
+    from airtwin.campaign import load_campaign, run_campaign
+
+    camp = load_campaign(args.file)
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError("--jobs", "", f"must be >= 1, got {args.jobs}")
+    n = len(camp.runs()) if not args.limit else min(args.limit, len(camp.runs()))
+    where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.jobs or os.cpu_count()} local process(es)"
+    print(f"campaign {camp.name}: {n} runs on {where}")
+    t0 = _time.perf_counter()
+    results = run_campaign(camp, args.output, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
+                           limit=args.limit)
+    print(f"{len(results)} runs in {_time.perf_counter() - t0:.0f} s")
+    print((Path(args.output) / "summary.md").read_text())
+    print(f"wrote {args.output}/: runs.csv, runs/*.json, summary.csv, summary.md")
+    return 0
+
+
 def cmd_trim(args) -> int:
     from dynamics.aircraft import load_aircraft
     from dynamics.atmosphere import Atmosphere
@@ -426,6 +447,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--monitor-config", help="fault-monitor settings TOML (graph.monitor.MonitorConfig fields)")
     e.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_estimate)
+
+    cp = sub.add_parser("campaign", help="run an evaluation campaign (scenarios x faults x magnitudes x seeds)")
+    cp.add_argument("file", help="campaign TOML (see campaigns/ and airtwin/campaign.py)")
+    cp.add_argument("-o", "--output", required=True, help="output folder (runs.csv, summary.csv, summary.md)")
+    cp.add_argument("--jobs", type=int, help="local worker processes (default: every core)")
+    cp.add_argument("--scheduler", help="a Dask scheduler address (tcp://host:8786): run there instead")
+    cp.add_argument("--limit", type=int, help="only the first N runs (a quick look)")
+    cp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    cp.set_defaults(func=cmd_campaign)
 
     ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")
     ls.set_defaults(func=cmd_list)

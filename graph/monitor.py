@@ -84,9 +84,12 @@ def sensor_kind(sensor: str) -> str:
 
 # ------------------------------------------------------------------ the twin's air data
 
-def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, iterations: int = 3):
+def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, iterations: int = 3,
+                      corr_cov=None):
     """The body air-relative velocity u [m/s] that best explains the keyframe's IMU through the twin, and
-    its covariance (3x3): Gauss-Newton on the 6 force and moment rows from u0. None when degenerate."""
+    its covariance (3x3): Gauss-Newton on the 6 force and moment rows from u0. With corr_cov, the covariance
+    of the twin's corrections, their uncertainty is carried into u's (du/dc = -H^-1 D^T W dE/dc): wide while
+    the twin is still learning, tight once it has. None when degenerate."""
     om, omd, r = np.asarray(sample.omega), np.asarray(sample.omega_dot), np.asarray(sample.lever_arm)
     f_cg = np.asarray(sample.f_imu) - cross(omd, r) - cross(om, cross(om, r))
     w = 1.0 / np.concatenate([force_sigma, moment_sigma]) ** 2
@@ -95,8 +98,8 @@ def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, i
         V, alpha, beta, Ja = airspeed_angles(u)
         if not V > 5.0:
             return None
-        f, Jf, _, wd, Jm, _ = twin.evaluate(V, alpha, beta, sample.omega, sample.controls, sample.rho,
-                                            sample.alphadot, corr)
+        f, Jf, Jcf, wd, Jm, Jcm = twin.evaluate(V, alpha, beta, sample.omega, sample.controls, sample.rho,
+                                                sample.alphadot, corr)
         e = np.concatenate([f - f_cg, wd - omd])
         D = np.vstack([Jf @ Ja, Jm @ Ja])
         H = D.T @ (w[:, None] * D)
@@ -111,6 +114,9 @@ def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, i
         P = np.linalg.inv(H)
     except np.linalg.LinAlgError:
         return None
+    if corr_cov is not None:
+        G = -P @ (D.T @ (w[:, None] * np.vstack([Jcf, Jcm])))
+        P = P + G @ corr_cov @ G.T
     return u, P
 
 

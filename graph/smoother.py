@@ -260,7 +260,7 @@ class Estimator:
                       kf.p / (R_AIR * T), tuple(self.arm["imu"]))
         mc = self.monitor.cfg
         res = twin_air_velocity(self.twin, R, v, R.T @ (v - wind), s, corr, mc.twin_force_sigma,
-                                mc.twin_moment_sigma)
+                                mc.twin_moment_sigma, corr_cov=self._last_corr_cov)
         if res is None:
             self.counters["monitor_no_prediction"] = self.counters.get("monitor_no_prediction", 0) + 1
             return out
@@ -511,7 +511,7 @@ class Estimator:
 
     def run(self, progress=None) -> Estimate:
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
-        self._last_cov = None
+        self._last_cov = self._last_corr_cov = None
         # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
         # values and the keyframes' factors; Gauss-Newton then smooths the whole log
         batch = self.cfg.mode == "batch"
@@ -712,7 +712,10 @@ class Estimator:
                     # covariance_every = n, keyframes in between reuse the last one (at most (n-1)/rate s old)
                     n = self.cfg.covariance_every
                     if k % n == 0 or self._last_cov is None:
-                        self._last_cov = smoother.getISAM2().jointMarginalCovariance([X(k), V(k), W(k)]).fullMatrix()
+                        keys = [X(k), V(k), W(k)] + ([C(k)] if self.monitor is not None else [])
+                        full = smoother.getISAM2().jointMarginalCovariance(keys).fullMatrix()
+                        self._last_cov = full[:12, :12]
+                        self._last_corr_cov = full[12:, 12:] if self.monitor is not None else None
                     cov = self._last_cov
                 J = np.zeros((3, 12))
                 J[:, 0:3] = Ja @ Jt

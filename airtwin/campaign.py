@@ -1,0 +1,303 @@
+"""Evaluation campaigns: scenarios x turbulence x faults x magnitudes x seeds, each run simulated, measured,
+estimated with the fault monitor and scored against truth; in parallel on the local cores or on a Dask
+cluster.
+
+A campaign file (TOML):
+
+    name = "sudden-bias"
+    scenarios = ["survey-20min"]
+    duration = 300.0                  # [s] flight length (plan cut to it); default: the scenario's
+    turbulence = ["light", "moderate"]  # default: the scenario's
+    seeds = [1, 2, 3]                 # turbulence, sensor noise and the twin's error, per run
+    sensors = "realistic"
+    pitot_count = 3                   # optional: redundant Pitots
+    twin_error = true                 # the twin is the aircraft 10-20 % off (seeded), as in the estimator issue
+    [[faults]]
+    spec = "pitot:bias@120:magnitude={m}"   # sensors.faults syntax, {m} replaced by each magnitude
+    magnitudes = [1.0, 3.0, 10.0]
+    [[faults]]
+    spec = "none"                     # fault-free runs: false alarms
+
+Scores per run (runs.csv): detection (the first "failed" event of an affected sensor at or after the
+fault's start), its delay [s], the sensor named, false alarms (a "failed" of a sensor the fault does not
+touch, or before the fault), the Pitot's own airspeed error at detection [m/s], TAS RMSE before the fault
+and after detection [m/s], the largest |TAS error| after the fault [m/s], re-admissions. summary.csv and
+summary.md aggregate by fault kind and magnitude: detection rate, median delay, isolation correctness,
+false alarms per flight hour.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dynamics.config import ConfigError, build, load_toml
+
+RESULT_COLUMNS = ("run", "scenario", "turbulence", "seed", "fault", "kind", "magnitude", "t_fault", "flight_s",
+                  "detected", "delay_s", "named", "isolation_correct", "false_alarms", "pitot_error_at_detection",
+                  "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
+                  "events")  # wall time stays in runs/*.json: runs.csv is identical for the same seeds
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    spec: str                                  # sensors.faults syntax with {m}, or "none"
+    magnitudes: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Campaign:
+    name: str
+    scenarios: tuple[str, ...]
+    seeds: tuple[int, ...]
+    faults: tuple[FaultCase, ...]
+    duration: float | None = None              # [s]
+    turbulence: tuple[str, ...] = ()           # intensities; () = the scenario's
+    sensors: str = "realistic"
+    pitot_count: int | None = None
+    twin_error: bool = True
+    monitor: dict = field(default_factory=dict)   # graph.monitor.MonitorConfig fields
+
+    def runs(self) -> list[dict]:
+        """One dict per run, in a fixed order (ids are stable for the same file)."""
+        out = []
+        turb = self.turbulence or (None,)
+        for scen, tb, fc, seed in itertools.product(self.scenarios, turb, self.faults, self.seeds):
+            mags = fc.magnitudes or (None,)
+            for m in mags:
+                spec = fc.spec if m is None else fc.spec.replace("{m}", repr(float(m)))
+                out.append({"scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
+                            "magnitude": m, "duration": self.duration, "sensors": self.sensors,
+                            "pitot_count": self.pitot_count, "twin_error": self.twin_error,
+                            "monitor": dict(self.monitor)})
+        for i, r in enumerate(out):
+            r["run"] = f"{i:04d}"
+        return out
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """A campaign file, checked: unknown keys, wrong types and malformed fault specs name the field."""
+    from sensors.faults import parse_fault
+
+    data = load_toml(path)
+    if not data.get("faults"):
+        raise ConfigError(str(path), "faults", "a campaign needs at least one [[faults]] table (spec = \"none\" "
+                                                "for fault-free runs)")
+    camp = build(Campaign, data, Path(path).name)
+    for i, fc in enumerate(camp.faults):
+        for m in (fc.magnitudes or (None,)):
+            spec = fc.spec if m is None else fc.spec.replace("{m}", repr(float(m)))
+            if spec != "none":
+                try:
+                    parse_fault(spec)
+                except ValueError as exc:
+                    raise ConfigError(str(path), f"faults[{i}].spec", str(exc)) from None
+    return camp
+
+
+# ------------------------------------------------------------------ one run
+
+def _affected(sensor: str, pitots: list[str]) -> set[str]:
+    if sensor == "pitot":
+        return set(pitots)
+    if sensor == "static":
+        return {"static"} | set(pitots)
+    return {sensor}
+
+
+def run_one(spec: dict) -> dict:
+    """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result)."""
+    from dynamics.scenario import TurbulenceConfig, load_scenario
+    from dynamics.simulate import simulate
+    from graph.monitor import Monitor, MonitorConfig
+    from graph.smoother import Estimator, EstimatorConfig
+    from sensors.faults import parse_fault
+    from sensors.flightlog import read_log, write_flight
+    from sensors.pitot import tas_from_qc
+    from sensors.suite import load_suite, measure_flight
+
+    t_wall = time.perf_counter()
+    sc = load_scenario(spec["scenario"])
+    sc = dataclasses.replace(sc, seed=spec["seed"])
+    if spec["duration"]:
+        d = float(spec["duration"])
+        sc = dataclasses.replace(sc, duration=d, plan=tuple(s for s in sc.plan if s.t <= d))
+    if spec["turbulence"]:
+        sc = dataclasses.replace(sc, turbulence=dataclasses.replace(sc.turbulence, intensity=spec["turbulence"]))
+    flight = simulate(sc)
+    suite = load_suite(spec["sensors"])
+    if spec["pitot_count"]:
+        suite = dataclasses.replace(suite, pitot=dataclasses.replace(suite.pitot, count=int(spec["pitot_count"])))
+    faults = [] if spec["fault"] == "none" else [parse_fault(spec["fault"])]
+    data = measure_flight(flight, suite, faults, seed=spec["seed"])
+    with tempfile.TemporaryDirectory() as tmp:  # through the flight-log folder, as a user's log would come
+        log = read_log(write_flight(tmp, flight, data))
+    twin = flight.aircraft.perturbed(spec["seed"]) if spec["twin_error"] else flight.aircraft
+    cfg = EstimatorConfig()
+    mon = Monitor(build(MonitorConfig, spec["monitor"], "campaign monitor settings"), cfg.keyframe_rate)
+    est = Estimator(log, twin, cfg, monitor=mon).run()
+
+    tr = flight.truth
+    c = est.columns
+    k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
+    err = c["tas"] - tr["tas"][k]
+    pitot_cols = [col for col in data.streams["pitot"] if col.startswith("qc")]
+    pitots = ["pitot_1" if col == "qc" else "pitot_" + col[3:] for col in pitot_cols]
+    fault = faults[0] if faults else None
+    t_fault = fault.t_start if fault else math.inf
+    affected = _affected(fault.sensor, pitots) if fault else set()
+    failed = [e for e in mon.events if e.event == "failed"]
+    detection = next((e for e in failed if e.sensor in affected and e.t >= t_fault - 1e-9), None)
+    false_alarms = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9)
+    res = {k_: spec.get(k_) for k_ in ("run", "scenario", "turbulence", "seed", "fault", "magnitude")}
+    res.update(kind=(f"{fault.sensor}:{fault.kind}" if fault else "none"), t_fault=(t_fault if fault else None),
+               flight_s=float(c["t"][-1] - c["t"][0]), detected=detection is not None,
+               delay_s=(detection.t - t_fault) if detection else None,
+               named=(detection.sensor if detection else None), false_alarms=false_alarms,
+               readmissions=sum(1 for e in mon.events if e.event == "readmitted"), events=len(mon.events))
+    if fault and fault.sensor == "pitot" and len(pitots) > 1:
+        common = next((e for e in mon.events if e.event == "common_mode" and e.t >= t_fault - 1e-9), None)
+        res["isolation_correct"] = common is not None
+        res["named"] = "pitot (common mode)" if common else res["named"]
+    else:
+        res["isolation_correct"] = (detection.sensor in affected) if detection else None
+    # the Pitot's own airspeed error when the monitor said so (how far the instrument had gone)
+    res["pitot_error_at_detection"] = None
+    if detection is not None and detection.sensor.startswith("pitot"):
+        p = data.streams["pitot"]
+        col = pitot_cols[pitots.index(detection.sensor)]
+        i = min(int(np.searchsorted(p["t"], detection.t)), len(p["t"]) - 1)
+        j = min(int(np.searchsorted(tr["t"], p["t"][i])), len(tr["t"]) - 1)
+        res["pitot_error_at_detection"] = float(tas_from_qc(p[col][i], tr["p_static"][j], tr["temperature"][j])
+                                                - tr["tas"][j])
+    settle = c["t"] >= 30.0
+    before = settle & (c["t"] < t_fault)
+    res["tas_rmse_before"] = float(np.sqrt(np.mean(err[before] ** 2))) if before.any() else None
+    t_det = detection.t if detection else None
+    after_det = (c["t"] >= t_det) if t_det is not None else np.zeros_like(settle)
+    res["tas_rmse_after_detection"] = float(np.sqrt(np.mean(err[after_det] ** 2))) if after_det.any() else None
+    after = settle & (c["t"] >= t_fault) if fault else np.zeros_like(settle)
+    res["tas_max_error_after"] = float(np.max(np.abs(err[after]))) if after.any() else None
+    res["wall_s"] = time.perf_counter() - t_wall
+    res["event_list"] = [(e.t, e.sensor, e.event, e.test) for e in mon.events]
+    return res
+
+
+# ------------------------------------------------------------------ running and summarising
+
+def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, scheduler: str | None = None,
+                 progress: bool = True, limit: int | None = None) -> list[dict]:
+    """Run every run of the campaign (locally on `jobs` processes, or on the Dask scheduler at `scheduler`),
+    write runs.csv, runs/<id>.json, summary.csv and summary.md under out; return the results by run id."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    specs = camp.runs()[:limit] if limit else camp.runs()
+    results = []
+    bar = tqdm(total=len(specs), desc=f"campaign {camp.name}", unit="run", disable=not progress)
+    if scheduler:
+        from dask.distributed import Client, as_completed
+        with Client(scheduler) as client:
+            futures = client.map(run_one, specs, pure=False)
+            for fut in as_completed(futures):
+                results.append(fut.result())
+                bar.update(1)
+    elif (jobs or os.cpu_count() or 1) == 1:
+        for s in specs:
+            results.append(run_one(s))
+            bar.update(1)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done
+        with ProcessPoolExecutor(max_workers=jobs or os.cpu_count()) as pool:
+            futs = [pool.submit(run_one, s) for s in specs]
+            for fut in done(futs):
+                results.append(fut.result())
+                bar.update(1)
+    bar.close()
+    results.sort(key=lambda r: r["run"])
+    for r in results:
+        (out / "runs" / f"{r['run']}.json").write_text(json.dumps(r, indent=1, default=float) + "\n")
+    with open(out / "runs.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(RESULT_COLUMNS)
+        for r in results:
+            w.writerow([_fmt(r.get(c)) for c in RESULT_COLUMNS])
+    rows = summarise(results)
+    with open(out / "summary.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(list(rows[0]) if rows else [])
+        for row in rows:
+            w.writerow([_fmt(v) for v in row.values()])
+    (out / "summary.md").write_text(summary_markdown(camp, rows, results))
+    return results
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return v
+
+
+def summarise(results: list[dict]) -> list[dict]:
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["kind"], r["magnitude"]), []).append(r)
+    rows = []
+    for (kind, mag), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or 0.0)):
+        hours = sum(r["flight_s"] for r in rs) / 3600.0
+        det = [r for r in rs if r["detected"]]
+        delays = [r["delay_s"] for r in det]
+        iso = [r["isolation_correct"] for r in det if r["isolation_correct"] is not None]
+        after = [r["tas_rmse_after_detection"] for r in det if r["tas_rmse_after_detection"] is not None]
+        mx = [r["tas_max_error_after"] for r in rs if r["tas_max_error_after"] is not None]
+        pe = [abs(r["pitot_error_at_detection"]) for r in det if r["pitot_error_at_detection"] is not None]
+        rows.append({"kind": kind, "magnitude": mag, "runs": len(rs), "flight_hours": hours,
+                     "detected": len(det) / len(rs) if kind != "none" else None,
+                     "median_delay_s": float(np.median(delays)) if delays else None,
+                     "max_delay_s": float(np.max(delays)) if delays else None,
+                     "isolation_correct": float(np.mean(iso)) if iso else None,
+                     "false_alarms": sum(r["false_alarms"] for r in rs),
+                     "false_alarms_per_hour": sum(r["false_alarms"] for r in rs) / hours if hours else None,
+                     "median_pitot_error_at_detection": float(np.median(pe)) if pe else None,
+                     "tas_rmse_before": float(np.median([r["tas_rmse_before"] for r in rs
+                                                          if r["tas_rmse_before"] is not None] or [np.nan])),
+                     "tas_rmse_after_detection": float(np.median(after)) if after else None,
+                     "tas_max_error_after": float(np.max(mx)) if mx else None})
+    return rows
+
+
+def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> str:
+    hours = sum(r["flight_s"] for r in results) / 3600.0
+    lines = [f"# Campaign {camp.name}", "",
+             f"{len(results)} runs, {hours:.2f} flight hours; scenarios {', '.join(camp.scenarios)}; turbulence "
+             f"{', '.join(camp.turbulence) or 'as the scenario'}; seeds {list(camp.seeds)}; sensors {camp.sensors}"
+             + (f", {camp.pitot_count} Pitots" if camp.pitot_count else "")
+             + ("; twin 10-20 % off (seeded per run)" if camp.twin_error else "; twin exact"), "",
+             "| fault | magnitude | runs | detected | median delay [s] | max delay [s] | isolation correct | "
+             "false alarms / h | Pitot error at detection [m/s] | TAS RMSE after detection [m/s] | "
+             "max TAS error after the fault [m/s] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def f(v, fmt="{:.2f}", pct=False):
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            return "-"
+        return f"{v * 100:.0f} %" if pct else fmt.format(v)
+    for r in rows:
+        lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | {r['runs']} | {f(r['detected'], pct=True)} | "
+                     f"{f(r['median_delay_s'])} | {f(r['max_delay_s'])} | {f(r['isolation_correct'], pct=True)} | "
+                     f"{f(r['false_alarms_per_hour'])} ({r['false_alarms']}) | "
+                     f"{f(r['median_pitot_error_at_detection'])} | {f(r['tas_rmse_after_detection'], '{:.3f}')} | "
+                     f"{f(r['tas_max_error_after'])} |")
+    return "\n".join(lines) + "\n"

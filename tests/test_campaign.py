@@ -1,0 +1,73 @@
+"""airtwin campaign: the matrix, scores against the injected fault, parallel runs that repeat exactly, and
+the same campaign on a (local) Dask cluster (issue 5)."""
+import csv
+
+import pytest
+
+from airtwin.campaign import load_campaign, run_campaign
+from airtwin.cli import main
+from dynamics.config import ConfigError
+
+CAMPAIGN = """
+name = "tiny"
+scenarios = ["paper-200s"]
+duration = 35.0
+seeds = [1, 2]
+[[faults]]
+spec = "pitot:bias@28:magnitude={m}"
+magnitudes = [10.0]
+[[faults]]
+spec = "none"
+"""
+
+
+@pytest.fixture
+def campaign_file(tmp_path):
+    f = tmp_path / "tiny.toml"
+    f.write_text(CAMPAIGN)
+    return f
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_campaign_runs_scores_and_repeats_exactly(tmp_path, campaign_file):
+    camp = load_campaign(campaign_file)
+    assert [r["fault"] for r in camp.runs()] == ["pitot:bias@28:magnitude=10.0"] * 2 + ["none"] * 2
+    a = run_campaign(camp, tmp_path / "a", jobs=2, progress=False)
+    assert [r["run"] for r in a] == ["0000", "0001", "0002", "0003"]
+    biased, clean = a[:2], a[2:]
+    # a 10 m/s sudden bias is caught within 0.5 s and named; the fault-free flights raise nothing
+    assert all(r["detected"] and r["delay_s"] <= 0.5 and r["named"] == "pitot_1" and r["isolation_correct"]
+               for r in biased), biased
+    assert all(r["false_alarms"] == 0 and not r["detected"] for r in clean), clean
+    assert all(r["tas_max_error_after"] < 3.0 for r in biased)
+    run_campaign(camp, tmp_path / "b", jobs=1, progress=False)
+    assert (tmp_path / "a" / "runs.csv").read_text() == (tmp_path / "b" / "runs.csv").read_text()
+    summary = (tmp_path / "a" / "summary.md").read_text()
+    assert "| pitot:bias | 10 | 2 | 100 % |" in summary and "| none | - | 2 |" in summary
+
+
+def test_campaign_on_a_local_dask_cluster(tmp_path, campaign_file):
+    distributed = pytest.importorskip("dask.distributed")
+    camp = load_campaign(campaign_file)
+    local = run_campaign(camp, tmp_path / "local", jobs=1, progress=False, limit=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        run_campaign(camp, tmp_path / "dask", scheduler=cl.scheduler_address, progress=False, limit=2)
+    assert (tmp_path / "dask" / "runs.csv").read_text() == (tmp_path / "local" / "runs.csv").read_text()
+    assert len(local) == 2
+
+
+def test_a_bad_campaign_file_names_the_field(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text('name = "x"\nscenarios = ["paper-200s"]\nseeds = [1]\n[[faults]]\nspec = "pitot:melted@10"\n')
+    with pytest.raises(ConfigError, match="faults\\[0\\].spec"):
+        load_campaign(f)
+    assert main(["campaign", str(f), "-o", str(tmp_path / "out"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("airtwin: error:") and "bad.toml" in err and "Traceback" not in err
+    f.write_text('name = "x"\nscenarios = ["paper-200s"]\nseeds = [1]\n')
+    with pytest.raises(ConfigError, match="faults"):
+        load_campaign(f)

@@ -164,7 +164,12 @@ def run_one(spec: dict) -> dict:
                delay_s=(detection.t - t_fault) if detection else None,
                named=(detection.sensor if detection else None), false_alarms=false_alarms,
                readmissions=sum(1 for e in mon.events if e.event == "readmitted"), events=len(mon.events))
-    if fault and fault.sensor == "pitot" and len(pitots) > 1:
+    if fault and fault.sensor == "static":
+        # the static port lies to the Pitots too: naming it is what counts
+        st = next((e for e in failed if e.sensor == "static" and e.t >= t_fault - 1e-9), None)
+        res["isolation_correct"] = st is not None if detection else None
+        res["named"] = "static" if st else res["named"]
+    elif fault and fault.sensor == "pitot" and len(pitots) > 1:
         common = next((e for e in mon.events if e.event == "common_mode" and e.t >= t_fault - 1e-9), None)
         res["isolation_correct"] = common is not None
         res["named"] = "pitot (common mode)" if common else res["named"]

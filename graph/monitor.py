@@ -56,11 +56,12 @@ class MonitorConfig:
     ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
     # whitening (AR(1) coefficient and scale of the normalised innovation), fitted on healthy flights:
     # benchmarks/monitor.py (survey-20min, moderate turbulence, twin 10-20 % off)
-    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05})
-    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.31, "alpha": 0.53, "beta": 0.46})
+    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
+    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.31, "alpha": 0.53, "beta": 0.46, "static": 0.125})
     # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
     twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
+    static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
 
     def __post_init__(self):
         if not 0 < self.false_alarms_per_hour < 3600:

@@ -23,6 +23,7 @@ starting from the online pass.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -277,10 +278,24 @@ class Estimator:
             out["beta_vane"] = vane_innovation(u, P, kf.beta, self.sidewash, wr, sig, "beta")
         return out
 
-    def _monitor_step(self, k, kf, R, v, wind, bias, corr, speed_hint):
+    def _static_innovation(self, kf: Keyframe, pd_pred: float, z_bias: float, R) -> tuple[float, float] | None:
+        """The static port's innovation: its pressure altitude against the predicted altitude (GPS and IMU)
+        plus the barometer bias [m], S = sigma_baro^2 / n + var(predicted down position) + floor^2 [m^2]."""
+        if kf.p is None:
+            return None
+        nu = float(pressure_altitude(kf.p)) - (self.frame.alt0 - pd_pred) - z_bias
+        var_pos = 1.0
+        if self._last_cov is not None:  # X's position block, body tangent -> NED down
+            var_pos = float((R @ self._last_cov[3:6, 3:6] @ R.T)[2, 2])
+        return nu, self.cfg.baro_sigma ** 2 / max(kf.n_baro, 1) + var_pos + self.monitor.cfg.static_sigma_floor ** 2
+
+    def _monitor_step(self, k, kf, R, v, wind, bias, corr, speed_hint, pd_pred, z_bias):
         """Innovations, tests and decisions for keyframe k, before its rows are built: a sensor the
         monitor holds out is not fused from this keyframe on."""
         innov = self._innovations(kf, R, v, wind, bias, corr, speed_hint)
+        st = self._static_innovation(kf, pd_pred, z_bias, R)
+        if st is not None:
+            innov["static"] = st
         for e in self.monitor.update(kf.t, innov):
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
@@ -449,7 +464,7 @@ class Estimator:
                 self._twin_samples[k] = payload
         if kf.mag is not None:
             parts.append(("mag", kf.mag, [cfg.mag_sigma / math.sqrt(kf.n_mag)] * 3))
-        if kf.p is not None:
+        if kf.p is not None and self.is_fused("static"):
             parts.append(("baro", float(pressure_altitude(kf.p)), [cfg.baro_sigma / math.sqrt(kf.n_baro)]))
         if parts:
             graph.add(self._air_factor(k, parts))
@@ -585,7 +600,14 @@ class Estimator:
             n_between = graph.size()
             speed = float(np.linalg.norm(nav.velocity() - wind))
             if self.monitor is not None:
-                self._monitor_step(k, kf, nav.pose().rotation().matrix(), nav.velocity(), wind, bias, c, speed)
+                self._monitor_step(k, kf, nav.pose().rotation().matrix(), nav.velocity(), wind, bias, c, speed,
+                                   float(nav.pose().translation()[2]), z)
+            if kf.p is not None and not self.is_fused("static"):
+                # a static port that lies: the air-data rows take the ISA pressure at the predicted
+                # pressure altitude instead (altitude from GPS and IMU, plus the learned barometer bias)
+                h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + z
+                kf = dataclasses.replace(kf, p=float(self._isa.at(h_p)[1]))
+                self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
             self._sensor_factors(k, kf, graph, speed, nav.pose().rotation().matrix())
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)

@@ -42,7 +42,10 @@ import numpy as np
 
 from dynamics.config import ConfigError, build, load_toml
 
-RESULT_COLUMNS = ("run", "scenario", "turbulence", "seed", "fault", "kind", "magnitude", "t_fault", "flight_s",
+FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
+
+RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kind", "magnitude", "t_fault",
+                  "flight_s", "monitored_s", "error",
                   "detected", "delay_s", "named", "isolation_correct", "false_alarms", "pitot_error_at_detection",
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
                   "events")  # wall time stays in runs/*.json: runs.csv is identical for the same seeds
@@ -71,11 +74,11 @@ class Campaign:
         """One dict per run, in a fixed order (ids are stable for the same file)."""
         out = []
         turb = self.turbulence or (None,)
-        for scen, tb, fc, seed in itertools.product(self.scenarios, turb, self.faults, self.seeds):
+        for scen, tb, (case, fc), seed in itertools.product(self.scenarios, turb, enumerate(self.faults), self.seeds):
             mags = fc.magnitudes or (None,)
             for m in mags:
                 spec = fc.spec if m is None else fc.spec.replace("{m}", repr(float(m)))
-                out.append({"scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
+                out.append({"case": case, "scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
                             "magnitude": m, "duration": self.duration, "sensors": self.sensors,
                             "pitot_count": self.pitot_count, "twin_error": self.twin_error,
                             "monitor": dict(self.monitor)})
@@ -112,6 +115,17 @@ def _affected(sensor: str, pitots: list[str]) -> set[str]:
     if sensor == "static":
         return {"static"} | set(pitots)
     return {sensor}
+
+
+def run_safe(spec: dict) -> dict:
+    """run_one, with a failure recorded in the result (error) instead of ending the campaign."""
+    try:
+        return run_one(spec)
+    except Exception as exc:  # noqa: BLE001 - one bad run must not cost the campaign
+        return {**{k: spec.get(k) for k in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")},
+                "kind": spec["fault"].split("@")[0] if spec["fault"] != "none" else "none",
+                "error": f"{type(exc).__name__}: {exc}".splitlines()[0], "detected": False, "false_alarms": 0,
+                "flight_s": 0.0, "monitored_s": 0.0, "event_list": []}
 
 
 def run_one(spec: dict) -> dict:
@@ -157,10 +171,16 @@ def run_one(spec: dict) -> dict:
     affected = _affected(fault.sensor, pitots) if fault else set()
     failed = [e for e in mon.events if e.event == "failed"]
     detection = next((e for e in failed if e.sensor in affected and e.t >= t_fault - 1e-9), None)
-    false_alarms = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9)
-    res = {k_: spec.get(k_) for k_ in ("run", "scenario", "turbulence", "seed", "fault", "magnitude")}
+    first_after = next((e for e in failed if e.t >= t_fault - 1e-9), None)
+    # a failure of an affected sensor long after the fault has cleared is a false alarm too
+    t_clear = (fault.t_end + FAULT_CLEAR_GRACE) if fault is not None and fault.t_end is not None else math.inf
+    false_alarms = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9 or e.t > t_clear)
+    res = {k_: spec.get(k_) for k_ in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")}
+    res["error"] = None
     res.update(kind=(f"{fault.sensor}:{fault.kind}" if fault else "none"), t_fault=(t_fault if fault else None),
-               flight_s=float(c["t"][-1] - c["t"][0]), detected=detection is not None,
+               flight_s=float(c["t"][-1] - c["t"][0]),
+               monitored_s=max(0.0, float(c["t"][-1] - c["t"][0]) - mon.cfg.settle_time),
+               detected=detection is not None,
                delay_s=(detection.t - t_fault) if detection else None,
                named=(detection.sensor if detection else None), false_alarms=false_alarms,
                readmissions=sum(1 for e in mon.events if e.event == "readmitted"), events=len(mon.events))
@@ -173,8 +193,12 @@ def run_one(spec: dict) -> dict:
         common = next((e for e in mon.events if e.event == "common_mode" and e.t >= t_fault - 1e-9), None)
         res["isolation_correct"] = common is not None
         res["named"] = "pitot (common mode)" if common else res["named"]
-    else:
-        res["isolation_correct"] = (detection.sensor in affected) if detection else None
+    else:  # the first sensor failed after the fault's start must be the faulty one
+        res["isolation_correct"] = (first_after.sensor in affected) if detection else None
+        if fault and fault.sensor.startswith("pitot_") and detection is not None:
+            others = [e for e in failed if e.sensor.startswith("pitot") and e.sensor != fault.sensor
+                      and t_fault - 1e-9 <= e.t <= detection.t + 5.0]
+            res["isolation_correct"] = res["isolation_correct"] and not others
     # the Pitot's own airspeed error when the monitor said so (how far the instrument had gone)
     res["pitot_error_at_detection"] = None
     if detection is not None and detection.sensor.startswith("pitot"):
@@ -184,7 +208,7 @@ def run_one(spec: dict) -> dict:
         j = min(int(np.searchsorted(tr["t"], p["t"][i])), len(tr["t"]) - 1)
         res["pitot_error_at_detection"] = float(tas_from_qc(p[col][i], tr["p_static"][j], tr["temperature"][j])
                                                 - tr["tas"][j])
-    settle = c["t"] >= 30.0
+    settle = c["t"] >= c["t"][0] + mon.cfg.settle_time
     before = settle & (c["t"] < t_fault)
     res["tas_rmse_before"] = float(np.sqrt(np.mean(err[before] ** 2))) if before.any() else None
     t_det = detection.t if detection else None
@@ -213,25 +237,23 @@ def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, sched
     if scheduler:
         from dask.distributed import Client, as_completed
         with Client(scheduler) as client:
-            futures = client.map(run_one, specs, pure=False)
+            futures = client.map(run_safe, specs, pure=False)
             for fut in as_completed(futures):
-                results.append(fut.result())
+                results.append(_done(fut.result(), out))
                 bar.update(1)
     elif (jobs or os.cpu_count() or 1) == 1:
         for s in specs:
-            results.append(run_one(s))
+            results.append(_done(run_safe(s), out))
             bar.update(1)
     else:
         from concurrent.futures import ProcessPoolExecutor, as_completed as done
         with ProcessPoolExecutor(max_workers=jobs or os.cpu_count()) as pool:
-            futs = [pool.submit(run_one, s) for s in specs]
+            futs = [pool.submit(run_safe, s) for s in specs]
             for fut in done(futs):
-                results.append(fut.result())
+                results.append(_done(fut.result(), out))
                 bar.update(1)
     bar.close()
     results.sort(key=lambda r: r["run"])
-    for r in results:
-        (out / "runs" / f"{r['run']}.json").write_text(json.dumps(r, indent=1, default=float) + "\n")
     with open(out / "runs.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(RESULT_COLUMNS)
@@ -247,6 +269,12 @@ def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, sched
     return results
 
 
+def _done(r: dict, out: Path) -> dict:
+    """Each run's result is written as it completes (an interrupted campaign keeps what it ran)."""
+    (out / "runs" / f"{r['run']}.json").write_text(json.dumps(r, indent=1, default=float) + "\n")
+    return r
+
+
 def _fmt(v):
     if v is None:
         return ""
@@ -258,17 +286,22 @@ def _fmt(v):
 def summarise(results: list[dict]) -> list[dict]:
     groups: dict[tuple, list[dict]] = {}
     for r in results:
-        groups.setdefault((r["kind"], r["magnitude"]), []).append(r)
+        groups.setdefault((r["case"], r["kind"], r["magnitude"]), []).append(r)
     rows = []
-    for (kind, mag), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or 0.0)):
-        hours = sum(r["flight_s"] for r in rs) / 3600.0
+    for (case, kind, mag), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][2] or 0.0)):
+        errors = sum(1 for r in rs if r.get("error"))
+        rs = [r for r in rs if not r.get("error")]
+        if not rs:
+            rows.append({"kind": kind, "magnitude": mag, "runs": 0, "errors": errors})
+            continue
+        hours = sum(r["monitored_s"] for r in rs) / 3600.0
         det = [r for r in rs if r["detected"]]
         delays = [r["delay_s"] for r in det]
         iso = [r["isolation_correct"] for r in det if r["isolation_correct"] is not None]
         after = [r["tas_rmse_after_detection"] for r in det if r["tas_rmse_after_detection"] is not None]
         mx = [r["tas_max_error_after"] for r in rs if r["tas_max_error_after"] is not None]
         pe = [abs(r["pitot_error_at_detection"]) for r in det if r["pitot_error_at_detection"] is not None]
-        rows.append({"kind": kind, "magnitude": mag, "runs": len(rs), "flight_hours": hours,
+        rows.append({"kind": kind, "magnitude": mag, "runs": len(rs), "errors": errors, "monitored_hours": hours,
                      "detected": len(det) / len(rs) if kind != "none" else None,
                      "median_delay_s": float(np.median(delays)) if delays else None,
                      "max_delay_s": float(np.max(delays)) if delays else None,
@@ -285,13 +318,16 @@ def summarise(results: list[dict]) -> list[dict]:
 
 def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> str:
     hours = sum(r["flight_s"] for r in results) / 3600.0
+    monitored = sum(r["monitored_s"] for r in results) / 3600.0
+    errors = [r for r in results if r.get("error")]
     lines = [f"# Campaign {camp.name}", "",
-             f"{len(results)} runs, {hours:.2f} flight hours; scenarios {', '.join(camp.scenarios)}; turbulence "
+             f"{len(results)} runs ({len(errors)} failed to run), {hours:.2f} flight hours ({monitored:.2f} monitored, "
+             f"after each run's settle time); scenarios {', '.join(camp.scenarios)}; turbulence "
              f"{', '.join(camp.turbulence) or 'as the scenario'}; seeds {list(camp.seeds)}; sensors {camp.sensors}"
              + (f", {camp.pitot_count} Pitots" if camp.pitot_count else "")
              + ("; twin 10-20 % off (seeded per run)" if camp.twin_error else "; twin exact"), "",
              "| fault | magnitude | runs | detected | median delay [s] | max delay [s] | isolation correct | "
-             "false alarms / h | Pitot error at detection [m/s] | TAS RMSE after detection [m/s] | "
+             "false alarms / monitored h | Pitot error at detection [m/s] | TAS RMSE after detection [m/s] | "
              "max TAS error after the fault [m/s] |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
 
@@ -300,9 +336,14 @@ def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> s
             return "-"
         return f"{v * 100:.0f} %" if pct else fmt.format(v)
     for r in rows:
+        if not r["runs"]:
+            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | 0 ({r['errors']} failed) |" + " - |" * 8)
+            continue
         lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | {r['runs']} | {f(r['detected'], pct=True)} | "
                      f"{f(r['median_delay_s'])} | {f(r['max_delay_s'])} | {f(r['isolation_correct'], pct=True)} | "
                      f"{f(r['false_alarms_per_hour'])} ({r['false_alarms']}) | "
                      f"{f(r['median_pitot_error_at_detection'])} | {f(r['tas_rmse_after_detection'], '{:.3f}')} | "
                      f"{f(r['tas_max_error_after'])} |")
+    for r in errors:
+        lines.append(f"\nrun {r['run']} ({r['fault']}, seed {r['seed']}) failed: {r['error']}")
     return "\n".join(lines) + "\n"

@@ -212,7 +212,12 @@ def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=Fal
         data["use_twin"] = False
     cfg = build(EstimatorConfig, data, Path(config).name if config else "estimator settings")
     mon = None
-    if monitor and not no_air_data:
+    if monitor and cfg.mode != "online":
+        print("airtwin: note: the fault monitor runs in online mode only; batch mode fuses every sensor",
+              file=sys.stderr)
+    elif monitor and not cfg.covariance:
+        print("airtwin: note: the fault monitor needs covariance = true; every sensor is fused", file=sys.stderr)
+    elif monitor and not no_air_data:
         mdata = load_toml(monitor_config) if monitor_config else {}
         mon = Monitor(build(MonitorConfig, mdata, Path(monitor_config).name if monitor_config else "monitor settings"),
                       cfg.keyframe_rate)

@@ -45,8 +45,8 @@ HEALTHY, SUSPECT, ISOLATED = "healthy", "suspect", "isolated"
 class MonitorConfig:
     """Every threshold of the monitor, with its unit; false-alarm probabilities are per sensor."""
 
-    false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of each test on a healthy sensor [1/h]
-    settle_time: float = 20.0            # no test before the estimator has run this long (start-up) [s]
+    false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of a healthy sensor, shared by its 5 tests [1/h]
+    settle_time: float = 30.0            # no test before the estimator has run this long (start-up) [s]
     hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
     confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
     hold_time: float = 5.0               # all tests quiet this long before re-admission [s]
@@ -57,7 +57,7 @@ class MonitorConfig:
     # whitening (AR(1) coefficient and scale of the normalised innovation), fitted on healthy flights:
     # benchmarks/monitor.py (survey-20min, moderate turbulence, twin 10-20 % off)
     whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
-    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.31, "alpha": 0.53, "beta": 0.46, "static": 0.125})
+    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.31, "alpha": 0.53, "beta": 0.46, "static": 0.25})
     # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
     twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
@@ -68,7 +68,10 @@ class MonitorConfig:
             raise ValueError("false_alarms_per_hour must be in (0, 3600)")
         if not (self.hard_sigma > 0 and self.confirm_time >= 0 and self.hold_time >= 0 and self.window > 0
                 and 0 < self.readmit_fraction <= 1 and self.cusum_shift > 0 and 0 < self.ewma_lambda < 1):
-            raise ValueError("monitor thresholds must be positive (readmit_fraction and ewma_lambda in (0, 1])")
+            raise ValueError("monitor thresholds must be positive (readmit_fraction in (0, 1], ewma_lambda in (0, 1))")
+        if any(not -1 < float(v) < 1 for v in self.whiten_phi.values()) or any(
+                not float(v) > 0 for v in self.whiten_scale.values()):
+            raise ValueError("whiten_phi values must be in (-1, 1) and whiten_scale values positive")
 
 
 @dataclass(frozen=True)

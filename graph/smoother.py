@@ -183,6 +183,9 @@ class Estimator:
         """monitor: a graph.monitor.Monitor that tests every air-data sensor at each keyframe and switches
         the faulty ones off (online pass; None: every sensor fused unless set_fused says otherwise)."""
         self.log, self.cfg, self.monitor = flight_log, cfg, monitor
+        if monitor is not None and (cfg.mode != "online" or not cfg.covariance):
+            raise ValueError("the fault monitor needs the online mode with covariances (its predictions carry "
+                             "the smoother's marginals)")
         self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
         self.n_corr = self.twin.n_corr
         self._twin_samples: dict[int, ImuSample] = {}  # keyframe -> the twin's inputs (for the outputs)
@@ -283,7 +286,11 @@ class Estimator:
         plus the barometer bias [m], S = sigma_baro^2 / n + var(predicted down position) + floor^2 [m^2]."""
         if kf.p is None:
             return None
-        nu = float(pressure_altitude(kf.p)) - (self.frame.alt0 - pd_pred) - z_bias
+        try:
+            nu = float(pressure_altitude(kf.p)) - (self.frame.alt0 - pd_pred) - z_bias
+        except ValueError:  # a pressure outside the ISA range: no test at this keyframe (counted)
+            self.counters["monitor_static_out_of_range"] = self.counters.get("monitor_static_out_of_range", 0) + 1
+            return None
         var_pos = 1.0
         if self._last_cov is not None:  # X's position block, body tangent -> NED down
             var_pos = float((R @ self._last_cov[3:6, 3:6] @ R.T)[2, 2])
@@ -470,11 +477,18 @@ class Estimator:
             graph.add(self._air_factor(k, parts))
 
     def _air_data_present(self, kf: Keyframe) -> bool:
-        """Does keyframe kf fuse any Pitot or vane measurement?"""
+        """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the
+        vanes fused (when the log has vanes) and the static port trusted. With part of it gone the
+        corrections would learn to fit what is left (lift against alpha alone trades with airspeed), so they
+        are held, as in an outage."""
         cfg = self.cfg
-        pitot = cfg.use_pitot and any(self.is_fused(_pitot_name(c)) for c in kf.pitot)
-        vanes = cfg.use_vanes and kf.alpha is not None and (self.is_fused("alpha_vane") or self.is_fused("beta_vane"))
-        return bool(pitot or vanes)
+        has_pitot = cfg.use_pitot and "pitot" in self.log.streams
+        has_vanes = cfg.use_vanes and "vanes" in self.log.streams
+        if not (has_pitot or has_vanes):
+            return False
+        pitot = (not has_pitot) or any(self.is_fused(_pitot_name(c)) for c in kf.pitot)
+        vanes = (not has_vanes) or (kf.alpha is not None and self.is_fused("alpha_vane") and self.is_fused("beta_vane"))
+        return bool(pitot and vanes and self.is_fused("static"))
 
     def _between_factors(self, k: int, dt: float, graph, pim):
         cfg = self.cfg
@@ -606,8 +620,12 @@ class Estimator:
                 # a static port that lies: the air-data rows take the ISA pressure at the predicted
                 # pressure altitude instead (altitude from GPS and IMU, plus the learned barometer bias)
                 h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + z
-                kf = dataclasses.replace(kf, p=float(self._isa.at(h_p)[1]))
-                self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
+                try:
+                    kf = dataclasses.replace(kf, p=float(self._isa.at(h_p)[1]))
+                    self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
+                except ValueError:  # a predicted altitude outside the ISA table: no pressure, no air-data rows
+                    kf = dataclasses.replace(kf, p=None)
+                    self.counters["keyframes_static_unavailable"] = self.counters.get("keyframes_static_unavailable", 0) + 1
             self._sensor_factors(k, kf, graph, speed, nav.pose().rotation().matrix())
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)

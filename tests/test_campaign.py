@@ -11,10 +11,10 @@ from dynamics.config import ConfigError
 CAMPAIGN = """
 name = "tiny"
 scenarios = ["paper-200s"]
-duration = 35.0
+duration = 45.0
 seeds = [1, 2]
 [[faults]]
-spec = "pitot:bias@28:magnitude={m}"
+spec = "pitot:bias@38:magnitude={m}"
 magnitudes = [10.0]
 [[faults]]
 spec = "none"
@@ -35,7 +35,7 @@ def _rows(path):
 
 def test_campaign_runs_scores_and_repeats_exactly(tmp_path, campaign_file):
     camp = load_campaign(campaign_file)
-    assert [r["fault"] for r in camp.runs()] == ["pitot:bias@28:magnitude=10.0"] * 2 + ["none"] * 2
+    assert [r["fault"] for r in camp.runs()] == ["pitot:bias@38:magnitude=10.0"] * 2 + ["none"] * 2
     a = run_campaign(camp, tmp_path / "a", jobs=2, progress=False)
     assert [r["run"] for r in a] == ["0000", "0001", "0002", "0003"]
     biased, clean = a[:2], a[2:]
@@ -58,6 +58,14 @@ def test_campaign_on_a_local_dask_cluster(tmp_path, campaign_file):
         run_campaign(camp, tmp_path / "dask", scheduler=cl.scheduler_address, progress=False, limit=2)
     assert (tmp_path / "dask" / "runs.csv").read_text() == (tmp_path / "local" / "runs.csv").read_text()
     assert len(local) == 2
+
+
+def test_a_run_that_fails_is_recorded_and_the_campaign_goes_on(tmp_path, campaign_file):
+    from airtwin.campaign import run_safe
+    camp = load_campaign(campaign_file)
+    spec = dict(camp.runs()[0], scenario="no-such-scenario")
+    r = run_safe(spec)
+    assert r["error"] and "no-such-scenario" in r["error"] and r["detected"] is False
 
 
 def test_a_bad_campaign_file_names_the_field(tmp_path, capsys):

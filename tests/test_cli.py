@@ -101,6 +101,10 @@ def test_demo(tmp_path, capsys):
     m = json.loads((tmp_path / "demo" / "metrics.json").read_text())["metrics"]
     assert m["tas_rmse"] < 0.3 and m["alpha_rmse_deg"] < 0.3 and m["beta_rmse_deg"] < 0.3, m
     assert (tmp_path / "demo" / "estimate.png").stat().st_size > 20000
+    # issue 5: the iced Pitot is found and isolated in the climb, nothing else fails
+    events = (tmp_path / "demo" / "events.csv").read_text().splitlines()[1:]
+    failed = [e.split(",") for e in events if ",failed," in e]
+    assert failed and all(f[1] == "pitot_1" for f in failed) and 120.0 <= float(failed[0][0]) <= 126.0, events
 
 
 def test_list(capsys):

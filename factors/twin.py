@@ -108,9 +108,9 @@ class TwinModel:
         return C, dC, Dc
 
     def evaluate(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None):
-        """Specific force and angular acceleration together (one coefficient evaluation, the estimator's
-        hot path): (f, df/d(V, alpha, beta), df/dc, omega', d omega'/d(V, alpha, beta), d omega'/dc),
-        equal to specific_force and angular_acceleration with the same alpha-dot."""
+        """Specific force at the CG [m/s^2] and angular acceleration [rad/s^2] from one coefficient evaluation:
+        (f, df/d(V, alpha, beta), df/dc, omega', d omega'/d(V, alpha, beta), d omega'/dc);
+        u = (de, da, dr, throttle, df), corr: the corrections c (None: the file's model), alpha-dot [rad/s]."""
         C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
         ca, sa = math.cos(alpha), math.sin(alpha)
         CL, CD, CY = C[_CL], C[_CD], C[_CY]
@@ -132,13 +132,14 @@ class TwinModel:
         Jf[:, 0] += dqS * cf / self.mass
         Jf[0, 0] += dT / self.mass
         scale = np.array([self.b, self.c, self.b])
-        cm = C[3:6]
+        rows = [_Cl, _Cm, _Cn]
+        cm = C[rows]
         M = qS * scale * cm
-        dM = qS * scale[:, None] * dC[3:6]
+        dM = qS * scale[:, None] * dC[rows]
         dM[:, 0] += dqS * scale * cm
         w = np.asarray(omega, dtype=float)
         wdot = self.I_inv @ (M - cross(w, self.I @ w))
-        return f, Jf, Jcf, wdot, self.I_inv @ dM, self.I_inv @ (qS * scale[:, None] * Dc[3:6])
+        return f, Jf, Jcf, wdot, self.I_inv @ dM, self.I_inv @ (qS * scale[:, None] * Dc[rows])
 
     def thrust(self, V: float, throttle: float, rho: float) -> tuple[float, float]:
         """T [N] and dT/dV [N/(m/s)] (the file's propulsion model, uncorrected)."""
@@ -150,40 +151,13 @@ class TwinModel:
     def specific_force(self, V, alpha, beta, omega, u, rho, corr=None, alphadot=0.0):
         """f at the CG [m/s^2] (3,), df/d(V, alpha, beta) (3, 3) and df/dc (3, n_corr);
         u = (de, da, dr, throttle, df), corr: the corrections c (None: the file's model), alpha-dot [rad/s]."""
-        C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        CL, CD, CY = C[_CL], C[_CD], C[_CY]
-        cf = np.array([-CD * ca + CL * sa, CY, -CD * sa - CL * ca])
-        dcf = np.vstack([-dC[_CD] * ca + dC[_CL] * sa, dC[_CY], -dC[_CD] * sa - dC[_CL] * ca])
-        dcf[0, 1] += CD * sa + CL * ca
-        dcf[2, 1] += -CD * ca + CL * sa
-        qS = 0.5 * rho * V * V * self.S
-        T, dT = self.thrust(V, u[3], rho)
-        Jc = (qS / self.mass) * np.vstack([-Dc[_CD] * ca + Dc[_CL] * sa, Dc[_CY], -Dc[_CD] * sa - Dc[_CL] * ca])
-        if self.thrust_index is not None:
-            Jc[0, self.thrust_index] = T * self.thrust_scale / self.mass
-            if corr is not None:
-                g = 1.0 + self.thrust_scale * corr[self.thrust_index]
-                T, dT = T * g, dT * g
-        f = (qS * cf + np.array([T, 0.0, 0.0])) / self.mass
-        J = qS * dcf / self.mass
-        J[:, 0] += rho * V * self.S * cf / self.mass
-        J[0, 0] += dT / self.mass
-        return f, J, Jc
+        f, Jf, Jc, _, _, _ = self.evaluate(V, alpha, beta, omega, u, rho, alphadot, corr)
+        return f, Jf, Jc
 
     def angular_acceleration(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None):
         """omega' [rad/s^2] (3,), d omega'/d(V, alpha, beta) (3, 3) and d omega'/dc (3, n_corr)."""
-        C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
-        qS = 0.5 * rho * V * V * self.S
-        scale = np.array([self.b, self.c, self.b])
-        rows = [_Cl, _Cm, _Cn]
-        cm = C[rows]
-        M = qS * scale * cm
-        dM = qS * scale[:, None] * dC[rows]
-        dM[:, 0] += rho * V * self.S * scale * cm
-        w = np.asarray(omega, dtype=float)
-        wdot = self.I_inv @ (M - cross(w, self.I @ w))
-        return wdot, self.I_inv @ dM, self.I_inv @ (qS * scale[:, None] * Dc[rows])
+        _, _, _, wd, Jm, Jc = self.evaluate(V, alpha, beta, omega, u, rho, alphadot, corr)
+        return wd, Jm, Jc
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ class MonitorConfig:
     # whitening (AR(1) coefficient and scale of the normalised innovation), fitted on healthy flights:
     # benchmarks/monitor.py (survey-20min, moderate turbulence, twin 10-20 % off)
     whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
-    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.31, "alpha": 0.53, "beta": 0.46, "static": 0.25})
+    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25})
     # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
     twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)

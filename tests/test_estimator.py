@@ -314,13 +314,15 @@ def test_cli_estimate_writes_its_outputs(tmp_path, capsys, log15, args, mode, ma
     m = summary["metrics"]
     assert 0 < m["tas_rmse"] < max_tas_rmse, m
     assert m["tas_inside_2sigma"] >= 0.9, m  # whatever the accuracy, the uncertainty says it
-    # the fault monitor runs by default (issue 5); a healthy log raises no event; no air data, no monitor
-    monitored = "--no-air-data" not in args
+    # the fault monitor runs by default in online mode (issue 5); no air data or batch mode: no monitor.
+    # This 15 s log ends inside the monitor's settle time, so it tests nothing and reports no event
+    # (detection itself: tests/test_monitor.py, tests/test_campaign.py, the demo in tests/test_cli.py)
+    monitored = "--no-air-data" not in args and mode == "online"
     assert (out / "health.csv").exists() is monitored and (out / "events.csv").exists() is monitored
     if monitored:
         assert summary["events"] == [] and "fault monitor: 0 event(s)" in stdout
         head = (out / "health.csv").read_text().splitlines()
-        assert head[0] == "t,sensor,test,statistic,threshold,state" and len(head) > 100
+        assert head == ["t,sensor,test,statistic,threshold,state"]
     assert (out / "estimate.png").stat().st_size > 20000
 
 

@@ -49,7 +49,7 @@ class MonitorConfig:
     settle_time: float = 30.0            # no test before the estimator has run this long (start-up) [s]
     hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
     confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
-    hold_time: float = 5.0               # all tests quiet this long before re-admission [s]
+    hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
     readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
     window: float = 3.0                  # window of the window-sum and GLRT tests [s]
     cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]

@@ -130,9 +130,9 @@ def run_safe(spec: dict) -> dict:
 
 def run_one(spec: dict) -> dict:
     """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result)."""
-    from dynamics.scenario import TurbulenceConfig, load_scenario
+    from dynamics.scenario import load_scenario
     from dynamics.simulate import simulate
-    from graph.monitor import Monitor, MonitorConfig
+    from graph.monitor import Monitor, MonitorConfig, pitot_sensor_name
     from graph.smoother import Estimator, EstimatorConfig
     from sensors.faults import parse_fault
     from sensors.flightlog import read_log, write_flight
@@ -165,7 +165,7 @@ def run_one(spec: dict) -> dict:
     k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
     err = c["tas"] - tr["tas"][k]
     pitot_cols = [col for col in data.streams["pitot"] if col.startswith("qc")]
-    pitots = ["pitot_1" if col == "qc" else "pitot_" + col[3:] for col in pitot_cols]
+    pitots = [pitot_sensor_name(col) for col in pitot_cols]
     fault = faults[0] if faults else None
     t_fault = fault.t_start if fault else math.inf
     affected = _affected(fault.sensor, pitots) if fault else set()

@@ -82,6 +82,11 @@ class Event:
     test: str           # the test that decided it ("" when none)
 
 
+def pitot_sensor_name(col: str) -> str:
+    """pitot.csv column -> sensor name: qc -> pitot_1, qc_2 -> pitot_2."""
+    return "pitot_1" if col == "qc" else "pitot_" + col[3:]
+
+
 def sensor_kind(sensor: str) -> str:
     return "pitot" if sensor.startswith("pitot") else sensor.split("_")[0]
 

@@ -48,7 +48,7 @@ from sensors.magnetometer import decimal_year, wmm_field_ned
 from . import EstimatorError
 from .keyframes import Keyframe, build_keyframes, static_temperature
 from .marginals import chain_marginals
-from .monitor import Monitor, pitot_innovation, twin_air_velocity, vane_innovation
+from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velocity, vane_innovation
 
 log = logging.getLogger("airtwin.graph")
 
@@ -148,11 +148,6 @@ class EstimatorConfig:
 
 
 OUTPUT_COLUMNS = tuple(OUTPUT_UNITS)
-
-
-def _pitot_name(col: str) -> str:
-    """pitot.csv column -> sensor name: qc -> pitot_1, qc_2 -> pitot_2."""
-    return "pitot_1" if col == "qc" else "pitot_" + col[3:]
 
 
 def _first_line(exc: Exception) -> str:
@@ -273,7 +268,7 @@ class Estimator:
             wr = cross(omega, self.arm["pitot"])
             sig = math.hypot(cfg.pitot_sigma / math.sqrt(kf.n_pitot), cfg.pitot_sigma_floor)
             for col, qc in kf.pitot.items():
-                out[_pitot_name(col)] = pitot_innovation(u, P, qc, kf.p, T, wr, sig)
+                out[pitot_sensor_name(col)] = pitot_innovation(u, P, qc, kf.p, T, wr, sig)
         if kf.alpha is not None:
             wr = cross(omega, self.arm["vanes"])
             sig = math.hypot(cfg.vane_sigma / math.sqrt(kf.n_vanes), cfg.vane_sigma_floor)
@@ -319,7 +314,7 @@ class Estimator:
         omega = kf.omega  # bias enters at second order through the lever arms; ignored
         if cfg.use_pitot and kf.pitot and p is not None and T is not None:
             for col, qc in kf.pitot.items():
-                if not self.is_fused(_pitot_name(col)):
+                if not self.is_fused(pitot_sensor_name(col)):
                     continue
                 m = PitotMeasurement(qc, p, T, tuple(omega), tuple(self.arm["pitot"]))
                 parts.append(("pitot", m, [math.hypot(cfg.pitot_sigma / math.sqrt(kf.n_pitot), cfg.pitot_sigma_floor)]))
@@ -486,7 +481,7 @@ class Estimator:
         has_vanes = cfg.use_vanes and "vanes" in self.log.streams
         if not (has_pitot or has_vanes):
             return False
-        pitot = (not has_pitot) or any(self.is_fused(_pitot_name(c)) for c in kf.pitot)
+        pitot = (not has_pitot) or any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot)
         vanes = (not has_vanes) or (kf.alpha is not None and self.is_fused("alpha_vane") and self.is_fused("beta_vane"))
         return bool(pitot and vanes and self.is_fused("static"))
 
@@ -789,7 +784,6 @@ class Estimator:
         callback: gtsam-notes), from the initial pass's estimates, with a backtracking line search; the
         covariances come from the last linearisation (at the iterate before the converged step)."""
         tic = time.perf_counter
-        t0 = tic()
         graph = gtsam.NonlinearFactorGraph()
         for g in factors:
             graph.push_back(g)

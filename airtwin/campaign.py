@@ -48,7 +48,12 @@ RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kin
                   "flight_s", "monitored_s", "error",
                   "detected", "delay_s", "named", "isolation_correct", "false_alarms", "pitot_error_at_detection",
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
-                  "events")  # wall time stays in runs/*.json: runs.csv is identical for the same seeds
+                  "readmit_delay_s", "transitions", "events")
+# (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
+SUMMARY_COLUMNS = ("kind", "magnitude", "runs", "errors", "monitored_hours", "detected", "median_delay_s",
+                   "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
+                   "median_pitot_error_at_detection", "tas_rmse_before", "tas_rmse_after_detection",
+                   "tas_max_error_after", "max_readmit_delay_s", "max_transitions")
 
 
 @dataclass(frozen=True)
@@ -199,6 +204,15 @@ def run_one(spec: dict) -> dict:
             others = [e for e in failed if e.sensor.startswith("pitot") and e.sensor != fault.sensor
                       and t_fault - 1e-9 <= e.t <= detection.t + 5.0]
             res["isolation_correct"] = res["isolation_correct"] and not others
+    # a fault that clears: how long after it the sensor was taken back, and how often its state changed
+    # (one isolation and one re-admission is the clean answer; more is chattering)
+    res["readmit_delay_s"], res["transitions"] = None, None
+    if fault is not None and fault.t_end is not None:
+        mine = [e for e in mon.events if e.sensor in affected and e.t >= t_fault - 1e-9
+                and e.event in ("isolated", "readmitted")]
+        back = next((e for e in mine if e.event == "readmitted" and e.t >= fault.t_end - 1e-9), None)
+        res["readmit_delay_s"] = (back.t - fault.t_end) if back else None
+        res["transitions"] = len(mine)
     # the Pitot's own airspeed error when the monitor said so (how far the instrument had gone)
     res["pitot_error_at_detection"] = None
     if detection is not None and detection.sensor.startswith("pitot"):
@@ -262,9 +276,9 @@ def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, sched
     rows = summarise(results)
     with open(out / "summary.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(list(rows[0]) if rows else [])
+        w.writerow(SUMMARY_COLUMNS)
         for row in rows:
-            w.writerow([_fmt(v) for v in row.values()])
+            w.writerow([_fmt(row.get(c)) for c in SUMMARY_COLUMNS])
     (out / "summary.md").write_text(summary_markdown(camp, rows, results))
     return results
 
@@ -301,6 +315,8 @@ def summarise(results: list[dict]) -> list[dict]:
         after = [r["tas_rmse_after_detection"] for r in det if r["tas_rmse_after_detection"] is not None]
         mx = [r["tas_max_error_after"] for r in rs if r["tas_max_error_after"] is not None]
         pe = [abs(r["pitot_error_at_detection"]) for r in det if r["pitot_error_at_detection"] is not None]
+        cleared = [r for r in rs if r.get("transitions") is not None]
+        back = [r["readmit_delay_s"] for r in cleared]
         rows.append({"kind": kind, "magnitude": mag, "runs": len(rs), "errors": errors, "monitored_hours": hours,
                      "detected": len(det) / len(rs) if kind != "none" else None,
                      "median_delay_s": float(np.median(delays)) if delays else None,
@@ -312,7 +328,10 @@ def summarise(results: list[dict]) -> list[dict]:
                      "tas_rmse_before": float(np.median([r["tas_rmse_before"] for r in rs
                                                           if r["tas_rmse_before"] is not None] or [np.nan])),
                      "tas_rmse_after_detection": float(np.median(after)) if after else None,
-                     "tas_max_error_after": float(np.max(mx)) if mx else None})
+                     "tas_max_error_after": float(np.max(mx)) if mx else None,
+                     # a fault that clears: the slowest re-admission (inf: a run never took the sensor back)
+                     "max_readmit_delay_s": (max(math.inf if b is None else b for b in back) if back else None),
+                     "max_transitions": max(r["transitions"] for r in cleared) if cleared else None})
     return rows
 
 
@@ -328,22 +347,26 @@ def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> s
              + ("; twin 10-20 % off (seeded per run)" if camp.twin_error else "; twin exact"), "",
              "| fault | magnitude | runs | detected | median delay [s] | max delay [s] | isolation correct | "
              "false alarms / monitored h | Pitot error at detection [m/s] | TAS RMSE after detection [m/s] | "
-             "max TAS error after the fault [m/s] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "max TAS error after the fault [m/s] | re-admitted after clearing, max [s] (transitions) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def f(v, fmt="{:.2f}", pct=False):
         if v is None or (isinstance(v, float) and math.isnan(v)):
             return "-"
+        if v == math.inf:
+            return "never"
         return f"{v * 100:.0f} %" if pct else fmt.format(v)
     for r in rows:
         if not r["runs"]:
-            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | 0 ({r['errors']} failed) |" + " - |" * 8)
+            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | 0 ({r['errors']} failed) |" + " - |" * 9)
             continue
         lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | {r['runs']} | {f(r['detected'], pct=True)} | "
                      f"{f(r['median_delay_s'])} | {f(r['max_delay_s'])} | {f(r['isolation_correct'], pct=True)} | "
                      f"{f(r['false_alarms_per_hour'])} ({r['false_alarms']}) | "
                      f"{f(r['median_pitot_error_at_detection'])} | {f(r['tas_rmse_after_detection'], '{:.3f}')} | "
-                     f"{f(r['tas_max_error_after'])} |")
+                     f"{f(r['tas_max_error_after'])} | "
+                     + (f"{f(r['max_readmit_delay_s'], '{:.1f}')} ({r['max_transitions']}) |"
+                        if r["max_transitions"] is not None else "- |"))
     for r in errors:
         lines.append(f"\nrun {r['run']} ({r['fault']}, seed {r['seed']}) failed: {r['error']}")
     return "\n".join(lines) + "\n"

@@ -25,7 +25,8 @@ Tests on z (each a class with its statistic and a threshold from a false-alarm p
 Decisions per sensor (SensorHealth): healthy -> suspect (a test fires: the sensor's rows are held out of
 the graph from that keyframe on, tentatively) -> failed and isolated (the suspicion lasts confirm_time,
 or the instant test fires beyond its hard threshold) -> readmitted (every statistic below readmit_fraction
-of its threshold for hold_time). A suspicion that clears before confirmation returns to healthy (and
+of its threshold for hold_time; while isolated, a keyframe beyond readmit_sigma restarts the tests, so that
+they judge the sensor on its keyframes since the fault's last trace). A suspicion that clears before confirmation returns to healthy (and
 the rows are fused again). Every change is an Event.
 """
 from __future__ import annotations
@@ -51,6 +52,7 @@ class MonitorConfig:
     confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
     hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
     readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
+    readmit_sigma: float = 3.0           # isolated: a keyframe with |z| beyond this restarts the tests and the hold [sigma]
     window: float = 3.0                  # window of the window-sum and GLRT tests [s]
     cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
     ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
@@ -67,7 +69,8 @@ class MonitorConfig:
         if not 0 < self.false_alarms_per_hour < 3600:
             raise ValueError("false_alarms_per_hour must be in (0, 3600)")
         if not (self.hard_sigma > 0 and self.confirm_time >= 0 and self.hold_time >= 0 and self.window > 0
-                and 0 < self.readmit_fraction <= 1 and self.cusum_shift > 0 and 0 < self.ewma_lambda < 1):
+                and 0 < self.readmit_fraction <= 1 and self.readmit_sigma > 0 and self.cusum_shift > 0
+                and 0 < self.ewma_lambda < 1):
             raise ValueError("monitor thresholds must be positive (readmit_fraction in (0, 1], ewma_lambda in (0, 1))")
         if any(not -1 < float(v) < 1 for v in self.whiten_phi.values()) or any(
                 not float(v) > 0 for v in self.whiten_scale.values()):
@@ -313,7 +316,13 @@ class SensorHealth:
                 self.state, self.since = HEALTHY, None
                 events.append(Event(t, self.sensor, "cleared", ""))
         else:  # isolated: re-admission after hold_time of quiet statistics
-            if quiet:
+            if fired or abs(z) > cfg.readmit_sigma:
+                # the fault goes on: the tests restart, so that they judge only the keyframes after its last
+                # trace (a window holding the tail of a clearing blockage would keep the sensor out 3 s more)
+                self.since = None
+                for test in self.tests:
+                    test.reset()
+            elif quiet:
                 self.since = t if self.since is None else self.since
                 if t - self.since >= cfg.hold_time - 1e-9:
                     self.state, self.since = HEALTHY, None
@@ -322,9 +331,6 @@ class SensorHealth:
                     events.append(Event(t, self.sensor, "readmitted", ""))
             else:
                 self.since = None
-                if fired:  # the fault goes on: the tests restart, so their memory of it does not outlast it
-                    for test in self.tests:
-                        test.reset()
         return events
 
     def _isolate(self, t, test):

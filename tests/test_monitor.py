@@ -79,6 +79,22 @@ def test_state_machine_suspect_isolate_readmit():
     assert ev[0].t >= 12.0 + cfg.hold_time - 1e-9
 
 
+def test_a_clearing_fault_is_readmitted_hold_time_after_its_last_trace_and_only_once():
+    """A fault clears leaving a short tail (half a second at 4 sigma, as a blockage's line recovers): the
+    tail must not stay in the window's memory; the sensor comes back hold_time after it, once."""
+    cfg = MonitorConfig(whiten_phi={}, whiten_scale={})
+    for seed in range(5):
+        h = SensorHealth("pitot_1", cfg, 10.0)
+        rng = np.random.default_rng(seed)
+        events = []
+        for t in np.round(np.arange(0.0, 60.0, 0.1), 6):
+            bias = 40.0 if 10.0 <= t < 30.0 else (4.0 if 30.0 <= t < 30.5 else 0.0)
+            events += h.update(t, bias + rng.normal(), 1.0)
+        kinds = [(e.t, e.event) for e in events if e.event in ("isolated", "readmitted")]
+        assert [k for _, k in kinds] == ["isolated", "readmitted"], kinds
+        assert 30.4 + cfg.hold_time - 1e-9 <= kinds[1][0] <= 30.5 + cfg.hold_time + 0.3, kinds
+
+
 def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
     cfg = MonitorConfig(hard_sigma=8.0, whiten_phi={}, whiten_scale={})  # z = nu / sqrt(S)
     h = SensorHealth("alpha_vane", cfg, 10.0)

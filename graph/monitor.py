@@ -347,6 +347,10 @@ class Monitor:
 
     def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0):
         self.cfg, self.rate = cfg, rate
+        self.reset()
+
+    def reset(self):
+        """Forget every sensor's tests, states and events (a new run over a log)."""
         self.sensors: dict[str, SensorHealth] = {}
         self.events: list[Event] = []
         self.health: list[tuple] = []   # (t, sensor, statistic name, value, threshold, state)

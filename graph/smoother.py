@@ -226,13 +226,14 @@ class Estimator:
         from dynamics.atmosphere import Atmosphere
         self._isa = Atmosphere()
         self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane); default True
+        self._held: set[str] = set()      # sensors the monitor holds out now (apart from set_fused)
 
     def set_fused(self, sensor: str, fused: bool) -> None:
         """Fuse a sensor's measurements from the next keyframe on, or stop (the fault monitor's switch)."""
         self.fused[sensor] = bool(fused)
 
     def is_fused(self, sensor: str) -> bool:
-        return self.fused.get(sensor, True)
+        return self.fused.get(sensor, True) and sensor not in self._held
 
     # ------------------------------------------------------------ factors of one keyframe
 
@@ -301,7 +302,10 @@ class Estimator:
         for e in self.monitor.update(kf.t, innov):
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
-            self.fused[sensor] = self.monitor.is_fused(sensor)
+            if self.monitor.is_fused(sensor):
+                self._held.discard(sensor)
+            else:
+                self._held.add(sensor)
 
     def _air_rows(self, kf: Keyframe, speed_hint: float):
         """The parts of the stacked air-data factor at this keyframe: list of (kind, payload, sigmas)."""
@@ -536,6 +540,9 @@ class Estimator:
     def run(self, progress=None) -> Estimate:
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
         self._last_cov = self._last_corr_cov = None
+        if self.monitor is not None:  # a second run judges the log afresh
+            self.monitor.reset()
+            self._held = set()
         # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
         # values and the keyframes' factors; Gauss-Newton then smooths the whole log
         batch = self.cfg.mode == "batch"

@@ -146,3 +146,30 @@ def test_the_twin_air_velocity_is_the_truth_with_the_true_aircraft(windy_flight)
         qc, _ = impact_pressure_and_slope(float(np.linalg.norm(u_air)), tr["p_static"][k], tr["temperature"][k])
         nu, S = pitot_innovation(u, P, qc, tr["p_static"][k], tr["temperature"][k], np.zeros(3), 5.0)
         assert abs(nu) < 1e-6 * qc and S > 25.0
+
+
+def test_the_estimator_isolates_a_biased_pitot_and_a_second_run_repeats_the_first(windy_flight, tmp_path):
+    """The monitor inside the estimator: a 10 m/s Pitot bias at 40 s is isolated at once, the airspeed
+    stays with the truth, and running the same Estimator again gives the same events (the monitor and
+    the sensors it held out start afresh)."""
+    from graph.smoother import Estimator, EstimatorConfig
+    from sensors.faults import parse_fault
+    from sensors.flightlog import read_log, write_flight
+    from sensors.suite import load_suite, measure_flight
+
+    data = measure_flight(windy_flight, load_suite("realistic"), [parse_fault("pitot:bias@40:magnitude=10")], seed=3)
+    log = read_log(write_flight(tmp_path / "log", windy_flight, data))
+    mon = Monitor(MonitorConfig(), 10.0)
+    est = Estimator(log, windy_flight.aircraft, EstimatorConfig(), monitor=mon)
+    first = est.run()
+    events = [(e.t, e.sensor, e.event) for e in mon.events]
+    assert events[:2] == [(pytest.approx(40.0, abs=0.2), "pitot_1", "failed"),
+                          (pytest.approx(40.0, abs=0.2), "pitot_1", "isolated")], events
+    assert all(e[1] == "pitot_1" and e[2] in ("failed", "isolated") for e in events), events
+    tr = windy_flight.truth
+    c = first.columns
+    k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
+    assert np.max(np.abs(c["tas"] - tr["tas"][k])[c["t"] >= 40.0]) < 1.5
+    second = est.run()
+    assert [(e.t, e.sensor, e.event) for e in mon.events] == events
+    assert np.array_equal(second.columns["tas"], c["tas"])

@@ -285,8 +285,17 @@ def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bo
         summary["metrics"] = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
     (out / "metrics.json").write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n")
     if plots:
+        if not events and est.monitor is not None:  # the monitor's decisions on the estimate's panels
+            events = [(e.t, f"{e.sensor} {e.event}") for e in est.monitor.events
+                      if e.event in ("isolated", "readmitted", "common_mode")][:8]
         plot_estimate(c, truth, out / "estimate.png", title=title, overlays=overlays, events=events)
         written.append("estimate.png")
+        if est.monitor is not None and est.monitor.health:
+            from airtwin.plots import plot_health
+            plot_health(est.monitor.health, est.monitor.events, out / "health.png",
+                        title=f"{title}: fault monitor (shaded yellow suspect, red isolated)" if title else "",
+                        readmit_fraction=est.monitor.cfg.readmit_fraction)
+            written.append("health.png")
     print(f"estimated {span:.0f} s ({len(c['t'])} keyframes, {cfg.mode}) in {wall:.1f} s: "
           f"{span / max(wall, 1e-9):.1f}x real time; numerical failures {est.info.get('numerical_failures', 0)}")
     if truth is not None:

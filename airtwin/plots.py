@@ -185,3 +185,51 @@ def plot_estimate(est: dict, truth: dict | None, path: str | Path, title: str = 
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+STATE_COLOUR = {"suspect": "gold", "isolated": "tab:red"}
+
+
+def plot_health(health, events, path: str | Path, title: str = "", readmit_fraction: float | None = None) -> Path:
+    """The fault monitor's view, one panel per sensor: the test nearest its threshold as statistic /
+    threshold (log scale; 1 is an alarm), the sensor's state shaded (suspect, isolated), its events marked.
+    health: rows (t [s], sensor, test, statistic, threshold, state) as graph.monitor.Monitor.health;
+    events: graph.monitor.Event."""
+    by: dict[str, list] = {}
+    for t, sensor, _test, value, thr, state in health:
+        by.setdefault(sensor, []).append((t, value / thr if thr > 0 else np.nan, state))
+    sensors = sorted(by)
+    fig, axes = plt.subplots(max(len(sensors), 1), 1, figsize=(13, 1.9 * max(len(sensors), 1) + 1.0),
+                             sharex=True, squeeze=False, constrained_layout=True)
+    for ax, s in zip(axes[:, 0], sensors):
+        t = np.array([r[0] for r in by[s]])
+        ratio = np.maximum(np.array([r[1] for r in by[s]]), 1e-4)
+        state = [r[2] for r in by[s]]
+        ax.semilogy(t, ratio, color="tab:blue", lw=0.7, label="largest statistic / threshold")
+        ax.axhline(1.0, color="tab:red", lw=0.8, ls="--", label="alarm")
+        if readmit_fraction is not None:
+            ax.axhline(readmit_fraction, color="tab:green", lw=0.8, ls=":", label="quiet (re-admission)")
+        i = 0
+        while i < len(t):  # shade each spell of a non-healthy state
+            j = i
+            while j + 1 < len(t) and state[j + 1] == state[i]:
+                j += 1
+            if state[i] in STATE_COLOUR:
+                ax.axvspan(t[i], t[min(j + 1, len(t) - 1)], color=STATE_COLOUR[state[i]], alpha=0.25, lw=0)
+            i = j + 1
+        for e in events:
+            if e.sensor == s and e.event in ("failed", "readmitted"):
+                ax.axvline(e.t, color="tab:purple", lw=0.8)
+                ax.annotate(f"{e.event} ({e.test})" if e.test else e.event, (e.t, 0.92),
+                            xycoords=("data", "axes fraction"), xytext=(3, 0), textcoords="offset points",
+                            fontsize=7, color="tab:purple", va="top")
+        ax.set_ylim(1e-3, max(10.0, float(np.nanmax(ratio)) * 2))
+        ax.set_ylabel(s, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+    axes[0, 0].legend(fontsize=7, loc="upper left", ncol=3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(title or "fault monitor: shaded yellow suspect, red isolated", fontsize=11)
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -354,6 +354,7 @@ class Monitor:
         self.sensors: dict[str, SensorHealth] = {}
         self.events: list[Event] = []
         self.health: list[tuple] = []   # (t, sensor, statistic name, value, threshold, state)
+        self.innovations: list[tuple] = []  # (t, sensor, nu, S) tested, in the sensor's unit (whitening fits)
         self.common_mode_reported = False
         self.t0 = None
 
@@ -374,6 +375,7 @@ class Monitor:
             if h is None:
                 h = self.sensors[sensor] = SensorHealth(sensor, self.cfg, self.rate)
             events += h.update(t, nu, S)
+            self.innovations.append((t, sensor, float(nu), float(S)))
             worst = max(h.last.items(), key=lambda kv: kv[1][0] / kv[1][1])
             self.health.append((t, sensor, worst[0], worst[1][0], worst[1][1], h.state))
         pitots = [h for s, h in self.sensors.items() if sensor_kind(s) == "pitot"]

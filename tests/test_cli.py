@@ -105,6 +105,7 @@ def test_demo(tmp_path, capsys):
     events = (tmp_path / "demo" / "events.csv").read_text().splitlines()[1:]
     failed = [e.split(",") for e in events if ",failed," in e]
     assert failed and all(f[1] == "pitot_1" for f in failed) and 120.0 <= float(failed[0][0]) <= 126.0, events
+    assert (tmp_path / "demo" / "health.png").stat().st_size > 20000  # the monitor's view, per sensor
 
 
 def test_list(capsys):

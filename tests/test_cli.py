@@ -1,7 +1,6 @@
 """The command line: outputs, JSON shape, and clear errors (exit 2, no traceback) on bad input."""
 import dataclasses
 import json
-import math
 
 import numpy as np
 import pytest

@@ -1,13 +1,11 @@
 """graph.monitor: the tests' false-alarm rates against their design, detection of a bias, the decision
 state machine, and the twin's air velocity against truth (issue 5)."""
-import math
-
 import numpy as np
 import pytest
 
 from dynamics.rotations import quat_to_dcm_array
 from factors.twin import ImuSample, TwinModel
-from graph.monitor import (ISOLATED, SUSPECT, HEALTHY, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, MonitorConfig,
+from graph.monitor import (ISOLATED, HEALTHY, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, MonitorConfig,
                            SensorHealth, WindowSum, pitot_innovation, twin_air_velocity)
 
 
@@ -28,7 +26,7 @@ def test_cusum_average_run_length_matches_its_design():
     p = 1e-3
     c = Cusum(p, 1.0)
     z = np.random.default_rng(2).standard_normal(400_000)
-    alarms, runs, n = 0, [], 0
+    runs, n = [], 0
     for x in z:
         n += 1
         if c.update(x) > c.threshold:
@@ -130,10 +128,11 @@ def test_the_twin_air_velocity_is_the_truth_with_the_true_aircraft(windy_flight)
     twin = TwinModel(windy_flight.aircraft)
     for k in (500, 2500, 4500):
         R = quat_to_dcm_array(np.array([[tr["qw"][k], tr["qx"][k], tr["qy"][k], tr["qz"][k]]]))[0]
-        u_true = np.array([tr["u"][k], tr["v"][k], tr["w"][k]])
+        u_ground = np.array([tr["u"][k], tr["v"][k], tr["w"][k]])  # truth: ground velocity, body
         v = np.array([tr["vn"][k], tr["ve"][k], tr["vd"][k]])
         wind = np.array([tr["wn"][k], tr["we"][k], tr["wd"][k]])
         u_air = R.T @ (v - wind)
+        assert np.allclose(R.T @ v, u_ground, atol=1e-6)  # R is body -> NED, as the estimator's
         s = ImuSample((tr["fx"][k], tr["fy"][k], tr["fz"][k]), (tr["p"][k], tr["q"][k], tr["r"][k]),
                       (tr["pdot"][k], tr["qdot"][k], tr["rdot"][k]),
                       (tr["elevator"][k], tr["aileron"][k], tr["rudder"][k], tr["throttle"][k], tr["flaps"][k]),

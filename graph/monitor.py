@@ -64,14 +64,17 @@ class MonitorConfig:
     twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
     static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
+    held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
+                                         # isolated), every whitening scale times this [-]
 
     def __post_init__(self):
         if not 0 < self.false_alarms_per_hour < 3600:
             raise ValueError("false_alarms_per_hour must be in (0, 3600)")
         if not (self.hard_sigma > 0 and self.confirm_time >= 0 and self.hold_time >= 0 and self.window > 0
-                and 0 < self.readmit_fraction <= 1 and self.readmit_sigma > 0 and self.cusum_shift > 0
-                and 0 < self.ewma_lambda < 1):
-            raise ValueError("monitor thresholds must be positive (readmit_fraction in (0, 1], ewma_lambda in (0, 1))")
+                and 0 < self.readmit_fraction <= 1 and self.readmit_sigma > 0 and self.held_scale >= 1
+                and self.cusum_shift > 0 and 0 < self.ewma_lambda < 1):
+            raise ValueError("monitor thresholds must be positive (readmit_fraction in (0, 1], ewma_lambda in (0, 1), "
+                             "held_scale >= 1)")
         if any(not -1 < float(v) < 1 for v in self.whiten_phi.values()) or any(
                 not float(v) > 0 for v in self.whiten_scale.values()):
             raise ValueError("whiten_phi values must be in (-1, 1) and whiten_scale values positive")
@@ -288,10 +291,13 @@ class SensorHealth:
     def fused(self) -> bool:
         return self.state == HEALTHY
 
-    def update(self, t: float, nu: float, S: float) -> list[Event]:
+    def update(self, t: float, nu: float, S: float, held: bool = False) -> list[Event]:
+        """One keyframe's innovation nu with its variance S; held: the twin's learning is held (its
+        corrections were fitted to earlier conditions, so it predicts less well: scale x held_scale)."""
         cfg = self.cfg
         r = nu / math.sqrt(S)
-        z = (r - self.phi * self.r_prev) / (self.scale * math.sqrt(1.0 - self.phi ** 2))
+        scale = self.scale * (cfg.held_scale if held else 1.0)
+        z = (r - self.phi * self.r_prev) / (scale * math.sqrt(1.0 - self.phi ** 2))
         self.r_prev = r
         fired, quiet = None, True
         for test in self.tests:
@@ -362,7 +368,8 @@ class Monitor:
         h = self.sensors.get(sensor)
         return h is None or h.fused
 
-    def update(self, t: float, innovations: dict[str, tuple[float, float]]) -> list[Event]:
+    def update(self, t: float, innovations: dict[str, tuple[float, float]], held: bool = False) -> list[Event]:
+        """held: the twin's learning is held at this keyframe (SensorHealth.update)."""
         events = []
         if self.t0 is None:
             self.t0 = t
@@ -374,7 +381,7 @@ class Monitor:
             h = self.sensors.get(sensor)
             if h is None:
                 h = self.sensors[sensor] = SensorHealth(sensor, self.cfg, self.rate)
-            events += h.update(t, nu, S)
+            events += h.update(t, nu, S, held)
             self.innovations.append((t, sensor, float(nu), float(S)))
             worst = max(h.last.items(), key=lambda kv: kv[1][0] / kv[1][1])
             self.health.append((t, sensor, worst[0], worst[1][0], worst[1][1], h.state))

@@ -299,7 +299,9 @@ class Estimator:
         st = self._static_innovation(kf, pd_pred, z_bias, R)
         if st is not None:
             innov["static"] = st
-        for e in self.monitor.update(kf.t, innov):
+        # the twin's corrections stopped learning when part of its reference was isolated: it predicts less well
+        held = bool(self._reference_held(kf))
+        for e in self.monitor.update(kf.t, innov, held):
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
             if self.monitor.is_fused(sensor):
@@ -474,6 +476,11 @@ class Estimator:
             parts.append(("baro", float(pressure_altitude(kf.p)), [cfg.baro_sigma / math.sqrt(kf.n_baro)]))
         if parts:
             graph.add(self._air_factor(k, parts))
+
+    def _reference_held(self, kf: Keyframe) -> bool:
+        """Is the twin's learning held at kf because a sensor of its reference is held out (not because the
+        log has no air data there)?"""
+        return bool(self._held) and not self._air_data_present(kf)
 
     def _air_data_present(self, kf: Keyframe) -> bool:
         """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the

@@ -65,13 +65,14 @@ class MonitorConfig:
     twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
     static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
     held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
-                                         # isolated), every whitening scale times this [-]
+                                         # out), the whitening scales grow to this multiple [-] ...
+    held_ramp: float = 30.0              # ... linearly over this time from the hold's start [s]
 
     def __post_init__(self):
         if not 0 < self.false_alarms_per_hour < 3600:
             raise ValueError("false_alarms_per_hour must be in (0, 3600)")
         if not (self.hard_sigma > 0 and self.confirm_time >= 0 and self.hold_time >= 0 and self.window > 0
-                and 0 < self.readmit_fraction <= 1 and self.readmit_sigma > 0 and self.held_scale >= 1
+                and 0 < self.readmit_fraction <= 1 and self.readmit_sigma > 0 and self.held_scale >= 1 and self.held_ramp > 0
                 and self.cusum_shift > 0 and 0 < self.ewma_lambda < 1):
             raise ValueError("monitor thresholds must be positive (readmit_fraction in (0, 1], ewma_lambda in (0, 1), "
                              "held_scale >= 1)")
@@ -291,12 +292,14 @@ class SensorHealth:
     def fused(self) -> bool:
         return self.state == HEALTHY
 
-    def update(self, t: float, nu: float, S: float, held: bool = False) -> list[Event]:
-        """One keyframe's innovation nu with its variance S; held: the twin's learning is held (its
-        corrections were fitted to earlier conditions, so it predicts less well: scale x held_scale)."""
+    def update(self, t: float, nu: float, S: float, held_for: float = 0.0) -> list[Event]:
+        """One keyframe's innovation nu with its variance S; held_for [s]: how long the twin's learning has
+        been held (its corrections were fitted to earlier conditions, so it predicts less and less well as
+        the flight moves on: the scale grows to held_scale over held_ramp; at once it is as good as before,
+        so a sensor's own suspicion does not loosen its own test)."""
         cfg = self.cfg
         r = nu / math.sqrt(S)
-        scale = self.scale * (cfg.held_scale if held else 1.0)
+        scale = self.scale * (1.0 + (cfg.held_scale - 1.0) * min(1.0, max(held_for, 0.0) / cfg.held_ramp))
         z = (r - self.phi * self.r_prev) / (scale * math.sqrt(1.0 - self.phi ** 2))
         self.r_prev = r
         fired, quiet = None, True
@@ -368,8 +371,8 @@ class Monitor:
         h = self.sensors.get(sensor)
         return h is None or h.fused
 
-    def update(self, t: float, innovations: dict[str, tuple[float, float]], held: bool = False) -> list[Event]:
-        """held: the twin's learning is held at this keyframe (SensorHealth.update)."""
+    def update(self, t: float, innovations: dict[str, tuple[float, float]], held_for: float = 0.0) -> list[Event]:
+        """held_for [s]: how long the twin's learning has been held at this keyframe (SensorHealth.update)."""
         events = []
         if self.t0 is None:
             self.t0 = t
@@ -381,7 +384,7 @@ class Monitor:
             h = self.sensors.get(sensor)
             if h is None:
                 h = self.sensors[sensor] = SensorHealth(sensor, self.cfg, self.rate)
-            events += h.update(t, nu, S, held)
+            events += h.update(t, nu, S, held_for)
             self.innovations.append((t, sensor, float(nu), float(S)))
             worst = max(h.last.items(), key=lambda kv: kv[1][0] / kv[1][1])
             self.health.append((t, sensor, worst[0], worst[1][0], worst[1][1], h.state))

@@ -227,6 +227,7 @@ class Estimator:
         self._isa = Atmosphere()
         self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane); default True
         self._held: set[str] = set()      # sensors the monitor holds out now (apart from set_fused)
+        self._held_since: float | None = None  # since when the twin's learning is held by the monitor [s]
 
     def set_fused(self, sensor: str, fused: bool) -> None:
         """Fuse a sensor's measurements from the next keyframe on, or stop (the fault monitor's switch)."""
@@ -299,9 +300,13 @@ class Estimator:
         st = self._static_innovation(kf, pd_pred, z_bias, R)
         if st is not None:
             innov["static"] = st
-        # the twin's corrections stopped learning when part of its reference was isolated: it predicts less well
-        held = bool(self._reference_held(kf))
-        for e in self.monitor.update(kf.t, innov, held):
+        # the twin's corrections stop learning while part of its reference is held out: it predicts less well
+        if self._reference_held(kf):
+            self._held_since = kf.t if self._held_since is None else self._held_since
+        else:
+            self._held_since = None
+        held_for = 0.0 if self._held_since is None else kf.t - self._held_since
+        for e in self.monitor.update(kf.t, innov, held_for):
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
             if self.monitor.is_fused(sensor):
@@ -549,7 +554,7 @@ class Estimator:
         self._last_cov = self._last_corr_cov = None
         if self.monitor is not None:  # a second run judges the log afresh
             self.monitor.reset()
-            self._held = set()
+            self._held, self._held_since = set(), None
         # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
         # values and the keyframes' factors; Gauss-Newton then smooths the whole log
         batch = self.cfg.mode == "batch"

@@ -95,14 +95,17 @@ def test_a_clearing_fault_is_readmitted_hold_time_after_its_last_trace_and_only_
 
 def test_a_held_twin_widens_the_tests():
     """A 0.8 sigma bias (what a twin that stopped learning leaves on a healthy vane over a climb) fires the
-    CUSUM on a learning twin, and nothing with held = True (whitening scale x held_scale 2: 0.4 sigma,
-    below the CUSUM's allowance of cusum_shift / 2)."""
-    cfg = MonitorConfig(whiten_phi={}, whiten_scale={}, held_scale=2.0)
+    CUSUM on a learning twin, and nothing once the twin has been held for held_ramp (whitening scale x
+    held_scale 2: 0.4 sigma, below the CUSUM's allowance of cusum_shift / 2); a hold that has just begun
+    changes nothing (a 9 sigma jump still isolates at once)."""
+    cfg = MonitorConfig(whiten_phi={}, whiten_scale={}, held_scale=2.0, held_ramp=30.0)
     z = 0.8 + np.random.default_rng(4).standard_normal(1200)
-    for held, expect in ((False, True), (True, False)):
+    for held_for, expect in ((0.0, True), (30.0, False)):
         h = SensorHealth("alpha_vane", cfg, 10.0)
-        events = [e for i, x in enumerate(z) for e in h.update(i / 10.0, x, 1.0, held)]
-        assert any(e.event == "failed" for e in events) is expect, (held, events[:3])
+        events = [e for i, x in enumerate(z) for e in h.update(i / 10.0, x, 1.0, held_for)]
+        assert any(e.event == "failed" for e in events) is expect, (held_for, events[:3])
+    h = SensorHealth("alpha_vane", cfg, 10.0)
+    assert [e.event for e in h.update(0.0, 9.0, 1.0, held_for=0.1)] == ["failed", "isolated"]
 
 
 def test_a_hard_fault_isolates_at_once_and_a_blip_clears():

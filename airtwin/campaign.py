@@ -23,7 +23,10 @@ fault's start), its delay [s], the sensor named, false alarms (a "failed" of a s
 touch, or before the fault), the Pitot's own airspeed error at detection [m/s], TAS RMSE before the fault
 and after detection [m/s], the largest |TAS error| after the fault [m/s], re-admissions. summary.csv and
 summary.md aggregate by fault kind and magnitude: detection rate, median delay, isolation correctness,
-false alarms per flight hour.
+false alarms per monitored flight hour (after each run's settle time; a failure of an affected sensor
+more than FAULT_CLEAR_GRACE after its fault cleared counts as a false alarm, not a detection), and for a
+fault that ends, the slowest re-admission after it cleared with the most isolations + re-admissions of
+one sensor.
 """
 from __future__ import annotations
 
@@ -50,7 +53,7 @@ RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kin
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
                   "readmit_delay_s", "transitions", "events")
 # (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
-SUMMARY_COLUMNS = ("kind", "magnitude", "runs", "errors", "monitored_hours", "detected", "median_delay_s",
+SUMMARY_COLUMNS = ("case", "kind", "magnitude", "runs", "errors", "monitored_hours", "detected", "median_delay_s",
                    "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
                    "median_pitot_error_at_detection", "tas_rmse_before", "tas_rmse_after_detection",
                    "tas_max_error_after", "max_readmit_delay_s", "max_transitions")
@@ -175,10 +178,11 @@ def run_one(spec: dict) -> dict:
     t_fault = fault.t_start if fault else math.inf
     affected = _affected(fault.sensor, pitots) if fault else set()
     failed = [e for e in mon.events if e.event == "failed"]
-    detection = next((e for e in failed if e.sensor in affected and e.t >= t_fault - 1e-9), None)
-    first_after = next((e for e in failed if e.t >= t_fault - 1e-9), None)
-    # a failure of an affected sensor long after the fault has cleared is a false alarm too
+    # a failure of an affected sensor long after the fault has cleared is a false alarm, not a detection
     t_clear = (fault.t_end + FAULT_CLEAR_GRACE) if fault is not None and fault.t_end is not None else math.inf
+    in_fault = [e for e in failed if t_fault - 1e-9 <= e.t <= t_clear]
+    detection = next((e for e in in_fault if e.sensor in affected), None)
+    first_after = next(iter(in_fault), None)
     false_alarms = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9 or e.t > t_clear)
     res = {k_: spec.get(k_) for k_ in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")}
     res["error"] = None
@@ -207,12 +211,19 @@ def run_one(spec: dict) -> dict:
     # a fault that clears: how long after it the sensor was taken back, and how often its state changed
     # (one isolation and one re-admission is the clean answer; more is chattering)
     res["readmit_delay_s"], res["transitions"] = None, None
-    if fault is not None and fault.t_end is not None:
-        mine = [e for e in mon.events if e.sensor in affected and e.t >= t_fault - 1e-9
-                and e.event in ("isolated", "readmitted")]
-        back = next((e for e in mine if e.event == "readmitted" and e.t >= fault.t_end - 1e-9), None)
-        res["readmit_delay_s"] = (back.t - fault.t_end) if back else None
-        res["transitions"] = len(mine)
+    if fault is not None and fault.t_end is not None and detection is not None:
+        # per sensor the fault isolated: its last re-admission after the fault cleared (the slowest sensor
+        # decides; None when one never came back) and its own isolations + re-admissions (the most of any)
+        backs, counts = [], []
+        for sensor in sorted({e.sensor for e in in_fault if e.sensor in affected}):
+            mine = [e for e in mon.events if e.sensor == sensor and e.t >= t_fault - 1e-9
+                    and e.event in ("isolated", "readmitted")]
+            counts.append(len(mine))
+            last = mine[-1] if mine else None
+            backs.append((last.t - fault.t_end) if last is not None and last.event == "readmitted"
+                         and last.t >= fault.t_end - 1e-9 else None)
+        res["readmit_delay_s"] = None if any(b is None for b in backs) else max(backs)
+        res["transitions"] = max(counts)
     # the Pitot's own airspeed error when the monitor said so (how far the instrument had gone)
     res["pitot_error_at_detection"] = None
     if detection is not None and detection.sensor.startswith("pitot"):
@@ -303,10 +314,11 @@ def summarise(results: list[dict]) -> list[dict]:
         groups.setdefault((r["case"], r["kind"], r["magnitude"]), []).append(r)
     rows = []
     for (case, kind, mag), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][2] or 0.0)):
+        # (case: two fault cases of one kind and magnitude, e.g. at different times, stay apart)
         errors = sum(1 for r in rs if r.get("error"))
         rs = [r for r in rs if not r.get("error")]
         if not rs:
-            rows.append({"kind": kind, "magnitude": mag, "runs": 0, "errors": errors})
+            rows.append({"case": case, "kind": kind, "magnitude": mag, "runs": 0, "errors": errors})
             continue
         hours = sum(r["monitored_s"] for r in rs) / 3600.0
         det = [r for r in rs if r["detected"]]
@@ -315,9 +327,10 @@ def summarise(results: list[dict]) -> list[dict]:
         after = [r["tas_rmse_after_detection"] for r in det if r["tas_rmse_after_detection"] is not None]
         mx = [r["tas_max_error_after"] for r in rs if r["tas_max_error_after"] is not None]
         pe = [abs(r["pitot_error_at_detection"]) for r in det if r["pitot_error_at_detection"] is not None]
-        cleared = [r for r in rs if r.get("transitions") is not None]
+        cleared = [r for r in rs if r.get("transitions")]  # a fault that ends, detected
         back = [r["readmit_delay_s"] for r in cleared]
-        rows.append({"kind": kind, "magnitude": mag, "runs": len(rs), "errors": errors, "monitored_hours": hours,
+        rows.append({"case": case, "kind": kind, "magnitude": mag, "runs": len(rs), "errors": errors,
+                     "monitored_hours": hours,
                      "detected": len(det) / len(rs) if kind != "none" else None,
                      "median_delay_s": float(np.median(delays)) if delays else None,
                      "max_delay_s": float(np.max(delays)) if delays else None,
@@ -329,7 +342,8 @@ def summarise(results: list[dict]) -> list[dict]:
                                                           if r["tas_rmse_before"] is not None] or [np.nan])),
                      "tas_rmse_after_detection": float(np.median(after)) if after else None,
                      "tas_max_error_after": float(np.max(mx)) if mx else None,
-                     # a fault that clears: the slowest re-admission (inf: a run never took the sensor back)
+                     # a fault that clears: the slowest re-admission (inf: a run never took the sensor back,
+                     # or took it back before the fault cleared and kept it)
                      "max_readmit_delay_s": (max(math.inf if b is None else b for b in back) if back else None),
                      "max_transitions": max(r["transitions"] for r in cleared) if cleared else None})
     return rows

@@ -56,8 +56,9 @@ class MonitorConfig:
     window: float = 3.0                  # window of the window-sum and GLRT tests [s]
     cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
     ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
-    # whitening (AR(1) coefficient and scale of the normalised innovation), fitted on healthy flights:
-    # benchmarks/monitor.py (survey-20min, moderate turbulence, twin 10-20 % off)
+    # whitening (AR(1) coefficient and scale of the normalised innovation): phi fitted on healthy flights
+    # (benchmarks/monitor.py: survey-20min, moderate turbulence, twin 10-20 % off), the scales wider than
+    # that fit, set on the false-alarm campaign (docs/monitor.md)
     whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
     whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25})
     # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
@@ -178,12 +179,14 @@ class InstantChiSquare(_Test):
 
 
 class WindowSum(_Test):
-    """sum of z^2 over the last n keyframes against chi2(n)."""
+    """sum of z^2 over the last n keyframes against chi2(n); while the window fills after a reset, the sum
+    of the m keyframes it holds against chi2(m), reported on the chi2(n) scale (sum x q_n / q_m)."""
     name = "window"
 
     def __init__(self, p, n):
         super().__init__(p)
         self.n, self.threshold = n, float(stats.chi2.isf(p, n))
+        self._scale = self.threshold / stats.chi2.isf(p, np.arange(1, n + 1))
         self.reset()
 
     def reset(self):
@@ -194,11 +197,12 @@ class WindowSum(_Test):
         self.buf[self.i] = z * z
         self.i = (self.i + 1) % self.n
         self.count = min(self.count + 1, self.n)
-        return self.sum if self.count == self.n else 0.0
+        return self.sum * self._scale[self.count - 1]
 
 
 class Glrt(_Test):
-    """GLRT for a constant bias over the last n keyframes: (sum z)^2 / n against chi2(1)."""
+    """GLRT for a constant bias over the last n keyframes: (sum z)^2 / n against chi2(1) (over the m it
+    holds while it fills after a reset: (sum z)^2 / m, chi2(1) as well)."""
     name = "glrt"
 
     def __init__(self, p, n):
@@ -214,7 +218,7 @@ class Glrt(_Test):
         self.buf[self.i] = z
         self.i = (self.i + 1) % self.n
         self.count = min(self.count + 1, self.n)
-        return self.sum * self.sum / self.n if self.count == self.n else 0.0
+        return self.sum * self.sum / self.count
 
 
 class Cusum(_Test):
@@ -226,15 +230,20 @@ class Cusum(_Test):
         super().__init__(p)
         self.k = shift / 2.0
         arl = 1.0 / p
-        # Siegmund: ARL0 = (exp(2 k (h + 1.166)) - 2 k (h + 1.166) - 1) / (2 k^2); solve for h (two sides: 2 ARL)
+        # Siegmund: ARL0 = (exp(2 k (h + 1.166)) - 2 k (h + 1.166) - 1) / (2 k^2), one side; two sides
+        # halve it, so each side needs 2 / p. Increasing in h: bisection.
         target = 2.0 * arl
-        h = 1.0
+
+        def arl0(h):
+            b = 2.0 * self.k * (h + 1.166)
+            return (math.exp(min(b, 700.0)) - b - 1.0) / (2.0 * self.k ** 2)
+        lo, hi = 0.0, 1.0
+        while arl0(hi) < target:
+            hi *= 2.0
         for _ in range(100):
-            b = h + 1.166
-            val = (math.exp(2 * self.k * b) - 2 * self.k * b - 1) / (2 * self.k ** 2)
-            if val >= target:
-                break
-            h *= 1.1
+            h = 0.5 * (lo + hi)
+            lo, hi = (h, hi) if arl0(h) < target else (lo, h)
+        h = hi
         self.threshold = h
         self.reset()
 
@@ -254,9 +263,11 @@ class Ewma(_Test):
     def __init__(self, p, lam):
         super().__init__(p)
         self.lam = lam
-        # consecutive EWMA values are correlated: the effective number of independent samples per keyframe
-        # is about lambda, so the per-keyframe probability is scaled by it
-        self.threshold = float(stats.norm.isf(p * lam / 2.0)) * math.sqrt(lam / (2.0 - lam))
+        # an alarm is the start of a run of keyframes beyond the threshold; at the monitor's levels (5-6
+        # of the EWMA's sigmas) such a run lasts about one keyframe, so the per-keyframe exceedance
+        # probability is the alarm rate (conservative: at p = 1e-3, where runs are longer, the alarm rate
+        # measures 0.4 p; tests/test_monitor.py)
+        self.threshold = float(stats.norm.isf(p / 2.0)) * math.sqrt(lam / (2.0 - lam))
         self.reset()
 
     def reset(self):

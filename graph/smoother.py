@@ -293,11 +293,23 @@ class Estimator:
             var_pos = float((R @ self._last_cov[3:6, 3:6] @ R.T)[2, 2])
         return nu, self.cfg.baro_sigma ** 2 / max(kf.n_baro, 1) + var_pos + self.monitor.cfg.static_sigma_floor ** 2
 
-    def _monitor_step(self, k, kf, R, v, wind, bias, corr, speed_hint, pd_pred, z_bias):
+    def _static_substitute(self, kf: Keyframe, nav, z: float) -> Keyframe:
+        """A static port that lies: the keyframe with the ISA pressure at the predicted pressure altitude
+        instead (altitude from GPS and IMU, plus the learned barometer bias), or no pressure (counted)."""
+        h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + z
+        try:
+            self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
+            return dataclasses.replace(kf, p=float(self._isa.at(h_p)[1]))
+        except ValueError:  # a predicted altitude outside the ISA table: no pressure, no air-data rows
+            self.counters["keyframes_static_unavailable"] = self.counters.get("keyframes_static_unavailable", 0) + 1
+            return dataclasses.replace(kf, p=None)
+
+    def _monitor_step(self, k, kf, kf_raw, R, v, wind, bias, corr, speed_hint, pd_pred, z_bias):
         """Innovations, tests and decisions for keyframe k, before its rows are built: a sensor the
-        monitor holds out is not fused from this keyframe on."""
+        monitor holds out is not fused from this keyframe on. kf: the keyframe as the graph will use it
+        (the static substitute when the static port is out), kf_raw: as logged (the static port's test)."""
         innov = self._innovations(kf, R, v, wind, bias, corr, speed_hint)
-        st = self._static_innovation(kf, pd_pred, z_bias, R)
+        st = self._static_innovation(kf_raw, pd_pred, z_bias, R)
         if st is not None:
             innov["static"] = st
         # the twin's corrections stop learning while part of its reference is held out: it predicts less well
@@ -624,22 +636,20 @@ class Estimator:
             pim = self._pim(prev.imu_index, kf.imu_index, bias)
             nav = pim.predict(gtsam.NavState(pose, vel), bias)
             graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+            speed = float(np.linalg.norm(nav.velocity() - wind))
+            kf_raw, static_out = kf, kf.p is not None and not self.is_fused("static")
+            if static_out:
+                kf = self._static_substitute(kf_raw, nav, z)
+            if self.monitor is not None:
+                # before this keyframe's factors: what it decides (a sensor held out, the twin's learning
+                # held) applies to this keyframe already; the static port is judged on its own reading,
+                # the other sensors with the pressure the graph uses
+                self._monitor_step(k, kf, kf_raw, nav.pose().rotation().matrix(), nav.velocity(), wind, bias,
+                                   c, speed, float(nav.pose().translation()[2]), z)
+                if (kf_raw.p is not None and not self.is_fused("static")) != static_out:  # decided just now
+                    kf = kf_raw if static_out else self._static_substitute(kf_raw, nav, z)
             self._between_factors(k, kf.t - prev.t, graph, pim)
             n_between = graph.size()
-            speed = float(np.linalg.norm(nav.velocity() - wind))
-            if self.monitor is not None:
-                self._monitor_step(k, kf, nav.pose().rotation().matrix(), nav.velocity(), wind, bias, c, speed,
-                                   float(nav.pose().translation()[2]), z)
-            if kf.p is not None and not self.is_fused("static"):
-                # a static port that lies: the air-data rows take the ISA pressure at the predicted
-                # pressure altitude instead (altitude from GPS and IMU, plus the learned barometer bias)
-                h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + z
-                try:
-                    kf = dataclasses.replace(kf, p=float(self._isa.at(h_p)[1]))
-                    self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
-                except ValueError:  # a predicted altitude outside the ISA table: no pressure, no air-data rows
-                    kf = dataclasses.replace(kf, p=None)
-                    self.counters["keyframes_static_unavailable"] = self.counters.get("keyframes_static_unavailable", 0) + 1
             self._sensor_factors(k, kf, graph, speed, nav.pose().rotation().matrix())
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)

@@ -37,12 +37,35 @@ def test_cusum_average_run_length_matches_its_design():
     assert 0.5 / p < arl < 2.0 / p, arl
 
 
-def test_ewma_false_alarms_stay_below_design():
-    p = 1e-3
-    e = Ewma(p, 0.05)
-    z = np.random.default_rng(3).standard_normal(300_000)
-    s = np.array([e.update(x) for x in z])[200:]
-    assert np.mean(s > e.threshold) < 2 * p
+def test_ewma_alarm_rate_is_near_its_design_on_both_sides():
+    """Alarms (the first keyframe of each run beyond the threshold) on white noise: at most the designed
+    rate, and not orders of magnitude below it (a threshold scaled the wrong way gave p / 50)."""
+    from scipy.signal import lfilter
+
+    p, lam = 1e-3, 0.05
+    e = Ewma(p, lam)
+    m = np.abs(lfilter([lam], [1.0, -(1.0 - lam)], np.random.default_rng(3).standard_normal(2_000_000)))
+    beyond = m > e.threshold
+    rate = np.count_nonzero(beyond[1:] & ~beyond[:-1]) / len(m)
+    assert p / 4 < rate < p, rate
+    z = np.random.default_rng(5).standard_normal(3000)  # and the class computes that same statistic
+    assert np.allclose([e.update(x) for x in z], np.abs(lfilter([lam], [1.0, -(1.0 - lam)], z)))
+
+
+def test_windows_filling_after_a_reset_keep_their_false_alarm_rate():
+    """While a window fills (m < n keyframes), the window and GLRT statistics hold their designed rate
+    at every m: no blind spot after a reset (re-admission judges those keyframes)."""
+    p, n = 0.01, 30
+    rng = np.random.default_rng(6)
+    for make in (lambda: WindowSum(p, n), lambda: Glrt(p, n)):
+        hits = np.zeros(n)
+        trials = 4000
+        for _ in range(trials):
+            t = make()
+            for m, x in enumerate(rng.standard_normal(n)):
+                hits[m] += t.update(x) > t.threshold
+        rates = hits / trials
+        assert np.all(rates < 2.2 * p) and rates.mean() == pytest.approx(p, rel=0.3), rates
 
 
 def test_a_bias_is_found_by_the_cusum_and_glrt_within_the_expected_time():

@@ -79,3 +79,14 @@ def euler_to_dcm_array(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> 
 def wrap_pi(angle: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def triad(b1, b2, r1, r2) -> np.ndarray:
+    """TRIAD: the rotation R (body -> NED) with R b1 = r1 exactly and R b2 as close to r2 as it can
+    (b1, r1: gravity's direction, b2, r2: the magnetic field's, in body and NED)."""
+    def frame(a, c):
+        t1 = a / np.linalg.norm(a)
+        t2 = np.cross(a, c)
+        t2 /= np.linalg.norm(t2)
+        return np.column_stack([t1, t2, np.cross(t1, t2)])
+    return frame(r1, r2) @ frame(b1, b2).T

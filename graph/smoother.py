@@ -36,6 +36,7 @@ from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 from dynamics.aircraft import Aircraft
 from dynamics.atmosphere import R_AIR
 from dynamics.earth import G0
+from dynamics.rotations import triad
 from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, cross,
                               impact_pressure_and_slope, skew)
 from factors.custom import checked_factor
@@ -160,16 +161,6 @@ class Estimate:
     columns: dict[str, np.ndarray]
     info: dict = field(default_factory=dict)
     monitor: Monitor | None = None       # the fault monitor of the run (events, health), if any
-
-
-def _triad(b1, b2, r1, r2) -> np.ndarray:
-    """Rotation R (body -> NED) with R b1 = r1 exactly and R b2 as close to r2 as it can."""
-    def frame(a, c):
-        t1 = a / np.linalg.norm(a)
-        t2 = np.cross(a, c)
-        t2 /= np.linalg.norm(t2)
-        return np.column_stack([t1, t2, np.cross(t1, t2)])
-    return frame(r1, r2) @ frame(b1, b2).T
 
 
 class Estimator:
@@ -536,7 +527,7 @@ class Estimator:
         mag = next((kf.mag for kf in self.kfs if kf.mag is not None), None)
         if mag is None:
             raise FlightLogError(f"{self.log.folder}: no magnetometer stream: heading cannot be initialised")
-        R = _triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
+        R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
         pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
         vel = first_gps.gps["vel"]
         z0 = 0.0

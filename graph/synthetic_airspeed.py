@@ -23,7 +23,7 @@ from dynamics.earth import G0
 from dynamics.trim import TrimCondition, TrimError, trim
 from sensors.flightlog import FlightLog, FlightLogError
 
-SMOOTHING = 2.0                             # [s] time constant of the table inputs' low-pass (as BUSS displays)
+SMOOTHING = 5.0                             # [s] time constant of the table inputs' low-pass (as BUSS displays)
 TAS_GRID = np.arange(32.0, 75.01, 1.0)      # [m/s]
 GAMMA_GRID = np.radians([-4.0, -2.0, 0.0, 2.0, 4.0])  # [rad]
 
@@ -63,8 +63,9 @@ class TrimTables:
         self.level_alpha, self.level_tas = level[ok][order], TAS_GRID[ok][order]
 
     def tas_from_alpha(self, alpha, n, rho):
-        """V_trim(alpha) sqrt(n rho_trim / rho) [m/s]; NaN outside the table."""
-        v = np.interp(alpha, self.level_alpha, self.level_tas, left=np.nan, right=np.nan)
+        """V_trim(alpha) sqrt(n rho_trim / rho) [m/s], alpha clamped to the table (a gauge pinned at its
+        stop, not a gap)."""
+        v = np.interp(alpha, self.level_alpha, self.level_tas)
         return v * np.sqrt(np.maximum(n, 0.1) * self.rho / rho)
 
     def tas_from_throttle(self, throttle, gamma):

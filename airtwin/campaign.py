@@ -12,6 +12,7 @@ A campaign file (TOML):
     sensors = "realistic"
     pitot_count = 3                   # optional: redundant Pitots
     twin_error = true                 # the twin is the aircraft 10-20 % off (seeded), as in the estimator issue
+    baselines = false                 # also run the paper's EKF and the PX4- and ArduPilot-style checks
     [[faults]]
     spec = "pitot:bias@120:magnitude={m}"   # sensors.faults syntax, {m} replaced by each magnitude
     magnitudes = [1.0, 3.0, 10.0]
@@ -27,6 +28,10 @@ false alarms per monitored flight hour (after each run's settle time; a failure 
 more than FAULT_CLEAR_GRACE after its fault cleared counts as a false alarm, not a detection), and for a
 fault that ends, the slowest re-admission after it cleared with the most isolations + re-admissions of
 one sensor.
+With baselines = true, each run also runs the paper's navigation EKF (graph.ekf) and, on its
+navigation solution, the PX4-style and ArduPilot-style airspeed checks (graph.autopilot_checks) on every
+Pitot, scored the same way (px4_*, ardupilot_* columns; they do not check vanes or the static port), and
+both navigation solutions against truth (airtwin_* and ekf_*).
 """
 from __future__ import annotations
 
@@ -47,16 +52,22 @@ from dynamics.config import ConfigError, build, load_toml
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 
+NAV_METRICS = ("vel_rmse", "att_rmse_deg", "alt_rmse")  # |v| error [m/s], roll/pitch/yaw [deg], altitude [m]
+BASELINES = ("px4", "ardupilot")
 RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kind", "magnitude", "t_fault",
                   "flight_s", "monitored_s", "error",
                   "detected", "delay_s", "named", "isolation_correct", "false_alarms", "pitot_error_at_detection",
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
-                  "readmit_delay_s", "transitions", "events")
+                  "readmit_delay_s", "transitions", "events") + tuple(
+    f"{b}_{c}" for b in ("px4", "ardupilot") for c in ("detected", "delay_s", "false_alarms")) + tuple(
+    f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS)
 # (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
 SUMMARY_COLUMNS = ("case", "kind", "magnitude", "runs", "errors", "monitored_hours", "detected", "median_delay_s",
                    "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
                    "median_pitot_error_at_detection", "tas_rmse_before", "tas_rmse_after_detection",
-                   "tas_max_error_after", "max_readmit_delay_s", "max_transitions")
+                   "tas_max_error_after", "max_readmit_delay_s", "max_transitions") + tuple(
+    f"{b}_{c}" for b in BASELINES for c in ("detected", "median_delay_s", "false_alarms", "false_alarms_per_hour")
+) + tuple(f"{e}_{m}" for e in ("airtwin", "ekf") for m in NAV_METRICS)
 
 
 @dataclass(frozen=True)
@@ -76,6 +87,7 @@ class Campaign:
     sensors: str = "realistic"
     pitot_count: int | None = None
     twin_error: bool = True
+    baselines: bool = False                    # also the paper's EKF and the autopilots' airspeed checks
     monitor: dict = field(default_factory=dict)   # graph.monitor.MonitorConfig fields
 
     def runs(self) -> list[dict]:
@@ -89,7 +101,7 @@ class Campaign:
                 out.append({"case": case, "scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
                             "magnitude": m, "duration": self.duration, "sensors": self.sensors,
                             "pitot_count": self.pitot_count, "twin_error": self.twin_error,
-                            "monitor": dict(self.monitor)})
+                            "baselines": self.baselines, "monitor": dict(self.monitor)})
         for i, r in enumerate(out):
             r["run"] = f"{i:04d}"
         return out
@@ -241,9 +253,46 @@ def run_one(spec: dict) -> dict:
     res["tas_rmse_after_detection"] = float(np.sqrt(np.mean(err[after_det] ** 2))) if after_det.any() else None
     after = settle & (c["t"] >= t_fault) if fault else np.zeros_like(settle)
     res["tas_max_error_after"] = float(np.max(np.abs(err[after]))) if after.any() else None
+    if spec.get("baselines"):
+        res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time))
     res["wall_s"] = time.perf_counter() - t_wall
     res["event_list"] = [(e.t, e.sensor, e.event, e.test) for e in mon.events]
     return res
+
+
+def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
+    from airtwin.metrics import estimate_errors
+
+    err = estimate_errors(est, truth)
+    sel = est["t"] >= t_from
+    rms = lambda x: float(np.sqrt(np.mean(x[sel] ** 2)))  # noqa: E731
+    return {"vel_rmse": rms(np.sqrt(err["vn"] ** 2 + err["ve"] ** 2 + err["vd"] ** 2)),
+            "att_rmse_deg": float(np.degrees(rms(np.sqrt(err["roll"] ** 2 + err["pitch"] ** 2 + err["yaw"] ** 2)))),
+            "alt_rmse": rms(err["alt"])}
+
+
+def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, settle) -> dict:
+    """The paper's EKF and, on its navigation, the PX4- and ArduPilot-style checks on every Pitot, scored
+    as the monitor is; both navigation solutions against truth from the settle time on."""
+    from graph.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
+    from graph.ekf import NavEkf
+
+    nav = NavEkf(log).run().columns
+    t0 = float(nav["t"][0]) + settle
+    inp = airspeed_inputs(log, nav)
+    out = {}
+    for name, check in (("px4", px4_validator), ("ardupilot", ardupilot_check)):
+        failed = sorted((e for p in pitots for e in check(inp, p, t_start=t0)[0] if e.event == "failed"),
+                        key=lambda e: e.t)
+        det = next((e for e in failed if e.sensor in affected and e.t >= t_fault - 1e-9), None)
+        out[f"{name}_detected"] = det is not None
+        out[f"{name}_delay_s"] = (det.t - t_fault) if det else None
+        out[f"{name}_false_alarms"] = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9
+                                          or e.t > t_clear)
+    for label, est in (("airtwin", airtwin_est), ("ekf", nav)):
+        for k, v in _nav_metrics(est, truth, t0).items():
+            out[f"{label}_{k}"] = v
+    return out
 
 
 # ------------------------------------------------------------------ running and summarising
@@ -346,7 +395,28 @@ def summarise(results: list[dict]) -> list[dict]:
                      # or took it back before the fault cleared and kept it)
                      "max_readmit_delay_s": (max(math.inf if b is None else b for b in back) if back else None),
                      "max_transitions": max(r["transitions"] for r in cleared) if cleared else None})
+        if any("px4_detected" in r for r in rs):
+            rows[-1].update(_baseline_summary(kind, rs, hours))
     return rows
+
+
+def _baseline_summary(kind: str, rs: list[dict], hours: float) -> dict:
+    """Per baseline: detection rate, median delay, false alarms per monitored hour (None where the
+    autopilots do not check that sensor: vanes); both navigation solutions' median errors."""
+    out = {}
+    checked = not kind.startswith(("alpha_vane", "beta_vane"))
+    for b in BASELINES:
+        det = [r for r in rs if r.get(f"{b}_detected")]
+        out[f"{b}_detected"] = (len(det) / len(rs) if kind != "none" else None) if checked else None
+        out[f"{b}_median_delay_s"] = float(np.median([r[f"{b}_delay_s"] for r in det])) if det else None
+        fa = sum(r.get(f"{b}_false_alarms") or 0 for r in rs)
+        out[f"{b}_false_alarms"] = fa
+        out[f"{b}_false_alarms_per_hour"] = fa / hours if hours else None
+    for e in ("airtwin", "ekf"):
+        for m in NAV_METRICS:
+            v = [r[f"{e}_{m}"] for r in rs if r.get(f"{e}_{m}") is not None]
+            out[f"{e}_{m}"] = float(np.median(v)) if v else None
+    return out
 
 
 def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> str:
@@ -381,6 +451,29 @@ def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> s
                      f"{f(r['tas_max_error_after'])} | "
                      + (f"{f(r['max_readmit_delay_s'], '{:.1f}')} ({r['max_transitions']}) |"
                         if r["max_transitions"] is not None else "- |"))
+    if any("px4_detected" in r for r in rows):
+        lines += ["", "Beside the autopilots' airspeed checks on the same runs (PX4-style, ArduPilot-style: "
+                  "graph/autopilot_checks.py; they check the Pitots only):", "",
+                  "| fault | magnitude | airtwin detected | airtwin median delay [s] | PX4 detected | PX4 median "
+                  "delay [s] | ArduPilot detected | ArduPilot median delay [s] | false alarms / h airtwin, PX4, "
+                  "ArduPilot |", "|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            if "px4_detected" not in r:
+                continue
+            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | {f(r['detected'], pct=True)} | "
+                         f"{f(r['median_delay_s'])} | {f(r['px4_detected'], pct=True)} | "
+                         f"{f(r['px4_median_delay_s'])} | {f(r['ardupilot_detected'], pct=True)} | "
+                         f"{f(r['ardupilot_median_delay_s'])} | {f(r['false_alarms_per_hour'])}, "
+                         f"{f(r['px4_false_alarms_per_hour'])}, {f(r['ardupilot_false_alarms_per_hour'])} |")
+        lines += ["", "Navigation against truth, median over the runs (airtwin smoother; the paper's EKF, "
+                  "graph/ekf.py):", "", "| fault | magnitude | velocity [m/s] airtwin, EKF | attitude [deg] "
+                  "airtwin, EKF | altitude [m] airtwin, EKF |", "|---|---|---|---|---|"]
+        for r in rows:
+            if "px4_detected" not in r:
+                continue
+            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | "
+                         + " | ".join(f"{f(r[f'airtwin_{m}'], '{:.3f}')}, {f(r[f'ekf_{m}'], '{:.3f}')}"
+                                      for m in NAV_METRICS) + " |")
     for r in errors:
         lines.append(f"\nrun {r['run']} ({r['fault']}, seed {r['seed']}) failed: {r['error']}")
     return "\n".join(lines) + "\n"

@@ -79,3 +79,23 @@ def test_a_bad_campaign_file_names_the_field(tmp_path, capsys):
     f.write_text('name = "x"\nscenarios = ["paper-200s"]\nseeds = [1]\n')
     with pytest.raises(ConfigError, match="faults"):
         load_campaign(f)
+
+
+def test_campaign_with_baselines_scores_the_autopilots_checks_and_the_ekf(tmp_path, campaign_file):
+    """baselines = true: the same run also through the paper's EKF and the PX4- and ArduPilot-style checks;
+    a 10 m/s bias is caught by airtwin first (PX4: about 3 s, ArduPilot: about 4.4 s, peers.md)."""
+    text = campaign_file.read_text().replace('seeds = [1, 2]', 'seeds = [1]\nbaselines = true')
+    f = tmp_path / "bl.toml"
+    f.write_text(text)
+    res = run_campaign(load_campaign(f), tmp_path / "out", jobs=1, progress=False)
+    biased = res[0]
+    assert biased["detected"] and biased["px4_detected"] and biased["ardupilot_detected"], biased
+    assert biased["delay_s"] < biased["px4_delay_s"] < biased["ardupilot_delay_s"], biased
+    assert 2.5 < biased["px4_delay_s"] < 4.0 and 3.5 < biased["ardupilot_delay_s"] < 5.5, biased
+    assert res[1]["px4_false_alarms"] == 0 and res[1]["ardupilot_false_alarms"] == 0
+    for r in res:  # both navigation solutions scored, the smoother at least as good as the EKF here
+        assert 0 < r["airtwin_vel_rmse"] <= r["ekf_vel_rmse"] and 0 < r["airtwin_att_rmse_deg"] <= r["ekf_att_rmse_deg"]
+    md = (tmp_path / "out" / "summary.md").read_text()
+    assert "PX4 detected" in md and "Navigation against truth" in md
+    header = _rows(tmp_path / "out" / "summary.csv")[0]
+    assert "px4_median_delay_s" in header and "ekf_vel_rmse" in header

@@ -354,6 +354,14 @@ def cmd_campaign(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from airtwin.report import write_report
+
+    path = write_report(args.folder, args.output)
+    print(f"wrote {path} and {path.with_suffix('.html')} (plots beside them)")
+    return 0
+
+
 def cmd_trim(args) -> int:
     from dynamics.aircraft import load_aircraft
     from dynamics.atmosphere import Atmosphere
@@ -470,6 +478,11 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--limit", type=int, help="only the first N runs (a quick look)")
     cp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     cp.set_defaults(func=cmd_campaign)
+
+    rp = sub.add_parser("report", help="turn a campaign or estimate folder into report.md and report.html")
+    rp.add_argument("folder", help="an `airtwin campaign` or `airtwin estimate` output folder")
+    rp.add_argument("-o", "--output", help="where to write the report (default: the folder itself)")
+    rp.set_defaults(func=cmd_report)
 
     ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")
     ls.set_defaults(func=cmd_list)

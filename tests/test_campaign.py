@@ -99,3 +99,18 @@ def test_campaign_with_baselines_scores_the_autopilots_checks_and_the_ekf(tmp_pa
     assert "PX4 detected" in md and "Navigation against truth" in md
     header = _rows(tmp_path / "out" / "summary.csv")[0]
     assert "px4_median_delay_s" in header and "ekf_vel_rmse" in header
+    # issue 6: one command turns the folder into the report, Markdown and one static HTML page
+    assert main(["report", str(tmp_path / "out"), "-o", str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "PX4 detected" in md and "![detection timelines](timelines.png)" in md
+    for png in ("timelines.png", "accuracy.png", "false_alarms.png"):
+        assert (tmp_path / "rep" / png).stat().st_size > 10000
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 3 and "<table>" in page
+
+
+def test_report_of_a_folder_that_is_neither_is_a_clear_error(tmp_path, capsys):
+    (tmp_path / "x").mkdir()
+    assert main(["report", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "neither a campaign folder" in err and "Traceback" not in err

@@ -284,7 +284,7 @@ def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, sett
     for name, check in (("px4", px4_validator), ("ardupilot", ardupilot_check)):
         failed = sorted((e for p in pitots for e in check(inp, p, t_start=t0)[0] if e.event == "failed"),
                         key=lambda e: e.t)
-        det = next((e for e in failed if e.sensor in affected and e.t >= t_fault - 1e-9), None)
+        det = next((e for e in failed if e.sensor in affected and t_fault - 1e-9 <= e.t <= t_clear), None)
         out[f"{name}_detected"] = det is not None
         out[f"{name}_delay_s"] = (det.t - t_fault) if det else None
         out[f"{name}_false_alarms"] = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9

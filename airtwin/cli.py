@@ -307,7 +307,12 @@ def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bo
                   f"beta {m['beta_inside_2sigma'] * 100:.0f} %")
     if est.monitor is not None:
         ev = est.monitor.events
-        print(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else " (every air-data sensor healthy throughout)"))
+        untested = est.info.get("monitor_untested_keyframes", 0)
+        quiet = " (every air-data sensor healthy throughout)" if not untested else ""
+        print(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else quiet))
+        if untested:  # "no event" must not read as "healthy" where nothing was tested
+            why = ", ".join(f"{n} {r}" for r, n in est.info.get("monitor_untested_reasons", {}).items())
+            print(f"  fault monitor: {untested} keyframe(s) with air data could not be tested ({why})")
         for e in ev[:12]:
             print(f"    {e.t:8.2f} s  {e.sensor:11s} {e.event:10s} {e.test}")
         if len(ev) > 12:

@@ -242,10 +242,18 @@ class Estimator:
         """Each air-data sensor's innovation {sensor: (nu, S)} at this keyframe against the twin's air
         velocity from the predicted navigation state and the keyframe's IMU (graph.monitor)."""
         cfg, out = self.cfg, {}
-        if not speed_hint >= cfg.min_airspeed or kf.controls is None or kf.p is None:
-            return out
-        T = self._static_temperature(kf, speed_hint, count=False)
-        if T is None:
+        has_air = bool(kf.pitot) or kf.alpha is not None
+        why = ("below min_airspeed" if not speed_hint >= cfg.min_airspeed else "no controls" if kf.controls is None
+               else "no static pressure" if kf.p is None else None)
+        T = self._static_temperature(kf, speed_hint, count=False) if why is None else None
+        if why is None and T is None:
+            why = "no temperature"
+        if why is not None:
+            if has_air:  # air data the monitor could not judge at this keyframe: counted, by reason
+                key = "monitor_untested_keyframes"
+                self.counters[key] = self.counters.get(key, 0) + 1
+                self.counters.setdefault("monitor_untested_reasons", {})
+                self.counters["monitor_untested_reasons"][why] = self.counters["monitor_untested_reasons"].get(why, 0) + 1
             return out
         omega = np.asarray(kf.omega)
         s = ImuSample(tuple(kf.f_imu - bias.accelerometer()), tuple(omega), tuple(kf.omega_dot), kf.controls,

@@ -210,3 +210,22 @@ def test_the_estimator_isolates_a_biased_pitot_and_a_second_run_repeats_the_firs
     second = est.run()
     assert [(e.t, e.sensor, e.event) for e in mon.events] == events
     assert np.array_equal(second.columns["tas"], c["tas"])
+
+
+def test_keyframes_the_monitor_cannot_judge_are_counted(windy_flight, tmp_path):
+    """Without the control transducers the twin cannot predict the air data: every keyframe with air data
+    is counted as untested, by reason, and nothing is declared (no event is not "healthy")."""
+    import dataclasses as dc
+
+    from graph.smoother import Estimator, EstimatorConfig
+    from sensors.flightlog import read_log, write_flight
+    from sensors.suite import load_suite, measure_flight
+
+    data = measure_flight(windy_flight, load_suite("realistic"), [], seed=3)
+    log = read_log(write_flight(tmp_path / "log", windy_flight, data))
+    log = dc.replace(log, streams={k: v for k, v in log.streams.items() if k != "controls"})
+    mon = Monitor(MonitorConfig(settle_time=5.0), 10.0)
+    est = Estimator(log, windy_flight.aircraft, EstimatorConfig(), monitor=mon).run()
+    n = est.info["monitor_untested_keyframes"]
+    assert n >= len(est.columns["t"]) - 2 and est.info["monitor_untested_reasons"] == {"no controls": n}
+    assert mon.events == [] and set(mon.sensors) == {"static"}  # the static port needs no twin

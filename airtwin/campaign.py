@@ -254,7 +254,11 @@ def run_one(spec: dict) -> dict:
     after = settle & (c["t"] >= t_fault) if fault else np.zeros_like(settle)
     res["tas_max_error_after"] = float(np.max(np.abs(err[after]))) if after.any() else None
     if spec.get("baselines"):
-        res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time))
+        try:  # a baseline that fails must not cost airtwin's result for the run
+            res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time))
+            res["baseline_error"] = None
+        except Exception as exc:  # noqa: BLE001
+            res["baseline_error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     res["wall_s"] = time.perf_counter() - t_wall
     res["event_list"] = [(e.t, e.sensor, e.event, e.test) for e in mon.events]
     return res
@@ -281,9 +285,10 @@ def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, sett
     t0 = float(nav["t"][0]) + settle
     inp = airspeed_inputs(log, nav)
     out = {}
-    for name, check in (("px4", px4_validator), ("ardupilot", ardupilot_check)):
-        failed = sorted((e for p in pitots for e in check(inp, p, t_start=t0)[0] if e.event == "failed"),
-                        key=lambda e: e.t)
+    runs = {"px4": [e for p in pitots for e in px4_validator(inp, p, t_start=t0)[0]],
+            "ardupilot": ardupilot_check(inp, pitots, t_start=t0)[0]}
+    for name in BASELINES:
+        failed = sorted((e for e in runs[name] if e.event == "failed"), key=lambda e: e.t)
         det = next((e for e in failed if e.sensor in affected and t_fault - 1e-9 <= e.t <= t_clear), None)
         out[f"{name}_detected"] = det is not None
         out[f"{name}_delay_s"] = (det.t - t_fault) if det else None
@@ -400,18 +405,26 @@ def summarise(results: list[dict]) -> list[dict]:
     return rows
 
 
-def _baseline_summary(kind: str, rs: list[dict], hours: float) -> dict:
+def autopilots_check(kind: str) -> bool:
+    """Do the autopilots' airspeed checks judge this fault kind at all? (Pitot and static faults: yes;
+    vanes, GPS, magnetometer: no, so their misses there are not misses.)"""
+    return kind == "none" or kind.startswith(("pitot", "static"))
+
+
+def _baseline_summary(kind: str, rs: list[dict], hours: float) -> dict:  # noqa: ARG001
     """Per baseline: detection rate, median delay, false alarms per monitored hour (None where the
     autopilots do not check that sensor: vanes); both navigation solutions' median errors."""
     out = {}
-    checked = not kind.startswith(("alpha_vane", "beta_vane"))
+    checked = autopilots_check(kind)
+    rs = [r for r in rs if not r.get("baseline_error")]
     for b in BASELINES:
         det = [r for r in rs if r.get(f"{b}_detected")]
         out[f"{b}_detected"] = (len(det) / len(rs) if kind != "none" else None) if checked else None
         out[f"{b}_median_delay_s"] = float(np.median([r[f"{b}_delay_s"] for r in det])) if det else None
         fa = sum(r.get(f"{b}_false_alarms") or 0 for r in rs)
         out[f"{b}_false_alarms"] = fa
-        out[f"{b}_false_alarms_per_hour"] = fa / hours if hours else None
+        h = sum(r["monitored_s"] for r in rs) / 3600.0
+        out[f"{b}_false_alarms_per_hour"] = fa / h if h else None
     for e in ("airtwin", "ekf"):
         for m in NAV_METRICS:
             v = [r[f"{e}_{m}"] for r in rs if r.get(f"{e}_{m}") is not None]

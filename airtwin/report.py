@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from airtwin.campaign import autopilots_check  # noqa: E402
 from dynamics.config import ConfigError  # noqa: E402
 
 CHECKERS = (("airtwin", "delay_s", "detected", "tab:blue"), ("PX4-style", "px4_delay_s", "px4_detected", "tab:orange"),
@@ -78,8 +79,8 @@ def plot_timelines(runs: list[dict], path: Path) -> Path:
     labels, prev = [], None
     for y, r in enumerate(faulty):
         for j, (name, dk, detk, colour) in enumerate(checkers):
-            if name != "airtwin" and r["kind"].startswith(("alpha_vane", "beta_vane")):
-                continue  # the autopilots do not check vanes
+            if name != "airtwin" and not autopilots_check(r["kind"]):
+                continue  # the autopilots do not check vanes, GPS or magnetometer
             yy = y + (j - (len(checkers) - 1) / 2) * 0.22
             if r.get(detk):
                 ax.plot([0, r[dk]], [yy, yy], color=colour, lw=1.2)
@@ -175,8 +176,8 @@ def _campaign_report(folder: Path, out: Path) -> str:
     missed = {}
     for r in runs:
         for name, dk, detk, _ in CHECKERS:
-            if r.get("t_fault") is not None and detk in r and not r[detk] and not (
-                    name != "airtwin" and r["kind"].startswith(("alpha_vane", "beta_vane"))):
+            if r.get("t_fault") is not None and detk in r and not r[detk] and (
+                    name == "airtwin" or autopilots_check(r["kind"])):
                 missed.setdefault(name, []).append(_case_label(r) + f" (seed {r['seed']}, {r.get('turbulence') or '-'})")
     if missed:
         lines += ["## Missed detections", ""]

@@ -10,9 +10,13 @@ filter fed by that same Pitot (so a slow fault drags the wind with it, the weakn
                 sideslip pseudo-measurement (noise 0.3 rad, gate 1 sigma), re-initialised after 5 s of
                 rejection; innovation check: integral of max(0, |TAS - |v - w|| - FS_INNOV) dt > FS_INTEG
                 for FS_T_STOP s -> invalid; stuck data (raw value unchanged for 2 s) or missing data
-                (no sample for 1 s) -> invalid at once; no re-validation (FS_T_START = -1).
+                (no sample for 1 s) -> invalid (stuck at once, missing after FS_T_STOP); no re-validation
+                (FS_T_START = -1). After the 5 s re-initialisation the wind absorbs a constant error, so the
+                integral stops: constant errors below about 7.5 m/s are not caught (peers.md's "7 m/s in
+                about 5 s" is the integral rule alone).
     ArduPilot-style   the EKF3 wind (n, e) fusing TAS (noise 1.4 m/s, gate 4 sigma) and a zero-sideslip
-                pseudo-measurement (variance 0.03 rad^2 above 5 m/s); every 0.2 s the test ratio
+                pseudo-measurement (variance 0.03 rad^2 above 5 m/s), one wind fed by the primary sensor (the first
+                enabled); every 0.2 s each sensor's test ratio
                 |innovation| / sqrt(variance) against WIND_GATE (x 0.7 while disabled): health p <- 0.9 p
                 on a bad sample, 0.98 p + 0.02 on a good one; disabled below 0.1, re-enabled above 0.95.
 
@@ -185,22 +189,22 @@ def px4_validator(inp: AirspeedInputs, sensor: str, prm: Px4Params = Px4Params()
         if not ok or t[i] < t_start:
             valid[i] = ok
             continue
-        # innovation check: e against the wind before this sample's own update would hide it
+        # innovation check against the wind after this sample's update (as PX4's)
         e = abs(tas[i] - math.sqrt((vg[i, 0] - wind[i, 0]) ** 2 + (vg[i, 1] - wind[i, 1]) ** 2 + vg[i, 2] ** 2))
         integ = integ + max(0.0, e - prm.fs_innov) * dt if e > prm.fs_innov else 0.0
         if inp.since_change[sensor][i] > prm.stuck_time:
             ok = False
             events.append(Event(float(t[i]), sensor, "failed", "px4_stuck"))
-        elif inp.since_sample[sensor][i] > prm.missing_time:
-            ok = False
-            events.append(Event(float(t[i]), sensor, "failed", "px4_missing"))
-        elif integ > prm.fs_integ:
-            failing_since = t[i] if failing_since is None else failing_since
-            if t[i] - failing_since >= prm.fs_t_stop - 1e-9:
-                ok = False
-                events.append(Event(float(t[i]), sensor, "failed", "px4_innovation"))
         else:
-            failing_since = None
+            # missing data and the innovation check invalidate after FS_T_STOP (only stuck data at once)
+            missing = np.isfinite(inp.since_sample[sensor][i]) and inp.since_sample[sensor][i] > prm.missing_time
+            if missing or integ > prm.fs_integ:
+                failing_since = t[i] if failing_since is None else failing_since
+                if t[i] - failing_since >= prm.fs_t_stop - 1e-9:
+                    ok = False
+                    events.append(Event(float(t[i]), sensor, "failed", "px4_missing" if missing else "px4_innovation"))
+            else:
+                failing_since = None
         valid[i] = ok
     return events, valid, wind
 
@@ -220,23 +224,33 @@ class ArduPilotParams:
     tas_noise: float = 1.4       # EKF3 airspeed noise [m/s]
     tas_gate: float = 4.0        # EK3_EAS_I_GATE = 400 [sigma]
     beta_var: float = 0.03       # zero-sideslip pseudo-measurement variance [rad^2]
-    wind_q: float = 0.2          # EKF3 wind process noise [m/s / sqrt(s)] (our figure, EK3_WIND_P_NSE-like)
+    # EKF3's wind process noise: sigma dt EK3_WIND_P_NSE per prediction step (0.2 m/s^2 at 100 Hz), i.e.
+    # 0.2 sqrt(0.01) m/s/sqrt(s) in level flight (EKF3 raises it with the height rate; not modelled)
+    wind_q: float = 0.02         # [m/s / sqrt(s)]
 
 
-def ardupilot_check(inp: AirspeedInputs, sensor: str, prm: ArduPilotParams = ArduPilotParams(),
-                    t_start: float = 0.0):
-    """Run the ArduPilot-style health check on one Pitot; returns (events, healthy (n,) bool, wind)."""
+def ardupilot_check(inp: AirspeedInputs, sensors, prm: ArduPilotParams = ArduPilotParams(), t_start: float = 0.0):
+    """Run the ArduPilot-style health check on the Pitots `sensors` (a name or a list, the primary first):
+    one EKF3-style wind, fed by the primary (the first enabled) sensor, every sensor's test ratio against
+    it. Returns (events, healthy {sensor: (n,) bool}, wind (n, 2))."""
+    sensors = [sensors] if isinstance(sensors, str) else list(sensors)
     wf = WindFilter(False, prm.wind_q)
-    t, tas, vg, R = inp.t, inp.tas[sensor], inp.v_ground, inp.R
-    healthy = np.ones(len(t), dtype=bool)
+    t, vg, R = inp.t, inp.v_ground, inp.R
+    healthy = {s: np.ones(len(t), dtype=bool) for s in sensors}
     wind = np.zeros((len(t), 2))
-    events, prob, enabled, next_check = [], 1.0, True, t[0]
+    prob = {s: 1.0 for s in sensors}
+    enabled = {s: True for s in sensors}
+    events, next_check = [], t[0]
     for i in range(len(t)):
         dt = float(t[i] - t[i - 1]) if i else 0.1
         wf.predict(dt)
-        nu, var, H = wf.tas_innovation(tas[i], vg[i])
-        ratio = abs(nu) / math.sqrt(var + prm.tas_noise ** 2)
-        if enabled:  # EKF3 fuses the sensor only while it is enabled
+        ratios = {}
+        for s in sensors:
+            nu, var, H = wf.tas_innovation(inp.tas[s][i], vg[i])
+            ratios[s] = abs(nu) / math.sqrt(var + prm.tas_noise ** 2)
+        primary = next((s for s in sensors if enabled[s]), None)
+        if primary is not None:  # EKF3 fuses the primary sensor only, and only while it is enabled
+            nu, _, H = wf.tas_innovation(inp.tas[primary][i], vg[i])
             wf.fuse(nu, H, prm.tas_noise ** 2, prm.tas_gate)
         b, Hb = wf.beta_innovation(vg[i], R[i])
         if b is not None:
@@ -244,14 +258,18 @@ def ardupilot_check(inp: AirspeedInputs, sensor: str, prm: ArduPilotParams = Ard
         wind[i] = wf.x
         if t[i] >= next_check and t[i] >= t_start:
             next_check = t[i] + prm.period - 1e-9
-            gate = prm.wind_gate * (1.0 if enabled else prm.disabled_gate_scale)
-            bad = ratio > gate or (prm.wind_max > 0 and abs(tas[i] - np.linalg.norm(vg[i])) > prm.wind_max)
-            prob = 0.9 * prob if bad else 0.98 * prob + 0.02
-            if enabled and prob < prm.p_disable:
-                enabled = False
-                events.append(Event(float(t[i]), sensor, "failed", "ardupilot_health"))
-            elif not enabled and prm.allow_reenable and prob > prm.p_enable:
-                enabled = True
-                events.append(Event(float(t[i]), sensor, "readmitted", "ardupilot_health"))
-        healthy[i] = enabled
+            for s in sensors:
+                gate = prm.wind_gate * (1.0 if enabled[s] else prm.disabled_gate_scale)
+                # WIND_MAX compares with the horizontal GPS ground speed
+                bad = ratios[s] > gate or (prm.wind_max > 0 and abs(inp.tas[s][i] - np.hypot(vg[i, 0], vg[i, 1]))
+                                           > prm.wind_max)
+                prob[s] = 0.9 * prob[s] if bad else 0.98 * prob[s] + 0.02
+                if enabled[s] and prob[s] < prm.p_disable:
+                    enabled[s] = False
+                    events.append(Event(float(t[i]), s, "failed", "ardupilot_health"))
+                elif not enabled[s] and prm.allow_reenable and prob[s] > prm.p_enable:
+                    enabled[s] = True
+                    events.append(Event(float(t[i]), s, "readmitted", "ardupilot_health"))
+        for s in sensors:
+            healthy[s][i] = enabled[s]
     return events, healthy, wind

@@ -15,6 +15,9 @@ the next row's residual), at the keyframes of graph.keyframes (the same 10 Hz wi
     GPS position   p + R r_gps                                   [m]     sigma gps_pos_sigma
     GPS velocity   v + R (w x r_gps)                             [m/s]   sigma gps_vel_sigma
     magnetometer   m_b / |m_b| = R^T m_n / |m_n| (WMM)           [-]     sigma sqrt(mag_sigma^2 / n + hard_iron^2) / |m|
+Every row passes a gate (5 sigma, the rejected counted): a blocked static port does not drag the height.
+The hard-iron and barometer floors enter as white noise at each epoch, so the filter averages them down
+and is overconfident about them (they are biases); the paper's filter has no state for them either.
     barometer      h_p = alt0 - p_d + z0                          [m]     sigma sqrt(baro_sigma^2 / n + floor^2)
                    (z0: the mean offset to the filter's GPS-aided height over the first baro_zero_time)
 The paper's filter has no hard-iron or barometer-bias state: their errors enter as noise (documented
@@ -55,8 +58,11 @@ class EkfConfig:
     baro_floor: float = 1.0                                         # [m] barometer bias drift, as noise
     baro_zero_time: float = 10.0                                    # [s] the barometer's offset to the
                                                                     # GPS height: its mean over this first span
+    gate: float = 5.0                                               # [sigma] a row beyond this is rejected (counted)
     # initial 1-sigma: position [m], velocity [m/s], roll/pitch, yaw [rad], biases
     p0: tuple[float, ...] = (3.0, 0.5, 0.05, 0.1, 0.1, 0.005)
+    start_window: float = 1.0                                       # [s] the start's gravity direction:
+                                                                    # the mean specific force over this
 
 
 def _skew(a):
@@ -136,8 +142,12 @@ class NavEkf:
         for r, H, s in rows:
             PH = P @ H
             S = float(H @ PH) + s * s
+            nu = r - float(H @ dx)
+            if nu * nu > self.cfg.gate ** 2 * S:  # a measurement the filter cannot believe (a blocked port)
+                self.counters["rejected_rows"] = self.counters.get("rejected_rows", 0) + 1
+                continue
             K = PH / S
-            dx = dx + K * (r - float(H @ dx))
+            dx = dx + K * nu
             P = P - np.outer(K, PH)
         self.P = 0.5 * (P + P.T)
         self.p = self.p + dx[0:3]
@@ -198,7 +208,15 @@ class NavEkf:
         mag = next((kf.mag for kf in self.kfs if kf.mag is not None), None)
         if mag is None:
             raise FlightLogError(f"{self.log.folder}: no magnetometer stream: heading cannot be initialised")
-        self.R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
+        # gravity's direction from the mean specific force over the first second, less the acceleration the
+        # GPS velocity shows (one sample in turbulence can tilt it by 10 deg)
+        i1 = int(np.searchsorted(self.imu_t, self.imu_t[kf0.imu_index] + self.cfg.start_window))
+        f_mean = self.imu_f[kf0.imu_index:max(i1, kf0.imu_index + 1)].mean(axis=0)
+        fixes = [kf for kf in self.kfs if kf.gps is not None and kf.t <= kf0.t + self.cfg.start_window + 0.5]
+        a_ned = ((fixes[-1].gps["vel"] - fixes[0].gps["vel"]) / (fixes[-1].t - fixes[0].t)
+                 if len(fixes) > 1 and fixes[-1].t > fixes[0].t else np.zeros(3))
+        # f = R^T (a - g): body "up" is -f; in NED the same vector is g - a
+        self.R = triad(-f_mean, mag, (np.array([0.0, 0.0, G0]) - a_ned) / G0, self.mag_dir)
         self.p = first.gps["ned"] - first.gps["vel"] * (first.t - kf0.t)
         self.v = np.asarray(first.gps["vel"], dtype=float).copy()
         self.ba, self.bg = np.zeros(3), np.zeros(3)

@@ -69,7 +69,8 @@ class TrimTables:
         return v * np.sqrt(np.maximum(n, 0.1) * self.rho / rho)
 
     def tas_from_throttle(self, throttle, gamma):
-        """The front-side TAS whose trim throttle at gamma (nearest row) is the measured one [m/s]."""
+        """The front-side TAS whose trim throttle at gamma (the nearest 2 deg row, gamma clipped to the
+        grid's +-4 deg) is the measured one [m/s]; the front side must rise with speed (checked)."""
         out = np.full(len(throttle), np.nan)
         rows = np.clip(np.rint((np.asarray(gamma) - GAMMA_GRID[0]) / (GAMMA_GRID[1] - GAMMA_GRID[0])), 0,
                        len(GAMMA_GRID) - 1).astype(int)
@@ -81,6 +82,9 @@ class TrimTables:
             v, th = TAS_GRID[ok], thr[ok]
             front = np.arange(len(th)) >= int(np.argmin(th))  # above the minimum-power speed
             v, th = v[front], th[front]
+            if np.any(np.diff(th) <= 0):
+                raise ValueError(f"the trim table's throttle does not rise with speed at gamma "
+                                 f"{np.degrees(GAMMA_GRID[r]):.0f} deg: no thrust airspeed")
             sel = rows == r
             out[sel] = np.interp(np.asarray(throttle)[sel], th, v, left=v[0], right=np.nan)
         return out
@@ -118,6 +122,7 @@ def table_airspeeds(log: FlightLog, nav: dict, aircraft: Aircraft) -> dict[str, 
     rho = Atmosphere().arrays(hp).rho
     tables = TrimTables(aircraft, float(np.median(hp)))
     c = log.streams["controls"]
-    throttle = np.interp(t, c["t"], c["throttle"])
+    throttle = _lowpass(t, np.interp(t, c["t"], c["throttle"]), SMOOTHING)
+    gamma = _lowpass(t, gamma, SMOOTHING)
     return {"pitch_table": tables.tas_from_alpha(alpha, n, rho),
             "thrust_table": tables.tas_from_throttle(throttle, gamma) * np.sqrt(tables.rho / rho)}

@@ -37,6 +37,7 @@ def test_healthy_sensor_passes_and_the_wind_filters_find_the_wind():
     inp = _straight()
     for run in (px4_validator, ardupilot_check):
         events, ok, wind = run(inp, "pitot_1", t_start=20.0)
+        ok = ok["pitot_1"] if isinstance(ok, dict) else ok
         assert events == [] and ok.all(), run.__name__
         assert np.allclose(wind[-100:, :2].mean(axis=0), WIND, atol=0.5), (run.__name__, wind[-1])
 
@@ -90,3 +91,24 @@ def test_wind_filter_sideslip_jacobian_matches_finite_differences():
             nu1, _, _ = wf.tas_innovation(50.0, v)
             wf.x[j] -= 1e-6
             assert -(nu1 - nu0) / 1e-6 == pytest.approx(Ht[j], abs=1e-5)
+
+
+def test_px4_missing_data_fails_after_t_stop():
+    inp = _straight()
+    inp.since_sample["pitot_1"][:] = np.maximum(0.0, inp.t - 60.0)  # no sample after 60 s
+    events, _, _ = px4_validator(inp, "pitot_1", t_start=20.0)
+    # missing once 1 s has passed without a sample, invalid FS_T_STOP (1 s) later
+    assert [e.test for e in events] == ["px4_missing"] and 2.0 <= events[0].t - 60.0 <= 2.3, events
+
+
+def test_ardupilot_one_wind_from_the_primary_and_only_the_faulty_probe_disabled():
+    """Two Pitots, the second biased by 10 m/s from 60 s: the one EKF3-style wind is fed by the primary
+    (healthy) probe, so the biased one alone is disabled, and the wind stays right."""
+    a, b = _straight(), _straight(60.0, 10.0)
+    inp = AirspeedInputs(a.t, {"pitot_1": a.tas["pitot_1"], "pitot_2": b.tas["pitot_1"]},
+                         {"pitot_1": a.since_change["pitot_1"], "pitot_2": b.since_change["pitot_1"]},
+                         {"pitot_1": a.since_sample["pitot_1"], "pitot_2": b.since_sample["pitot_1"]},
+                         a.v_ground, a.R)
+    events, ok, wind = ardupilot_check(inp, ["pitot_1", "pitot_2"], t_start=20.0)
+    assert [(e.sensor, e.event) for e in events] == [("pitot_2", "failed")], events
+    assert ok["pitot_1"].all() and np.allclose(wind[-1], WIND, atol=0.5)

@@ -307,7 +307,12 @@ def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bo
                   f"beta {m['beta_inside_2sigma'] * 100:.0f} %")
     if est.monitor is not None:
         ev = est.monitor.events
-        print(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else " (every air-data sensor healthy throughout)"))
+        untested = est.info.get("monitor_untested_keyframes", 0)
+        quiet = " (every air-data sensor healthy throughout)" if not untested else ""
+        print(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else quiet))
+        if untested:  # "no event" must not read as "healthy" where nothing was tested
+            why = ", ".join(f"{n} {r}" for r, n in est.info.get("monitor_untested_reasons", {}).items())
+            print(f"  fault monitor: {untested} keyframe(s) with air data could not be tested ({why})")
         for e in ev[:12]:
             print(f"    {e.t:8.2f} s  {e.sensor:11s} {e.event:10s} {e.test}")
         if len(ev) > 12:
@@ -351,6 +356,14 @@ def cmd_campaign(args) -> int:
     print(f"{len(results)} runs in {_time.perf_counter() - t0:.0f} s")
     print((Path(args.output) / "summary.md").read_text())
     print(f"wrote {args.output}/: runs.csv, runs/*.json, summary.csv, summary.md")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from airtwin.report import write_report
+
+    path = write_report(args.folder, args.output)
+    print(f"wrote {path} and {path.with_suffix('.html')} (plots beside them)")
     return 0
 
 
@@ -470,6 +483,11 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--limit", type=int, help="only the first N runs (a quick look)")
     cp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     cp.set_defaults(func=cmd_campaign)
+
+    rp = sub.add_parser("report", help="turn a campaign or estimate folder into report.md and report.html")
+    rp.add_argument("folder", help="an `airtwin campaign` or `airtwin estimate` output folder")
+    rp.add_argument("-o", "--output", help="where to write the report (default: the folder itself)")
+    rp.set_defaults(func=cmd_report)
 
     ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")
     ls.set_defaults(func=cmd_list)

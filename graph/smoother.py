@@ -36,6 +36,7 @@ from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 from dynamics.aircraft import Aircraft
 from dynamics.atmosphere import R_AIR
 from dynamics.earth import G0
+from dynamics.rotations import triad
 from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, cross,
                               impact_pressure_and_slope, skew)
 from factors.custom import checked_factor
@@ -162,16 +163,6 @@ class Estimate:
     monitor: Monitor | None = None       # the fault monitor of the run (events, health), if any
 
 
-def _triad(b1, b2, r1, r2) -> np.ndarray:
-    """Rotation R (body -> NED) with R b1 = r1 exactly and R b2 as close to r2 as it can."""
-    def frame(a, c):
-        t1 = a / np.linalg.norm(a)
-        t2 = np.cross(a, c)
-        t2 /= np.linalg.norm(t2)
-        return np.column_stack([t1, t2, np.cross(t1, t2)])
-    return frame(r1, r2) @ frame(b1, b2).T
-
-
 class Estimator:
     def __init__(self, flight_log: FlightLog, aircraft: Aircraft, cfg: EstimatorConfig = EstimatorConfig(),
                  t_end: float | None = None, monitor: Monitor | None = None):
@@ -251,10 +242,18 @@ class Estimator:
         """Each air-data sensor's innovation {sensor: (nu, S)} at this keyframe against the twin's air
         velocity from the predicted navigation state and the keyframe's IMU (graph.monitor)."""
         cfg, out = self.cfg, {}
-        if not speed_hint >= cfg.min_airspeed or kf.controls is None or kf.p is None:
-            return out
-        T = self._static_temperature(kf, speed_hint, count=False)
-        if T is None:
+        has_air = bool(kf.pitot) or kf.alpha is not None
+        why = ("below min_airspeed" if not speed_hint >= cfg.min_airspeed else "no controls" if kf.controls is None
+               else "no static pressure" if kf.p is None else None)
+        T = self._static_temperature(kf, speed_hint, count=False) if why is None else None
+        if why is None and T is None:
+            why = "no temperature"
+        if why is not None:
+            if has_air:  # air data the monitor could not judge at this keyframe: counted, by reason
+                key = "monitor_untested_keyframes"
+                self.counters[key] = self.counters.get(key, 0) + 1
+                self.counters.setdefault("monitor_untested_reasons", {})
+                self.counters["monitor_untested_reasons"][why] = self.counters["monitor_untested_reasons"].get(why, 0) + 1
             return out
         omega = np.asarray(kf.omega)
         s = ImuSample(tuple(kf.f_imu - bias.accelerometer()), tuple(omega), tuple(kf.omega_dot), kf.controls,
@@ -536,7 +535,7 @@ class Estimator:
         mag = next((kf.mag for kf in self.kfs if kf.mag is not None), None)
         if mag is None:
             raise FlightLogError(f"{self.log.folder}: no magnetometer stream: heading cannot be initialised")
-        R = _triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
+        R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
         pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
         vel = first_gps.gps["vel"]
         z0 = 0.0

@@ -35,9 +35,8 @@ from dynamics.atmosphere import pressure_altitude
 from dynamics.earth import G0
 from dynamics.rotations import triad
 from sensors.flightlog import FlightLog, FlightLogError
-from sensors.magnetometer import decimal_year, wmm_field_ned
 
-from .keyframes import build_keyframes
+from .keyframes import build_keyframes, reference_field
 from .smoother import OUTPUT_COLUMNS, Estimate
 
 
@@ -92,15 +91,7 @@ class NavEkf:
         sens = flight_log.meta.get("sensors", {})
         arms = sens.get("lever_arms", {}) if isinstance(sens, dict) else {}
         self.arm_gps = np.asarray(arms.get("gps", (0.0, 0.0, 0.0)), dtype=float).reshape(3)
-        o = flight_log.meta.get("origin", {})
-        try:
-            year = decimal_year(str(o.get("date", "2026-01-01T00:00:00Z")))
-        except ValueError:
-            raise FlightLogError(f"{flight_log.folder}/meta.toml: origin.date {o.get('date')!r} is not an ISO 8601 "
-                                 "date-time") from None
-        m = wmm_field_ned(math.degrees(self.frame.lat0), math.degrees(self.frame.lon0), self.frame.alt0, year)
-        self.mag_scale = float(np.linalg.norm(m))
-        self.mag_dir = m / self.mag_scale
+        self.mag_scale, self.mag_dir = reference_field(flight_log, self.frame)
         self.counters: dict[str, float] = {}
 
     # ------------------------------------------------------------ filter steps

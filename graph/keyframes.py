@@ -18,6 +18,7 @@ import numpy as np
 from dynamics.atmosphere import GAMMA_AIR, R_AIR
 from dynamics.earth import LocalFrame
 from sensors.flightlog import FlightLog, FlightLogError
+from sensors.magnetometer import decimal_year, wmm_field_ned
 from sensors.pitot import static_temperature_from_tat
 
 
@@ -61,6 +62,20 @@ def gps_delay(meta: dict) -> float:
         return float(pos.get("delay_samples", 0)) * float(pos["sample_time"])
     except (KeyError, TypeError, ValueError):
         return float(meta.get("gps_delay", 0.0))
+
+
+def reference_field(log: FlightLog, frame: LocalFrame) -> tuple[float, np.ndarray]:
+    """The World Magnetic Model's field at the log's origin on its date (meta.toml origin.date):
+    (strength [nT], unit vector NED)."""
+    o = log.meta.get("origin", {})
+    try:
+        year = decimal_year(str(o.get("date", "2026-01-01T00:00:00Z")))
+    except ValueError:
+        raise FlightLogError(f"{log.folder}/meta.toml: origin.date {o.get('date')!r} is not an ISO 8601 "
+                             "date-time") from None
+    m = wmm_field_ned(math.degrees(frame.lat0), math.degrees(frame.lon0), frame.alt0, year)
+    scale = float(np.linalg.norm(m))
+    return scale, m / scale
 
 
 def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None) -> tuple[list[Keyframe], LocalFrame]:

@@ -44,10 +44,9 @@ from dynamics.atmosphere import pressure_altitude
 from factors.navigation import baro_error, mag_error
 from factors.twin import ImuSample, TwinModel
 from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
-from sensors.magnetometer import decimal_year, wmm_field_ned
 
 from . import EstimatorError
-from .keyframes import Keyframe, build_keyframes, static_temperature
+from .keyframes import Keyframe, build_keyframes, reference_field, static_temperature
 from .marginals import chain_marginals
 from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velocity, vane_innovation
 
@@ -204,15 +203,7 @@ class Estimator:
         p.setBiasAccCovariance(np.eye(3) * cfg.accel_bias_rw ** 2)
         p.setBiasOmegaCovariance(np.eye(3) * cfg.gyro_bias_rw ** 2)
         self.pim_params = p
-        o = meta.get("origin", {})
-        try:
-            year = decimal_year(str(o.get("date", "2026-01-01T00:00:00Z")))
-        except ValueError:
-            raise FlightLogError(f"{flight_log.folder}/meta.toml: origin.date {o.get('date')!r} is not an ISO 8601 "
-                                 "date-time") from None
-        m = wmm_field_ned(math.degrees(self.frame.lat0), math.degrees(self.frame.lon0), self.frame.alt0, year)
-        self.mag_scale = float(np.linalg.norm(m))
-        self.mag_dir = m / self.mag_scale
+        self.mag_scale, self.mag_dir = reference_field(flight_log, self.frame)
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
         from dynamics.atmosphere import Atmosphere
         self._isa = Atmosphere()

@@ -288,8 +288,9 @@ class Estimator:
         instead (altitude from GPS and IMU, plus the learned barometer bias), or no pressure (counted)."""
         h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + z
         try:
+            p = float(self._isa.at(h_p)[1])
             self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
-            return dataclasses.replace(kf, p=float(self._isa.at(h_p)[1]))
+            return dataclasses.replace(kf, p=p)
         except ValueError:  # a predicted altitude outside the ISA table: no pressure, no air-data rows
             self.counters["keyframes_static_unavailable"] = self.counters.get("keyframes_static_unavailable", 0) + 1
             return dataclasses.replace(kf, p=None)

@@ -73,7 +73,7 @@ def main():
         timing = {}
         for label, with_monitor in (("estimator alone", False), ("estimator + monitor", True)):
             t0 = time.perf_counter()
-            mon = Monitor(mcfg, cfg.keyframe_rate) if with_monitor else None
+            mon = Monitor(mcfg, cfg.keyframe_rate, record_innovations=True) if with_monitor else None
             est = Estimator(read_log(d), twin, cfg, monitor=mon).run()
             wall = time.perf_counter() - t0
             span = float(est.columns["t"][-1] - est.columns["t"][0])

@@ -365,8 +365,10 @@ class SensorHealth:
 class Monitor:
     """The bank of SensorHealth; `update` takes one keyframe's innovations {sensor: (nu, S)}."""
 
-    def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0):
-        self.cfg, self.rate = cfg, rate
+    def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0, record_innovations: bool = False):
+        """record_innovations: keep every tested (t, sensor, nu, S) in `innovations` (whitening fits;
+        benchmarks/monitor.py), off by default (an hour online would hold 180 000 of them)."""
+        self.cfg, self.rate, self.record_innovations = cfg, rate, record_innovations
         self.reset()
 
     def reset(self):
@@ -396,7 +398,8 @@ class Monitor:
             if h is None:
                 h = self.sensors[sensor] = SensorHealth(sensor, self.cfg, self.rate)
             events += h.update(t, nu, S, held_for)
-            self.innovations.append((t, sensor, float(nu), float(S)))
+            if self.record_innovations:
+                self.innovations.append((t, sensor, float(nu), float(S)))
             worst = max(h.last.items(), key=lambda kv: kv[1][0] / kv[1][1])
             self.health.append((t, sensor, worst[0], worst[1][0], worst[1][1], h.state))
         pitots = [h for s, h in self.sensors.items() if sensor_kind(s) == "pitot"]

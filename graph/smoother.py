@@ -645,13 +645,16 @@ class Estimator:
             values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
             values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
             values.insert(C(k), c)
-            all_factors.append(graph)
+            if first_pass:  # the batch solve needs every keyframe's factors; online, they leave with the window
+                all_factors.append(graph)
             stamps = {key: self._stamp(kf.t) for key in self._keys(k)}
             smoother = self._update(smoother, graph, values, stamps, k, state, n_between)
             state = self._read(smoother, k, state)
             if not first_pass:
                 rows.append(self._output_row(smoother, k, kf, state))
-            self._online_states.append(state)
+                self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
+            else:
+                self._online_states.append(state)
             lat.append(time.perf_counter() - tic)
             if progress is not None and k % every == 0:
                 progress(k, len(kfs))

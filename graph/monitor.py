@@ -362,6 +362,38 @@ class SensorHealth:
         return [Event(t, self.sensor, "failed", test), Event(t, self.sensor, "isolated", test)]
 
 
+class HealthLog:
+    """Monitor.health, compactly: one row per sensor and keyframe (t [s], sensor, test, statistic,
+    threshold, state), stored as float and small-int columns (a tuple per row held 0.7 kB per keyframe:
+    25 MB an hour); iterating gives the rows as tuples."""
+
+    def __init__(self):
+        from array import array
+        self._f = array("d")          # t, value, threshold, flattened
+        self._c = array("H")          # sensor, test, state codes, flattened
+        self._names: dict[str, int] = {}
+        self._by_code: list[str] = []
+
+    def _code(self, name: str) -> int:
+        if name not in self._names:
+            self._names[name] = len(self._by_code)
+            self._by_code.append(name)
+        return self._names[name]
+
+    def append(self, row):
+        t, sensor, test, value, thr, state = row
+        self._f.extend((t, value, thr))
+        self._c.extend((self._code(sensor), self._code(test), self._code(state)))
+
+    def __len__(self):
+        return len(self._c) // 3
+
+    def __iter__(self):
+        f, c, n = self._f, self._c, self._by_code
+        for i in range(len(self)):
+            yield (f[3 * i], n[c[3 * i]], n[c[3 * i + 1]], f[3 * i + 1], f[3 * i + 2], n[c[3 * i + 2]])
+
+
 class Monitor:
     """The bank of SensorHealth; `update` takes one keyframe's innovations {sensor: (nu, S)}."""
 
@@ -375,7 +407,7 @@ class Monitor:
         """Forget every sensor's tests, states and events (a new run over a log)."""
         self.sensors: dict[str, SensorHealth] = {}
         self.events: list[Event] = []
-        self.health: list[tuple] = []   # (t, sensor, statistic name, value, threshold, state)
+        self.health = HealthLog()       # (t, sensor, statistic name, value, threshold, state) per row
         self.innovations: list[tuple] = []  # (t, sensor, nu, S) tested, in the sensor's unit (whitening fits)
         self.common_mode_reported = False
         self.t0 = None

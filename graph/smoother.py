@@ -610,13 +610,14 @@ class Estimator:
         values.insert(Z(0), z0)
         all_factors = [graph]
         stamps = {key: self._stamp(kfs[0].t) for key in self._keys(0)}
-        rows = []
+        # the outputs in one float array (a tuple of Python floats per keyframe held 1.3 kB: 70 MB an hour)
+        rows = np.full((len(kfs), len(OUTPUT_COLUMNS)), np.nan)
         state = (pose, vel, bias, wind, z0, h0, c0)
         smoother = self._update(smoother, graph, values, stamps, 0, state)
         state = self._read(smoother, 0, state)
         first_pass = cfg.mode == "batch"  # its states start the batch solve; its outputs are not needed
         if not first_pass:
-            rows.append(self._output_row(smoother, 0, kfs[0], state))
+            rows[0] = self._output_row(smoother, 0, kfs[0], state)
         self._online_states = [state]
         every = max(1, len(kfs) // 100)
         lat = self.latencies = []
@@ -651,7 +652,7 @@ class Estimator:
             smoother = self._update(smoother, graph, values, stamps, k, state, n_between)
             state = self._read(smoother, k, state)
             if not first_pass:
-                rows.append(self._output_row(smoother, k, kf, state))
+                rows[k] = self._output_row(smoother, k, kf, state)
                 self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
             else:
                 self._online_states.append(state)

@@ -105,6 +105,11 @@ def test_demo(tmp_path, capsys):
     failed = [e.split(",") for e in events if ",failed," in e]
     assert failed and all(f[1] == "pitot_1" for f in failed) and 120.0 <= float(failed[0][0]) <= 126.0, events
     assert (tmp_path / "demo" / "health.png").stat().st_size > 20000  # the monitor's view, per sensor
+    # issue 6: the estimate folder as a report: metrics, the monitor's events, both plots in one page
+    assert main(["report", str(tmp_path / "demo"), "-o", str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Against truth" in md and "| tas |" in md and "pitot_1 | failed" in md
+    assert (tmp_path / "rep" / "report.html").read_text().count("data:image/png;base64,") == 2
 
 
 def test_list(capsys):

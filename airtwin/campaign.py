@@ -401,7 +401,7 @@ def summarise(results: list[dict]) -> list[dict]:
                      "max_readmit_delay_s": (max(math.inf if b is None else b for b in back) if back else None),
                      "max_transitions": max(r["transitions"] for r in cleared) if cleared else None})
         if any("px4_detected" in r for r in rs):
-            rows[-1].update(_baseline_summary(kind, rs, hours))
+            rows[-1].update(_baseline_summary(kind, rs))
     return rows
 
 
@@ -411,7 +411,7 @@ def autopilots_check(kind: str) -> bool:
     return kind == "none" or kind.startswith(("pitot", "static"))
 
 
-def _baseline_summary(kind: str, rs: list[dict], hours: float) -> dict:  # noqa: ARG001
+def _baseline_summary(kind: str, rs: list[dict]) -> dict:
     """Per baseline: detection rate, median delay, false alarms per monitored hour (None where the
     autopilots do not check that sensor: vanes); both navigation solutions' median errors."""
     out = {}

@@ -1,14 +1,20 @@
-"""Navigation factors: NED barometer (custom), and GTSAM's own factors where they fit.
+"""Navigation factors: NED barometer and GPS position with a height bias (custom), and GTSAM's own
+factors where they fit.
 
-NED barometric factor (keys X pose, Z barometer bias, a double) [m]:
+NED barometric factor (keys X pose, Z height biases: a Vector2 in the smoother, [barometer, GPS]; the
+standalone factor takes a double, the barometer's) [m]:
 
     e = (alt0 - t_d) + b - h(p_meas)      h: ISA pressure altitude (dynamics.atmosphere.pressure_altitude)
 
+GPS antenna position with a height bias g (GPS height - height) [m], local NED frame, lever arm r (body):
+
+    e = t + R r - g e_d' - z_ned          e_d' = (0, 0, -1): a GPS height g above the truth reads g less down
+
 GTSAM's BarometricFactor assumes z up, so its sign is wrong in NED (gtsam-notes); this one is written for
-NED. GPS position: gtsam.GPSFactorArm (error t + R L - z, z in the local NED frame); GPS velocity: a
-PriorFactorVector on the velocity key; magnetometer with a hard-iron bias state (mag_error; GTSAM's
-MagPoseFactorPose3 takes the bias as a constant); random walks of wind and biases: BetweenFactorVector /
-BetweenFactorDouble / CombinedImuFactor's bias model.
+NED. gtsam.GPSFactorArm is the same GPS equation without the bias. GPS velocity: a PriorFactorVector on
+the velocity key; magnetometer with a hard-iron bias state (mag_error; GTSAM's MagPoseFactorPose3 takes
+the bias as a constant); random walks of wind and biases: BetweenFactorVector / CombinedImuFactor's bias
+model.
 """
 from __future__ import annotations
 
@@ -37,6 +43,29 @@ def baro_factor(kx: int, kz: int, p_meas: float, alt0: float, noise) -> gtsam.Cu
     def fn(values, jac):
         e, Jx, Jz = baro_error(values.atPose3(kx), values.atDouble(kz), h, alt0)
         return e, ([Jx, Jz] if jac else [])
+    return checked_factor(noise, [kx, kz], [6, 1], fn)
+
+
+def gps_error(pose: gtsam.Pose3, g: float, z_ned: np.ndarray, arm: np.ndarray):
+    """e = t + R r + (0, 0, -g) - z_ned [m] (3,) and its Jacobians wrt the pose (3x6) and g (3,).
+
+    A tangent step (dtheta, dp) moves t by R dp and R r by -R [r]x dtheta."""
+    R = pose.rotation().matrix()
+    Rr = R @ arm
+    e = pose.translation() + Rr - z_ned
+    e[2] -= g
+    from .air_data import skew
+    Jx = np.hstack([-R @ skew(arm), R])
+    return e, Jx, np.array([0.0, 0.0, -1.0])
+
+
+def gps_factor(kx: int, kz: int, z_ned, arm, noise) -> gtsam.CustomFactor:
+    """GPS position factor with the height bias (a double key kz) [m]; z_ned: antenna position NED."""
+    z_ned, arm = np.asarray(z_ned, dtype=float), np.asarray(arm, dtype=float)
+
+    def fn(values, jac):
+        e, Jx, Jg = gps_error(values.atPose3(kx), values.atDouble(kz), z_ned, arm)
+        return e, ([Jx, Jg[:, None]] if jac else [])
     return checked_factor(noise, [kx, kz], [6, 1], fn)
 
 

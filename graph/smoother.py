@@ -2,7 +2,10 @@
 IMU preintegration, GPS, magnetometer, barometer, Pitot and vanes, and the digital-twin factors.
 
 States per keyframe k (keys from gtsam.symbol_shorthand): X(k) Pose3 (NED, body FRD), V(k) ground
-velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) barometer bias [m], M(k)
+velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) the two height biases [m]:
+the barometer's (pressure altitude - altitude) and the GPS's (GPS height - height; GPS heights drift by
+metres over minutes while a barometer drifts by decimetres, so the barometer carries the altitude and
+the GPS only its datum, as ArduPilot's EKF3 and PX4's EKF2 do), M(k)
 magnetometer hard-iron bias, body, as a fraction of the field strength (so that iSAM2's relinearisation
 threshold means the same for it as for the other states; reported in nT), C(k) the twin's coefficient
 corrections (factors.twin.CORRECTIONS: intercepts and main slopes of the six coefficients and the thrust,
@@ -10,10 +13,10 @@ in units of the twin's stated uncertainty, prior N(0, I)), a slow random walk le
 are healthy and held through an outage (a twin 10-20 % off is biased, and by how much depends on the
 flight condition: a correction of its coefficients carries over to other speeds, angles and controls).
 
-Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind, barometer bias, hard iron and
-the twin's correction; GPSFactorArm and a velocity prior (lever-arm corrected) at GPS fixes; and one
-stacked factor (one Python callback per keyframe: the cost lever of GTSAM's CustomFactor) with the
-Pitot probes, the vanes, the twin's force and moment residuals, the NED barometer and the magnetometer
+Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind, the height biases, hard iron and
+the twin's correction; a velocity prior (lever-arm corrected) at GPS fixes; and one stacked factor
+(one Python callback per keyframe: the cost lever of GTSAM's CustomFactor) with the Pitot probes, the
+vanes, the twin's force and moment residuals, the GPS position (lever arm, height bias), the NED barometer and the magnetometer
 against the World Magnetic Model, each row with its own sigma, the Pitot and vane rows behind a robust
 kernel. Keyframes slower than min_airspeed get no air-data or twin rows (counted).
 
@@ -41,7 +44,7 @@ from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, a
                               impact_pressure_and_slope, skew)
 from factors.custom import checked_factor
 from dynamics.atmosphere import pressure_altitude
-from factors.navigation import baro_error, mag_error
+from factors.navigation import baro_error, gps_error, mag_error
 from factors.twin import ImuSample, TwinModel
 from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
 
@@ -93,6 +96,15 @@ class EstimatorConfig:
     hard_iron_rw: float = 1.0            # [nT/sqrt(s)]
     baro_sigma: float = 0.3              # [m] per sample
     baro_bias_rw: float = 0.01           # [m/sqrt(s)]
+    baro_bias_prior: float = 10.0        # [m] pressure altitude - GPS height at the start (QNH, geoid)
+    # the GPS height error: a receiver's drifts by metres over tens of minutes (the realistic preset: an
+    # integrated random walk, 1-5 m in 20 min). Taken as white noise, the smoother's altitude followed it
+    # (0.82 m RMSE over survey-20min, the paper's EKF 0.40; with this state 0.22: benchmarks/baselines.py).
+    # Neither GPS nor barometer knows the true height, so GPS height at the start is the altitude's datum
+    # (as the EKF's barometer zeroing): the prior is tight. A loose one (2 m) leaves the common shift of
+    # altitude and both biases held by priors alone, and iSAM2's Cholesky called that system indeterminate.
+    gps_height_bias_prior: float = 0.1   # [m] at the start
+    gps_height_bias_rw: float = 0.05     # [m/sqrt(s)]
     # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts:
     # moderate Dryden turbulence moves the air mass like a random walk of 1.3-1.5 m/s/sqrt(s) on every
     # scale from 0.01 to 1 s, vertically as much as horizontally. Twice that lets the twin's rows (at the
@@ -137,7 +149,7 @@ class EstimatorConfig:
                   self.twin_uncertainty, self.integration_sigma]
         if not all(s > 0 for s in sigmas):
             raise ValueError("every sigma, noise and prior must be positive")
-        rws = [self.baro_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,
+        rws = [self.baro_bias_rw, self.gps_height_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,
                self.hard_iron_rw, self.twin_correction_rw, self.twin_correction_hold, self.pitot_sigma_floor,
                self.vane_sigma_floor, self.marginalize_every, self.min_airspeed]
         if self.batch_init_lag <= 0 or self.batch_tolerance < 0:
@@ -283,10 +295,10 @@ class Estimator:
             var_pos = float((R @ self._last_cov[3:6, 3:6] @ R.T)[2, 2])
         return nu, self.cfg.baro_sigma ** 2 / max(kf.n_baro, 1) + var_pos + self.monitor.cfg.static_sigma_floor ** 2
 
-    def _static_substitute(self, kf: Keyframe, nav, z: float) -> Keyframe:
+    def _static_substitute(self, kf: Keyframe, nav, z: np.ndarray) -> Keyframe:
         """A static port that lies: the keyframe with the ISA pressure at the predicted pressure altitude
         instead (altitude from GPS and IMU, plus the learned barometer bias), or no pressure (counted)."""
-        h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + z
+        h_p = self.frame.alt0 - float(nav.pose().translation()[2]) + float(z[0])
         try:
             p = float(self._isa.at(h_p)[1])
             self.counters["keyframes_static_substituted"] = self.counters.get("keyframes_static_substituted", 0) + 1
@@ -400,7 +412,7 @@ class Estimator:
             e = np.empty(n_rows)
             # d e / d v_r for the air-relative rows; Jacobians (key order X, V, W, B, Z, M, C) follow from it
             D = np.zeros((n_rows, 3))
-            Hx, Hb, Hz = np.zeros((n_rows, 6)), np.zeros((n_rows, 6)), np.zeros((n_rows, 1))
+            Hx, Hb, Hz = np.zeros((n_rows, 6)), np.zeros((n_rows, 6)), np.zeros((n_rows, 2))
             Hm, Hc = np.zeros((n_rows, 3)), np.zeros((n_rows, n_corr))
             for kind, i, c in air:
                 if kind == "pitot":
@@ -434,8 +446,12 @@ class Estimator:
                     D[i] = k * J[row]
             for kind, i, m in other:
                 if kind == "baro":
-                    ei, Jx, Jz = baro_error(pose, values.atDouble(kz), m, alt0)
-                    e[i] = ei[0]; Hx[i] = Jx[0]; Hz[i] = Jz[0]
+                    ei, Jx, Jz = baro_error(pose, values.atVector(kz)[0], m, alt0)
+                    e[i] = ei[0]; Hx[i] = Jx[0]; Hz[i, 0] = Jz[0, 0]
+                elif kind == "gps":
+                    ned, arm = m
+                    ei, Jx, Jg = gps_error(pose, values.atVector(kz)[1], ned, arm)
+                    e[i:i + 3] = ei; Hx[i:i + 3] = Jx; Hz[i:i + 3, 1] = Jg
                 else:  # magnetometer
                     ei, Jt, Jh = mag_error(R, mag_scale * values.atVector(km), m, m_ned)
                     e[i:i + 3] = ei; Hx[i:i + 3, :3] = Jt; Hm[i:i + 3] = Jh * mag_scale
@@ -454,7 +470,7 @@ class Estimator:
                 for H in Hs:
                     H[robust_rows] *= scale[:, None]
             return e, Hs
-        return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 3, 6, 1, 3, n_corr], fn)
+        return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 3, 6, 2, 3, n_corr], fn)
 
     def _pim(self, i0: int, i1: int, bias) -> gtsam.PreintegratedCombinedMeasurements:
         pim = gtsam.PreintegratedCombinedMeasurements(self.pim_params, bias)
@@ -466,18 +482,17 @@ class Estimator:
     def _sensor_factors(self, k: int, kf: Keyframe, graph: gtsam.NonlinearFactorGraph, speed_hint: float,
                         R_pred: np.ndarray | None = None):
         cfg = self.cfg
+        parts = self._air_rows(kf, speed_hint)
+        for kind, payload, _ in parts:
+            if kind == "force":
+                self._twin_samples[k] = payload
         if kf.gps is not None:
-            graph.add(gtsam.GPSFactorArm(X(k), kf.gps["ned"], self.arm["gps"],
-                                         gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_pos_sigma))))
+            parts.append(("gps", (kf.gps["ned"], self.arm["gps"]), list(cfg.gps_pos_sigma)))
             v = kf.gps["vel"]
             if R_pred is not None:  # the antenna moves by R (omega x r) besides the CG (predicted attitude)
                 v = v - R_pred @ np.cross(kf.omega, self.arm["gps"])
             graph.add(gtsam.PriorFactorVector(V(k), v,
                                               gtsam.noiseModel.Diagonal.Sigmas(np.asarray(cfg.gps_vel_sigma))))
-        parts = self._air_rows(kf, speed_hint)
-        for kind, payload, _ in parts:
-            if kind == "force":
-                self._twin_samples[k] = payload
         if kf.mag is not None:
             parts.append(("mag", kf.mag, [cfg.mag_sigma / math.sqrt(kf.n_mag)] * 3))
         if kf.p is not None and self.is_fused("static"):
@@ -510,7 +525,8 @@ class Estimator:
         s = math.sqrt(max(dt, 1e-3))
         graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
-        graph.add(gtsam.BetweenFactorDouble(Z(k - 1), Z(k), 0.0, gtsam.noiseModel.Isotropic.Sigma(1, cfg.baro_bias_rw * s)))
+        graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))
         # the twin's correction is learned while air data are fused and held (nearly frozen) without them
         hold = 1.0 if self._air_data_present(self.kfs[k]) else cfg.twin_correction_hold
         graph.add(gtsam.BetweenFactorVector(C(k - 1), C(k), np.zeros(self.n_corr), gtsam.noiseModel.Isotropic.Sigma(
@@ -530,9 +546,9 @@ class Estimator:
         R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
         pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
         vel = first_gps.gps["vel"]
-        z0 = 0.0
+        z0 = np.zeros(2)  # [barometer bias, GPS height bias]
         if kf0.p is not None:
-            z0 = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
+            z0[0] = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
         return (gtsam.Pose3(gtsam.Rot3(R), pos), vel, gtsam.imuBias.ConstantBias(), np.zeros(3), z0, np.zeros(3),
                 np.zeros(self.n_corr))
 
@@ -545,7 +561,8 @@ class Estimator:
             np.array([0.1, 0.1, 0.1, 0.005, 0.005, 0.005]))))
         graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([1.0, 1.0, 0.1]) * self.cfg.wind_prior_sigma)))
-        graph.add(gtsam.PriorFactorDouble(Z(0), z0, gtsam.noiseModel.Isotropic.Sigma(1, 10.0)))
+        graph.add(gtsam.PriorFactorVector(Z(0), z0, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([self.cfg.baro_bias_prior, self.cfg.gps_height_bias_prior]))))
         graph.add(gtsam.PriorFactorVector(C(0), c0, gtsam.noiseModel.Isotropic.Sigma(self.n_corr, 1.0)))
         graph.add(gtsam.PriorFactorVector(M(0), h0, gtsam.noiseModel.Isotropic.Sigma(
             3, self.cfg.hard_iron_prior / self.mag_scale)))
@@ -585,7 +602,7 @@ class Estimator:
         r = self.cfg.relinearize_threshold
         x = np.array([r / 5] * 3 + [r * 10] * 3)       # attitude [rad], position [m]
         for ch, vec in (("x", x), ("v", np.full(3, r)), ("b", np.full(6, r / 5)), ("w", np.full(3, 2 * r)),
-                        ("z", np.full(1, r * 10)), ("m", np.full(3, r / 5)), ("c", np.full(self.n_corr, r))):
+                        ("z", np.full(2, r * 10)), ("m", np.full(3, r / 5)), ("c", np.full(self.n_corr, r))):
             th.insert((ch, vec))
         return th
 
@@ -637,7 +654,7 @@ class Estimator:
                 # held) applies to this keyframe already; the static port is judged on its own reading,
                 # the other sensors with the pressure the graph uses
                 self._monitor_step(k, kf, kf_raw, nav.pose().rotation().matrix(), nav.velocity(), wind, bias,
-                                   c, speed, float(nav.pose().translation()[2]), z)
+                                   c, speed, float(nav.pose().translation()[2]), float(z[0]))
                 if (kf_raw.p is not None and not self.is_fused("static")) != static_out:  # decided just now
                     kf = kf_raw if static_out else self._static_substitute(kf_raw, nav, z)
             self._between_factors(k, kf.t - prev.t, graph, pim)
@@ -701,7 +718,7 @@ class Estimator:
         # priors at keyframe k-1: each state's marginal in the failed smoother where it still answers
         # (what was learned, the twin's corrections above all, keeps its certainty), else fixed sigmas
         fallback = {X(j): [0.02, 0.02, 0.05, 2.0, 2.0, 3.0], V(j): [0.3] * 3,
-                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 3, Z(j): [3.0],
+                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 3, Z(j): [3.0, 3.0],
                     M(j): [200.0 / self.mag_scale] * 3, C(j): [0.05] * self.n_corr}
         noise = {}
         for key, sig in fallback.items():
@@ -716,7 +733,7 @@ class Estimator:
         g0.add(gtsam.PriorFactorVector(V(j), vel, noise[V(j)]))
         g0.add(gtsam.PriorFactorConstantBias(B(j), bias, noise[B(j)]))
         g0.add(gtsam.PriorFactorVector(W(j), wind, noise[W(j)]))
-        g0.add(gtsam.PriorFactorDouble(Z(j), z, noise[Z(j)]))
+        g0.add(gtsam.PriorFactorVector(Z(j), z, noise[Z(j)]))
         g0.add(gtsam.PriorFactorVector(M(j), h, noise[M(j)]))
         g0.add(gtsam.PriorFactorVector(C(j), c, noise[C(j)]))
         for key, val in ((X(j), pose), (V(j), vel), (B(j), bias), (W(j), wind), (M(j), h), (C(j), c)):
@@ -755,7 +772,7 @@ class Estimator:
     def _read(self, smoother, k, state):
         return (smoother.calculateEstimatePose3(X(k)), smoother.calculateEstimateVector(V(k)),
                 smoother.calculateEstimateConstantBias(B(k)), smoother.calculateEstimateVector(W(k)),
-                smoother.calculateEstimateDouble(Z(k)), smoother.calculateEstimateVector(M(k)),
+                smoother.calculateEstimateVector(Z(k)), smoother.calculateEstimateVector(M(k)),
                 smoother.calculateEstimateVector(C(k)))
 
     def _output_row(self, smoother, k, kf, state, cov=None):
@@ -797,7 +814,7 @@ class Estimator:
             dfm = np.concatenate([Jf @ c, Jm @ c])
         return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
                 math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],
-                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z, *(h * self.mag_scale), *dfm)
+                t[0], t[1], t[2], ba[0], ba[1], ba[2], bg[0], bg[1], bg[2], z[0], *(h * self.mag_scale), *dfm, z[1])
 
     def _to_estimate(self, rows) -> Estimate:
         arr = np.array(rows, dtype=float)
@@ -859,7 +876,7 @@ class Estimator:
         if self.cfg.covariance:
             t1 = tic()
             blocks = [list(self._keys(k)) for k in range(len(self.kfs))]
-            dims = dict(zip(self._keys(0), (6, 3, 6, 3, 1, 3, self.n_corr)))
+            dims = dict(zip(self._keys(0), (6, 3, 6, 3, 2, 3, self.n_corr)))
             dims = {key: dims[blocks[0][i]] for b in blocks for i, key in enumerate(b)}
             try:
                 covs = chain_marginals(lin if lin is not None else graph.linearize(vals), blocks, dims, [0, 1, 3])
@@ -873,7 +890,7 @@ class Estimator:
         nan_cov = np.full((12, 12), np.nan)
         for k, kf in enumerate(self.kfs):
             state = tuple(getter(key) for getter, key in zip(
-                (vals.atPose3, vals.atVector, vals.atConstantBias, vals.atVector, vals.atDouble, vals.atVector,
+                (vals.atPose3, vals.atVector, vals.atConstantBias, vals.atVector, vals.atVector, vals.atVector,
                  vals.atVector), self._keys(k)))
             rows.append(self._output_row(None, k, kf, state, covs[k] if covs is not None else nan_cov))
         self.counters["batch_output_seconds"] = tic() - t1

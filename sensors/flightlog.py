@@ -60,7 +60,8 @@ OUTPUT_UNITS: dict[str, str] = {
     "wd_sigma": "m/s", "lat": "deg", "lon": "deg", "alt": "m", "vn": "m/s", "ve": "m/s", "vd": "m/s",
     "roll": "rad", "pitch": "rad", "yaw": "rad", "pn": "m", "pe": "m", "pd": "m", "ba_x": "m/s^2",
     "ba_y": "m/s^2", "ba_z": "m/s^2", "bg_x": "rad/s", "bg_y": "rad/s", "bg_z": "rad/s", "baro_bias": "m", "hx": "nT", "hy": "nT", "hz": "nT",
-    "cfx": "m/s^2", "cfy": "m/s^2", "cfz": "m/s^2", "cmx": "rad/s^2", "cmy": "rad/s^2", "cmz": "rad/s^2"}
+    "cfx": "m/s^2", "cfy": "m/s^2", "cfz": "m/s^2", "cmx": "rad/s^2", "cmy": "rad/s^2", "cmz": "rad/s^2",
+    "gps_height_bias": "m"}
 
 # decimals written per column (the file's resolution)
 _DECIMALS_BY_UNIT = {"s": 6, "deg": 10, "m": 4, "m/s": 6, "rad": 9, "-": 9, "rad/s": 9, "m/s^2": 7,

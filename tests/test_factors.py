@@ -13,7 +13,7 @@ from dynamics.rotations import quat_to_dcm_array
 from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_factor,
                               robust, vane_factor)
 from factors.custom import checked_factor
-from factors.navigation import baro_factor
+from factors.navigation import baro_factor, gps_factor
 from factors.twin import ImuSample, TwinModel, twin_force_factor, twin_moment_factor
 from sensors.pitot import true_impact_pressure
 from sensors.vanes import VanesConfig, vane_angles
@@ -57,9 +57,12 @@ def numeric_jacobian(factor, values, h=1e-6):
 
 def _dim(values, key):
     ch = chr(gtsam.Symbol(key).chr())
-    if ch == "c":
-        return values.atVector(key).shape[0]
-    return {"x": 6, "v": 3, "w": 3, "b": 6, "z": 1, "m": 3}[ch]
+    if ch in "cz":  # the twin's corrections; the height biases (a double alone, a Vector2 in the smoother)
+        try:
+            return values.atVector(key).shape[0]
+        except RuntimeError:
+            return 1
+    return {"x": 6, "v": 3, "w": 3, "b": 6, "m": 3}[ch]
 
 
 def analytic_jacobian(factor, values):
@@ -123,6 +126,14 @@ def test_baro_jacobians(seed):
     assert_jacobians(baro_factor(X(0), Z(0), rng.uniform(8e4, 1.0e5), 500.0, UNIT1), vals)
 
 
+@pytest.mark.parametrize("seed", range(N_STATES))
+def test_gps_jacobians(seed):
+    rng = _rng(300 + seed)
+    vals = random_values(rng)
+    arm = rng.normal(0, 1.0, 3)
+    assert_jacobians(gps_factor(X(0), Z(0), rng.normal(0, 100, 3), arm, UNIT3), vals)
+
+
 def test_airspeed_angles_of_a_known_vector():
     V_, a, b, _ = airspeed_angles(np.array([50.0 * math.cos(0.1), 0.0, 50.0 * math.sin(0.1)]))
     assert (V_, a, b) == pytest.approx((50.0, 0.1, 0.0))
@@ -163,6 +174,27 @@ def test_air_data_factors_are_zero_at_truth(windy_flight):
         f = baro_factor(X(0), Z(0), tr["p_static"][k], windy_flight.frame.alt0, UNIT1)
         assert abs(f.unwhitenedError(vals)[0] - (tr["alt"][k] - h)) < 1e-9
         assert abs(tr["alt"][k] - h) < 1e-3  # pressure altitude = altitude in the simulator's ISA
+
+
+def test_gps_factor_is_zero_at_truth(windy_flight):
+    """The simulator's GPS without noise, delay or drift, at a lever arm: the factor's antenna position at
+    the true pose (height bias 0) is the receiver's; a height bias g reads as g metres higher."""
+    from sensors.channel import ChannelConfig
+    from sensors.gps import GpsConfig, measure_gps
+    arm = (1.2, -0.4, -0.8)
+    cfg = GpsConfig(position=ChannelConfig(noise_std=(0.0, 0.0, 0.0), sample_time=0.25),
+                    velocity=ChannelConfig(noise_std=(0.0, 0.0, 0.0), sample_time=0.25), lever_arm=arm)
+    tr, frame = windy_flight.truth, windy_flight.frame
+    cols, _ = measure_gps(tr, frame, cfg, np.random.default_rng(0))
+    ned = np.column_stack(frame.to_ned(np.radians(cols["lat"]), np.radians(cols["lon"]), cols["alt"]))
+    for j in range(0, len(cols["t"]), 37):
+        k = int(np.argmin(np.abs(tr["t"] - cols["t"][j])))
+        assert tr["t"][k] == pytest.approx(cols["t"][j])
+        vals = _truth_values(tr, k, frame.alt0)
+        f = gps_factor(X(0), Z(0), ned[j], arm, UNIT3)
+        assert np.abs(f.unwhitenedError(vals)).max() < 1e-6
+        vals.update(Z(0), 1.5)
+        assert f.unwhitenedError(vals) == pytest.approx([0.0, 0.0, -1.5], abs=1e-6)
 
 
 def test_twin_factors_are_zero_at_truth_with_the_true_aircraft(windy_flight):

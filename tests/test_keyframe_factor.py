@@ -1,5 +1,5 @@
 """The smoother's stacked keyframe factor (one Python callback per keyframe: Pitot, vanes, twin force and
-moment, barometer, magnetometer): Jacobians against central differences at random states, and its rows
+moment, magnetometer, barometer, GPS position): Jacobians against central differences at random states, and its rows
 equal to the separately tested factors' errors (so their zero-at-truth tests carry over)."""
 import dataclasses
 
@@ -11,7 +11,7 @@ from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 from dynamics.scenario import load_scenario
 from dynamics.simulate import simulate
 from factors.air_data import pitot_error, vane_error
-from factors.navigation import baro_error, mag_error
+from factors.navigation import baro_error, gps_error, mag_error
 from factors.twin import force_error, moment_error
 from graph.smoother import Estimator, EstimatorConfig
 from sensors.flightlog import read_log, write_flight
@@ -35,6 +35,8 @@ def _values(rng, est, k):
     vals = random_values(rng, k)
     vals.insert(M(k), rng.normal(0, 300, 3) / est.mag_scale)
     vals.insert(C(k), rng.normal(0, 1.0, est.n_corr))
+    vals.erase(Z(k))
+    vals.insert(Z(k), rng.normal(0, 5, 2))  # the smoother's height biases: [barometer, GPS]
     return vals
 
 
@@ -45,6 +47,7 @@ def _parts(est, k, unit=False):
     parts = est._air_rows(kf, 53.0)
     parts.append(("mag", kf.mag, [200.0] * 3))
     parts.append(("baro", 480.0, [0.3]))
+    parts.append(("gps", (np.array([30.0, -20.0, -480.0]), np.array([0.5, 0.1, -0.8])), [1.5, 1.5, 3.0]))
     return [(kind, m, [1.0] * len(sg)) for kind, m, sg in parts] if unit else parts
 
 
@@ -53,7 +56,7 @@ def test_keyframe_factor_jacobians(estimator, seed):
     rng = np.random.default_rng(seed)
     k = 10 + seed
     parts = _parts(estimator, k, unit=True)
-    assert [p[0] for p in parts] == ["pitot", "alpha", "beta", "force", "moment", "mag", "baro"]
+    assert [p[0] for p in parts] == ["pitot", "alpha", "beta", "force", "moment", "mag", "baro", "gps"]
     assert_jacobians(estimator._air_factor(k, parts), _values(rng, estimator, k), rtol=1e-5, atol=1e-6)
 
 
@@ -73,7 +76,8 @@ def test_keyframe_factor_rows_equal_the_separate_factors(estimator, seed):
         vane_error(R, v, w, parts[2][1], "beta")[0], force_error(estimator.twin, R, v, w, ba, parts[3][1], c)[0],
         moment_error(estimator.twin, R, v, w, parts[4][1], c)[0],
         mag_error(R, estimator.mag_scale * vals.atVector(M(k)), parts[5][1], m_ned)[0],
-        baro_error(pose, vals.atDouble(Z(k)), 480.0, estimator.frame.alt0)[0]])
+        baro_error(pose, vals.atVector(Z(k))[0], 480.0, estimator.frame.alt0)[0],
+        gps_error(pose, vals.atVector(Z(k))[1], *parts[7][1])[0]])
     assert np.allclose(e, want, rtol=1e-10, atol=1e-9)
 
 

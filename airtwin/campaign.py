@@ -13,6 +13,7 @@ A campaign file (TOML):
     pitot_count = 3                   # optional: redundant Pitots
     twin_error = true                 # the twin is the aircraft 10-20 % off (seeded), as in the estimator issue
     baselines = false                 # also run the paper's EKF and the PX4- and ArduPilot-style checks
+    outage = 60.0                     # optional [s]: every air-data stream (Pitots, vanes) ends here
     [[faults]]
     spec = "pitot:bias@120:magnitude={m}"   # sensors.faults syntax, {m} replaced by each magnitude
     magnitudes = [1.0, 3.0, 10.0]
@@ -32,6 +33,12 @@ With baselines = true, each run also runs the paper's navigation EKF (graph.ekf)
 navigation solution, the PX4-style and ArduPilot-style airspeed checks (graph.autopilot_checks) on every
 Pitot, scored the same way (px4_*, ardupilot_* columns; they do not check vanes or the static port), and
 both navigation solutions against truth (airtwin_* and ekf_*).
+With outage = T, every run loses all its air data (the Pitot and vane streams end at T; the faults must
+be "none"): such a run is scored on its TAS, alpha and beta RMSE from T on (outage_* columns), and the
+monitor's and the checks' alarms count as false only before T. With baselines too, the same outage is
+flown by --no-twin (the kinematics alone) and by the synthetic airspeeds (graph.synthetic_airspeed:
+groundspeed minus airtwin's wind at T, the pitch and thrust tables from the twin's trims, on the EKF's
+navigation), and runs/*.json keep a 1 Hz TAS error series of each for the report's plot.
 """
 from __future__ import annotations
 
@@ -53,6 +60,12 @@ from dynamics.config import ConfigError, build, load_toml
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 
 NAV_METRICS = ("vel_rmse", "att_rmse_deg", "alt_rmse")  # |v| error [m/s], roll/pitch/yaw [deg], altitude [m]
+# airspeed sources scored through an air-data outage, and what each estimates
+OUTAGE_SOURCES = {"airtwin": ("tas", "alpha", "beta"), "no_twin": ("tas", "alpha", "beta"),
+                  "gs_minus_wind": ("tas",), "pitch_table": ("tas",), "thrust_table": ("tas",)}
+OUTAGE_COLUMNS = tuple(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")
+                       for src, qs in OUTAGE_SOURCES.items() for q in qs)
+OUTAGE_KIND = "air_data:outage"
 BASELINES = ("px4", "ardupilot")
 RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kind", "magnitude", "t_fault",
                   "flight_s", "monitored_s", "error",
@@ -60,14 +73,14 @@ RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kin
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
                   "readmit_delay_s", "transitions", "events") + tuple(
     f"{b}_{c}" for b in ("px4", "ardupilot") for c in ("detected", "delay_s", "false_alarms")) + tuple(
-    f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS)
+    f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS) + OUTAGE_COLUMNS
 # (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
 SUMMARY_COLUMNS = ("case", "kind", "magnitude", "runs", "errors", "monitored_hours", "detected", "median_delay_s",
                    "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
                    "median_pitot_error_at_detection", "tas_rmse_before", "tas_rmse_after_detection",
                    "tas_max_error_after", "max_readmit_delay_s", "max_transitions") + tuple(
     f"{b}_{c}" for b in BASELINES for c in ("detected", "median_delay_s", "false_alarms", "false_alarms_per_hour")
-) + tuple(f"{e}_{m}" for e in ("airtwin", "ekf") for m in NAV_METRICS)
+) + tuple(f"{e}_{m}" for e in ("airtwin", "ekf") for m in NAV_METRICS) + OUTAGE_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -88,6 +101,7 @@ class Campaign:
     pitot_count: int | None = None
     twin_error: bool = True
     baselines: bool = False                    # also the paper's EKF and the autopilots' airspeed checks
+    outage: float | None = None                # [s] all air data (Pitots, vanes) end here in every run
     monitor: dict = field(default_factory=dict)   # graph.monitor.MonitorConfig fields
 
     def runs(self) -> list[dict]:
@@ -101,7 +115,8 @@ class Campaign:
                 out.append({"case": case, "scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
                             "magnitude": m, "duration": self.duration, "sensors": self.sensors,
                             "pitot_count": self.pitot_count, "twin_error": self.twin_error,
-                            "baselines": self.baselines, "monitor": dict(self.monitor)})
+                            "baselines": self.baselines, "outage": self.outage,
+                            "monitor": dict(self.monitor)})
         for i, r in enumerate(out):
             r["run"] = f"{i:04d}"
         return out
@@ -116,6 +131,15 @@ def load_campaign(path: str | Path) -> Campaign:
         raise ConfigError(str(path), "faults", "a campaign needs at least one [[faults]] table (spec = \"none\" "
                                                 "for fault-free runs)")
     camp = build(Campaign, data, Path(path).name)
+    if camp.outage is not None:
+        if not (math.isfinite(camp.outage) and camp.outage > 0):
+            raise ConfigError(str(path), "outage", f"must be a time > 0 s, got {camp.outage}")
+        if camp.duration is not None and camp.outage >= camp.duration - 30.0:
+            raise ConfigError(str(path), "outage", f"{camp.outage:g} s leaves less than 30 s of outage in a "
+                                                   f"{camp.duration:g} s flight")
+        if any(fc.spec != "none" for fc in camp.faults):
+            raise ConfigError(str(path), "faults", "with outage set, the faults must be \"none\" (the outage "
+                                                   "is the fault; one at a time keeps the scores apart)")
     for i, fc in enumerate(camp.faults):
         for m in (fc.magnitudes or (None,)):
             spec = fc.spec if m is None else fc.spec.replace("{m}", repr(float(m)))
@@ -175,6 +199,9 @@ def run_one(spec: dict) -> dict:
     data = measure_flight(flight, suite, faults, seed=spec["seed"])
     with tempfile.TemporaryDirectory() as tmp:  # through the flight-log folder, as a user's log would come
         log = read_log(write_flight(tmp, flight, data))
+    outage = spec.get("outage")
+    if outage is not None:
+        cut_air_data(log, outage)
     twin = flight.aircraft.perturbed(spec["seed"]) if spec["twin_error"] else flight.aircraft
     cfg = EstimatorConfig()
     mon = Monitor(build(MonitorConfig, spec["monitor"], "campaign monitor settings"), cfg.keyframe_rate)
@@ -187,8 +214,10 @@ def run_one(spec: dict) -> dict:
     pitot_cols = [col for col in data.streams["pitot"] if col.startswith("qc")]
     pitots = [pitot_sensor_name(col) for col in pitot_cols]
     fault = faults[0] if faults else None
-    t_fault = fault.t_start if fault else math.inf
+    t_fault = fault.t_start if fault else (outage if outage is not None else math.inf)
     affected = _affected(fault.sensor, pitots) if fault else set()
+    if outage is not None:  # the lost sensors' alarms after the loss are not false; nothing is to detect
+        affected = set(pitots) | {"alpha_vane", "beta_vane"}
     failed = [e for e in mon.events if e.event == "failed"]
     # a failure of an affected sensor long after the fault has cleared is a false alarm, not a detection
     t_clear = (fault.t_end + FAULT_CLEAR_GRACE) if fault is not None and fault.t_end is not None else math.inf
@@ -198,7 +227,8 @@ def run_one(spec: dict) -> dict:
     false_alarms = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9 or e.t > t_clear)
     res = {k_: spec.get(k_) for k_ in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")}
     res["error"] = None
-    res.update(kind=(f"{fault.sensor}:{fault.kind}" if fault else "none"), t_fault=(t_fault if fault else None),
+    res.update(kind=(f"{fault.sensor}:{fault.kind}" if fault else (OUTAGE_KIND if outage is not None else "none")),
+               t_fault=(t_fault if fault or outage is not None else None),
                flight_s=float(c["t"][-1] - c["t"][0]),
                monitored_s=max(0.0, float(c["t"][-1] - c["t"][0]) - mon.cfg.settle_time),
                detected=detection is not None,
@@ -253,15 +283,72 @@ def run_one(spec: dict) -> dict:
     res["tas_rmse_after_detection"] = float(np.sqrt(np.mean(err[after_det] ** 2))) if after_det.any() else None
     after = settle & (c["t"] >= t_fault) if fault else np.zeros_like(settle)
     res["tas_max_error_after"] = float(np.max(np.abs(err[after]))) if after.any() else None
+    if outage is not None:
+        res["detected"], res["isolation_correct"] = None, None  # a lost stream is plain to see
+        res.update(_outage_scores({"airtwin": c}, tr, outage))
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
             res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time))
+            if outage is not None:
+                more = _outage_baselines(log, tr, c, twin, outage)
+                res["outage_series"].update(more.pop("outage_series"))  # the same 1 Hz grid (truth's)
+                res.update(more)
             res["baseline_error"] = None
         except Exception as exc:  # noqa: BLE001
             res["baseline_error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     res["wall_s"] = time.perf_counter() - t_wall
     res["event_list"] = [(e.t, e.sensor, e.event, e.test) for e in mon.events]
     return res
+
+
+def cut_air_data(log, t_loss: float) -> None:
+    """All air data lost from t_loss [s]: the Pitot and vane streams end there (in place)."""
+    for s in ("pitot", "vanes"):
+        if s in log.streams:
+            keep = log.streams[s]["t"] < t_loss
+            log.streams[s] = {k: v[keep] for k, v in log.streams[s].items()}
+
+
+def _errors_at(truth: dict, t: np.ndarray, values: np.ndarray, q: str) -> np.ndarray:
+    k = np.clip(np.searchsorted(truth["t"], t - 1e-9), 0, len(truth["t"]) - 1)
+    return np.asarray(values) - truth[q][k]
+
+
+def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
+    """RMSE from t_loss on of each source's TAS [m/s], alpha and beta [deg] (those it estimates), and a
+    1 Hz series of its TAS error for the report (outage_series)."""
+    out, series = {}, {}
+    for src, est in sources.items():
+        t = np.asarray(est["t"])
+        sel = t >= t_loss
+        for q in OUTAGE_SOURCES[src]:
+            e = _errors_at(truth, t, est[q], q)[sel]
+            e = e[np.isfinite(e)]
+            r = float(np.sqrt(np.mean(e ** 2))) if len(e) else None
+            out[f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")] = (
+                r if q == "tas" or r is None else math.degrees(r))
+        grid = np.arange(math.ceil(truth["t"][0]), math.floor(truth["t"][-1]) + 1e-9, 1.0)
+        e = _errors_at(truth, grid, np.interp(grid, t, est["tas"], left=np.nan, right=np.nan), "tas")
+        series[src] = [None if not np.isfinite(x) else round(float(x), 4) for x in e]
+        series["t"] = [float(x) for x in grid]
+    out["outage_series"] = series
+    return out
+
+
+def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float) -> dict:
+    """The same outage flown by --no-twin and by the synthetic airspeeds (on the EKF's navigation;
+    groundspeed minus airtwin's own wind at the loss)."""
+    from graph.ekf import NavEkf
+    from graph.smoother import Estimator, EstimatorConfig
+    from graph.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
+
+    nav = NavEkf(log).run().columns
+    no_twin = Estimator(log, twin, EstimatorConfig(use_twin=False)).run().columns
+    wind = np.column_stack([np.interp(nav["t"], airtwin_est["t"], airtwin_est[w]) for w in ("wn", "we")])
+    sources = {"no_twin": no_twin, "gs_minus_wind": {"t": nav["t"], "tas": groundspeed_minus_wind(nav, wind, t_loss)}}
+    for name, tas in table_airspeeds(log, nav, twin).items():
+        sources[name] = {"t": nav["t"], "tas": tas}
+    return _outage_scores(sources, truth, t_loss)
 
 
 def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
@@ -385,7 +472,7 @@ def summarise(results: list[dict]) -> list[dict]:
         back = [r["readmit_delay_s"] for r in cleared]
         rows.append({"case": case, "kind": kind, "magnitude": mag, "runs": len(rs), "errors": errors,
                      "monitored_hours": hours,
-                     "detected": len(det) / len(rs) if kind != "none" else None,
+                     "detected": len(det) / len(rs) if kind not in ("none", OUTAGE_KIND) else None,
                      "median_delay_s": float(np.median(delays)) if delays else None,
                      "max_delay_s": float(np.max(delays)) if delays else None,
                      "isolation_correct": float(np.mean(iso)) if iso else None,
@@ -402,7 +489,36 @@ def summarise(results: list[dict]) -> list[dict]:
                      "max_transitions": max(r["transitions"] for r in cleared) if cleared else None})
         if any("px4_detected" in r for r in rs):
             rows[-1].update(_baseline_summary(kind, rs))
+        for col in OUTAGE_COLUMNS:  # median over the runs that have it
+            v = [r[col] for r in rs if r.get(col) is not None]
+            if v:
+                rows[-1][col] = float(np.median(v))
     return rows
+
+
+OUTAGE_LABELS = {"airtwin": "airtwin (twin + kinematics)", "no_twin": "--no-twin (kinematics only)",
+                 "gs_minus_wind": "groundspeed minus the last wind (airtwin's at the loss)",
+                 "pitch_table": "pitch table (the twin's trims)", "thrust_table": "thrust table (the twin's trims)"}
+
+
+def outage_markdown(rows: list[dict]) -> list[str]:
+    """The outage table: per case, each source's median RMSE from the loss on."""
+    lines = []
+    for r in rows:
+        if r.get("outage_airtwin_tas_rmse") is None:
+            continue
+        lines += ["", f"All air data lost ({r['kind']}, {r['runs']} runs): RMSE from the loss to the end, median "
+                  "over the runs:", "", "| airspeed source | TAS [m/s] | alpha [deg] | beta [deg] |", "|---|---|---|---|"]
+        for src, qs in OUTAGE_SOURCES.items():
+            v = [r.get(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")) for q in ("tas", "alpha", "beta")]
+            if v[0] is None:
+                continue
+            lines.append(f"| {OUTAGE_LABELS[src]} | " + " | ".join("-" if x is None else f"{x:.3f}" for x in v) + " |")
+        gs = r.get("outage_gs_minus_wind_tas_rmse")
+        if gs is not None and r["outage_airtwin_tas_rmse"]:
+            lines += ["", f"airtwin's TAS error is {gs / r['outage_airtwin_tas_rmse']:.1f} x smaller than groundspeed "
+                      "minus the last wind."]
+    return lines
 
 
 def autopilots_check(kind: str) -> bool:
@@ -487,6 +603,7 @@ def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> s
             lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | "
                          + " | ".join(f"{f(r[f'airtwin_{m}'], '{:.3f}')}, {f(r[f'ekf_{m}'], '{:.3f}')}"
                                       for m in NAV_METRICS) + " |")
+    lines += outage_markdown(rows)
     for r in errors:
         lines.append(f"\nrun {r['run']} ({r['fault']}, seed {r['seed']}) failed: {r['error']}")
     return "\n".join(lines) + "\n"

@@ -4,7 +4,9 @@ report.html: one static page with the same content (the plots embedded).
 
 Campaign report: the summary tables (airtwin, and the autopilots' checks and the paper's EKF when the
 campaign ran its baselines), detection timelines per run (time from the fault's start to each checker's
-detection, misses marked), the airspeed error after detection, false alarms per hour.
+detection, misses marked), the airspeed error after detection, false alarms per hour; for a campaign
+with an air-data outage, each airspeed source's error through it (airtwin, --no-twin, the synthetic
+airspeeds).
 Estimate report: the metrics against truth, the monitor's events, estimate.png and health.png.
 """
 from __future__ import annotations
@@ -21,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from airtwin.campaign import autopilots_check  # noqa: E402
+from airtwin.campaign import OUTAGE_KIND, OUTAGE_LABELS, autopilots_check  # noqa: E402
 from dynamics.config import ConfigError  # noqa: E402
 
 CHECKERS = (("airtwin", "delay_s", "detected", "tab:blue"), ("PX4-style", "px4_delay_s", "px4_detected", "tab:orange"),
@@ -146,6 +148,56 @@ def plot_false_alarms(runs: list[dict], path: Path) -> Path:
     return path
 
 
+OUTAGE_COLOURS = {"airtwin": "tab:blue", "no_twin": "tab:purple", "gs_minus_wind": "tab:orange",
+                  "pitch_table": "tab:green", "thrust_table": "tab:brown"}
+
+
+def plot_outage(runs: list[dict], path: Path) -> Path:
+    """All air data lost: each source's TAS error against time [s], one thin line per run and source, the
+    loss marked; beside it each source's TAS RMSE from the loss on, per run (dots) and median (bars)."""
+    runs = [r for r in runs if r.get("outage_series") and not r.get("error")]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=[2.2, 1], constrained_layout=True)
+    srcs = [s for s in OUTAGE_COLOURS if any(s in r["outage_series"] for r in runs)]
+    lim = 1.0
+    for r in runs:
+        ser = r["outage_series"]
+        t = np.asarray(ser["t"])
+        after = t >= r["t_fault"]
+        for s in srcs:
+            if s not in ser:
+                continue
+            e = np.array([np.nan if x is None else x for x in ser[s]], dtype=float)
+            ax.plot(t, e, color=OUTAGE_COLOURS[s], lw=0.7, alpha=0.7)
+            if np.isfinite(e[after]).any():
+                lim = max(lim, float(np.nanpercentile(np.abs(e[after]), 99)))
+    for t_loss in sorted({r["t_fault"] for r in runs}):
+        ax.axvline(t_loss, color="k", ls="--", lw=0.8)
+    ax.set_ylim(-1.1 * lim, 1.1 * lim)
+    ax.set_xlabel("time [s] (dashed: all air data lost)")
+    ax.set_ylabel("TAS error [m/s]")
+    ax.set_title("airspeed error through the outage, every run", fontsize=10)
+    ax.grid(alpha=0.3)
+    from matplotlib.lines import Line2D
+    ax.legend(handles=[Line2D([], [], color=OUTAGE_COLOURS[s], label=OUTAGE_LABELS[s]) for s in srcs], fontsize=7,
+              loc="upper left")
+    for i, s in enumerate(srcs):
+        v = [r[f"outage_{s}_tas_rmse"] for r in runs if r.get(f"outage_{s}_tas_rmse") is not None]
+        if v:
+            m = float(np.median(v))
+            bx.bar(i, m, color=OUTAGE_COLOURS[s], alpha=0.6)
+            bx.plot([i] * len(v), v, "k.", ms=4)
+            bx.annotate(f"{m:.2f}", (i, m), ha="center", va="bottom", fontsize=8)
+    bx.set_xticks(range(len(srcs)), [OUTAGE_LABELS[s].split(" (")[0] for s in srcs], rotation=30, ha="right",
+                  fontsize=8)
+    bx.set_yscale("log")
+    bx.set_ylabel("TAS RMSE from the loss [m/s] (log)")
+    bx.set_title("per run (dots), median (bars)", fontsize=10)
+    bx.grid(axis="y", alpha=0.3, which="both")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def _num(v):
     try:
         return float(v)
@@ -161,22 +213,34 @@ def _campaign_report(folder: Path, out: Path) -> str:
         rows = list(csv.DictReader(f))
     summary = (folder / "summary.md").read_text().strip().splitlines()
     title = summary[0].lstrip("# ").strip() if summary and summary[0].startswith("#") else folder.name
-    plot_timelines(runs, out / "timelines.png")
-    plot_accuracy(rows, out / "accuracy.png")
+    faulty = [r for r in runs if r.get("t_fault") is not None and r.get("kind") != OUTAGE_KIND]
+    if faulty:
+        plot_timelines(faulty, out / "timelines.png")
+        plot_accuracy([r for r in rows if r.get("kind") != OUTAGE_KIND], out / "accuracy.png")
     plot_false_alarms(runs, out / "false_alarms.png")
+    outage = [r for r in runs if r.get("outage_series")]
+    if outage:
+        plot_outage(outage, out / "outage.png")
     failed = [r for r in runs if r.get("error")]
     lines = [f"# Report: {title}", "", f"From `{folder}`: {len(runs)} runs"
              + (f", {len(failed)} of them failed to run" if failed else "") + ".", ""]
     lines += summary[1:]
-    lines += ["", "## Detection timelines", "",
-              "Each faulty run is a row; each checker's dot is its detection, so a shorter line is a faster "
-              "detection. An open marker at the right edge is a miss.", "", "![detection timelines](timelines.png)",
-              "", "## Airspeed through the faults", "", "![airspeed after detection](accuracy.png)", "",
-              "## False alarms", "", "![false alarms per hour](false_alarms.png)", ""]
+    if faulty:
+        lines += ["", "## Detection timelines", "",
+                  "Each faulty run is a row; each checker's dot is its detection, so a shorter line is a faster "
+                  "detection. An open marker at the right edge is a miss.", "", "![detection timelines](timelines.png)",
+                  "", "## Airspeed through the faults", "", "![airspeed after detection](accuracy.png)", ""]
+    if outage:
+        lines += ["", "## Airspeed through an air-data outage", "",
+                  "Every Pitot and vane stream ends at the dashed line. airtwin keeps estimating from the twin and "
+                  "the kinematics, --no-twin from the kinematics alone; the synthetic airspeeds are what "
+                  "autopilots fall back on (graph/synthetic_airspeed.py).", "",
+                  "![airspeed through the outage](outage.png)", ""]
+    lines += ["", "## False alarms", "", "![false alarms per hour](false_alarms.png)", ""]
     missed = {}
     for r in runs:
         for name, dk, detk, _ in CHECKERS:
-            if r.get("t_fault") is not None and detk in r and not r[detk] and (
+            if r.get("t_fault") is not None and r.get("kind") != OUTAGE_KIND and detk in r and not r[detk] and (
                     name == "airtwin" or autopilots_check(r["kind"])):
                 missed.setdefault(name, []).append(_case_label(r) + f" (seed {r['seed']}, {r.get('turbulence') or '-'})")
     if missed:

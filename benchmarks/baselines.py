@@ -15,21 +15,18 @@ realistic sensors; the twin (and the synthetic airspeeds' trim tables) from navi
 Run it alone: other jobs on the cores slow the timings.
 """
 import argparse
-import dataclasses
 import tempfile
 import time
 
 import numpy as np
+from _flights import describe, survey
 from _machine import machine
 
 from airtwin.metrics import estimate_errors
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
 from graph.ekf import NavEkf
 from graph.smoother import Estimator, EstimatorConfig
 from graph.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
 
 T_FROM = 60.0
 
@@ -56,14 +53,9 @@ def main():
     ap.add_argument("--twin-seed", type=int, default=7)
     args = ap.parse_args()
     print(f"machine: {machine()}")
-    sc = load_scenario("survey-20min")
-    sc = dataclasses.replace(sc, duration=args.duration, plan=tuple(s for s in sc.plan if s.t <= args.duration))
-    flight = simulate(sc)
-    data = measure_flight(flight, load_suite("realistic"), [], seed=sc.seed)
-    twin = flight.aircraft.perturbed(args.twin_seed)
+    sc, flight, data, twin = survey(args.duration, args.twin_seed)
     truth = flight.truth
-    print(f"\nflight: {sc.name}, {args.duration:.0f} s, turbulence {sc.turbulence.intensity}, wind table "
-          f"{sc.wind.table_speed} m/s; twin and trim tables: coefficients 10-20 % off (seed {args.twin_seed})\n")
+    print(f"\n{describe(sc, args.twin_seed)} (the trim tables are the twin's)\n")
     with tempfile.TemporaryDirectory() as d:
         write_flight(d, flight, data)
         t0 = time.perf_counter()

@@ -9,19 +9,16 @@ sensors; the estimator's twin is navion-nelson with every aerodynamic coefficien
 clock on this machine (printed first); run it alone, other jobs on the cores slow it.
 """
 import argparse
-import dataclasses
 import tempfile
 import time
 
 import numpy as np
+from _flights import describe, survey
 from _machine import machine
 
 from airtwin.metrics import estimate_errors, estimate_metrics
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
 from graph.smoother import Estimator, EstimatorConfig
 from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
 
 T_FROM = 60.0  # convergence allowance before the figures [s]
 
@@ -79,16 +76,11 @@ def main():
     ap.add_argument("--skip-batch", action="store_true")
     args = ap.parse_args()
     print(f"machine: {machine()}")
-    sc = load_scenario("survey-20min")
-    sc = dataclasses.replace(sc, duration=args.duration, plan=tuple(s for s in sc.plan if s.t <= args.duration))
-    flight = simulate(sc)
-    data = measure_flight(flight, load_suite("realistic"), [], seed=sc.seed)
-    twin = flight.aircraft.perturbed(args.twin_seed)
+    sc, flight, data, twin = survey(args.duration, args.twin_seed)
     with tempfile.TemporaryDirectory() as d:
         write_flight(d, flight, data)
         truth = flight.truth
-        print(f"\nflight: {sc.name}, {args.duration:.0f} s, turbulence {sc.turbulence.intensity}, wind table "
-              f"{sc.wind.table_speed} m/s; twin: coefficients 10-20 % off (seed {args.twin_seed}), mass 3 % off\n")
+        print(f"\n{describe(sc, args.twin_seed)}\n")
         lg, est, wall = run(d, twin, EstimatorConfig())
         m = estimate_metrics(est.columns, truth, t_from=T_FROM)
         span = est.columns["t"][-1] - est.columns["t"][0]

@@ -718,7 +718,7 @@ class Estimator:
         # priors at keyframe k-1: each state's marginal in the failed smoother where it still answers
         # (what was learned, the twin's corrections above all, keeps its certainty), else fixed sigmas
         fallback = {X(j): [0.02, 0.02, 0.05, 2.0, 2.0, 3.0], V(j): [0.3] * 3,
-                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 3, Z(j): [3.0, 3.0],
+                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 3, Z(j): [3.0, 0.5],
                     M(j): [200.0 / self.mag_scale] * 3, C(j): [0.05] * self.n_corr}
         noise = {}
         for key, sig in fallback.items():

@@ -114,3 +114,43 @@ def test_report_of_a_folder_that_is_neither_is_a_clear_error(tmp_path, capsys):
     assert main(["report", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "neither a campaign folder" in err and "Traceback" not in err
+
+
+def test_campaign_with_an_air_data_outage_scores_every_airspeed_source(tmp_path):
+    """outage = T: the Pitot and vane streams end at T; airtwin, --no-twin and the synthetic airspeeds are
+    scored from T on against truth, nothing is to detect, and the report plots the outage (issue 6)."""
+    f = tmp_path / "out.toml"
+    f.write_text('name = "outage"\nscenarios = ["paper-200s"]\nduration = 100.0\nseeds = [1]\nbaselines = true\n'
+                 'outage = 60.0\n[[faults]]\nspec = "none"\n')
+    (r,) = run_campaign(load_campaign(f), tmp_path / "out", jobs=1, progress=False)
+    assert r["error"] is None and r["baseline_error"] is None, r
+    assert r["kind"] == "air_data:outage" and r["t_fault"] == 60.0 and r["detected"] is None
+    assert r["false_alarms"] == 0 and r["px4_false_alarms"] == 0 and r["ardupilot_false_alarms"] == 0
+    assert 0 < r["outage_airtwin_tas_rmse"] < 1.0 and 0 < r["outage_airtwin_alpha_rmse_deg"] < 0.5, r
+    for col in ("outage_no_twin_tas_rmse", "outage_gs_minus_wind_tas_rmse", "outage_pitch_table_tas_rmse",
+                "outage_thrust_table_tas_rmse", "outage_no_twin_beta_rmse_deg"):
+        assert 0 < r[col] < 30, (col, r[col])
+    ser = r["outage_series"]
+    assert len(ser["t"]) == 101 and set(ser) >= {"airtwin", "no_twin", "gs_minus_wind", "pitch_table"}
+    # the series is the error against truth: its RMS from the loss matches the scored RMSE (1 Hz vs 10 Hz)
+    import numpy as np
+    e = np.array(ser["airtwin"], dtype=float)[np.array(ser["t"]) >= 60.0]
+    assert np.sqrt(np.mean(e ** 2)) == pytest.approx(r["outage_airtwin_tas_rmse"], rel=0.5)
+    md = (tmp_path / "out" / "summary.md").read_text()
+    assert "All air data lost" in md and "groundspeed minus the last wind" in md
+    assert main(["report", str(tmp_path / "out"), "-o", str(tmp_path / "rep")]) == 0
+    rep = (tmp_path / "rep" / "report.md").read_text()
+    assert "![airspeed through the outage](outage.png)" in rep and "timelines.png" not in rep
+    assert (tmp_path / "rep" / "outage.png").stat().st_size > 20000
+
+
+def test_an_outage_with_faults_or_too_late_is_refused(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text('name = "x"\nscenarios = ["paper-200s"]\nduration = 100.0\nseeds = [1]\noutage = 80.0\n'
+                 '[[faults]]\nspec = "none"\n')
+    with pytest.raises(ConfigError, match="outage"):
+        load_campaign(f)
+    f.write_text('name = "x"\nscenarios = ["paper-200s"]\nseeds = [1]\noutage = 50.0\n'
+                 '[[faults]]\nspec = "pitot:bias@30:magnitude=3"\n')
+    with pytest.raises(ConfigError, match="faults"):
+        load_campaign(f)

@@ -536,7 +536,7 @@ def _baseline_summary(kind: str, rs: list[dict]) -> dict:
     for b in BASELINES:
         det = [r for r in rs if r.get(f"{b}_detected")]
         out[f"{b}_detected"] = (len(det) / len(rs) if kind != "none" else None) if checked else None
-        out[f"{b}_median_delay_s"] = float(np.median([r[f"{b}_delay_s"] for r in det])) if det else None
+        out[f"{b}_median_delay_s"] = float(np.median([r[f"{b}_delay_s"] for r in det])) if det and checked else None
         fa = sum(r.get(f"{b}_false_alarms") or 0 for r in rs)
         out[f"{b}_false_alarms"] = fa
         h = sum(r["monitored_s"] for r in rs) / 3600.0

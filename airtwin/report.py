@@ -153,45 +153,52 @@ OUTAGE_COLOURS = {"airtwin": "tab:blue", "no_twin": "tab:purple", "gs_minus_wind
 
 
 def plot_outage(runs: list[dict], path: Path) -> Path:
-    """All air data lost: each source's TAS error against time [s], one thin line per run and source, the
-    loss marked; beside it each source's TAS RMSE from the loss on, per run (dots) and median (bars)."""
+    """All air data lost: TAS error against time [s] of airtwin, --no-twin and groundspeed minus the last
+    wind in the run with the median airtwin error, the loss marked; beside it each source's TAS RMSE from the loss on, per run (dots) and median
+    (bars)."""
     runs = [r for r in runs if r.get("outage_series") and not r.get("error")]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=[2.2, 1], constrained_layout=True)
     srcs = [s for s in OUTAGE_COLOURS if any(s in r["outage_series"] for r in runs)]
+    # one run on the left (the one with the median airtwin error; six runs of five sources hide each other)
+    order = sorted(runs, key=lambda r: (r.get("outage_airtwin_tas_rmse") or 0.0, r["run"]))
+    shown = order[(len(order) - 1) // 2]
+    ser = shown["outage_series"]
+    t = np.asarray(ser["t"])
+    after = t >= shown["t_fault"]
     lim = 1.0
-    for r in runs:
-        ser = r["outage_series"]
-        t = np.asarray(ser["t"])
-        after = t >= r["t_fault"]
-        for s in srcs:
-            if s not in ser:
-                continue
-            e = np.array([np.nan if x is None else x for x in ser[s]], dtype=float)
-            ax.plot(t, e, color=OUTAGE_COLOURS[s], lw=0.7, alpha=0.7)
-            if np.isfinite(e[after]).any():
-                lim = max(lim, float(np.nanpercentile(np.abs(e[after]), 99)))
-    for t_loss in sorted({r["t_fault"] for r in runs}):
-        ax.axvline(t_loss, color="k", ls="--", lw=0.8)
+    # the tables' errors (5-20 m/s) would flatten the rest: they are in the bars on the right
+    for s in reversed([x for x in srcs if not x.endswith("_table")]):  # airtwin drawn last, on top
+        if s not in ser:
+            continue
+        e = np.array([np.nan if x is None else x for x in ser[s]], dtype=float)
+        if s == "gs_minus_wind":  # the wind frozen at the loss means nothing before it
+            e[~after] = np.nan
+        ax.plot(t, e, color=OUTAGE_COLOURS[s], lw=1.4 if s == "airtwin" else 0.8, label=OUTAGE_LABELS[s],
+                ls="--" if s == "no_twin" else "-", alpha=1.0 if s == "airtwin" else 0.85)
+        if np.isfinite(e[after]).any():
+            lim = max(lim, float(np.nanmax(np.abs(e[after]))))
+    ax.axvline(shown["t_fault"], color="k", ls="--", lw=0.8)
     ax.set_ylim(-1.1 * lim, 1.1 * lim)
     ax.set_xlabel("time [s] (dashed: all air data lost)")
     ax.set_ylabel("TAS error [m/s]")
-    ax.set_title("airspeed error through the outage, every run", fontsize=10)
+    ax.set_title(f"TAS error through the outage: run {shown['run']} ({shown.get('scenario')}, "
+                 f"{shown.get('turbulence') or 'its'} turbulence, seed {shown.get('seed')}; tables: right)",
+                 fontsize=10)
     ax.grid(alpha=0.3)
-    from matplotlib.lines import Line2D
-    ax.legend(handles=[Line2D([], [], color=OUTAGE_COLOURS[s], label=OUTAGE_LABELS[s]) for s in srcs], fontsize=7,
-              loc="upper left")
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles[::-1], labels[::-1], fontsize=7, loc="upper left", ncol=3)
     for i, s in enumerate(srcs):
         v = [r[f"outage_{s}_tas_rmse"] for r in runs if r.get(f"outage_{s}_tas_rmse") is not None]
         if v:
             m = float(np.median(v))
             bx.bar(i, m, color=OUTAGE_COLOURS[s], alpha=0.6)
             bx.plot([i] * len(v), v, "k.", ms=4)
-            bx.annotate(f"{m:.2f}", (i, m), ha="center", va="bottom", fontsize=8)
+            bx.annotate(f"{m:.2f}", (i, max(v) * 1.08), ha="center", va="bottom", fontsize=8)
     bx.set_xticks(range(len(srcs)), [OUTAGE_LABELS[s].split(" (")[0] for s in srcs], rotation=30, ha="right",
                   fontsize=8)
     bx.set_yscale("log")
     bx.set_ylabel("TAS RMSE from the loss [m/s] (log)")
-    bx.set_title("per run (dots), median (bars)", fontsize=10)
+    bx.set_title(f"{len(runs)} runs (dots), median (bars)", fontsize=10)
     bx.grid(axis="y", alpha=0.3, which="both")
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -71,7 +71,7 @@ RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kin
                   "flight_s", "monitored_s", "error",
                   "detected", "delay_s", "named", "isolation_correct", "false_alarms", "pitot_error_at_detection",
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
-                  "readmit_delay_s", "transitions", "events") + tuple(
+                  "readmit_delay_s", "transitions", "events", "numerical_failures") + tuple(
     f"{b}_{c}" for b in ("px4", "ardupilot") for c in ("detected", "delay_s", "false_alarms")) + tuple(
     f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS) + OUTAGE_COLUMNS
 # (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
@@ -167,7 +167,8 @@ def run_safe(spec: dict) -> dict:
         return run_one(spec)
     except Exception as exc:  # noqa: BLE001 - one bad run must not cost the campaign
         return {**{k: spec.get(k) for k in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")},
-                "kind": spec["fault"].split("@")[0] if spec["fault"] != "none" else "none",
+                "kind": spec["fault"].split("@")[0] if spec["fault"] != "none" else (
+                    OUTAGE_KIND if spec.get("outage") is not None else "none"),
                 "error": f"{type(exc).__name__}: {exc}".splitlines()[0], "detected": False, "false_alarms": 0,
                 "flight_s": 0.0, "monitored_s": 0.0, "event_list": []}
 
@@ -230,11 +231,14 @@ def run_one(spec: dict) -> dict:
     res.update(kind=(f"{fault.sensor}:{fault.kind}" if fault else (OUTAGE_KIND if outage is not None else "none")),
                t_fault=(t_fault if fault or outage is not None else None),
                flight_s=float(c["t"][-1] - c["t"][0]),
-               monitored_s=max(0.0, float(c["t"][-1] - c["t"][0]) - mon.cfg.settle_time),
+               # with an outage, the air-data sensors are monitored up to the loss only
+               monitored_s=max(0.0, (float(c["t"][-1]) if outage is None else outage) - float(c["t"][0])
+                               - mon.cfg.settle_time),
                detected=detection is not None,
                delay_s=(detection.t - t_fault) if detection else None,
                named=(detection.sensor if detection else None), false_alarms=false_alarms,
-               readmissions=sum(1 for e in mon.events if e.event == "readmitted"), events=len(mon.events))
+               readmissions=sum(1 for e in mon.events if e.event == "readmitted"), events=len(mon.events),
+               numerical_failures=int(est.info.get("numerical_failures", 0)))
     if fault and fault.sensor == "static":
         # the static port lies to the Pitots too: naming it is what counts
         st = next((e for e in failed if e.sensor == "static" and e.t >= t_fault - 1e-9), None)
@@ -284,18 +288,24 @@ def run_one(spec: dict) -> dict:
     after = settle & (c["t"] >= t_fault) if fault else np.zeros_like(settle)
     res["tas_max_error_after"] = float(np.max(np.abs(err[after]))) if after.any() else None
     if outage is not None:
-        res["detected"], res["isolation_correct"] = None, None  # a lost stream is plain to see
         res.update(_outage_scores({"airtwin": c}, tr, outage))
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
-            res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time))
+            from graph.ekf import NavEkf
+            nav = NavEkf(log).run().columns
+            res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time, nav))
             if outage is not None:
-                more = _outage_baselines(log, tr, c, twin, outage)
+                more = _outage_baselines(log, tr, c, twin, outage, nav)
                 res["outage_series"].update(more.pop("outage_series"))  # the same 1 Hz grid (truth's)
                 res.update(more)
             res["baseline_error"] = None
         except Exception as exc:  # noqa: BLE001
             res["baseline_error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    if outage is not None:  # a lost stream is plain to see: nothing to detect, for any checker
+        for key in ("detected", "isolation_correct", "delay_s", "named", "tas_rmse_after_detection",
+                    "pitot_error_at_detection") + tuple(f"{b}_{c_}" for b in BASELINES for c_ in ("detected", "delay_s")):
+            if key in res:
+                res[key] = None
     res["wall_s"] = time.perf_counter() - t_wall
     res["event_list"] = [(e.t, e.sensor, e.event, e.test) for e in mon.events]
     return res
@@ -335,14 +345,12 @@ def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
     return out
 
 
-def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float) -> dict:
-    """The same outage flown by --no-twin and by the synthetic airspeeds (on the EKF's navigation;
+def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float, nav: dict) -> dict:
+    """The same outage flown by --no-twin and by the synthetic airspeeds (on the EKF's navigation nav;
     groundspeed minus airtwin's own wind at the loss)."""
-    from graph.ekf import NavEkf
     from graph.smoother import Estimator, EstimatorConfig
     from graph.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 
-    nav = NavEkf(log).run().columns
     no_twin = Estimator(log, twin, EstimatorConfig(use_twin=False)).run().columns
     wind = np.column_stack([np.interp(nav["t"], airtwin_est["t"], airtwin_est[w]) for w in ("wn", "we")])
     sources = {"no_twin": no_twin, "gs_minus_wind": {"t": nav["t"], "tas": groundspeed_minus_wind(nav, wind, t_loss)}}
@@ -362,13 +370,11 @@ def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
             "alt_rmse": rms(err["alt"])}
 
 
-def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, settle) -> dict:
-    """The paper's EKF and, on its navigation, the PX4- and ArduPilot-style checks on every Pitot, scored
+def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, settle, nav) -> dict:
+    """On the paper's EKF's navigation (nav), the PX4- and ArduPilot-style checks on every Pitot, scored
     as the monitor is; both navigation solutions against truth from the settle time on."""
     from graph.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
-    from graph.ekf import NavEkf
 
-    nav = NavEkf(log).run().columns
     t0 = float(nav["t"][0]) + settle
     inp = airspeed_inputs(log, nav)
     out = {}
@@ -552,8 +558,10 @@ def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> s
     hours = sum(r["flight_s"] for r in results) / 3600.0
     monitored = sum(r["monitored_s"] for r in results) / 3600.0
     errors = [r for r in results if r.get("error")]
+    restarted = sum(1 for r in results if r.get("numerical_failures"))
     lines = [f"# Campaign {camp.name}", "",
-             f"{len(results)} runs ({len(errors)} failed to run), {hours:.2f} flight hours ({monitored:.2f} monitored, "
+             f"{len(results)} runs ({len(errors)} failed to run; {restarted} with a numerical failure of the smoother, "
+             f"restarted), {hours:.2f} flight hours ({monitored:.2f} monitored, "
              f"after each run's settle time); scenarios {', '.join(camp.scenarios)}; turbulence "
              f"{', '.join(camp.turbulence) or 'as the scenario'}; seeds {list(camp.seeds)}; sensors {camp.sensors}"
              + (f", {camp.pitot_count} Pitots" if camp.pitot_count else "")

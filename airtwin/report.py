@@ -160,7 +160,8 @@ def plot_outage(runs: list[dict], path: Path) -> Path:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=[2.2, 1], constrained_layout=True)
     srcs = [s for s in OUTAGE_COLOURS if any(s in r["outage_series"] for r in runs)]
     # one run on the left (the one with the median airtwin error; six runs of five sources hide each other)
-    order = sorted(runs, key=lambda r: (r.get("outage_airtwin_tas_rmse") or 0.0, r["run"]))
+    order = sorted((r for r in runs if r.get("outage_airtwin_tas_rmse") is not None),
+                   key=lambda r: (r["outage_airtwin_tas_rmse"], r["run"])) or runs
     shown = order[(len(order) - 1) // 2]
     ser = shown["outage_series"]
     t = np.asarray(ser["t"])

@@ -8,7 +8,7 @@ standalone factor takes a double, the barometer's) [m]:
 
 GPS antenna position with a height bias g (GPS height - height) [m], local NED frame, lever arm r (body):
 
-    e = t + R r - g e_d' - z_ned          e_d' = (0, 0, -1): a GPS height g above the truth reads g less down
+    e = t + R r + (0, 0, -g) - z_ned      a GPS height g above the truth reads g less down
 
 GTSAM's BarometricFactor assumes z up, so its sign is wrong in NED (gtsam-notes); this one is written for
 NED. gtsam.GPSFactorArm is the same GPS equation without the bias. GPS velocity: a PriorFactorVector on

@@ -146,7 +146,7 @@ class EstimatorConfig:
         sigmas = [self.pitot_sigma, self.vane_sigma, self.mag_sigma, self.baro_sigma, self.accel_noise,
                   self.gyro_noise, self.robust_k, self.wind_prior_sigma, self.hard_iron_prior,
                   *self.twin_force_sigma, *self.twin_moment_sigma, *self.gps_pos_sigma, *self.gps_vel_sigma,
-                  self.twin_uncertainty, self.integration_sigma]
+                  self.twin_uncertainty, self.integration_sigma, self.baro_bias_prior, self.gps_height_bias_prior]
         if not all(s > 0 for s in sigmas):
             raise ValueError("every sigma, noise and prior must be positive")
         rws = [self.baro_bias_rw, self.gps_height_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,

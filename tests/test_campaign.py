@@ -126,6 +126,7 @@ def test_campaign_with_an_air_data_outage_scores_every_airspeed_source(tmp_path)
     assert r["error"] is None and r["baseline_error"] is None, r
     assert r["kind"] == "air_data:outage" and r["t_fault"] == 60.0 and r["detected"] is None
     assert r["false_alarms"] == 0 and r["px4_false_alarms"] == 0 and r["ardupilot_false_alarms"] == 0
+    assert r["px4_detected"] is None and r["delay_s"] is None and r["monitored_s"] == pytest.approx(60.0 - 30.0, abs=1.0)
     assert 0 < r["outage_airtwin_tas_rmse"] < 1.0 and 0 < r["outage_airtwin_alpha_rmse_deg"] < 0.5, r
     for col in ("outage_no_twin_tas_rmse", "outage_gs_minus_wind_tas_rmse", "outage_pitch_table_tas_rmse",
                 "outage_thrust_table_tas_rmse", "outage_no_twin_beta_rmse_deg"):

@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+from airtwin.identify import IdentifyError
 from dynamics.config import ConfigError
 from dynamics.simulate import SimulationError
 from dynamics.trim import TrimError
@@ -367,6 +368,53 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
+    if not b > a:
+        raise argparse.ArgumentTypeError(f"the window {text!r} must end after it starts")
+    return a, b
+
+
+def cmd_identify(args) -> int:
+    from airtwin.identify import IdentifyConfig, concat, fit_report, identify, samples_from_log, write_aircraft
+    from dynamics.aircraft import load_aircraft
+    from sensors.flightlog import read_log
+
+    logs = [read_log(d) for d in args.logdirs]
+    name = args.aircraft or logs[0].meta.get("aircraft", {}).get("name")
+    if not name:
+        raise ConfigError(str(args.logdirs[0]), "aircraft", "the log does not name its aircraft: give --aircraft "
+                                                            "(its mass, inertia, geometry and model structure)")
+    prior = load_aircraft(name)
+    cfg = IdentifyConfig(exclude=tuple(args.exclude or ()))
+    samples = []
+    for i, lg in enumerate(logs):
+        print(f"{lg.folder}: the air data without the twin (batch smoother) ...", flush=True)
+        samples.append(samples_from_log(lg, prior, cfg, segment=i))
+    ident, fits = identify(concat(samples), prior, cfg)
+    if args.name:
+        ident = dataclasses.replace(ident, name=args.name)
+    out = write_aircraft(args.output, ident, fits, [str(d) for d in args.logdirs])
+    truth = load_aircraft(args.truth) if args.truth else None
+    rep_dir = Path(args.report) if args.report else out.with_name(out.stem + "-fit")
+    fit_report(fits, truth, rep_dir)
+    print("| parameter | estimate | 1-sigma |\n|---|---|---|")
+    for fit in fits:
+        for nm, th, sg in zip(fit.names, fit.theta, fit.sigma):
+            print(f"| {nm} | {th:.5g} | {sg:.3g} |")
+    for fit in fits:
+        print(f"{fit.equation}: R^2 " + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
+              + f" over {fit.rows} keyframes ({fit.dropped} outliers dropped)")
+    warn = [w for fit in fits for w in fit.warnings]
+    for w in warn:
+        print(f"warning: {w}")
+    print(f"wrote {out} and {rep_dir}/fit.md, fit.png")
+    return 0
+
+
 def cmd_trim(args) -> int:
     from dynamics.aircraft import load_aircraft
     from dynamics.atmosphere import Atmosphere
@@ -489,6 +537,17 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("-o", "--output", help="where to write the report (default: the folder itself)")
     rp.set_defaults(func=cmd_report)
 
+    idp = sub.add_parser("identify", help="fit the twin's aerodynamic and thrust model to flight logs (least squares)")
+    idp.add_argument("logdirs", nargs="+", metavar="LOGDIR", help="flight-log folders with healthy air data")
+    idp.add_argument("-o", "--output", required=True, help="the identified aircraft .toml to write")
+    idp.add_argument("--aircraft", help="prior aircraft (mass, inertia, geometry, model structure; default: the log's)")
+    idp.add_argument("--exclude", action="append", type=_window, metavar="T0:T1",
+                     help="leave out this window of every log [s] (repeatable), e.g. where air data were faulty")
+    idp.add_argument("--name", help="name of the identified aircraft (default: the prior's)")
+    idp.add_argument("--truth", help="an aircraft to compare with in the fit report (simulated logs)")
+    idp.add_argument("--report", help="fit report folder (default: next to the output, <name>-fit/)")
+    idp.set_defaults(func=cmd_identify)
+
     ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")
     ls.set_defaults(func=cmd_list)
     return p
@@ -498,7 +557,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, TrimError, SimulationError, FlightLogError, EstimatorError) as exc:
+    except (ConfigError, TrimError, SimulationError, FlightLogError, EstimatorError, IdentifyError) as exc:
         print(f"airtwin: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

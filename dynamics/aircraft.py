@@ -157,6 +157,8 @@ class Aircraft:
     notes: str = ""
     uncertain: tuple[str, ...] = ()  # "coefficient.regressor" entries whose value disagrees between sources
     reference_condition: dict[str, float] = field(default_factory=dict)  # e.g. {"tas": ..., "alt": ...}
+    # 1-sigma of aero terms (an identified file gives them: airtwin identify); same layout as aero
+    aero_sigma: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def __post_init__(self):
         for coef, terms in self.aero.items():
@@ -166,6 +168,12 @@ class Aircraft:
                 if reg not in REGRESSORS:
                     raise ValueError(f"aero.{coef}.{reg}: unknown regressor "
                                      f"(expected one of {', '.join(REGRESSORS)})")
+        for coef, terms in self.aero_sigma.items():
+            for reg, sg in terms.items():
+                if coef not in self.aero or reg not in self.aero[coef]:
+                    raise ValueError(f"aero_sigma.{coef}.{reg}: no such term in aero")
+                if not sg >= 0:
+                    raise ValueError(f"aero_sigma.{coef}.{reg}: a 1-sigma must be >= 0, got {sg}")
         for entry in self.uncertain:
             c, _, r = entry.partition(".")
             if c not in COEFFICIENTS or r not in REGRESSORS:

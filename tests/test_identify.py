@@ -1,0 +1,120 @@
+"""airtwin identify (issue 7): least squares on data the model generates recovers the model, the
+coloured-residual covariance covers the error where the ordinary one does not, and the command turns a
+simulated flight with excitation manoeuvres into an aircraft file with its fit report."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from airtwin.cli import main
+from airtwin.identify import IdentifyConfig, Samples, identify, structure
+from dynamics.aircraft import COEFFICIENTS, REGRESSORS, load_aircraft
+
+NAVION = load_aircraft("navion-nelson")
+
+
+def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0):
+    """Data the model itself generates at random flight conditions (independent regressors), with AR(1)
+    noise of coefficient standard deviation `noise` on every dependent row."""
+    g, m = aircraft.geometry, aircraft.mass.mass
+    V = rng.uniform(40, 65, n)
+    alpha, beta = rng.normal(0.03, 0.03, n), rng.normal(0, 0.03, n)
+    phi = np.zeros((n, len(REGRESSORS)))
+    phi[:, 0] = 1.0
+    phi[:, 1], phi[:, 2], phi[:, 3] = alpha, alpha ** 2, beta
+    phi[:, 4:8] = rng.normal(0, 0.01, (n, 4))
+    phi[:, 8:11] = rng.normal(0, 0.03, (n, 3))
+    qbar = 0.5 * 1.1 * V ** 2
+    qS = qbar * g.S
+    C = phi @ aircraft.theta().T                               # (n, 6): CL CD CY Cl Cm Cn
+    thrust_u = rng.uniform(0.3, 0.9, n) * aircraft.propulsion.power_max / V
+    T = aircraft.propulsion.efficiency * thrust_u
+
+    def ar1():
+        e = np.zeros(n)
+        w = rng.normal(0, noise * np.sqrt(1 - rho_ar ** 2), n)
+        e[0] = rng.normal(0, noise)
+        for i in range(1, n):
+            e[i] = rho_ar * e[i - 1] + w[i]
+        return e
+    CL, CD, CY, Cl, Cm, Cn = (C[:, j] + ar1() for j in range(6))
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    f = np.column_stack([(qS * (-CD * ca + CL * sa) + T) / m, qS * CY / m, qS * (-CD * sa - CL * ca) / m])
+    moment = np.column_stack([qS * g.b * Cl, qS * g.c * Cm, qS * g.b * Cn])
+    return Samples(np.arange(n) * 0.1, V, alpha, beta, qbar, phi, f, moment, thrust_u, np.zeros(n, dtype=int))
+
+
+def test_least_squares_recovers_the_model_that_made_the_data():
+    ident, fits = identify(_samples(NAVION, 600, np.random.default_rng(1)), NAVION)
+    for coef in COEFFICIENTS:
+        for reg in structure(NAVION)[coef]:
+            assert ident.coefficient(coef, reg) == pytest.approx(NAVION.coefficient(coef, reg), rel=1e-6, abs=1e-9)
+    assert ident.propulsion.efficiency == pytest.approx(NAVION.propulsion.efficiency, rel=1e-6)
+    assert all(r2 > 0.999999 for fit in fits for r2 in fit.r2.values())
+
+
+def test_the_coloured_residual_covariance_is_honest_and_the_ordinary_one_is_not():
+    """AR(1) residuals with a 2 s correlation time: across 40 data sets the errors of CY.beta, measured
+    in the reported sigma, have a standard deviation near 1 with the Morelli-Klein correction, well above
+    1 with sigma^2 (X^T X)^-1 alone."""
+    rng = np.random.default_rng(5)
+    z, z_ols = [], []
+    for _ in range(40):
+        s = _samples(NAVION, 1500, rng, noise=0.004, rho_ar=0.95)
+        # slowly varying regressors, as in flight (white ones would hide the correlation)
+        s.phi[:, 3] = np.convolve(rng.normal(0, 0.1, 1500 + 49), np.ones(50) / 50, "valid")
+        s = _rebuild_cy(s, rng, noise=0.004, rho_ar=0.95)
+        _, fits = identify(s, NAVION, IdentifyConfig(max_lag=10.0, outlier_sigma=10.0))
+        cy = next(f for f in fits if f.equation == "CY")
+        i = cy.names.index("CY.beta")
+        err = cy.theta[i] - NAVION.coefficient("CY", "beta")
+        z.append(err / cy.sigma[i])
+        z_ols.append(err / cy.sigma_ols[i])
+    assert 0.6 < np.std(z) < 1.5, np.std(z)
+    assert np.std(z_ols) > 2.0 * np.std(z), (np.std(z_ols), np.std(z))
+
+
+def _rebuild_cy(s, rng, noise, rho_ar):
+    """CY rows recomputed for the smoothed beta regressor, with AR(1) noise."""
+    n = len(s.t)
+    e = np.zeros(n)
+    w = rng.normal(0, noise * np.sqrt(1 - rho_ar ** 2), n)
+    for i in range(1, n):
+        e[i] = rho_ar * e[i - 1] + w[i]
+    CY = s.phi @ NAVION.theta()[COEFFICIENTS.index("CY")] + e
+    f = s.f.copy()
+    f[:, 1] = s.qbar * NAVION.geometry.S * CY / NAVION.mass.mass
+    return dataclasses.replace(s, f=f)
+
+
+def test_too_few_rows_or_no_controls_is_a_clear_error(tmp_path, capsys):
+    log = tmp_path / "log"
+    assert main(["simulate", "--scenario", "paper-200s", "--duration", "8", "-o", str(log), "--no-plots", "-q"]) == 0
+    assert main(["identify", str(log), "-o", str(tmp_path / "a.toml")]) == 2
+    assert "too few to identify" in capsys.readouterr().err
+    (log / "controls.csv").unlink()
+    assert main(["identify", str(log), "-o", str(tmp_path / "a.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "controls" in err and "Traceback" not in err
+    with pytest.raises(SystemExit):
+        main(["identify", str(log), "-o", str(tmp_path / "a.toml"), "--exclude", "5-3"])
+
+
+def test_identify_a_simulated_excitation_flight(tmp_path):
+    """The excitation flight (doublets and 3-2-1-1s on every axis, still air, realistic sensors): the
+    command writes a loadable aircraft with 1-sigma per term and a fit report; the lateral-directional
+    static derivatives land within 5 % of the simulator's (the status of the rest: benchmarks/identify.py)."""
+    log = tmp_path / "exc"
+    assert main(["simulate", "--scenario", "excitation", "-o", str(log), "--no-plots", "-q"]) == 0
+    out = tmp_path / "id.toml"
+    assert main(["identify", str(log), "-o", str(out), "--aircraft", "navion-nelson", "--name", "navion-id",
+                 "--truth", "navion-nelson"]) == 0
+    ident = load_aircraft(out)
+    assert ident.name == "navion-id" and ident.aero_sigma["CY"]["beta"] > 0
+    for term in ("CY.beta", "Cn.beta", "CL.1"):
+        c, r = term.split(".")
+        assert ident.coefficient(c, r) == pytest.approx(NAVION.coefficient(c, r), rel=0.05), term
+    assert ident.propulsion.efficiency == pytest.approx(NAVION.propulsion.efficiency, rel=0.05)
+    report = (tmp_path / "id-fit" / "fit.md").read_text()
+    assert "| CY.beta |" in report and "Excitation warnings" in report
+    assert (tmp_path / "id-fit" / "fit.png").stat().st_size > 20000

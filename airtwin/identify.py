@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
 from dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
@@ -48,6 +49,7 @@ class IdentifyConfig:
 
     min_airspeed: float = 25.0          # keyframes slower than this are left out [m/s]
     min_duration: float = 30.0          # a log with less usable flight than this is refused [s]
+    alphadot_window: float = 0.2        # half-width of the alphadot fit [s]
     outlier_sigma: float = 4.0          # after a first fit, rows beyond this many residual sigmas are dropped
     max_lag: float = 3.0                # residual autocorrelation lags in the covariance correction [s]
     min_t: float = 3.0                  # |theta| / sigma below this: not identified from these data
@@ -114,7 +116,12 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     r_imu = est.arm["imu"]
     V, a, b = np.asarray(c["tas"]), np.asarray(c["alpha"]), np.asarray(c["beta"])
     t = np.asarray(c["t"])
-    alphadot = np.gradient(a, t) if n > 2 else np.zeros(n)
+    # alphadot: a local quadratic's slope over +-cfg.alphadot_window (Savitzky-Golay); differencing the
+    # estimated alpha from keyframe to keyframe left 28 % noise in it and took Cm_alphadot 28 % off
+    dt = float(np.median(np.diff(t))) if n > 1 else 0.1
+    half = max(1, int(round(cfg.alphadot_window / dt)))
+    alphadot = savgol_filter(a, 2 * half + 1, 2, deriv=1, delta=dt) if n > 2 * half + 1 else np.gradient(a, t)
+    f_imu, omega, omega_dot = imu_at(log_, t)
     phi = np.zeros((n, len(REGRESSORS)))
     f = np.zeros((n, 3))
     mom = np.zeros((n, 3))
@@ -136,9 +143,9 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
             T = isa.at(float(pressure_altitude(kf.p)))[2]
         rho = kf.p / (R_AIR * T)
         de, da, dr, throttle, df = kf.controls
-        om, omd = np.asarray(kf.omega), np.asarray(kf.omega_dot)
+        om, omd = omega[i], omega_dot[i]
         phi[i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot[i])
-        f[i] = np.asarray(kf.f_imu) - ba[i] - np.cross(omd, r_imu) - np.cross(om, np.cross(om, r_imu))
+        f[i] = f_imu[i] - ba[i] - np.cross(omd, r_imu) - np.cross(om, np.cross(om, r_imu))
         mom[i] = I @ omd + np.cross(om, I @ om)
         qbar[i] = 0.5 * rho * V[i] ** 2
         p = aircraft.propulsion
@@ -146,7 +153,6 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         lapse = (sigma_rho - 0.117) / 0.883 if p.lapse == "gagg-ferrar" else (sigma_rho if p.lapse == "density" else 1.0)
         u[i] = throttle * lapse * (p.power_max / max(V[i], p.v_min) if p.kind == "power" else 1.0)
         keep[i] = True
-    dt = float(np.median(np.diff(t))) if n > 1 else 0.1
     if keep.sum() * dt < cfg.min_duration:
         raise IdentifyError(f"{log_.folder}: {keep.sum() * dt:.1f} s of keyframes with air data, controls and "
                             f"airspeed >= {cfg.min_airspeed:g} m/s: too few to identify from (at least "
@@ -155,6 +161,31 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         log.info("%s: %d keyframes in excluded windows", log_.folder, excluded)
     k = keep
     return Samples(t[k], V[k], a[k], b[k], qbar[k], phi[k], f[k], mom[k], u[k], np.full(int(k.sum()), segment))
+
+
+def imu_lags(meta: dict) -> tuple[float, float]:
+    """The accelerometer's and gyro's output lag [s]: a first-order channel of bandwidth w [rad/s] lags
+    by 1/w at low frequency (meta.toml's sensor configuration; 0 when the log does not say)."""
+    out = []
+    for ch in ("accel", "gyro"):
+        try:
+            bw = float(meta["sensors"]["config"]["imu"][ch]["bandwidth"])
+        except (KeyError, TypeError, ValueError):
+            bw = math.inf
+        out.append(1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0)
+    return out[0], out[1]
+
+
+def imu_at(log_, t: np.ndarray, slope_half: float = 0.05):
+    """Specific force [m/s^2], rate [rad/s] and rate slope [rad/s^2] at times t, each channel read at
+    t + its lag, so that they line up with the air data and controls (a 4 ms gyro lag took Cl_beta 3 %
+    off); the slope over +-slope_half [s], as the keyframes'."""
+    imu = log_.stream("imu")
+    lag_a, lag_g = imu_lags(log_.meta)
+    ti = np.asarray(imu["t"])
+    f = np.column_stack([np.interp(t + lag_a, ti, imu[k]) for k in ("ax", "ay", "az")])
+    w = lambda tt: np.column_stack([np.interp(tt, ti, imu[k]) for k in ("gx", "gy", "gz")])  # noqa: E731
+    return f, w(t + lag_g), (w(t + lag_g + slope_half) - w(t + lag_g - slope_half)) / (2 * slope_half)
 
 
 def concat(samples: list[Samples]) -> Samples:

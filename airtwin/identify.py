@@ -33,10 +33,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
 from dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
+from dynamics.earth import G0
 
 log = logging.getLogger("airtwin.identify")
 
@@ -49,7 +49,6 @@ class IdentifyConfig:
 
     min_airspeed: float = 25.0          # keyframes slower than this are left out [m/s]
     min_duration: float = 30.0          # a log with less usable flight than this is refused [s]
-    alphadot_window: float = 0.2        # half-width of the alphadot fit [s]
     outlier_sigma: float = 4.0          # after a first fit, rows beyond this many residual sigmas are dropped
     max_lag: float = 3.0                # residual autocorrelation lags in the covariance correction [s]
     min_t: float = 3.0                  # |theta| / sigma below this: not identified from these data
@@ -116,11 +115,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     r_imu = est.arm["imu"]
     V, a, b = np.asarray(c["tas"]), np.asarray(c["alpha"]), np.asarray(c["beta"])
     t = np.asarray(c["t"])
-    # alphadot: a local quadratic's slope over +-cfg.alphadot_window (Savitzky-Golay); differencing the
-    # estimated alpha from keyframe to keyframe left 28 % noise in it and took Cm_alphadot 28 % off
     dt = float(np.median(np.diff(t))) if n > 1 else 0.1
-    half = max(1, int(round(cfg.alphadot_window / dt)))
-    alphadot = savgol_filter(a, 2 * half + 1, 2, deriv=1, delta=dt) if n > 2 * half + 1 else np.gradient(a, t)
     f_imu, omega, omega_dot = imu_at(log_, t)
     phi = np.zeros((n, len(REGRESSORS)))
     f = np.zeros((n, 3))
@@ -128,6 +123,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     qbar = np.zeros(n)
     u = np.zeros(n)
     ba = np.column_stack([c["ba_x"], c["ba_y"], c["ba_z"]])
+    roll, pitch = np.asarray(c["roll"]), np.asarray(c["pitch"])
     isa = Atmosphere()
     excluded = 0
     for i, kf in enumerate(kfs):
@@ -144,8 +140,9 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         rho = kf.p / (R_AIR * T)
         de, da, dr, throttle, df = kf.controls
         om, omd = omega[i], omega_dot[i]
-        phi[i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot[i])
         f[i] = f_imu[i] - ba[i] - np.cross(omd, r_imu) - np.cross(om, np.cross(om, r_imu))
+        alphadot = kinematic_alphadot(V[i], a[i], b[i], om, f[i], roll[i], pitch[i])
+        phi[i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot)
         mom[i] = I @ omd + np.cross(om, I @ om)
         qbar[i] = 0.5 * rho * V[i] ** 2
         p = aircraft.propulsion
@@ -161,6 +158,23 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         log.info("%s: %d keyframes in excluded windows", log_.folder, excluded)
     k = keep
     return Samples(t[k], V[k], a[k], b[k], qbar[k], phi[k], f[k], mom[k], u[k], np.full(int(k.sum()), segment))
+
+
+def kinematic_alphadot(V, alpha, beta, omega, f_cg, roll, pitch) -> float:
+    """alphadot [rad/s] from the kinematics in a steady air mass: with the air-relative body velocity
+    (u, v, w) = V (cos a cos b, sin b, sin a cos b) and its rate from the specific force and gravity,
+
+        u' = f_x + g_x + r v - q w,  w' = f_z + g_z + q u - p v,  alphadot = (u w' - w u') / (u^2 + w^2)
+
+    g_body = G0 (-sin theta, sin phi cos theta, cos phi cos theta). Less noisy than differencing alpha, and
+    what an aerodynamic model's alphadot (downwash lag) term is fitted to: the gust's own rate is left out."""
+    p, q, r = omega
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    u, v, w = V * ca * cb, V * sb, V * sa * cb
+    gx, gz = -G0 * math.sin(pitch), G0 * math.cos(roll) * math.cos(pitch)
+    ud = f_cg[0] + gx + r * v - q * w
+    wd = f_cg[2] + gz + q * u - p * v
+    return (u * wd - w * ud) / (u * u + w * w)
 
 
 def imu_lags(meta: dict) -> tuple[float, float]:

@@ -48,7 +48,8 @@ def _progress_bar(desc: str, enabled: bool):
     return update, bar.close
 
 
-def _run_simulation(scenario_name, seed=None, duration=None, progress=True, preset=None, fault_specs=()):
+def _run_simulation(scenario_name, seed=None, duration=None, progress=True, preset=None, fault_specs=(),
+                    engine="airtwin", jsbsim_model=None):
     """(flight, suite, faults): the sensor tables and faults are checked before the flight is flown."""
     from dynamics.scenario import load_scenario
     from dynamics.simulate import simulate
@@ -69,6 +70,12 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True, pres
         raise ConfigError("--sensors none", "", f"{len(faults)} fault(s) given, but no sensors are simulated")
     update, close = _progress_bar(f"simulating {sc.name}", progress)
     try:
+        if engine == "jsbsim":
+            from dynamics.jsbsim_engine import JSBSimError, simulate_jsbsim
+            try:
+                return simulate_jsbsim(sc, jsbsim_model or "c172x", progress=update), suite, faults
+            except JSBSimError as exc:
+                raise ConfigError(f"--engine jsbsim --aircraft {jsbsim_model or 'c172x'}", "", str(exc)) from None
         return simulate(sc, progress=update), suite, faults
     finally:
         close()
@@ -77,10 +84,13 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True, pres
 def _summary_lines(flight) -> list[str]:
     from airtwin.metrics import autopilot_tracking
 
-    m = autopilot_tracking(flight)
     T = flight.truth["t"][-1]
-    lines = [f"simulated {T:.0f} s of {flight.scenario.name} ({flight.aircraft.name}) in "
+    lines = [f"simulated {T:.0f} s of {flight.scenario.name} ({flight.aircraft.name}"
+             + (f", {flight.info['engine']}" if flight.info.get("engine") else "") + f") in "
              f"{flight.wall_time:.1f} s: {T / max(flight.wall_time, 1e-9):.0f}x real time"]
+    if not flight.commands:  # JSBSim's own autopilot: no targets recorded to score
+        return lines
+    m = autopilot_tracking(flight)
     if m["level_alt_error_max"] is not None:
         lines.append(f"  altitude hold (level flight): max error {m['level_alt_error_max']:.2f} m")
     if m["heading_error_max"] is not None:
@@ -96,8 +106,11 @@ def cmd_simulate(args) -> int:
     from airtwin.plots import plot_flight, plot_sensors
     from sensors.flightlog import write_flight
 
+    if args.aircraft and args.engine != "jsbsim":
+        raise ConfigError("--aircraft", "", "names a JSBSim model and needs --engine jsbsim (the airtwin engine flies "
+                                            "the scenario's aircraft)")
     flight, suite, faults = _run_simulation(args.scenario, args.seed, args.duration, not args.quiet,
-                                            args.sensors, args.fault)
+                                            args.sensors, args.fault, args.engine, args.aircraft)
     data = _measure(flight, args.sensors, suite, faults)
     out = write_flight(args.output, flight, data)
     written = ["truth.csv", "meta.toml"]
@@ -492,6 +505,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject a fault: SENSOR:KIND@T_START[-T_END][:key=value,...], e.g. pitot:trapped@120 "
                         "(repeatable; see docs/faults.md)")
+    s.add_argument("--engine", choices=("airtwin", "jsbsim"), default="airtwin",
+                   help="flight model: the project's 6-DOF (default) or JSBSim (pip install 'airtwin[jsbsim]')")
+    s.add_argument("--aircraft", help="with --engine jsbsim: the JSBSim model (default c172x; it has the autopilot "
+                                      "the plan needs)")
     s.add_argument("--no-plots", action="store_true", help="do not write the plots")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)

@@ -315,7 +315,7 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
     for fit in fits:
         for nm, th, sg in zip(fit.names, fit.theta, fit.sigma):
             if nm.startswith("propulsion."):
-                prop = dataclasses.replace(prop, **{nm.split(".")[1]: float(th)})
+                prop = _fitted_propulsion(prop, nm.split(".")[1], float(th), fit)
                 continue
             c, r = nm.split(".")
             aero.setdefault(c, {})[r] = float(th)
@@ -324,6 +324,22 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
                                 uncertain=tuple(e for e in aircraft.uncertain
                                                 if e.split(".")[1] in aero.get(e.split(".")[0], {})))
     return ident, fits
+
+
+def _fitted_propulsion(prop, field: str, value: float, fit: Fit):
+    """The propulsion with its fitted term. An efficiency above 1 means the prior's rated power is too
+    low for the thrust the data show: the product eta P_max is what the fit knows, so P_max is scaled
+    instead (warned). A non-positive thrust term cannot be used: the prior's is kept (warned)."""
+    if value <= 0.0:
+        fit.warnings.append(f"propulsion.{field} fitted as {value:.4g} (<= 0): the prior's value is kept; "
+                            "the flight does not show the thrust (throttle too steady?)")
+        return prop
+    if field == "efficiency" and value > 1.0:
+        fit.warnings.append(f"propulsion.efficiency fitted as {value:.3f} (> 1): power_max scaled by it instead "
+                            f"({prop.power_max:.0f} -> {prop.power_max * value / prop.efficiency:.0f} W at "
+                            f"efficiency {prop.efficiency:g})")
+        return dataclasses.replace(prop, power_max=prop.power_max * value / prop.efficiency)
+    return dataclasses.replace(prop, **{field: value})
 
 
 def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: list[str]) -> Path:

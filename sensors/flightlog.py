@@ -358,7 +358,7 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
         "origin": {"lat_deg": math.degrees(fr.lat0), "lon_deg": math.degrees(fr.lon0), "alt": fr.alt0,
                    "date": sc.initial.date, "ground_alt": sc.initial.ground_alt},
         "aircraft": {"name": flight.aircraft.name},
-        "simulation": {"engine": "airtwin-6dof", "scenario": sc.name, "scenario_file": sc.source,
+        "simulation": {"engine": getattr(flight, "info", {}).get("engine", "airtwin-6dof"), "scenario": sc.name, "scenario_file": sc.source,
                        "seed": sc.seed, "dt": sc.dt, "duration": float(t[-1]) if len(t) else 0.0,
                        "turbulence": sc.turbulence.intensity, "isa_delta_t": sc.atmosphere.delta_t,
                        "wind": dataclasses.asdict(sc.wind),  # angles in rad, as in the scenario dataclass

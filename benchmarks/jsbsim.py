@@ -1,0 +1,70 @@
+"""A twin identified on one JSBSim flight, tested on another through an air-data outage (issue 7,
+acceptance 2): JSBSim is a flight model nobody here wrote.
+
+    python benchmarks/jsbsim.py [--model c172x] [--duration S] [--turbulence light,moderate]
+
+Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
+flown by JSBSim, realistic sensors, `airtwin identify` with the shipped prior jsbsim-<model> (mass,
+inertia, geometry from JSBSim; structure from a textbook Cessna 172). Test: survey-20min (turns, climbs
+500-800 m, a wind table veering with height, seed 5) in each turbulence, all air data (Pitot, vanes)
+lost from 60 s. Rows: the identified twin, the textbook prior as the twin, and --no-twin; TAS, alpha
+and beta RMSE over the outage.
+"""
+import argparse
+import dataclasses
+import tempfile
+import time
+
+from _machine import machine
+
+from airtwin.campaign import cut_air_data
+from airtwin.identify import IdentifyConfig, identify, samples_from_log
+from airtwin.metrics import estimate_metrics
+from dynamics.aircraft import load_aircraft
+from dynamics.jsbsim_engine import simulate_jsbsim
+from dynamics.scenario import load_scenario
+from graph.smoother import Estimator, EstimatorConfig
+from sensors.flightlog import read_log, write_flight
+from sensors.suite import load_suite, measure_flight
+
+T_LOSS = 60.0
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", default="c172x")
+    ap.add_argument("--duration", type=float, default=1200.0)
+    ap.add_argument("--turbulence", default="light,moderate")
+    args = ap.parse_args()
+    print(f"machine: {machine()}")
+    prior = load_aircraft(f"jsbsim-{args.model}")
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        train = simulate_jsbsim(dataclasses.replace(load_scenario("excitation"), seed=1), args.model)
+        write_flight(d, train, measure_flight(train, load_suite("realistic"), [], seed=1))
+        twin, fits = identify(samples_from_log(read_log(d), prior, IdentifyConfig()), prior)
+        print(f"\ntraining: excitation flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
+              + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
+    print(f"\ntest: survey-20min ({args.duration:.0f} s, seed 5), all air data lost from {T_LOSS:.0f} s; RMSE over the outage\n")
+    print("| turbulence | twin | TAS [m/s] | alpha [deg] | beta [deg] | numerical failures | wall [s] |\n|---|---|---|---|---|---|---|")
+    for turb in args.turbulence.split(","):
+        sc = load_scenario("survey-20min")
+        sc = dataclasses.replace(sc, duration=args.duration, plan=tuple(s for s in sc.plan if s.t <= args.duration),
+                                 seed=5, turbulence=dataclasses.replace(sc.turbulence, intensity=turb))
+        fl = simulate_jsbsim(sc, args.model)
+        with tempfile.TemporaryDirectory() as d:
+            write_flight(d, fl, measure_flight(fl, load_suite("realistic"), [], seed=5))
+            for label, ac, cfg in (("identified", twin, EstimatorConfig()), ("textbook prior", prior, EstimatorConfig()),
+                                   ("--no-twin", twin, EstimatorConfig(use_twin=False))):
+                t0 = time.perf_counter()
+                lg = read_log(d)
+                cut_air_data(lg, T_LOSS)
+                est = Estimator(lg, ac, cfg).run()
+                m = estimate_metrics(est.columns, fl.truth, t_from=T_LOSS)
+                print(f"| {turb} | {label} | {m['tas_rmse']:.3f} | {m['alpha_rmse_deg']:.3f} | {m['beta_rmse_deg']:.3f} | "
+                      f"{est.info['numerical_failures']} | {time.perf_counter() - t0:.0f} |", flush=True)
+    print("\nissue 7 asks: TAS <= 1.5 m/s, alpha and beta <= 1 deg with the identified twin")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,238 @@
+"""JSBSim as a second, independent truth source (issue 7): a scenario flown by a JSBSim aircraft, its
+state written in the simulator's truth columns (dynamics.simulate.TRUTH_COLUMNS, SI, NED/FRD), so the
+same sensor and fault models and the same flight-log folder follow.
+
+    flight = simulate_jsbsim(load_scenario("survey-20min"), model="c172x")
+
+Flying: JSBSim's own autopilot of the model (c172x: `ap/heading_hold`, `ap/altitude_hold`) follows the
+plan's heading and altitude targets; a plan's airspeed target is held by a PI loop on the throttle
+(`AutothrottleGains`). An excitation input freezes the loop of its axis while it runs (as in
+dynamics.simulate): the altitude hold for the elevator, the heading hold for the aileron, the airspeed
+loop for the throttle; the input is added to the command held at its start.
+
+Conventions: JSBSim's surfaces are read as positions [rad] and mapped to the project's signs (elevator
+> 0 trailing edge down, aileron da = (right - left) / 2 with each > 0 trailing edge down, so da > 0 rolls
+left; rudder > 0 trailing edge left); its forces exclude gravity, so the specific force at the CG is
+(aerodynamic + propulsive force) / mass. Mean wind and its shear come from the scenario's wind model
+(dynamics.wind.MeanWind, set every step); turbulence is JSBSim's MIL-spec Dryden (`turb-type` 3) with
+the 20 ft wind speed and severity of TURBULENCE, seeded by the scenario's seed.
+
+Facts about JSBSim's Python interface: shared/reference/jsbsim-and-xplane.md.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .aircraft import Aircraft, Geometry, MassProperties, Propulsion
+from .earth import G0, LocalFrame
+from .rotations import quat_from_euler
+from .scenario import FlightPlan, Scenario
+
+FT = 0.3048                 # [m]
+LBF = 4.4482216152605       # [N]
+SLUG = 14.5939029372        # [kg]
+SLUG_FT2 = SLUG * FT * FT   # [kg m^2]
+PSF = LBF / (FT * FT)       # [Pa]
+RANKINE = 5.0 / 9.0         # [K]
+KT = 1852.0 / 3600.0        # [m/s]
+
+# MIL-F-8785C low-altitude Dryden: wind at 20 ft [kt] and JSBSim's milspec severity (probability of
+# exceedance 2e-1, 1e-2, 1e-4)
+TURBULENCE = {"light": (15.0, 1), "moderate": (30.0, 3), "severe": (45.0, 5)}
+# command-norm per radian of surface at small deflections (measured on c172x's FCS: +0.2 elevator,
+# +0.3 aileron, +0.3 rudder command moved the surfaces by 0.055, 0.066, 0.084 rad)
+NORM_PER_RAD = {"elevator": 3.6, "aileron": 4.5, "rudder": 3.6}
+
+# A textbook-class prior of a Cessna 172's aerodynamics in the project's model structure (Roskam,
+# Airplane Flight Dynamics, part I, appendix B, cruise), to give identification its structure and the
+# estimator a starting twin: NOT JSBSim's tables (which is the point of identifying it).
+C172_PRIOR = {"CL": {"1": 0.307, "alpha": 4.41, "qhat": 3.9, "de": 0.43},
+              "CD": {"1": 0.031, "alpha": 0.13, "alpha2": 1.0},
+              "CY": {"beta": -0.393, "dr": 0.187},
+              "Cl": {"beta": -0.0923, "phat": -0.484, "rhat": 0.0798, "da": -0.229, "dr": 0.0147},
+              "Cm": {"1": 0.04, "alpha": -0.613, "qhat": -12.4, "alphadot_hat": -7.27, "de": -1.122},
+              "Cn": {"beta": 0.0587, "phat": -0.0278, "rhat": -0.0937, "da": -0.0216, "dr": -0.0645}}
+
+
+class JSBSimError(RuntimeError):
+    """JSBSim missing, a model that does not load or trim, or a flight that leaves the envelope."""
+
+
+@dataclass(frozen=True)
+class AutothrottleGains:
+    kp: float = 0.05   # throttle per m/s of airspeed error
+    ki: float = 0.01   # throttle per m of integrated error
+
+
+def _fdm(model: str, dt: float):
+    try:
+        import jsbsim
+    except ImportError:
+        raise JSBSimError("JSBSim is not installed: pip install 'airtwin[jsbsim]' (or pip install jsbsim)") from None
+    jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_debug_level(0)
+    if not fdm.load_model(model):
+        raise JSBSimError(f"JSBSim cannot load the aircraft {model!r}")
+    fdm.set_output_filename(0, os.devnull)  # c172x writes a CSV in the working directory otherwise
+    fdm.set_dt(dt)
+    return fdm
+
+
+def jsbsim_aircraft(fdm, model: str) -> Aircraft:
+    """The project's Aircraft for a loaded JSBSim model: its mass, inertia and geometry, with the
+    textbook prior C172_PRIOR as aerodynamics (structure for identification, a starting twin)."""
+    mass = MassProperties(fdm["inertia/weight-lbs"] * LBF / G0, fdm["inertia/ixx-slugs_ft2"] * SLUG_FT2,
+                          fdm["inertia/iyy-slugs_ft2"] * SLUG_FT2, fdm["inertia/izz-slugs_ft2"] * SLUG_FT2,
+                          fdm["inertia/ixz-slugs_ft2"] * SLUG_FT2)  # JSBSim's tensor has -Ixz off the diagonal, as ours
+    geom = Geometry(fdm["metrics/Sw-sqft"] * FT * FT, fdm["metrics/bw-ft"] * FT, fdm["metrics/cbarw-ft"] * FT)
+    return Aircraft(name=f"jsbsim-{model}", mass=mass, geometry=geom,  # the shipped jsbsim-c172x.toml is this
+                    propulsion=Propulsion(power_max=119300.0, efficiency=0.8),  # 160 hp
+                    aero={c: dict(t) for c, t in C172_PRIOR.items()},
+                    description=f"JSBSim {model}: mass, inertia, geometry from the model; aerodynamics a textbook prior",
+                    source="JSBSim model data (mass, inertia, geometry); Roskam's Cessna 172 derivatives (prior)")
+
+
+def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float | None = None, progress=None,
+                    throttle_gains: AutothrottleGains = AutothrottleGains()):
+    """Fly the scenario with a JSBSim aircraft; returns a dynamics.simulate.Flight (truth in SI)."""
+    from .simulate import TRUTH_COLUMNS, Flight
+
+    dt = scenario.dt
+    T = scenario.duration if duration is None else duration
+    n = int(round(T / dt)) + 1
+    ini = scenario.initial
+    fdm = _fdm(model, dt)
+    fdm["ic/lat-geod-deg"] = math.degrees(ini.lat)
+    fdm["ic/long-gc-deg"] = math.degrees(ini.lon)
+    fdm["ic/h-sl-ft"] = ini.alt / FT
+    fdm["ic/vt-fps"] = ini.tas / FT
+    fdm["ic/psi-true-deg"] = math.degrees(ini.heading)
+    mean = scenario.wind.mean_wind()
+    wn, we, wd = mean.ned(ini.alt - ini.ground_alt)
+    fdm["atmosphere/wind-north-fps"], fdm["atmosphere/wind-east-fps"], fdm["atmosphere/wind-down-fps"] = (
+        wn / FT, we / FT, wd / FT)
+    fdm.run_ic()
+    fdm["propulsion/set-running"] = -1
+    fdm["fcs/mixture-cmd-norm"] = 1.0
+    fdm.run()
+    try:
+        fdm.do_trim(1)
+    except Exception as exc:  # jsbsim.TrimFailureError
+        raise JSBSimError(f"JSBSim {model}: no trim at {ini.tas:.1f} m/s, {ini.alt:.0f} m: {exc}") from None
+    intensity = scenario.turbulence.intensity
+    if intensity != "none":
+        w20, sev = TURBULENCE[intensity]
+        fdm["atmosphere/randomseed"] = scenario.seed
+        fdm["atmosphere/turb-type"] = 3
+        fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = w20 * KT / FT
+        fdm["atmosphere/turbulence/milspec/severity"] = sev
+    ac = jsbsim_aircraft(fdm, model)
+    frame = LocalFrame(ini.lat, ini.lon, ini.alt)
+    fdm["ap/altitude_setpoint"] = ini.alt / FT
+    fdm["ap/heading_setpoint"] = math.degrees(ini.heading)
+    fdm["ap/altitude_hold"] = 1
+    fdm["ap/heading_hold"] = 1
+    plan = FlightPlan(scenario.plan)
+    tas_target, thr_trim, integ = None, float(fdm["fcs/throttle-cmd-norm"]), 0.0
+    held = None  # (axis, command held at the input's start)
+    cols = ("t", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw", "p", "q", "r", "pdot", "qdot",
+            "rdot", "fx", "fy", "fz", "wn", "we", "wd", "tas", "alpha", "beta", "alphadot", "qbar", "thrust",
+            "elevator", "aileron", "rudder", "throttle", "flaps", "p_static", "temperature", "rho", "mach")
+    rec = np.empty((n, len(cols)))
+    t0 = time.perf_counter()
+    every = max(1, n // 200)
+    for k in range(n):
+        t = k * dt
+        targets, _, exc = plan.advance(t)
+        if targets is not None:
+            if targets.heading is not None:
+                fdm["ap/heading_setpoint"] = math.degrees(targets.heading) % 360.0
+            if targets.alt is not None:
+                fdm["ap/altitude_setpoint"] = targets.alt / FT
+            if targets.tas is not None:
+                tas_target = targets.tas
+        alt = fdm["position/h-sl-ft"] * FT
+        wn, we, wd = mean.ned(alt - ini.ground_alt)
+        fdm["atmosphere/wind-north-fps"], fdm["atmosphere/wind-east-fps"] = wn / FT, we / FT
+        fdm["atmosphere/wind-down-fps"] = wd / FT
+        tas = fdm["velocities/vtrue-fps"] * FT
+        held = _excitation(fdm, exc, held)
+        if tas_target is not None and not (held and held[0] == "throttle"):
+            err = tas_target - tas
+            integ = float(np.clip(integ + err * dt, -30.0, 30.0))
+            fdm["fcs/throttle-cmd-norm"] = float(np.clip(thr_trim + throttle_gains.kp * err + throttle_gains.ki * integ,
+                                                         0.0, 1.0))
+        rec[k] = _row(fdm, t)
+        if not fdm.run():
+            raise JSBSimError(f"JSBSim {model}: the run stopped at t = {t:.2f} s")
+        if alt - ini.ground_alt < 10.0 or not 0.4 * ini.tas < tas < 2.5 * ini.tas:
+            raise JSBSimError(f"JSBSim {model}: t = {t:.2f} s: out of the envelope (altitude {alt:.0f} m, "
+                              f"airspeed {tas:.1f} m/s)")
+        if progress is not None and k % every == 0:
+            progress(k, n)
+    if progress is not None:
+        progress(n, n)
+    tr = {c: rec[:, i].copy() for i, c in enumerate(cols)}
+    pn, pe, pd = frame.to_ned(np.radians(tr["lat"]), np.radians(tr["lon"]), tr["alt"])
+    tr["pn"], tr["pe"], tr["pd"] = np.asarray(pn), np.asarray(pe), np.asarray(pd)
+    q = np.array([quat_from_euler(a, b, c) for a, b, c in zip(tr["roll"], tr["pitch"], tr["yaw"])])
+    tr["qw"], tr["qx"], tr["qy"], tr["qz"] = q.T
+    from .rotations import quat_to_dcm_array
+    R = quat_to_dcm_array(q)
+    vb = np.einsum("nji,nj->ni", R, np.column_stack([tr["vn"], tr["ve"], tr["vd"]]))
+    tr["u"], tr["v"], tr["w"] = vb.T
+    truth = {c: tr[c] for c in TRUTH_COLUMNS}
+    sc = dataclasses.replace(scenario, duration=T)
+    return Flight(sc, ac, frame, truth, None, time.perf_counter() - t0, {}, {"steps": n, "engine": f"jsbsim {model}"})
+
+
+def _excitation(fdm, exc, held):
+    """Apply an excitation (axis, value [rad or throttle fraction]) on top of the command held at its
+    start, with the axis' loop frozen; restore the loop when it ends. Returns the new held state."""
+    axis_cmd = {"elevator": "fcs/elevator-cmd-norm", "aileron": "fcs/aileron-cmd-norm",
+                "rudder": "fcs/rudder-cmd-norm", "throttle": "fcs/throttle-cmd-norm"}
+    loop = {"elevator": "ap/altitude_hold", "aileron": "ap/heading_hold"}
+    if exc is None:
+        if held is not None:  # the input ended: its command back to where it was, the loop on again
+            axis, value = held
+            fdm[axis_cmd[axis]] = value
+            if axis in loop:
+                fdm[loop[axis]] = 1
+        return None
+    axis, value = exc
+    if held is None or held[0] != axis:
+        if axis in loop:
+            fdm[loop[axis]] = 0
+        held = (axis, float(fdm[axis_cmd[axis]]))
+    # JSBSim's positive aileron command rolls right, the project's positive aileron rolls left
+    sign = -1.0 if axis == "aileron" else 1.0
+    scale = 1.0 if axis == "throttle" else NORM_PER_RAD[axis]
+    fdm[axis_cmd[axis]] = float(np.clip(held[1] + sign * scale * value, -1.0 if axis != "throttle" else 0.0, 1.0))
+    return held
+
+
+def _row(fdm, t):
+    m = fdm["inertia/weight-lbs"] * LBF / G0
+    right, left = fdm["fcs/right-aileron-pos-rad"], fdm["fcs/left-aileron-pos-rad"]
+    return (t, fdm["position/lat-geod-deg"], fdm["position/long-gc-deg"], fdm["position/h-sl-ft"] * FT,
+            fdm["velocities/v-north-fps"] * FT, fdm["velocities/v-east-fps"] * FT, fdm["velocities/v-down-fps"] * FT,
+            fdm["attitude/phi-rad"], fdm["attitude/theta-rad"], fdm["attitude/psi-rad"],
+            fdm["velocities/p-rad_sec"], fdm["velocities/q-rad_sec"], fdm["velocities/r-rad_sec"],
+            fdm["accelerations/pdot-rad_sec2"], fdm["accelerations/qdot-rad_sec2"], fdm["accelerations/rdot-rad_sec2"],
+            fdm["forces/fbx-total-lbs"] * LBF / m, fdm["forces/fby-total-lbs"] * LBF / m,
+            fdm["forces/fbz-total-lbs"] * LBF / m,
+            fdm["atmosphere/total-wind-north-fps"] * FT, fdm["atmosphere/total-wind-east-fps"] * FT,
+            fdm["atmosphere/total-wind-down-fps"] * FT,
+            fdm["velocities/vtrue-fps"] * FT, fdm["aero/alpha-rad"], fdm["aero/beta-rad"], fdm["aero/alphadot-rad_sec"],
+            fdm["aero/qbar-psf"] * PSF, fdm["propulsion/engine/thrust-lbs"] * LBF,
+            fdm["fcs/elevator-pos-rad"], 0.5 * (right - left), fdm["fcs/rudder-pos-rad"],
+            fdm["fcs/throttle-pos-norm"], fdm["fcs/flap-pos-rad"],
+            fdm["atmosphere/P-psf"] * PSF, fdm["atmosphere/T-R"] * RANKINE,
+            fdm["atmosphere/rho-slugs_ft3"] * SLUG / FT ** 3, fdm["velocities/mach"])

@@ -66,7 +66,7 @@ def test_controls_in_the_project_conventions(excitation):
 def test_identified_twin_carries_another_flight_through_an_outage(excitation, tmp_path):
     """Train: the excitation flight (still air). Test: survey-20min's first 150 s (turns, 500 m, light
     turbulence, wind 5-7 m/s veering with height, another seed), all air data lost at 60 s. The fast
-    variant of benchmarks/jsbsim.py (issue 7 asks <= 1.5 m/s and 1 deg over 20 minutes)."""
+    variant of benchmarks/jsbsim_twin.py (issue 7 asks <= 1.5 m/s and 1 deg over 20 minutes)."""
     train = tmp_path / "train"
     write_flight(train, excitation, measure_flight(excitation, load_suite("realistic"), [], seed=1))
     assert main(["identify", str(train), "-o", str(tmp_path / "c172x.toml"), "--aircraft", "jsbsim-c172x"]) == 0

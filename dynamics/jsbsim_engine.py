@@ -120,7 +120,9 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float
         wn / FT, we / FT, wd / FT)
     fdm.run_ic()
     fdm["propulsion/set-running"] = -1
-    fdm["fcs/mixture-cmd-norm"] = 1.0
+    n_eng = _engines(fdm)
+    for i in range(n_eng):
+        fdm[f"fcs/mixture-cmd-norm[{i}]"] = 1.0
     fdm.run()
     try:
         fdm.do_trim(1)
@@ -167,9 +169,8 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float
         if tas_target is not None and not (held and held[0] == "throttle"):
             err = tas_target - tas
             integ = float(np.clip(integ + err * dt, -30.0, 30.0))
-            fdm["fcs/throttle-cmd-norm"] = float(np.clip(thr_trim + throttle_gains.kp * err + throttle_gains.ki * integ,
-                                                         0.0, 1.0))
-        rec[k] = _row(fdm, t)
+            _set_throttle(fdm, float(np.clip(thr_trim + throttle_gains.kp * err + throttle_gains.ki * integ, 0.0, 1.0)))
+        rec[k] = _row(fdm, t, n_eng)
         if not fdm.run():
             raise JSBSimError(f"JSBSim {model}: the run stopped at t = {t:.2f} s")
         if alt - ini.ground_alt < 10.0 or not 0.4 * ini.tas < tas < 2.5 * ini.tas:
@@ -202,7 +203,10 @@ def _excitation(fdm, exc, held):
     if exc is None:
         if held is not None:  # the input ended: its command back to where it was, the loop on again
             axis, value = held
-            fdm[axis_cmd[axis]] = value
+            if axis == "throttle":
+                _set_throttle(fdm, value)
+            else:
+                fdm[axis_cmd[axis]] = value
             if axis in loop:
                 fdm[loop[axis]] = 1
         return None
@@ -214,11 +218,32 @@ def _excitation(fdm, exc, held):
     # JSBSim's positive aileron command rolls right, the project's positive aileron rolls left
     sign = -1.0 if axis == "aileron" else 1.0
     scale = 1.0 if axis == "throttle" else NORM_PER_RAD[axis]
-    fdm[axis_cmd[axis]] = float(np.clip(held[1] + sign * scale * value, -1.0 if axis != "throttle" else 0.0, 1.0))
+    v = float(np.clip(held[1] + sign * scale * value, -1.0 if axis != "throttle" else 0.0, 1.0))
+    if axis == "throttle":
+        _set_throttle(fdm, v)
+    else:
+        fdm[axis_cmd[axis]] = v
     return held
 
 
-def _row(fdm, t):
+def _engines(fdm) -> int:
+    """How many engines the model has (JSBSim indexes engine properties from 0)."""
+    n = 0
+    while True:
+        try:
+            fdm[f"propulsion/engine[{n}]/thrust-lbs"]
+        except KeyError:
+            return max(n, 1)
+        n += 1
+
+
+def _set_throttle(fdm, value: float) -> None:
+    """Every engine's throttle command (a twin's throttles move together)."""
+    for i in range(_engines(fdm)):
+        fdm[f"fcs/throttle-cmd-norm[{i}]"] = value
+
+
+def _row(fdm, t, n_eng=1):
     m = fdm["inertia/weight-lbs"] * LBF / G0
     right, left = fdm["fcs/right-aileron-pos-rad"], fdm["fcs/left-aileron-pos-rad"]
     return (t, fdm["position/lat-geod-deg"], fdm["position/long-gc-deg"], fdm["position/h-sl-ft"] * FT,
@@ -231,7 +256,7 @@ def _row(fdm, t):
             fdm["atmosphere/total-wind-north-fps"] * FT, fdm["atmosphere/total-wind-east-fps"] * FT,
             fdm["atmosphere/total-wind-down-fps"] * FT,
             fdm["velocities/vtrue-fps"] * FT, fdm["aero/alpha-rad"], fdm["aero/beta-rad"], fdm["aero/alphadot-rad_sec"],
-            fdm["aero/qbar-psf"] * PSF, fdm["propulsion/engine/thrust-lbs"] * LBF,
+            fdm["aero/qbar-psf"] * PSF, sum(fdm[f"propulsion/engine[{i}]/thrust-lbs"] for i in range(n_eng)) * LBF,
             fdm["fcs/elevator-pos-rad"], 0.5 * (right - left), fdm["fcs/rudder-pos-rad"],
             fdm["fcs/throttle-pos-norm"], fdm["fcs/flap-pos-rad"],
             fdm["atmosphere/P-psf"] * PSF, fdm["atmosphere/T-R"] * RANKINE,

@@ -73,9 +73,9 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True, pres
         if engine == "jsbsim":
             from dynamics.jsbsim_engine import JSBSimError, simulate_jsbsim
             try:
-                return simulate_jsbsim(sc, jsbsim_model or "c172x", progress=update), suite, faults
+                return simulate_jsbsim(sc, jsbsim_model or "c172p", progress=update), suite, faults
             except JSBSimError as exc:
-                raise ConfigError(f"--engine jsbsim --aircraft {jsbsim_model or 'c172x'}", "", str(exc)) from None
+                raise ConfigError(f"--engine jsbsim --aircraft {jsbsim_model or 'c172p'}", "", str(exc)) from None
         return simulate(sc, progress=update), suite, faults
     finally:
         close()
@@ -507,8 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable; see docs/faults.md)")
     s.add_argument("--engine", choices=("airtwin", "jsbsim"), default="airtwin",
                    help="flight model: the project's 6-DOF (default) or JSBSim (pip install 'airtwin[jsbsim]')")
-    s.add_argument("--aircraft", help="with --engine jsbsim: the JSBSim model (default c172x; it has the autopilot "
-                                      "the plan needs)")
+    s.add_argument("--aircraft", help="with --engine jsbsim: the JSBSim model (default c172p; a model with "
+                                      "JSBSim's own autopilot, c172x, flies with that one)")
     s.add_argument("--no-plots", action="store_true", help="do not write the plots")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)

@@ -1,7 +1,7 @@
 """A twin identified on one JSBSim flight, tested on another through an air-data outage (issue 7,
 acceptance 2): JSBSim is a flight model nobody here wrote.
 
-    python benchmarks/jsbsim_twin.py [--model c172x] [--duration S] [--turbulence light,moderate]
+    python benchmarks/jsbsim_twin.py [--model c172p] [--duration S] [--turbulence light,moderate]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
 flown by JSBSim, realistic sensors, `airtwin identify` with the shipped prior jsbsim-<model> (mass,
@@ -32,7 +32,7 @@ T_LOSS = 60.0
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--model", default="c172x")
+    ap.add_argument("--model", default="c172p")
     ap.add_argument("--duration", type=float, default=1200.0)
     ap.add_argument("--turbulence", default="light,moderate")
     args = ap.parse_args()

@@ -2,13 +2,15 @@
 state written in the simulator's truth columns (dynamics.simulate.TRUTH_COLUMNS, SI, NED/FRD), so the
 same sensor and fault models and the same flight-log folder follow.
 
-    flight = simulate_jsbsim(load_scenario("survey-20min"), model="c172x")
+    flight = simulate_jsbsim(load_scenario("survey-20min"), model="c172p")
 
-Flying: JSBSim's own autopilot of the model (c172x: `ap/heading_hold`, `ap/altitude_hold`) follows the
-plan's heading and altitude targets; a plan's airspeed target is held by a PI loop on the throttle
-(`AutothrottleGains`). An excitation input freezes the loop of its axis while it runs (as in
-dynamics.simulate): the altitude hold for the elevator, the heading hold for the aileron, the airspeed
-loop for the throttle; the input is added to the command held at its start.
+Flying: a model without an autopilot of its own (c172p, the default) is flown by the project's
+(dynamics.autopilot, on JSBSim's trim: its surface commands become JSBSim's normalised ones about the
+trimmed commands, NORM_PER_RAD), plan, excitations and all. A model with one (c172x: `ap/heading_hold`,
+`ap/altitude_hold`) is flown by JSBSim's: it follows the plan's headings and altitudes, a PI loop on the
+throttle holds a plan's airspeed (`AutothrottleGains`), and an excitation input freezes the loop of its
+axis while it runs (the altitude hold for the elevator, the heading hold for the aileron, the airspeed
+loop for the throttle), added to the command held at its start.
 
 Conventions: JSBSim's surfaces are read as positions [rad] and mapped to the project's signs (elevator
 > 0 trailing edge down, aileron da = (right - left) / 2 with each > 0 trailing edge down, so da > 0 rolls
@@ -99,7 +101,7 @@ def jsbsim_aircraft(fdm, model: str) -> Aircraft:
                     source="JSBSim model data (mass, inertia, geometry); Roskam's Cessna 172 derivatives (prior)")
 
 
-def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float | None = None, progress=None,
+def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float | None = None, progress=None,
                     throttle_gains: AutothrottleGains = AutothrottleGains()):
     """Fly the scenario with a JSBSim aircraft; returns a dynamics.simulate.Flight (truth in SI)."""
     from .simulate import TRUTH_COLUMNS, Flight
@@ -137,10 +139,15 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float
         fdm["atmosphere/turbulence/milspec/severity"] = sev
     ac = jsbsim_aircraft(fdm, model)
     frame = LocalFrame(ini.lat, ini.lon, ini.alt)
-    fdm["ap/altitude_setpoint"] = ini.alt / FT
-    fdm["ap/heading_setpoint"] = math.degrees(ini.heading)
-    fdm["ap/altitude_hold"] = 1
-    fdm["ap/heading_hold"] = 1
+    own_ap = _has(fdm, "ap/altitude_hold") and _has(fdm, "ap/heading_hold")
+    ours = None
+    if own_ap:
+        fdm["ap/altitude_setpoint"] = ini.alt / FT
+        fdm["ap/heading_setpoint"] = math.degrees(ini.heading)
+        fdm["ap/altitude_hold"] = 1
+        fdm["ap/heading_hold"] = 1
+    else:  # the project's autopilot (dynamics.autopilot) on JSBSim's trim, commands mapped to JSBSim's
+        ours = _OurAutopilot(fdm, ac, scenario, n_eng)
     plan = FlightPlan(scenario.plan)
     tas_target, thr_trim, integ = None, float(fdm["fcs/throttle-cmd-norm"]), 0.0
     held = None  # (axis, command held at the input's start)
@@ -152,8 +159,10 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float
     every = max(1, n // 200)
     for k in range(n):
         t = k * dt
-        targets, _, exc = plan.advance(t)
-        if targets is not None:
+        targets, bank, exc = plan.advance(t)
+        if ours is not None:
+            ours.step(fdm, dt, targets, bank, exc)
+        elif targets is not None:
             if targets.heading is not None:
                 fdm["ap/heading_setpoint"] = math.degrees(targets.heading) % 360.0
             if targets.alt is not None:
@@ -165,8 +174,9 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172x", *, duration: float
         fdm["atmosphere/wind-north-fps"], fdm["atmosphere/wind-east-fps"] = wn / FT, we / FT
         fdm["atmosphere/wind-down-fps"] = wd / FT
         tas = fdm["velocities/vtrue-fps"] * FT
-        held = _excitation(fdm, exc, held)
-        if tas_target is not None and not (held and held[0] == "throttle"):
+        if ours is None:
+            held = _excitation(fdm, exc, held)
+        if ours is None and tas_target is not None and not (held and held[0] == "throttle"):
             err = tas_target - tas
             integ = float(np.clip(integ + err * dt, -30.0, 30.0))
             _set_throttle(fdm, float(np.clip(thr_trim + throttle_gains.kp * err + throttle_gains.ki * integ, 0.0, 1.0)))
@@ -224,6 +234,46 @@ def _excitation(fdm, exc, held):
     else:
         fdm[axis_cmd[axis]] = v
     return held
+
+
+def _has(fdm, prop: str) -> bool:
+    try:
+        fdm[prop]
+        return True
+    except KeyError:
+        return False
+
+
+class _OurAutopilot:
+    """dynamics.autopilot.Autopilot flying a JSBSim model without an autopilot of its own (c172p): its
+    trim feed-forward is JSBSim's trim, its surface commands [rad] become JSBSim's normalised commands
+    about the trimmed ones (NORM_PER_RAD; aileron sign flipped), its throttle goes to every engine."""
+
+    def __init__(self, fdm, aircraft, scenario, n_eng):
+        from types import SimpleNamespace
+
+        from .autopilot import Autopilot
+        right, left = fdm["fcs/right-aileron-pos-rad"], fdm["fcs/left-aileron-pos-rad"]
+        self.pos0 = (fdm["fcs/elevator-pos-rad"], 0.5 * (right - left), fdm["fcs/rudder-pos-rad"])
+        self.cmd0 = (fdm["fcs/elevator-cmd-norm"], fdm["fcs/aileron-cmd-norm"], fdm["fcs/rudder-cmd-norm"])
+        trim = SimpleNamespace(theta=fdm["attitude/theta-rad"], elevator=self.pos0[0], aileron=self.pos0[1],
+                               rudder=self.pos0[2], throttle=fdm["fcs/throttle-cmd-norm"],
+                               condition=SimpleNamespace(tas=scenario.initial.tas))
+        self.ap = Autopilot(aircraft, trim, scenario.autopilot, heading=scenario.initial.heading,
+                            alt=scenario.initial.alt)
+
+    def step(self, fdm, dt, targets, bank, exc):
+        if targets is not None:
+            self.ap.set_targets(targets)
+        de, da, dr, thr = self.ap.command(
+            dt, fdm["attitude/phi-rad"], fdm["attitude/theta-rad"], fdm["attitude/psi-rad"],
+            fdm["velocities/p-rad_sec"], fdm["velocities/q-rad_sec"], fdm["velocities/r-rad_sec"],
+            fdm["position/h-sl-ft"] * FT, -fdm["velocities/v-down-fps"] * FT, fdm["velocities/vtrue-fps"] * FT,
+            fdm["aero/beta-rad"], fdm["atmosphere/rho-slugs_ft3"] * SLUG / FT ** 3, bank, exc)
+        fdm["fcs/elevator-cmd-norm"] = float(np.clip(self.cmd0[0] + NORM_PER_RAD["elevator"] * (de - self.pos0[0]), -1, 1))
+        fdm["fcs/aileron-cmd-norm"] = float(np.clip(self.cmd0[1] - NORM_PER_RAD["aileron"] * (da - self.pos0[1]), -1, 1))
+        fdm["fcs/rudder-cmd-norm"] = float(np.clip(self.cmd0[2] + NORM_PER_RAD["rudder"] * (dr - self.pos0[2]), -1, 1))
+        _set_throttle(fdm, float(np.clip(thr, 0.0, 1.0)))
 
 
 def _engines(fdm) -> int:

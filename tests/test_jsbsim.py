@@ -87,8 +87,19 @@ def test_simulate_command_with_jsbsim(tmp_path, capsys):
     out = tmp_path / "j"
     assert main(["simulate", "--engine", "jsbsim", "--scenario", "paper-200s", "--duration", "20", "-o", str(out),
                  "--no-plots", "-q"]) == 0
-    assert 'engine = "jsbsim c172x"' in (out / "meta.toml").read_text()
+    assert 'engine = "jsbsim c172p"' in (out / "meta.toml").read_text()
     assert main(["simulate", "--engine", "jsbsim", "--aircraft", "no-such-plane", "--scenario", "paper-200s",
                  "--duration", "5", "-o", str(out), "-q"]) == 2
     assert "cannot load" in capsys.readouterr().err
     assert main(["simulate", "--aircraft", "c172x", "--scenario", "paper-200s", "-o", str(out), "-q"]) == 2
+
+
+def test_c172p_flown_by_the_projects_autopilot():
+    """c172p has no autopilot of its own: the project's flies it through survey-20min's first turn and
+    climb (to heading 90 deg at 60 s, 650 m from 180 s)."""
+    fl = simulate_jsbsim(_scenario("survey-20min", 300.0), "c172p")
+    tr = fl.truth
+    k0, k1 = int(140.0 / 0.01), int(175.0 / 0.01)  # moderate turbulence: the mean over 35 s
+    assert abs(np.degrees(np.mean(tr["yaw"][k0:k1])) - 90.0) < 2.0
+    assert tr["alt"][-1] > 600.0 and np.max(np.abs(np.degrees(tr["roll"]))) < 30.0
+    assert fl.aircraft.name == "jsbsim-c172p" and fl.info["engine"] == "jsbsim c172p"

@@ -36,7 +36,7 @@ from dynamics.earth import G0
 from dynamics.rotations import triad
 from sensors.flightlog import FlightLog, FlightLogError
 
-from .keyframes import build_keyframes, reference_field
+from .keyframes import build_keyframes, reference_field, start_fix
 from .smoother import OUTPUT_COLUMNS, Estimate
 
 
@@ -193,12 +193,7 @@ class NavEkf:
 
     def _start(self):
         kf0 = self.kfs[0]
-        first = next((kf for kf in self.kfs if kf.gps is not None), None)
-        if first is None:
-            raise FlightLogError(f"{self.log.folder}: no GPS fix in the log: the EKF needs one to start")
-        mag = next((kf.mag for kf in self.kfs if kf.mag is not None), None)
-        if mag is None:
-            raise FlightLogError(f"{self.log.folder}: no magnetometer stream: heading cannot be initialised")
+        first, mag = start_fix(self.kfs, self.log.folder, "EKF")
         # gravity's direction from the mean specific force over the first second, less the acceleration the
         # GPS velocity shows (one sample in turbulence can tilt it by 10 deg)
         i1 = int(np.searchsorted(self.imu_t, self.imu_t[kf0.imu_index] + self.cfg.start_window))

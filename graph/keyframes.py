@@ -163,6 +163,18 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
     return kfs, frame
 
 
+def start_fix(kfs: list[Keyframe], folder, who: str) -> tuple[Keyframe, np.ndarray]:
+    """The first keyframe with a GPS fix and the first magnetometer reading: what a navigation filter
+    needs to start (position, and heading by TRIAD); a clear error naming `who` without either."""
+    first = next((kf for kf in kfs if kf.gps is not None), None)
+    if first is None:
+        raise FlightLogError(f"{folder}: no GPS fix in the log: the {who} needs one to start")
+    mag = next((kf.mag for kf in kfs if kf.mag is not None), None)
+    if mag is None:
+        raise FlightLogError(f"{folder}: no magnetometer stream: heading cannot be initialised")
+    return first, mag
+
+
 def static_temperature(kf: Keyframe, recovery: float = 1.0, speed: float | None = None) -> float | None:
     """Static air temperature [K] from the TAT probe, with Mach from `speed` [m/s]; None without a TAT
     (the smoother then takes the ISA temperature at the pressure altitude)."""

@@ -49,7 +49,7 @@ from factors.twin import ImuSample, TwinModel
 from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
 
 from . import EstimatorError
-from .keyframes import Keyframe, build_keyframes, reference_field, static_temperature
+from .keyframes import Keyframe, build_keyframes, reference_field, start_fix, static_temperature
 from .marginals import chain_marginals
 from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velocity, vane_innovation
 
@@ -537,12 +537,7 @@ class Estimator:
     def _initial_state(self):
         """Pose from the first GPS fix, accelerometer (down) and magnetometer (TRIAD); wind 0."""
         kf0 = self.kfs[0]
-        first_gps = next((kf for kf in self.kfs if kf.gps is not None), None)
-        if first_gps is None:
-            raise FlightLogError(f"{self.log.folder}: no GPS fix in the log: the estimator needs one to start")
-        mag = next((kf.mag for kf in self.kfs if kf.mag is not None), None)
-        if mag is None:
-            raise FlightLogError(f"{self.log.folder}: no magnetometer stream: heading cannot be initialised")
+        first_gps, mag = start_fix(self.kfs, self.log.folder, "estimator")
         R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
         pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
         vel = first_gps.gps["vel"]

@@ -105,6 +105,9 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         raise IdentifyError(f"{log_.folder}: no controls.csv: the control derivatives need the surfaces' deflections")
     if "pitot" not in log_.streams and "vanes" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no Pitot or vanes: identification needs measured air data")
+    if "vanes" not in log_.streams:
+        log.warning("%s: no vanes: alpha and beta come from the kinematics and the wind estimate alone, "
+                    "so the coefficients' slopes in alpha and beta are weakly determined", log_.folder)
     est = Estimator(log_, aircraft, EstimatorConfig(use_twin=False, mode="batch", covariance=False))
     c = est.run().columns
     kfs = est.kfs
@@ -123,9 +126,10 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     qbar = np.zeros(n)
     u = np.zeros(n)
     ba = np.column_stack([c["ba_x"], c["ba_y"], c["ba_z"]])
+    omega = omega - np.column_stack([c["bg_x"], c["bg_y"], c["bg_z"]])  # the estimated gyro bias out too
     roll, pitch = np.asarray(c["roll"]), np.asarray(c["pitch"])
     isa = Atmosphere()
-    excluded = 0
+    excluded = nonfinite = 0
     for i, kf in enumerate(kfs):
         if kf.controls is None or kf.p is None or kf.f_imu is None or not (V[i] >= cfg.min_airspeed):
             continue
@@ -149,15 +153,23 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         sigma_rho = rho / 1.225
         lapse = (sigma_rho - 0.117) / 0.883 if p.lapse == "gagg-ferrar" else (sigma_rho if p.lapse == "density" else 1.0)
         u[i] = throttle * lapse * (p.power_max / max(V[i], p.v_min) if p.kind == "power" else 1.0)
-        keep[i] = True
+        keep[i] = bool(np.isfinite(phi[i]).all() and np.isfinite(f[i]).all() and np.isfinite(mom[i]).all()
+                       and math.isfinite(qbar[i]) and math.isfinite(u[i]))
+        if not keep[i]:
+            nonfinite += 1
     if keep.sum() * dt < cfg.min_duration:
         raise IdentifyError(f"{log_.folder}: {keep.sum() * dt:.1f} s of keyframes with air data, controls and "
                             f"airspeed >= {cfg.min_airspeed:g} m/s: too few to identify from (at least "
                             f"{cfg.min_duration:g} s)")
     if excluded:
         log.info("%s: %d keyframes in excluded windows", log_.folder, excluded)
+    if nonfinite:
+        log.warning("%s: %d keyframes with a non-finite value (NaN or inf) left out", log_.folder, nonfinite)
     k = keep
-    return Samples(t[k], V[k], a[k], b[k], qbar[k], phi[k], f[k], mom[k], u[k], np.full(int(k.sum()), segment))
+    # a gap (outage, excluded window, bad rows) starts a new segment: residuals across it are no neighbours
+    tk = t[k]
+    seg = segment * 100000 + np.concatenate([[0], np.cumsum(np.diff(tk) > 1.5 * dt)])
+    return Samples(tk, V[k], a[k], b[k], qbar[k], phi[k], f[k], mom[k], u[k], seg)
 
 
 def kinematic_alphadot(V, alpha, beta, omega, f_cg, roll, pitch) -> float:
@@ -237,7 +249,9 @@ def _coloured_cov(A: np.ndarray, r: np.ndarray, segment: np.ndarray, lags: int) 
 
 
 def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float):
-    """Least squares over blocks (A: (n, m, p), y: (n, m)), with one pass of outlier rejection."""
+    """Least squares over blocks (A: (n, m, p), y: (n, m)); rows beyond outlier_sigma are dropped and the
+    fit repeated, at most twice (a row dropped once may come back). A parameter no row excites is an
+    IdentifyError naming its column index."""
     keep = np.ones(len(y), dtype=bool)
     for _ in range(2):
         Af, yf = A[keep].reshape(-1, A.shape[2]), y[keep].reshape(-1)
@@ -249,6 +263,11 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
             break
         keep = new
     Af, yf = A[keep].reshape(-1, A.shape[2]), y[keep].reshape(-1)
+    if np.linalg.matrix_rank(Af) < Af.shape[1]:
+        dead = [j for j in range(Af.shape[1]) if not np.any(Af[:, j])]
+        raise IdentifyError("the data do not excite every term of the model (rank-deficient regression"
+                            + (f"; columns {dead} are all zero" if dead else "") + "): fly more inputs, or "
+                            "leave the term out of the prior aircraft")
     theta, *_ = np.linalg.lstsq(Af, yf, rcond=None)
     res = (y - A @ theta)[keep]
     dof = max(len(yf) - len(theta), 1)
@@ -282,10 +301,14 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
 
 
 def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = IdentifyConfig(),
-             rate: float = 10.0) -> tuple[Aircraft, list[Fit]]:
+             rate: float | None = None) -> tuple[Aircraft, list[Fit]]:
     """Fit every equation; returns the identified aircraft (the prior's mass, geometry and controls, the
     fitted coefficients with their 1-sigma in aero_sigma, the fitted thrust) and the fits."""
     st = structure(aircraft)
+    if rate is None:  # keyframes per second, for the covariance's lags
+        d = np.diff(samples.t)
+        d = d[d > 0]
+        rate = 1.0 / float(np.median(d)) if len(d) else 10.0
     m, g = aircraft.mass.mass, aircraft.geometry
     ca, sa = np.cos(samples.alpha), np.sin(samples.alpha)
     qS = samples.qbar * g.S

@@ -6,7 +6,7 @@ same sensor and fault models and the same flight-log folder follow.
 
 Flying: a model without an autopilot of its own (c172p, the default) is flown by the project's
 (dynamics.autopilot, on JSBSim's trim: its surface commands become JSBSim's normalised ones about the
-trimmed commands, NORM_PER_RAD), plan, excitations and all. A model with one (c172x: `ap/heading_hold`,
+trimmed commands, surface_gains), plan, excitations and all. A model with one (c172x: `ap/heading_hold`,
 `ap/altitude_hold`) is flown by JSBSim's: it follows the plan's headings and altitudes, a PI loop on the
 throttle holds a plan's airspeed (`AutothrottleGains`), and an excitation input freezes the loop of its
 axis while it runs (the altitude hold for the elevator, the heading hold for the aileron, the airspeed
@@ -47,9 +47,8 @@ KT = 1852.0 / 3600.0        # [m/s]
 # MIL-F-8785C low-altitude Dryden: wind at 20 ft [kt] and JSBSim's milspec severity (probability of
 # exceedance 2e-1, 1e-2, 1e-4)
 TURBULENCE = {"light": (15.0, 1), "moderate": (30.0, 3), "severe": (45.0, 5)}
-# command-norm per radian of surface at small deflections (measured on c172x's FCS: +0.2 elevator,
-# +0.3 aileron, +0.3 rudder command moved the surfaces by 0.055, 0.066, 0.084 rad)
-NORM_PER_RAD = {"elevator": 3.6, "aileron": 4.5, "rudder": 3.6}
+# the command nudge (normalised) that measures a model's command-per-radian gains (surface_gains)
+GAIN_PROBE = 0.1
 
 # A textbook-class prior of a Cessna 172's aerodynamics in the project's model structure (Roskam,
 # Airplane Flight Dynamics, part I, appendix B, cruise), to give identification its structure and the
@@ -59,7 +58,7 @@ C172_PRIOR = {"CL": {"1": 0.307, "alpha": 4.41, "qhat": 3.9, "de": 0.43},
               "CY": {"beta": -0.393, "dr": 0.187},
               "Cl": {"beta": -0.0923, "phat": -0.484, "rhat": 0.0798, "da": -0.229, "dr": 0.0147},
               "Cm": {"1": 0.04, "alpha": -0.613, "qhat": -12.4, "alphadot_hat": -7.27, "de": -1.122},
-              "Cn": {"beta": 0.0587, "phat": -0.0278, "rhat": -0.0937, "da": -0.0216, "dr": -0.0645}}
+              "Cn": {"beta": 0.0587, "phat": -0.0278, "rhat": -0.0937, "da": 0.0216, "dr": -0.0645}}  # da > 0 rolls left: adverse yaw is Cn_da > 0
 
 
 class JSBSimError(RuntimeError):
@@ -116,10 +115,15 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     fdm["ic/h-sl-ft"] = ini.alt / FT
     fdm["ic/vt-fps"] = ini.tas / FT
     fdm["ic/psi-true-deg"] = math.degrees(ini.heading)
+    if scenario.atmosphere.delta_t != 0.0 or scenario.gusts or ini.ground_alt != 0.0:
+        raise JSBSimError(f"{scenario.name}: the JSBSim engine does not carry over an ISA offset, gusts or a "
+                          "ground altitude yet (JSBSim's atmosphere is ISA, its terrain at 0 m): remove them")
     mean = scenario.wind.mean_wind()
     wn, we, wd = mean.ned(ini.alt - ini.ground_alt)
-    fdm["atmosphere/wind-north-fps"], fdm["atmosphere/wind-east-fps"], fdm["atmosphere/wind-down-fps"] = (
-        wn / FT, we / FT, wd / FT)
+    # run_ic and the trim reset atmosphere/wind-*: the wind at the start goes in through the initial
+    # conditions (speed and the direction it blows to), so the trim is relative to the air mass
+    fdm["ic/vw-mag-fps"] = math.hypot(wn, we) / FT
+    fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(we, wn)) % 360.0
     fdm.run_ic()
     fdm["propulsion/set-running"] = -1
     n_eng = _engines(fdm)
@@ -138,6 +142,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
         fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = w20 * KT / FT
         fdm["atmosphere/turbulence/milspec/severity"] = sev
     ac = jsbsim_aircraft(fdm, model)
+    gains = surface_gains(model, scenario)
     frame = LocalFrame(ini.lat, ini.lon, ini.alt)
     own_ap = _has(fdm, "ap/altitude_hold") and _has(fdm, "ap/heading_hold")
     ours = None
@@ -147,7 +152,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
         fdm["ap/altitude_hold"] = 1
         fdm["ap/heading_hold"] = 1
     else:  # the project's autopilot (dynamics.autopilot) on JSBSim's trim, commands mapped to JSBSim's
-        ours = _OurAutopilot(fdm, ac, scenario, n_eng)
+        ours = _OurAutopilot(fdm, ac, scenario, gains)
     plan = FlightPlan(scenario.plan)
     tas_target, thr_trim, integ = None, float(fdm["fcs/throttle-cmd-norm"]), 0.0
     held = None  # (axis, command held at the input's start)
@@ -175,7 +180,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
         fdm["atmosphere/wind-down-fps"] = wd / FT
         tas = fdm["velocities/vtrue-fps"] * FT
         if ours is None:
-            held = _excitation(fdm, exc, held)
+            held = _excitation(fdm, exc, held, gains)
         if ours is None and tas_target is not None and not (held and held[0] == "throttle"):
             err = tas_target - tas
             integ = float(np.clip(integ + err * dt, -30.0, 30.0))
@@ -204,7 +209,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     return Flight(sc, ac, frame, truth, None, time.perf_counter() - t0, {}, {"steps": n, "engine": f"jsbsim {model}"})
 
 
-def _excitation(fdm, exc, held):
+def _excitation(fdm, exc, held, gains):
     """Apply an excitation (axis, value [rad or throttle fraction]) on top of the command held at its
     start, with the axis' loop frozen; restore the loop when it ends. Returns the new held state."""
     axis_cmd = {"elevator": "fcs/elevator-cmd-norm", "aileron": "fcs/aileron-cmd-norm",
@@ -221,19 +226,57 @@ def _excitation(fdm, exc, held):
                 fdm[loop[axis]] = 1
         return None
     axis, value = exc
-    if held is None or held[0] != axis:
+    if held is not None and held[0] != axis:  # back to back: the previous input's axis restored first
+        held = _excitation(fdm, None, held, gains)
+    if held is None:
         if axis in loop:
             fdm[loop[axis]] = 0
         held = (axis, float(fdm[axis_cmd[axis]]))
     # JSBSim's positive aileron command rolls right, the project's positive aileron rolls left
     sign = -1.0 if axis == "aileron" else 1.0
-    scale = 1.0 if axis == "throttle" else NORM_PER_RAD[axis]
+    scale = 1.0 if axis == "throttle" else gains[axis]
     v = float(np.clip(held[1] + sign * scale * value, -1.0 if axis != "throttle" else 0.0, 1.0))
     if axis == "throttle":
         _set_throttle(fdm, v)
     else:
         fdm[axis_cmd[axis]] = v
     return held
+
+
+_GAINS: dict = {}
+
+
+def surface_gains(model: str, scenario: Scenario) -> dict[str, float]:
+    """JSBSim normalised command per radian of surface position, per axis, for this model: measured on a
+    separate trimmed instance by nudging each command by +-GAIN_PROBE and reading the surface after 1 s
+    about its trim (the mean of both signs: c172p's aileron differs up and down). Cached per model."""
+    if model in _GAINS:
+        return _GAINS[model]
+    ini = scenario.initial
+    out = {}
+    for axis, cmd in (("elevator", "fcs/elevator-cmd-norm"), ("aileron", "fcs/aileron-cmd-norm"),
+                      ("rudder", "fcs/rudder-cmd-norm")):
+        moved = []
+        for sign in (1.0, -1.0):
+            fdm = _fdm(model, 0.01)
+            fdm["ic/h-sl-ft"], fdm["ic/vt-fps"] = ini.alt / FT, ini.tas / FT
+            fdm.run_ic()
+            fdm["propulsion/set-running"] = -1
+            fdm.run()
+            try:  # about the trimmed commands: the scales are not linear over the whole range
+                fdm.do_trim(1)
+            except Exception:  # noqa: BLE001 - the untrimmed gain then
+                pass
+            pos = lambda: (0.5 * (fdm["fcs/right-aileron-pos-rad"] - fdm["fcs/left-aileron-pos-rad"])  # noqa: E731
+                           if axis == "aileron" else fdm[cmd.replace("cmd-norm", "pos-rad")])
+            p0, c0 = pos(), fdm[cmd]
+            fdm[cmd] = c0 + sign * GAIN_PROBE
+            for _ in range(100):
+                fdm.run()
+            moved.append(abs(pos() - p0))
+        out[axis] = GAIN_PROBE / max(float(np.mean(moved)), 1e-6)
+    _GAINS[model] = out
+    return out
 
 
 def _has(fdm, prop: str) -> bool:
@@ -247,9 +290,9 @@ def _has(fdm, prop: str) -> bool:
 class _OurAutopilot:
     """dynamics.autopilot.Autopilot flying a JSBSim model without an autopilot of its own (c172p): its
     trim feed-forward is JSBSim's trim, its surface commands [rad] become JSBSim's normalised commands
-    about the trimmed ones (NORM_PER_RAD; aileron sign flipped), its throttle goes to every engine."""
+    about the trimmed ones (surface_gains; aileron sign flipped), its throttle goes to every engine."""
 
-    def __init__(self, fdm, aircraft, scenario, n_eng):
+    def __init__(self, fdm, aircraft, scenario, gains):
         from types import SimpleNamespace
 
         from .autopilot import Autopilot
@@ -261,6 +304,7 @@ class _OurAutopilot:
                                condition=SimpleNamespace(tas=scenario.initial.tas))
         self.ap = Autopilot(aircraft, trim, scenario.autopilot, heading=scenario.initial.heading,
                             alt=scenario.initial.alt)
+        self.gains = gains
 
     def step(self, fdm, dt, targets, bank, exc):
         if targets is not None:
@@ -270,9 +314,10 @@ class _OurAutopilot:
             fdm["velocities/p-rad_sec"], fdm["velocities/q-rad_sec"], fdm["velocities/r-rad_sec"],
             fdm["position/h-sl-ft"] * FT, -fdm["velocities/v-down-fps"] * FT, fdm["velocities/vtrue-fps"] * FT,
             fdm["aero/beta-rad"], fdm["atmosphere/rho-slugs_ft3"] * SLUG / FT ** 3, bank, exc)
-        fdm["fcs/elevator-cmd-norm"] = float(np.clip(self.cmd0[0] + NORM_PER_RAD["elevator"] * (de - self.pos0[0]), -1, 1))
-        fdm["fcs/aileron-cmd-norm"] = float(np.clip(self.cmd0[1] - NORM_PER_RAD["aileron"] * (da - self.pos0[1]), -1, 1))
-        fdm["fcs/rudder-cmd-norm"] = float(np.clip(self.cmd0[2] + NORM_PER_RAD["rudder"] * (dr - self.pos0[2]), -1, 1))
+        k = self.gains
+        fdm["fcs/elevator-cmd-norm"] = float(np.clip(self.cmd0[0] + k["elevator"] * (de - self.pos0[0]), -1, 1))
+        fdm["fcs/aileron-cmd-norm"] = float(np.clip(self.cmd0[1] - k["aileron"] * (da - self.pos0[1]), -1, 1))
+        fdm["fcs/rudder-cmd-norm"] = float(np.clip(self.cmd0[2] + k["rudder"] * (dr - self.pos0[2]), -1, 1))
         _set_throttle(fdm, float(np.clip(thr, 0.0, 1.0)))
 
 

@@ -35,15 +35,17 @@ def main():
     ap.add_argument("--model", default="c172p")
     ap.add_argument("--duration", type=float, default=1200.0)
     ap.add_argument("--turbulence", default="light,moderate")
+    ap.add_argument("--training", default="excitation", help="the training flight's scenario (identification: "
+                                                               "two speeds, throttle doublets)")
     args = ap.parse_args()
     print(f"machine: {machine()}")
     prior = load_aircraft(f"jsbsim-{args.model}")
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        train = simulate_jsbsim(dataclasses.replace(load_scenario("excitation"), seed=1), args.model)
+        train = simulate_jsbsim(dataclasses.replace(load_scenario(args.training), seed=1), args.model)
         write_flight(d, train, measure_flight(train, load_suite("realistic"), [], seed=1))
         twin, fits = identify(samples_from_log(read_log(d), prior, IdentifyConfig()), prior)
-        print(f"\ntraining: excitation flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
+        print(f"\ntraining: {args.training} flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
               + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
     print(f"\ntest: survey-20min ({args.duration:.0f} s, seed 5), all air data lost from {T_LOSS:.0f} s; RMSE over the outage\n")
     print("| turbulence | twin | TAS [m/s] | alpha [deg] | beta [deg] | numerical failures | wall [s] |\n|---|---|---|---|---|---|---|")

@@ -49,6 +49,9 @@ class IdentifyConfig:
 
     min_airspeed: float = 25.0          # keyframes slower than this are left out [m/s]
     min_duration: float = 30.0          # a log with less usable flight than this is refused [s]
+    window: float = 0.1                 # every signal is averaged over this window about its keyframe [s]
+    noise_draws: int = 4                # redraws of the sensors' noise, for the errors-in-variables correction
+    noise_seed: int = 0
     outlier_sigma: float = 4.0          # after a first fit, rows beyond this many residual sigmas are dropped
     max_lag: float = 3.0                # residual autocorrelation lags in the covariance correction [s]
     min_t: float = 3.0                  # |theta| / sigma below this: not identified from these data
@@ -90,6 +93,7 @@ class Samples:
     moment: np.ndarray       # aerodynamic moment about the CG, body (n, 3) [N m]
     thrust_u: np.ndarray     # thrust = eta * thrust_u (power kind) or thrust_max * thrust_u (thrust kind)
     segment: np.ndarray      # log index, so autocorrelations stay inside one log
+    draws: list = dataclasses.field(default_factory=list)  # the same rows with the sensors' noise drawn again
 
 
 class IdentifyError(ValueError):
@@ -97,8 +101,10 @@ class IdentifyError(ValueError):
 
 
 def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int = 0) -> Samples:
-    """Run the estimator without the twin (batch) on the log and collect the regression data."""
-    from graph.keyframes import static_temperature
+    """Run the estimator without the twin (batch) on the log and collect the regression data: one row per
+    keyframe, every signal averaged over the same window [t - w/2, t + w/2] (see window_data); plus
+    `cfg.noise_draws` copies of the rows with the raw sensors' white noise drawn once more (sensor_noise),
+    from which identify() takes the regressors' noise covariance (errors in variables)."""
     from graph.smoother import Estimator, EstimatorConfig
 
     if "controls" not in log_.streams:
@@ -110,53 +116,24 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
                     "so the coefficients' slopes in alpha and beta are weakly determined", log_.folder)
     est = Estimator(log_, aircraft, EstimatorConfig(use_twin=False, mode="batch", covariance=False))
     c = est.run().columns
-    kfs = est.kfs
-    n = len(kfs)
-    keep = np.zeros(n, dtype=bool)
-    m, g = aircraft.mass, aircraft.geometry
-    I = np.array([[m.Ixx, 0.0, -m.Ixz], [0.0, m.Iyy, 0.0], [-m.Ixz, 0.0, m.Izz]])
-    r_imu = est.arm["imu"]
-    V, a, b = np.asarray(c["tas"]), np.asarray(c["alpha"]), np.asarray(c["beta"])
     t = np.asarray(c["t"])
+    n = len(t)
     dt = float(np.median(np.diff(t))) if n > 1 else 0.1
-    f_imu, omega, omega_dot = imu_at(log_, t)
-    phi = np.zeros((n, len(REGRESSORS)))
-    f = np.zeros((n, 3))
-    mom = np.zeros((n, 3))
-    qbar = np.zeros(n)
-    u = np.zeros(n)
-    ba = np.column_stack([c["ba_x"], c["ba_y"], c["ba_z"]])
-    omega = omega - np.column_stack([c["bg_x"], c["bg_y"], c["bg_z"]])  # the estimated gyro bias out too
-    roll, pitch = np.asarray(c["roll"]), np.asarray(c["pitch"])
-    isa = Atmosphere()
-    excluded = nonfinite = 0
-    for i, kf in enumerate(kfs):
-        if kf.controls is None or kf.p is None or kf.f_imu is None or not (V[i] >= cfg.min_airspeed):
+    usable = np.zeros(n, dtype=bool)
+    excluded = 0
+    for i, kf in enumerate(est.kfs):
+        if kf.p is None or not (c["tas"][i] >= cfg.min_airspeed):
             continue
         if not (kf.pitot or kf.alpha is not None):  # no air data at this keyframe (an outage)
             continue
         if any(t0 <= kf.t <= t1 for t0, t1 in cfg.exclude):
             excluded += 1
             continue
-        T = static_temperature(kf, est.recovery, float(V[i]))
-        if T is None:
-            T = isa.at(float(pressure_altitude(kf.p)))[2]
-        rho = kf.p / (R_AIR * T)
-        de, da, dr, throttle, df = kf.controls
-        om, omd = omega[i], omega_dot[i]
-        f[i] = f_imu[i] - ba[i] - np.cross(omd, r_imu) - np.cross(om, np.cross(om, r_imu))
-        alphadot = kinematic_alphadot(V[i], a[i], b[i], om, f[i], roll[i], pitch[i])
-        phi[i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot)
-        mom[i] = I @ omd + np.cross(om, I @ om)
-        qbar[i] = 0.5 * rho * V[i] ** 2
-        p = aircraft.propulsion
-        sigma_rho = rho / 1.225
-        lapse = (sigma_rho - 0.117) / 0.883 if p.lapse == "gagg-ferrar" else (sigma_rho if p.lapse == "density" else 1.0)
-        u[i] = throttle * lapse * (p.power_max / max(V[i], p.v_min) if p.kind == "power" else 1.0)
-        keep[i] = bool(np.isfinite(phi[i]).all() and np.isfinite(f[i]).all() and np.isfinite(mom[i]).all()
-                       and math.isfinite(qbar[i]) and math.isfinite(u[i]))
-        if not keep[i]:
-            nonfinite += 1
+        usable[i] = True
+    streams = {k: log_.streams[k] for k in ("imu", "vanes", "controls") if k in log_.streams}
+    rows = _rows(streams, log_.meta, est, c, aircraft, cfg, usable)
+    keep = usable & rows.pop("finite")
+    nonfinite = int((usable & ~keep).sum())
     if keep.sum() * dt < cfg.min_duration:
         raise IdentifyError(f"{log_.folder}: {keep.sum() * dt:.1f} s of keyframes with air data, controls and "
                             f"airspeed >= {cfg.min_airspeed:g} m/s: too few to identify from (at least "
@@ -164,12 +141,182 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     if excluded:
         log.info("%s: %d keyframes in excluded windows", log_.folder, excluded)
     if nonfinite:
-        log.warning("%s: %d keyframes with a non-finite value (NaN or inf) left out", log_.folder, nonfinite)
-    k = keep
+        log.warning("%s: %d keyframes with a non-finite value (NaN or inf, or no sample in a window) left out",
+                    log_.folder, nonfinite)
     # a gap (outage, excluded window, bad rows) starts a new segment: residuals across it are no neighbours
-    tk = t[k]
+    tk = t[keep]
     seg = segment * 100000 + np.concatenate([[0], np.cumsum(np.diff(tk) > 1.5 * dt)])
-    return Samples(tk, V[k], a[k], b[k], qbar[k], phi[k], f[k], mom[k], u[k], seg)
+    draws = []
+    noise = sensor_noise(log_, streams)
+    rng = np.random.default_rng(cfg.noise_seed)
+    for _ in range(cfg.noise_draws if noise else 0):
+        pert = {name: {col: (v + rng.normal(0.0, noise[name][col], len(v)) if col in noise.get(name, {}) else v)
+                       for col, v in st.items()} for name, st in streams.items()}
+        r = _rows(pert, log_.meta, est, c, aircraft, cfg, usable)
+        r.pop("finite")
+        draws.append(Samples(tk, *(r[k][keep] for k in _ROW_FIELDS), seg))
+    return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, draws=draws)
+
+
+_ROW_FIELDS = ("V", "alpha", "beta", "qbar", "phi", "f", "moment", "thrust_u")
+
+# meta.toml's sensor configuration path of each raw channel the rows are built from (for sensor_noise)
+_NOISE_PATHS = {"imu": {("ax", "ay", "az"): ("imu", "accel"), ("gx", "gy", "gz"): ("imu", "gyro")},
+                "vanes": {("alpha",): ("vanes", "alpha"), ("beta",): ("vanes", "beta")},
+                "controls": {("elevator", "aileron", "rudder", "throttle", "flaps"): ("controls", "channel")}}
+
+
+def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
+    """White-noise standard deviation of each raw channel the regression uses, {stream: {column: sigma}}
+    [the column's unit]: meta.toml's sensor configuration (noise_std, one value or one per axis), else
+    estimated from the data as the scatter of second differences, sigma^2 = median-based var(x_k+1 - 2 x_k
+    + x_k-1) / 6 (white noise over a signal smooth at the sample rate)."""
+    out: dict[str, dict[str, float]] = {}
+    for name, groups in _NOISE_PATHS.items():
+        if name not in streams:
+            continue
+        for cols, path in groups.items():
+            try:
+                cfg_ = log_.meta["sensors"]["config"]
+                for key in path:
+                    cfg_ = cfg_[key]
+                sig = np.broadcast_to(np.asarray(cfg_["noise_std"], dtype=float), (len(cols),))
+            except (KeyError, TypeError, ValueError):
+                sig = np.array([_second_difference_noise(streams[name][col]) if col in streams[name] else 0.0
+                                for col in cols])
+            for col, sg in zip(cols, sig):
+                if col in streams[name] and math.isfinite(float(sg)) and sg > 0:
+                    out.setdefault(name, {})[col] = float(sg)
+    return out
+
+
+def _second_difference_noise(x: np.ndarray) -> float:
+    d2 = np.diff(np.asarray(x, dtype=float), 2)
+    d2 = d2[np.isfinite(d2)]
+    if len(d2) < 10:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+def _rows(streams: dict, meta: dict, est, c: dict, aircraft: Aircraft, cfg: IdentifyConfig,
+          usable: np.ndarray) -> dict[str, np.ndarray]:
+    """The regression data at every keyframe (arrays over all keyframes; rows not `usable` left zero) from
+    the raw streams and the smoother's columns c: airspeed, rho and attitude from the smoother, everything
+    else from window_data. 'finite' flags the rows without a NaN."""
+    from graph.keyframes import static_temperature
+
+    kfs = est.kfs
+    n = len(kfs)
+    m, g = aircraft.mass, aircraft.geometry
+    I = np.array([[m.Ixx, 0.0, -m.Ixz], [0.0, m.Iyy, 0.0], [-m.Ixz, 0.0, m.Izz]])
+    r_imu = est.arm["imu"]
+    V = np.asarray(c["tas"], dtype=float)
+    t = np.asarray(c["t"])
+    w = window_data(streams, meta, t, cfg.window, V, np.column_stack([c["ba_x"], c["ba_y"], c["ba_z"]]),
+                    np.column_stack([c["bg_x"], c["bg_y"], c["bg_z"]]), est.arm["vanes"], est.upwash, est.sidewash)
+    a = w["alpha"] if w["alpha"] is not None else np.asarray(c["alpha"], dtype=float)
+    b = w["beta"] if w["beta"] is not None else np.asarray(c["beta"], dtype=float)
+    out = {"V": V, "alpha": a, "beta": b, "qbar": np.zeros(n), "phi": np.zeros((n, len(REGRESSORS))),
+           "f": np.zeros((n, 3)), "moment": np.zeros((n, 3)), "thrust_u": np.zeros(n), "finite": np.zeros(n, bool)}
+    roll, pitch = np.asarray(c["roll"]), np.asarray(c["pitch"])
+    isa = Atmosphere()
+    p = aircraft.propulsion
+    for i in np.flatnonzero(usable):
+        kf = kfs[i]
+        T = static_temperature(kf, est.recovery, float(V[i]))
+        if T is None:
+            T = isa.at(float(pressure_altitude(kf.p)))[2]
+        rho = kf.p / (R_AIR * T)
+        de, da, dr, throttle, df = w["controls"][i]
+        om, omd = w["omega"][i], w["omega_dot"][i]
+        f = w["f"][i] - np.cross(omd, r_imu) - np.cross(om, np.cross(om, r_imu))
+        alphadot = kinematic_alphadot(V[i], a[i], b[i], om, f, roll[i], pitch[i])
+        out["f"][i] = f
+        out["phi"][i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot)
+        out["moment"][i] = I @ omd + np.cross(om, I @ om)
+        out["qbar"][i] = 0.5 * rho * V[i] ** 2
+        sigma_rho = rho / 1.225
+        lapse = (sigma_rho - 0.117) / 0.883 if p.lapse == "gagg-ferrar" else (sigma_rho if p.lapse == "density" else 1.0)
+        out["thrust_u"][i] = throttle * lapse * (p.power_max / max(V[i], p.v_min) if p.kind == "power" else 1.0)
+        out["finite"][i] = bool(np.isfinite(out["phi"][i]).all() and np.isfinite(f).all()
+                                and np.isfinite(out["moment"][i]).all() and math.isfinite(out["qbar"][i])
+                                and math.isfinite(out["thrust_u"][i]))
+    return out
+
+
+def _box(ts: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_gap: float = 2.5) -> np.ndarray:
+    """Mean over each window [lo, hi] of the samples v (rows, at increasing times ts) joined linearly: the
+    exact integral of the interpolant, so that a window's mean does not depend on where the samples fall in
+    it (a plain mean of the samples inside can be off-centre by half a sample, 10 ms at 50 Hz: a lag on a
+    3-2-1-1's steps). NaN where a window leaves the samples' span or spans a gap wider than max_gap median
+    sample intervals."""
+    ts = np.asarray(ts, dtype=float)
+    v = np.asarray(v, dtype=float).reshape(len(ts), -1)
+    out = np.full((len(lo), v.shape[1]), np.nan)
+    if len(ts) < 2:
+        return out
+    d = np.diff(ts)
+    cum = np.vstack([np.zeros((1, v.shape[1])), np.cumsum(0.5 * (v[1:] + v[:-1]) * d[:, None], axis=0)])
+    gaps = np.concatenate([[0], np.cumsum(d > max_gap * np.median(d))])
+
+    def integral(x):
+        k = np.clip(np.searchsorted(ts, x, side="right") - 1, 0, len(ts) - 2)
+        dx = (x - ts[k])[:, None]
+        slope = (v[k + 1] - v[k]) / d[k][:, None]
+        return cum[k] + v[k] * dx + 0.5 * slope * dx * dx, k
+
+    ok = (lo >= ts[0]) & (hi <= ts[-1]) & (hi > lo)
+    F1, k1 = integral(hi)
+    F0, k0 = integral(lo)
+    ok &= gaps[k1 + 1] == gaps[k0]  # no gap among the intervals k0..k1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = (F1 - F0) / (hi - lo)[:, None]
+    out[ok] = m[ok]
+    return out
+
+
+def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.ndarray, ba: np.ndarray, bg: np.ndarray,
+                r_vanes=(0.0, 0.0, 0.0), upwash: float = 0.0, sidewash: float = 0.0) -> dict:
+    """Every signal of the regression as its mean over the window [t - width/2, t + width/2] of each
+    keyframe time t, so that the equations hold between like quantities.
+
+    The rate's derivative is the exact window mean of omega_dot: (omega(t + h) - omega(t - h)) / 2h. Against
+    it, an instant alpha or beta is the wrong regressor: Dryden gusts are rough (their velocity's derivative
+    is white), the moment follows beta at once, and a window-mean omega_dot regressed on the instant beta
+    took Cl_beta 13 % off in light turbulence. So alpha and beta are the vanes' window means, each sample
+    moved to the CG (v = v_vane - omega x r_vanes, with the upwash undone) and back by the channel's lag;
+    the specific force, rate and controls are window means too, every channel read back by its lag.
+    Returns f (n, 3) [m/s^2, less the accelerometer bias ba], omega (n, 3) [rad/s, less bg], omega_dot
+    (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes).
+    """
+    from graph.keyframes import channel_lag
+
+    h = 0.5 * width
+    lo, hi = t - h, t + h
+    imu = streams["imu"]
+    lag_a, lag_g = imu_lags(meta)
+    ti = np.asarray(imu["t"])
+    acc = np.column_stack([imu[k] for k in ("ax", "ay", "az")])
+    gyr = np.column_stack([imu[k] for k in ("gx", "gy", "gz")])
+    out = {"f": _box(ti - lag_a, acc, lo, hi) - ba, "omega": _box(ti - lag_g, gyr, lo, hi) - bg}
+    gyro_at = lambda tt: np.column_stack([np.interp(tt, ti - lag_g, gyr[:, j]) for j in range(3)])  # noqa: E731
+    out["omega_dot"] = (gyro_at(hi) - gyro_at(lo)) / width
+    ctl = streams["controls"]
+    tc = np.asarray(ctl["t"]) - channel_lag(meta, "controls")
+    out["controls"] = _box(tc, np.column_stack([ctl[k] for k in ("elevator", "aileron", "rudder", "throttle",
+                                                                  "flaps")]), lo, hi)
+    out["alpha"] = out["beta"] = None
+    if "vanes" in streams:
+        va = streams["vanes"]
+        tv = np.asarray(va["t"]) - channel_lag(meta, "vanes")
+        al, be = np.asarray(va["alpha"]) / (1.0 + upwash), np.asarray(va["beta"]) / (1.0 + sidewash)
+        Vs = np.interp(tv, t, V)
+        v = Vs[:, None] * np.column_stack([np.cos(al) * np.cos(be), np.sin(be), np.sin(al) * np.cos(be)])
+        bgs = np.column_stack([np.interp(tv, t, bg[:, j]) for j in range(3)])
+        v = v - np.cross(gyro_at(tv) - bgs, np.asarray(r_vanes, dtype=float))
+        out["alpha"] = _box(tv, np.arctan2(v[:, 2], v[:, 0]), lo, hi)[:, 0]
+        out["beta"] = _box(tv, np.arcsin(np.clip(v[:, 1] / np.linalg.norm(v, axis=1), -1, 1)), lo, hi)[:, 0]
+    return out
 
 
 def kinematic_alphadot(V, alpha, beta, omega, f_cg, roll, pitch) -> float:
@@ -202,20 +349,12 @@ def imu_lags(meta: dict) -> tuple[float, float]:
     return out[0], out[1]
 
 
-def imu_at(log_, t: np.ndarray, slope_half: float = 0.05):
-    """Specific force [m/s^2], rate [rad/s] and rate slope [rad/s^2] at times t, each channel read at
-    t + its lag, so that they line up with the air data and controls (a 4 ms gyro lag took Cl_beta 3 %
-    off); the slope over +-slope_half [s], as the keyframes'."""
-    imu = log_.stream("imu")
-    lag_a, lag_g = imu_lags(log_.meta)
-    ti = np.asarray(imu["t"])
-    f = np.column_stack([np.interp(t + lag_a, ti, imu[k]) for k in ("ax", "ay", "az")])
-    w = lambda tt: np.column_stack([np.interp(tt, ti, imu[k]) for k in ("gx", "gy", "gz")])  # noqa: E731
-    return f, w(t + lag_g), (w(t + lag_g + slope_half) - w(t + lag_g - slope_half)) / (2 * slope_half)
-
-
 def concat(samples: list[Samples]) -> Samples:
-    return Samples(*(np.concatenate([getattr(s, fld.name) for s in samples]) for fld in dataclasses.fields(Samples)))
+    """One Samples of several logs' (their noise draws joined draw by draw, as many as the fewest has)."""
+    cols = [fld.name for fld in dataclasses.fields(Samples) if fld.name != "draws"]
+    k = min(len(s.draws) for s in samples)
+    draws = [concat([s.draws[j] for s in samples]) for j in range(k)]
+    return Samples(*(np.concatenate([getattr(s, c) for s in samples]) for c in cols), draws=draws)
 
 
 def structure(aircraft: Aircraft) -> dict[str, list[str]]:
@@ -227,12 +366,15 @@ def structure(aircraft: Aircraft) -> dict[str, list[str]]:
     return out
 
 
-def _coloured_cov(A: np.ndarray, r: np.ndarray, segment: np.ndarray, lags: int) -> np.ndarray:
-    """(A^T A)^-1 S (A^T A)^-1, S = sum over lags |k| <= lags of w_k R_k sum_i a_i a_{i+k}^T within each
-    segment (w_k = 1 - |k| / (lags + 1)); rows are time-ordered blocks of m rows (A: (n, m, p), r: (n, m))."""
+def _coloured_cov(A: np.ndarray, r: np.ndarray, segment: np.ndarray, lags: int,
+                  Minv: np.ndarray | None = None) -> np.ndarray:
+    """M^-1 S M^-1, S = sum over lags |k| <= lags of w_k R_k sum_i a_i a_{i+k}^T within each segment
+    (w_k = 1 - |k| / (lags + 1)); rows are time-ordered blocks of m rows (A: (n, m, p), r: (n, m)).
+    M = A^T A unless given (as its inverse Minv)."""
     n, mrows, p = A.shape
     Af = A.reshape(n * mrows, p)
-    Minv = np.linalg.inv(Af.T @ Af)
+    if Minv is None:
+        Minv = np.linalg.inv(Af.T @ Af)
     S = np.zeros((p, p))
     for seg in np.unique(segment):
         sel = segment == seg
@@ -248,36 +390,72 @@ def _coloured_cov(A: np.ndarray, r: np.ndarray, segment: np.ndarray, lags: int) 
     return 0.5 * (cov + cov.T)
 
 
-def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float):
-    """Least squares over blocks (A: (n, m, p), y: (n, m)); rows beyond outlier_sigma are dropped and the
-    fit repeated, at most twice (a row dropped once may come back). A parameter no row excites is an
-    IdentifyError naming its column index."""
-    keep = np.ones(len(y), dtype=bool)
-    for _ in range(2):
+def _noise_moments(A: np.ndarray, y: np.ndarray, draws: list) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per row i, the regressors' noise moments E[dA_i^T dA_i] (n, p, p) and E[dA_i^T dy_i] (n, p), as the
+    mean over the noise draws of (A_k - A, y_k - y): a second draw of the sensors' noise has the first's
+    covariance. None without draws."""
+    if not draws:
+        return None
+    DAA = np.zeros((A.shape[0], A.shape[2], A.shape[2]))
+    DAy = np.zeros((A.shape[0], A.shape[2]))
+    for Ak, yk in draws:
+        dA, dy = Ak - A, yk - y
+        DAA += np.einsum("nmp,nmq->npq", dA, dA)
+        DAy += np.einsum("nmp,nm->np", dA, dy)
+    return DAA / len(draws), DAy / len(draws)
+
+
+def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float, noise=None):
+    """Least squares over blocks (A: (n, m, p), y: (n, m)), bias-compensated for the regressors' noise when
+    its moments are given (noise = (E[dA^T dA], E[dA^T dy]) per row; Soderstrom, "Errors-in-variables methods
+    in system identification", 2018, ch. 7):
+
+        theta = (A^T A - sum_i E[dA_i^T dA_i])^-1 (A^T y - sum_i E[dA_i^T dy_i])
+
+    Without it, noise in a regressor biases its coefficient toward zero by its noise variance over the
+    regressor's variance left unexplained by the others (vane noise of 0.04 deg took Cl_beta 1-2 % off).
+    Rows beyond outlier_sigma are dropped and the fit repeated, at most twice (a row dropped once may come
+    back). A parameter no row excites is an IdentifyError naming its column index."""
+    def lsq(keep):
         Af, yf = A[keep].reshape(-1, A.shape[2]), y[keep].reshape(-1)
-        theta, *_ = np.linalg.lstsq(Af, yf, rcond=None)
+        M, v = Af.T @ Af, Af.T @ yf
+        if noise is not None:
+            M = M - noise[0][keep].sum(axis=0)
+            v = v - noise[1][keep].sum(axis=0)
+        return np.linalg.solve(M, v), M
+
+    keep = np.ones(len(y), dtype=bool)
+    Af = A.reshape(-1, A.shape[2])
+    if np.linalg.matrix_rank(Af) < Af.shape[1]:
+        dead = [j for j in range(Af.shape[1]) if not np.any(Af[:, j])]
+        raise IdentifyError("the data do not excite every term of the model (rank-deficient regression"
+                            + (f"; columns {dead} are all zero" if dead else "") + "): fly more inputs, or "
+                            "leave the term out of the prior aircraft")
+    for _ in range(2):
+        theta, _ = lsq(keep)
         res = y - A @ theta
         s = np.sqrt(np.mean(res[keep] ** 2, axis=0))
         new = np.all(np.abs(res) <= outlier_sigma * s, axis=1)
         if np.array_equal(new, keep):
             break
         keep = new
-    Af, yf = A[keep].reshape(-1, A.shape[2]), y[keep].reshape(-1)
+    Af = A[keep].reshape(-1, A.shape[2])
     if np.linalg.matrix_rank(Af) < Af.shape[1]:
-        dead = [j for j in range(Af.shape[1]) if not np.any(Af[:, j])]
-        raise IdentifyError("the data do not excite every term of the model (rank-deficient regression"
-                            + (f"; columns {dead} are all zero" if dead else "") + "): fly more inputs, or "
-                            "leave the term out of the prior aircraft")
-    theta, *_ = np.linalg.lstsq(Af, yf, rcond=None)
+        raise IdentifyError("the rows left after dropping outliers do not excite every term of the model: "
+                            "fly more inputs, or leave the term out of the prior aircraft")
+    theta, M = lsq(keep)
+    Minv = np.linalg.inv(M)
     res = (y - A @ theta)[keep]
-    dof = max(len(yf) - len(theta), 1)
-    cov_ols = np.linalg.inv(Af.T @ Af) * float(res.reshape(-1) @ res.reshape(-1)) / dof
-    cov = _coloured_cov(A[keep], res, segment[keep], lags)
+    dof = max(res.size - len(theta), 1)
+    cov_ols = Minv * float(res.reshape(-1) @ res.reshape(-1)) / dof
+    cov = _coloured_cov(A[keep], res, segment[keep], lags, Minv)
     return theta, cov, cov_ols, keep
 
 
-def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate: float) -> Fit:
-    theta, cov, cov_ols, keep = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))), cfg.outlier_sigma)
+def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate: float, draws=()) -> Fit:
+    noise = _noise_moments(A, y, list(draws))
+    theta, cov, cov_ols, keep = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))), cfg.outlier_sigma,
+                                       noise)
     sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))  # never below the white-residual figure
     d = np.sqrt(np.diag(cov))
     corr = cov / np.outer(d, d)
@@ -300,39 +478,47 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                int((~keep).sum()), s.t, measured, modelled, warnings)
 
 
-def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = IdentifyConfig(),
-             rate: float | None = None) -> tuple[Aircraft, list[Fit]]:
-    """Fit every equation; returns the identified aircraft (the prior's mass, geometry and controls, the
-    fitted coefficients with their 1-sigma in aero_sigma, the fitted thrust) and the fits."""
+def _design(s: Samples, aircraft: Aircraft) -> list[tuple[str, list[str], np.ndarray, np.ndarray, list[str]]]:
+    """Each equation's (name, parameter names, A (n, m, p), y (n, m), row names), from the samples."""
     st = structure(aircraft)
-    if rate is None:  # keyframes per second, for the covariance's lags
-        d = np.diff(samples.t)
-        d = d[d > 0]
-        rate = 1.0 / float(np.median(d)) if len(d) else 10.0
     m, g = aircraft.mass.mass, aircraft.geometry
-    ca, sa = np.cos(samples.alpha), np.sin(samples.alpha)
-    qS = samples.qbar * g.S
-    n = len(samples.t)
-    fits = []
+    ca, sa = np.cos(s.alpha), np.sin(s.alpha)
+    qS = s.qbar * g.S
+    n = len(s.t)
     # CL, CD and the thrust: two rows per keyframe (Z, X), unknowns [theta_CL, theta_CD, eta or T_max]
     iL = [REGRESSORS.index(r) for r in st["CL"]]
     iD = [REGRESSORS.index(r) for r in st["CD"]]
     A = np.zeros((n, 2, len(iL) + len(iD) + 1))
-    A[:, 0, :len(iL)] = -ca[:, None] * samples.phi[:, iL]
-    A[:, 0, len(iL):-1] = -sa[:, None] * samples.phi[:, iD]
-    A[:, 1, :len(iL)] = sa[:, None] * samples.phi[:, iL]
-    A[:, 1, len(iL):-1] = -ca[:, None] * samples.phi[:, iD]
-    A[:, 1, -1] = samples.thrust_u / qS
-    y = np.column_stack([m * samples.f[:, 2] / qS, m * samples.f[:, 0] / qS])
+    A[:, 0, :len(iL)] = -ca[:, None] * s.phi[:, iL]
+    A[:, 0, len(iL):-1] = -sa[:, None] * s.phi[:, iD]
+    A[:, 1, :len(iL)] = sa[:, None] * s.phi[:, iL]
+    A[:, 1, len(iL):-1] = -ca[:, None] * s.phi[:, iD]
+    A[:, 1, -1] = s.thrust_u / qS
+    y = np.column_stack([m * s.f[:, 2] / qS, m * s.f[:, 0] / qS])
     thrust_name = "propulsion.efficiency" if aircraft.propulsion.kind == "power" else "propulsion.thrust_max"
     names = [f"CL.{r}" for r in st["CL"]] + [f"CD.{r}" for r in st["CD"]] + [thrust_name]
-    fits.append(_fit("CL/CD/thrust", names, A, y, ["Z force", "X force"], samples, cfg, rate))
-    ref = {"CY": (m * samples.f[:, 1] / qS), "Cl": samples.moment[:, 0] / (qS * g.b),
-           "Cm": samples.moment[:, 1] / (qS * g.c), "Cn": samples.moment[:, 2] / (qS * g.b)}
+    out = [("CL/CD/thrust", names, A, y, ["Z force", "X force"])]
+    ref = {"CY": (m * s.f[:, 1] / qS), "Cl": s.moment[:, 0] / (qS * g.b),
+           "Cm": s.moment[:, 1] / (qS * g.c), "Cn": s.moment[:, 2] / (qS * g.b)}
     for coef, yy in ref.items():
         idx = [REGRESSORS.index(r) for r in st[coef]]
-        fits.append(_fit(coef, [f"{coef}.{r}" for r in st[coef]], samples.phi[:, idx][:, None, :], yy[:, None],
-                         [coef], samples, cfg, rate))
+        out.append((coef, [f"{coef}.{r}" for r in st[coef]], s.phi[:, idx][:, None, :], yy[:, None], [coef]))
+    return out
+
+
+def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = IdentifyConfig(),
+             rate: float | None = None, compensate: bool = True) -> tuple[Aircraft, list[Fit]]:
+    """Fit every equation; returns the identified aircraft (the prior's mass, geometry and controls, the
+    fitted coefficients with their 1-sigma in aero_sigma, the fitted thrust) and the fits. With the samples'
+    noise draws (and compensate), the fits are bias-compensated for the regressors' noise (see _solve)."""
+    if rate is None:  # keyframes per second, for the covariance's lags
+        d = np.diff(samples.t)
+        d = d[d > 0]
+        rate = 1.0 / float(np.median(d)) if len(d) else 10.0
+    designs = _design(samples, aircraft)
+    drawn = [_design(dr, aircraft) for dr in samples.draws] if compensate else []
+    fits = [_fit(eq, names, A, y, rows, samples, cfg, rate, [(dd[j][2], dd[j][3]) for dd in drawn])
+            for j, (eq, names, A, y, rows) in enumerate(designs)]
     aero, aero_sigma = {}, {}
     prop = aircraft.propulsion
     for fit in fits:

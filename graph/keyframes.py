@@ -5,7 +5,9 @@ exactly between them. A GPS fix is valid at its report time less the receiver's 
 moved to the nearest keyframe along its own velocity, z_k = z + v_gps (t_k - t_fix): over |t_k - t_fix|
 <= h/2 = 0.05 s the error of that step is 1/2 a dt^2, a few millimetres. Each keyframe averages the
 air-data samples (Pitot, vanes, barometer, TAT, controls) over its window [t_k - h/2, t_k + h/2)
-(h = 1/rate) and takes the IMU at its instant: the smoother stacks them in one factor per keyframe, with noise
+(h = 1/rate), each sample moved back by its channel's lag (1 / bandwidth of a first-order channel, from
+meta.toml; a 10 Hz vane reports alpha 16 ms late, which took CL_alpha 1.6 % off in identification), and
+takes the IMU at its instant: the smoother stacks them in one factor per keyframe, with noise
 sigma / sqrt(n) (and, for Pitot and vanes, a floor: see EstimatorConfig).
 """
 from __future__ import annotations
@@ -64,6 +66,27 @@ def gps_delay(meta: dict) -> float:
         return float(meta.get("gps_delay", 0.0))
 
 
+# meta.toml's sensor configuration path of each air-data stream's channel(s), for channel_lag
+_CHANNELS = {"pitot": (("pitot", "channel"),), "vanes": (("vanes", "alpha"), ("vanes", "beta")),
+             "baro": (("barometer", "channel"),), "controls": (("controls", "channel"),)}
+
+
+def channel_lag(meta: dict, stream: str) -> float:
+    """The output lag [s] of a stream's first-order channel: 1 / bandwidth [rad/s] at low frequency, from
+    meta.toml's sensor configuration (the mean over its channels; 0 when the log does not say)."""
+    lags = []
+    for path in _CHANNELS.get(stream, ()):
+        try:
+            c = meta["sensors"]["config"]
+            for key in path:
+                c = c[key]
+            bw = float(c["bandwidth"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        lags.append(1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0)
+    return float(np.mean(lags)) if lags else 0.0
+
+
 def reference_field(log: FlightLog, frame: LocalFrame) -> tuple[float, np.ndarray]:
     """The World Magnetic Model's field at the log's origin on its date (meta.toml origin.date):
     (strength [nT], unit vector NED)."""
@@ -116,7 +139,7 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
         if stream not in log.streams:
             return
         s = log.streams[stream]
-        means, counts = _window_means(s["t"], {c: s[c] for c in cols}, win)
+        means, counts = _window_means(s["t"] - channel_lag(log.meta, stream), {c: s[c] for c in cols}, win)
         for k, kf in enumerate(kfs):
             if counts[k] > 0:
                 setter(kf, {c: float(means[c][k]) for c in cols}, int(counts[k]))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from airtwin.cli import main
-from airtwin.identify import IdentifyConfig, Samples, identify, structure
+from airtwin.identify import IdentifyConfig, Samples, _box, _second_difference_noise, identify, structure
 from dynamics.aircraft import COEFFICIENTS, REGRESSORS, load_aircraft
 
 NAVION = load_aircraft("navion-nelson")
@@ -118,3 +118,55 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     report = (tmp_path / "id-fit" / "fit.md").read_text()
     assert "| CY.beta |" in report and "Excitation warnings" in report
     assert (tmp_path / "id-fit" / "fit.png").stat().st_size > 20000
+
+
+def test_bias_compensation_removes_the_errors_in_variables_bias_and_its_sigma_is_honest():
+    """Noise on a regressor (here beta, 0.3 of its spread) biases its coefficient toward zero by the noise
+    variance over the regressor's: 1 / (1 + 0.09), -8 % on CY_beta. With the noise drawn again in the
+    samples' draws, the bias-compensated fit recovers CY_beta, and across 20 data sets its error in its
+    reported sigma scatters like N(0, 1)."""
+    rng = np.random.default_rng(11)
+    truth = NAVION.coefficient("CY", "beta")
+    z, ols = [], []
+    for _ in range(20):
+        s = _samples(NAVION, 1500, rng, noise=0.002)
+        noisy = s.phi.copy()
+        noisy[:, 3] += rng.normal(0, 0.009, len(s.t))
+        draws = []
+        for _ in range(4):
+            d = noisy.copy()
+            d[:, 3] += rng.normal(0, 0.009, len(s.t))
+            draws.append(dataclasses.replace(s, phi=d))
+        s = dataclasses.replace(s, phi=noisy, draws=draws)
+        cfg = IdentifyConfig(outlier_sigma=10.0)
+        cy = next(f for f in identify(s, NAVION, cfg)[1] if f.equation == "CY")
+        cy0 = next(f for f in identify(s, NAVION, cfg, compensate=False)[1] if f.equation == "CY")
+        i = cy.names.index("CY.beta")
+        z.append((cy.theta[i] - truth) / cy.sigma[i])
+        ols.append(cy0.theta[i] / truth - 1.0)
+    assert np.mean(ols) == pytest.approx(1.0 / (1.0 + 0.09) - 1.0, abs=0.01)
+    assert abs(np.mean(z)) < 0.6 and 0.6 < np.std(z) < 1.5, (np.mean(z), np.std(z))
+
+
+def test_window_means_are_the_interpolants_integral():
+    """A window's mean is the exact integral of the samples joined linearly, wherever the samples fall in
+    it; a window past the data or over a gap is NaN, not a guess."""
+    ts = np.arange(0.0, 10.0, 0.02)
+    lo = np.array([1.0, 2.013, 5.5, 7.005])
+    hi = lo + 0.1
+    expect = (np.cos(lo) - np.cos(hi)) / 0.1
+    assert _box(ts, np.sin(ts), lo, hi)[:, 0] == pytest.approx(expect, abs=5e-5)   # the trapezoid error, h^2 / 12 sin
+    lin = _box(ts, 3.0 * ts + 1.0, lo, hi)[:, 0]
+    assert lin == pytest.approx(3.0 * (lo + hi) / 2 + 1.0, rel=1e-12)               # exact on a line
+    gap = np.delete(ts, range(200, 230))                                           # no samples in (4.0, 4.6)
+    out = _box(gap, np.sin(gap), np.array([4.1, 3.95, 3.0, 9.95]), np.array([4.2, 4.05, 3.1, 10.05]))[:, 0]
+    assert np.isnan(out[[0, 1, 3]]).all() and np.isfinite(out[2])
+
+
+def test_sensor_noise_from_second_differences_of_a_smooth_signal():
+    """Without a sensor configuration, a channel's white noise is estimated from its second differences:
+    var(x_k+1 - 2 x_k + x_k-1) = 6 sigma^2 over a signal smooth at the sample rate."""
+    rng = np.random.default_rng(2)
+    t = np.arange(0.0, 120.0, 0.02)
+    x = 0.05 * np.sin(0.7 * t) + 0.02 * np.sin(3.1 * t) + rng.normal(0, 0.0017, len(t))
+    assert _second_difference_noise(x) == pytest.approx(0.0017, rel=0.05)

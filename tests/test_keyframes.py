@@ -18,3 +18,42 @@ def test_start_fix_needs_a_gps_fix_and_a_magnetometer():
     mag = Keyframe(t=0.3, imu_index=3, mag=np.array([2e4, 0.0, 4e4]))
     first, m = start_fix(bare[:2] + [fix, mag], "/log", "estimator")
     assert first is fix and m[2] == 4e4
+
+
+def test_air_data_are_moved_back_by_their_channels_lag(tmp_path):
+    """A vane behind a first-order channel (bandwidth 10 Hz: 16 ms of lag) reports alpha late; the
+    keyframes take each sample at its time less the lag (meta.toml), so a keyframe's window mean lines
+    up with the true vane angle during a 3-2-1-1, where alpha moves 5-10 deg/s; without the shift it is
+    off by lag x alphadot."""
+    import copy
+    import dataclasses
+
+    from dynamics.scenario import load_scenario
+    from dynamics.simulate import simulate
+    from graph.keyframes import build_keyframes, channel_lag
+    from sensors.flightlog import read_log, write_flight
+    from sensors.suite import load_suite, measure_flight
+    from sensors.vanes import vane_angles
+
+    suite = load_suite("realistic")  # its vanes without noise, so that the lag shows
+    quiet = dataclasses.replace(suite.vanes.alpha, noise_std=0.0)
+    suite = dataclasses.replace(suite, vanes=dataclasses.replace(suite.vanes, alpha=quiet, beta=quiet))
+    sc = load_scenario("excitation")
+    fl = simulate(dataclasses.replace(sc, duration=40.0, plan=tuple(s for s in sc.plan if s.t <= 40.0)))
+    write_flight(tmp_path, fl, measure_flight(fl, suite, [], seed=3))
+    log = read_log(tmp_path)
+    assert channel_lag(log.meta, "vanes") == pytest.approx(1.0 / suite.vanes.alpha.bandwidth)
+    assert channel_lag(log.meta, "gps") == 0.0 and channel_lag({}, "vanes") == 0.0
+    truth_alpha, _ = vane_angles(fl.truth, suite.vanes)
+
+    def error(lg):
+        kfs, _ = build_keyframes(lg)
+        t = np.array([kf.t for kf in kfs if kf.alpha is not None])
+        a = np.array([kf.alpha for kf in kfs if kf.alpha is not None])
+        return float(np.sqrt(np.mean((a - np.interp(t, fl.truth["t"], truth_alpha)) ** 2)))
+
+    unshifted = copy.copy(log)
+    unshifted.meta = copy.deepcopy(log.meta)
+    for ax in ("alpha", "beta"):
+        unshifted.meta["sensors"]["config"]["vanes"][ax]["bandwidth"] = float("inf")
+    assert error(log) < 0.5 * error(unshifted), (error(log), error(unshifted))  # 0.09 against 0.30 mrad

@@ -120,9 +120,11 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     n = len(t)
     dt = float(np.median(np.diff(t))) if n > 1 else 0.1
     usable = np.zeros(n, dtype=bool)
+    ti = log_.stream("imu")["t"]
+    inside = (t - 0.5 * cfg.window >= ti[0]) & (t + 0.5 * cfg.window <= ti[-1])  # the log's two ends: no window
     excluded = 0
     for i, kf in enumerate(est.kfs):
-        if kf.p is None or not (c["tas"][i] >= cfg.min_airspeed):
+        if kf.p is None or not inside[i] or not (c["tas"][i] >= cfg.min_airspeed):
             continue
         if not (kf.pitot or kf.alpha is not None):  # no air data at this keyframe (an outage)
             continue

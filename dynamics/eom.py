@@ -220,18 +220,26 @@ class Airframe:
         rigid, air = self.rigid_rates(x, x[13], x[14], x[15], x[16], wind_hold, mean_wind, alt0, ground_alt)
         return rigid + self.actuator_rates(x, cmd), air
 
-    def rk4_step(self, x, cmd, dt, wind_hold, mean_wind, alt0, ground_alt):
+    def rk4_step(self, x, cmd, dt, wind_hold, mean_wind, alt0, ground_alt, wind_next=None):
         """One fixed RK4 step of length dt; returns (x_next, AirData at the start of the step).
 
+        wind_hold is the unsteady wind (turbulence + gusts, NED [m/s]) at the step's start; with wind_next
+        (at its end) it runs linearly across the step, else it is held. Held, a Dryden gust is a staircase
+        whose steps the aircraft feels half a step late against the truth samples, which sensors and
+        estimators join linearly; at 100 Hz that took Cl_beta 1 % off in identification in light turbulence.
         The quaternion is renormalised after the step (RK4 does not preserve its norm)."""
+        w_mid = w_end = wind_hold
+        if wind_next is not None:
+            w_end = wind_next
+            w_mid = tuple(0.5 * (a + b) for a, b in zip(wind_hold, wind_next))
         k1, air = self.rates(x, cmd, wind_hold, mean_wind, alt0, ground_alt)
         h2 = 0.5 * dt
         x2 = [a + h2 * b for a, b in zip(x, k1)]
-        k2, _ = self.rates(x2, cmd, wind_hold, mean_wind, alt0, ground_alt)
+        k2, _ = self.rates(x2, cmd, w_mid, mean_wind, alt0, ground_alt)
         x3 = [a + h2 * b for a, b in zip(x, k2)]
-        k3, _ = self.rates(x3, cmd, wind_hold, mean_wind, alt0, ground_alt)
+        k3, _ = self.rates(x3, cmd, w_mid, mean_wind, alt0, ground_alt)
         x4 = [a + dt * b for a, b in zip(x, k3)]
-        k4, _ = self.rates(x4, cmd, wind_hold, mean_wind, alt0, ground_alt)
+        k4, _ = self.rates(x4, cmd, w_end, mean_wind, alt0, ground_alt)
         h6 = dt / 6.0
         xn = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
         n = math.sqrt(xn[6] ** 2 + xn[7] ** 2 + xn[8] ** 2 + xn[9] ** 2)

@@ -3,7 +3,8 @@
 The truth is a dict of numpy arrays, one per column of TRUTH_COLUMNS (SI units, angles in rad, except
 lat/lon in degrees as in every flight-log file). It is kinematically consistent by construction: the
 sample at t_k holds the state x_k and the forces evaluated at x_k (the first RK4 stage of step k), so
-vn/ve/vd = R (u, v, w) = air-relative velocity + wind, and f = R^T (dv/dt - g) exactly.
+vn/ve/vd = R (u, v, w) = air-relative velocity + wind, and f = R^T (dv/dt - g) exactly. Turbulence and
+gusts run linearly across each step between their values at its ends (see Airframe.rk4_step).
 """
 from __future__ import annotations
 
@@ -134,13 +135,21 @@ def simulate(scenario: Scenario, aircraft: Aircraft | None = None, *, duration: 
     tas, beta, rho, psi_air = ini.tas, 0.0, atm.at(alt0)[0], ini.heading
     t0 = time.perf_counter()
     every = max(1, n // 200)
+    nxt = None
     for k in range(n):
         t = k * dt
         alt = alt0 - x[2]
         agl = alt - ground
+        if nxt is None:
+            if wind.turbulence is not None:
+                wind.step(agl, tas)
+            hold = wind.unsteady_ned(t, psi_air)
+        else:
+            hold = nxt
+        # turbulence + gusts at the step's end too: they run linearly across it (see rk4_step)
         if wind.turbulence is not None:
             wind.step(agl, tas)
-        hold = wind.unsteady_ned(t, psi_air)  # turbulence + gusts, held over the step
+        nxt = wind.unsteady_ned(t + dt, psi_air)
         targets, bank, exc = plan.advance(t)
         if targets is not None:
             ap.set_targets(targets)
@@ -149,7 +158,7 @@ def simulate(scenario: Scenario, aircraft: Aircraft | None = None, *, duration: 
         hdot = -(Rm[6] * x[3] + Rm[7] * x[4] + Rm[8] * x[5])
         cmd = ap.command(dt, roll, pitch, yaw, x[10], x[11], x[12], alt, hdot, tas, beta, rho, bank, exc)
         try:
-            xn, air = af.rk4_step(x, cmd, dt, hold, mean, alt0, ground)
+            xn, air = af.rk4_step(x, cmd, dt, hold, mean, alt0, ground, nxt)
         except DepartureError as exc_:
             raise SimulationError(f"{src}: t = {t:.2f} s: {exc_}") from None
         try:

@@ -467,8 +467,8 @@ class WindField:
         return wn + un, we + ue, wd + ud
 
     def unsteady_ned(self, t: float, psi: float) -> tuple[float, float, float]:
-        """(wn, we, wd) [m/s] of turbulence + gusts only: the part a simulator holds over a step while it
-        evaluates the mean wind (and its shear) at each stage."""
+        """(wn, we, wd) [m/s] of turbulence + gusts only: the part a simulator takes at a step's ends (and
+        joins linearly across it) while it evaluates the mean wind (and its shear) at each stage."""
         wn = we = wd = 0.0
         if self._turb is not None:
             tn, te, td = self._turb.ned(psi)

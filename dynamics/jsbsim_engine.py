@@ -61,6 +61,11 @@ C172_PRIOR = {"CL": {"1": 0.307, "alpha": 4.41, "qhat": 3.9, "de": 0.43},
               "Cn": {"beta": 0.0587, "phat": -0.0278, "rhat": -0.0937, "da": 0.0216, "dr": -0.0645}}  # da > 0 rolls left: adverse yaw is Cn_da > 0
 
 
+# Rated shaft power of the models the engine knows [W] (from their engine files: c172's O-320 160 hp, the
+# DHC-6 Twin Otter's two PT6A-27 of 680 hp): the prior's thrust model (power kind), refined by identify.
+RATED_POWER = {"c172p": 119300.0, "c172x": 119300.0, "DHC6": 2 * 680.0 * 745.7}
+
+
 class JSBSimError(RuntimeError):
     """JSBSim missing, a model that does not load or trim, or a flight that leaves the envelope."""
 
@@ -94,7 +99,7 @@ def jsbsim_aircraft(fdm, model: str) -> Aircraft:
                           fdm["inertia/ixz-slugs_ft2"] * SLUG_FT2)  # JSBSim's tensor has -Ixz off the diagonal, as ours
     geom = Geometry(fdm["metrics/Sw-sqft"] * FT * FT, fdm["metrics/bw-ft"] * FT, fdm["metrics/cbarw-ft"] * FT)
     return Aircraft(name=f"jsbsim-{model}", mass=mass, geometry=geom,  # the shipped jsbsim-c172x.toml is this
-                    propulsion=Propulsion(power_max=119300.0, efficiency=0.8),  # 160 hp
+                    propulsion=Propulsion(power_max=RATED_POWER.get(model, 119300.0), efficiency=0.8),
                     aero={c: dict(t) for c, t in C172_PRIOR.items()},
                     description=f"JSBSim {model}: mass, inertia, geometry from the model; aerodynamics a textbook prior",
                     source="JSBSim model data (mass, inertia, geometry); Roskam's Cessna 172 derivatives (prior)")

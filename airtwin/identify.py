@@ -1,8 +1,10 @@
 """`airtwin identify LOGDIR [LOGDIR ...] -o aircraft.toml`: the digital twin's aerodynamic and thrust model
-fitted to flight data by least squares (issue 7).
+fitted to flight data by least squares (issue 7; docs/identification.md).
 
-The air data come from the estimator without the twin (`--no-twin`, batch: Pitot, vanes and the
-kinematics smoothed together), the forces and moments from the IMU:
+TAS, attitude and the IMU biases come from the estimator without the twin (`--no-twin`, batch); every
+other signal is its window mean over [t - w/2, t + w/2] about each keyframe (window_data): specific
+force, rate, the rate's derivative (omega(t + w/2) - omega(t - w/2)) / w, controls, and alpha and beta
+from the vanes moved to the CG. Then
 
     f_cg = f_imu - b_a - omega_dot x r - omega x (omega x r)                 specific force at the CG [m/s^2]
     Z:  m f_z / (qbar S) = -CD sin(alpha) - CL cos(alpha)
@@ -16,13 +18,15 @@ aircraft file has, plus an intercept. CL, CD and eta are fitted together (the Z 
 keyframe), CY, Cl, Cm, Cn each alone. Mass, inertia, geometry, lever arms and the propulsion's kind come
 from the prior aircraft (`--aircraft`); only its structure is used of its coefficients.
 
-Covariances: the residuals of a flight are coloured (turbulence, model error), so the ordinary
-sigma^2 (X^T X)^-1 is too small; they are corrected for the residuals' autocorrelation (Morelli & Klein,
-"Aircraft System Identification", 2006, ch. 5: Cov = (X^T X)^-1 [sum_k X^T R_k X shifted by k] (X^T X)^-1,
-lags up to `max_lag`, with Bartlett weights so that it stays positive semi-definite: Newey-West). Keyframes whose residual is beyond `outlier_sigma` after a first fit are dropped
-(counted) and the fit repeated. A parameter whose estimate is within `min_t` sigmas of zero, or whose
-regressor is correlated with another's beyond `max_correlation`, is reported as not identifiable from
-these data (excitation warnings).
+The fit is bias-compensated for the regressors' noise (errors in variables, _solve), with the noise's
+moments measured by drawing the sensors' noise again (sensor_noise, _noise_moments). Covariances: the
+residuals of a flight are coloured (turbulence, model error), so the ordinary sigma^2 (X^T X)^-1 is too
+small; they are corrected for the residuals' autocorrelation (Morelli & Klein, "Aircraft System
+Identification", 2006, ch. 5: Cov = M^-1 [sum_k X^T R_k X shifted by k] M^-1, lags up to `max_lag`, with
+Bartlett weights so that it stays positive semi-definite: Newey-West). Keyframes whose residual is beyond
+`outlier_sigma` after a first fit are dropped (counted) and the fit repeated. A parameter whose estimate
+is within `min_t` sigmas of zero, or whose regressor is correlated with another's beyond
+`max_correlation`, is reported as not identifiable from these data (excitation warnings).
 """
 from __future__ import annotations
 

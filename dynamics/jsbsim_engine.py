@@ -118,7 +118,6 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     fdm["ic/lat-geod-deg"] = math.degrees(ini.lat)
     fdm["ic/long-gc-deg"] = math.degrees(ini.lon)
     fdm["ic/h-sl-ft"] = ini.alt / FT
-    fdm["ic/vt-fps"] = ini.tas / FT
     fdm["ic/psi-true-deg"] = math.degrees(ini.heading)
     if scenario.atmosphere.delta_t != 0.0 or scenario.gusts or ini.ground_alt != 0.0:
         raise JSBSimError(f"{scenario.name}: the JSBSim engine does not carry over an ISA offset, gusts or a "
@@ -126,9 +125,14 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     mean = scenario.wind.mean_wind()
     wn, we, wd = mean.ned(ini.alt - ini.ground_alt)
     # run_ic and the trim reset atmosphere/wind-*: the wind at the start goes in through the initial
-    # conditions (speed and the direction it blows to), so the trim is relative to the air mass
+    # conditions, and the start is set by its ground velocity = air velocity (TAS along the heading, level)
+    # + wind. Given TAS and the wind, JSBSim's initial condition keeps the ground speed instead: a 5 m/s
+    # tailwind started the flight 10 m/s slow, and a crosswind in a 5 deg sideslip.
     fdm["ic/vw-mag-fps"] = math.hypot(wn, we) / FT
-    fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(we, wn)) % 360.0
+    fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(we, wn)) % 360.0   # the direction it blows to
+    fdm["ic/vn-fps"] = (ini.tas * math.cos(ini.heading) + wn) / FT
+    fdm["ic/ve-fps"] = (ini.tas * math.sin(ini.heading) + we) / FT
+    fdm["ic/vd-fps"] = 0.0
     fdm.run_ic()
     fdm["propulsion/set-running"] = -1
     n_eng = _engines(fdm)
@@ -137,8 +141,11 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     fdm.run()
     try:
         fdm.do_trim(1)
-    except Exception as exc:  # jsbsim.TrimFailureError
-        raise JSBSimError(f"JSBSim {model}: no trim at {ini.tas:.1f} m/s, {ini.alt:.0f} m: {exc}") from None
+    except Exception:  # jsbsim.TrimFailureError; DHC6 in a crosswind: the longitudinal trim still holds
+        try:
+            fdm.do_trim(0)
+        except Exception as exc:
+            raise JSBSimError(f"JSBSim {model}: no trim at {ini.tas:.1f} m/s, {ini.alt:.0f} m: {exc}") from None
     intensity = scenario.turbulence.intensity
     if intensity != "none":
         w20, sev = TURBULENCE[intensity]

@@ -105,3 +105,19 @@ def test_c172p_flown_by_the_projects_autopilot():
     assert abs(np.degrees(np.mean(tr["yaw"][k0:k1])) - 90.0) < 5.0
     assert tr["alt"][-1] > 600.0 and np.max(np.abs(np.degrees(tr["roll"]))) < 30.0
     assert fl.aircraft.name == "jsbsim-c172p" and fl.info["engine"] == "jsbsim c172p"
+
+
+@pytest.mark.parametrize("model", ["c172p", "DHC6"])
+def test_the_start_is_trimmed_in_the_wind_at_the_scenarios_airspeed(model):
+    """survey-20min (turbulence off) starts in a 5 m/s wind across the heading: the first second flies at the scenario's
+    TAS with no sideslip (JSBSim's initial condition, given TAS and wind, keeps the ground speed instead,
+    which started a tailwind 10 m/s slow and a crosswind in a 5 deg sideslip). The DHC-6 Twin Otter, the
+    second class of aircraft, trims there too."""
+    sc = _scenario("survey-20min", 2.0)
+    sc = dataclasses.replace(sc, turbulence=dataclasses.replace(sc.turbulence, intensity="none"))
+    fl = simulate_jsbsim(sc, model)
+    tr = fl.truth
+    wind = np.hypot(tr["wn"][0], tr["we"][0])
+    assert wind > 3.0  # the test needs the wind
+    assert tr["tas"][:100] == pytest.approx(sc.initial.tas, abs=0.5)  # the DHC-6 sheds 0.3 m/s: its turbines spool
+    assert np.max(np.abs(np.degrees(tr["beta"][:100]))) < 0.5

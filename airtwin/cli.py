@@ -507,8 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable; see docs/faults.md)")
     s.add_argument("--engine", choices=("airtwin", "jsbsim"), default="airtwin",
                    help="flight model: the project's 6-DOF (default) or JSBSim (pip install 'airtwin[jsbsim]')")
-    s.add_argument("--aircraft", help="with --engine jsbsim: the JSBSim model (default c172p; a model with "
-                                      "JSBSim's own autopilot, c172x, flies with that one)")
+    s.add_argument("--aircraft", help="with --engine jsbsim: the JSBSim model (default c172p; DHC6, the Twin "
+                                      "Otter; a model with JSBSim's own autopilot, c172x, flies with that one)")
     s.add_argument("--no-plots", action="store_true", help="do not write the plots")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)

@@ -158,11 +158,15 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     for _ in range(cfg.noise_draws if noise else 0):
         pert = {name: {col: (v + rng.normal(0.0, noise[name][col], len(v)) if col in noise.get(name, {}) else v)
                        for col, v in st.items()} for name, st in streams.items()}
+        if "throttle" in pert.get("controls", {}):  # the channel itself is clipped to 0..1
+            pert["controls"]["throttle"] = np.clip(pert["controls"]["throttle"], 0.0, 1.0)
         r = _rows(pert, log_.meta, est, c, aircraft, cfg, usable)
         r.pop("finite")
         draws.append(Samples(tk, *(r[k][keep] for k in _ROW_FIELDS), seg))
     return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, draws=draws)
 
+
+MIN_INFORMATION_LEFT = 0.2  # the compensated normal matrix keeps at least this share of the least direction's
 
 _ROW_FIELDS = ("V", "alpha", "beta", "qbar", "phi", "f", "moment", "thrust_u")
 
@@ -255,25 +259,29 @@ def _box(ts: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_gap:
     exact integral of the interpolant, so that a window's mean does not depend on where the samples fall in
     it (a plain mean of the samples inside can be off-centre by half a sample, 10 ms at 50 Hz: a lag on a
     3-2-1-1's steps). NaN where a window leaves the samples' span or spans a gap wider than max_gap median
-    sample intervals."""
+    sample intervals. A non-finite sample is left out (the interval around it then counts as a gap when it
+    is wide enough), so that it spoils no window but its own."""
     ts = np.asarray(ts, dtype=float)
     v = np.asarray(v, dtype=float).reshape(len(ts), -1)
     out = np.full((len(lo), v.shape[1]), np.nan)
+    finite = np.isfinite(ts) & np.isfinite(v).all(axis=1)
+    ts, v = ts[finite], v[finite]
     if len(ts) < 2:
         return out
     d = np.diff(ts)
     cum = np.vstack([np.zeros((1, v.shape[1])), np.cumsum(0.5 * (v[1:] + v[:-1]) * d[:, None], axis=0)])
     gaps = np.concatenate([[0], np.cumsum(d > max_gap * np.median(d))])
 
-    def integral(x):
-        k = np.clip(np.searchsorted(ts, x, side="right") - 1, 0, len(ts) - 2)
+    def integral(x, side):
+        # the interval holding x: for a window's end, the one ending at x when x is a sample time
+        k = np.clip(np.searchsorted(ts, x, side=side) - 1, 0, len(ts) - 2)
         dx = (x - ts[k])[:, None]
         slope = (v[k + 1] - v[k]) / d[k][:, None]
         return cum[k] + v[k] * dx + 0.5 * slope * dx * dx, k
 
     ok = (lo >= ts[0]) & (hi <= ts[-1]) & (hi > lo)
-    F1, k1 = integral(hi)
-    F0, k0 = integral(lo)
+    F1, k1 = integral(hi, "left")
+    F0, k0 = integral(lo, "right")
     ok &= gaps[k1 + 1] == gaps[k0]  # no gap among the intervals k0..k1
     with np.errstate(invalid="ignore", divide="ignore"):
         m = (F1 - F0) / (hi - lo)[:, None]
@@ -359,6 +367,9 @@ def concat(samples: list[Samples]) -> Samples:
     """One Samples of several logs' (their noise draws joined draw by draw, as many as the fewest has)."""
     cols = [fld.name for fld in dataclasses.fields(Samples) if fld.name != "draws"]
     k = min(len(s.draws) for s in samples)
+    if k < max(len(s.draws) for s in samples):
+        log.warning("a log has no noise draws (no sensor noise known or estimated): the errors-in-variables "
+                    "compensation is off for all of them")
     draws = [concat([s.draws[j] for s in samples]) for j in range(k)]
     return Samples(*(np.concatenate([getattr(s, c) for s in samples]) for c in cols), draws=draws)
 
@@ -423,11 +434,21 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
     Rows beyond outlier_sigma are dropped and the fit repeated, at most twice (a row dropped once may come
     back). A parameter no row excites is an IdentifyError naming its column index."""
     def lsq(keep):
+        nonlocal noise
         Af, yf = A[keep].reshape(-1, A.shape[2]), y[keep].reshape(-1)
         M, v = Af.T @ Af, Af.T @ yf
         if noise is not None:
-            M = M - noise[0][keep].sum(axis=0)
-            v = v - noise[1][keep].sum(axis=0)
+            Mc = M - noise[0][keep].sum(axis=0)
+            # the compensation must leave most of each direction's information: an overestimated noise (a
+            # second-difference estimate on a rough signal) would make M indefinite and the fit wild
+            d = 1.0 / np.sqrt(np.diag(M))
+            if np.linalg.eigvalsh((Mc * d[:, None]) * d[None, :]).min() < MIN_INFORMATION_LEFT * \
+                    np.linalg.eigvalsh((M * d[:, None]) * d[None, :]).min():
+                log.warning("the regressors' noise is too large a part of their spread for the "
+                            "errors-in-variables compensation: plain least squares instead (biased toward zero)")
+                noise = None
+            else:
+                M, v = Mc, v - noise[1][keep].sum(axis=0)
         return np.linalg.solve(M, v), M
 
     keep = np.ones(len(y), dtype=bool)

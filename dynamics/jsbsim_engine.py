@@ -24,6 +24,7 @@ Facts about JSBSim's Python interface: shared/reference/jsbsim-and-xplane.md.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import os
 import time
@@ -35,6 +36,8 @@ from .aircraft import Aircraft, Geometry, MassProperties, Propulsion
 from .earth import G0, LocalFrame
 from .rotations import quat_from_euler
 from .scenario import FlightPlan, Scenario
+
+log = logging.getLogger("airtwin.jsbsim")
 
 FT = 0.3048                 # [m]
 LBF = 4.4482216152605       # [N]
@@ -99,10 +102,17 @@ def jsbsim_aircraft(fdm, model: str) -> Aircraft:
                           fdm["inertia/ixz-slugs_ft2"] * SLUG_FT2)  # JSBSim's tensor has -Ixz off the diagonal, as ours
     geom = Geometry(fdm["metrics/Sw-sqft"] * FT * FT, fdm["metrics/bw-ft"] * FT, fdm["metrics/cbarw-ft"] * FT)
     return Aircraft(name=f"jsbsim-{model}", mass=mass, geometry=geom,  # the shipped jsbsim-c172x.toml is this
-                    propulsion=Propulsion(power_max=RATED_POWER.get(model, 119300.0), efficiency=0.8),
+                    propulsion=Propulsion(power_max=_rated_power(model), efficiency=0.8),
                     aero={c: dict(t) for c, t in C172_PRIOR.items()},
                     description=f"JSBSim {model}: mass, inertia, geometry from the model; aerodynamics a textbook prior",
                     source="JSBSim model data (mass, inertia, geometry); Roskam's Cessna 172 derivatives (prior)")
+
+
+def _rated_power(model: str) -> float:
+    if model not in RATED_POWER:
+        log.warning("JSBSim %s: its rated power is not in RATED_POWER: the prior takes the Cessna's 160 hp "
+                    "(airtwin identify fits the thrust, but a prior file should give the right power)", model)
+    return RATED_POWER.get(model, 119300.0)
 
 
 def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float | None = None, progress=None,
@@ -139,11 +149,15 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     for i in range(n_eng):
         fdm[f"fcs/mixture-cmd-norm[{i}]"] = 1.0
     fdm.run()
+    trim = "full"
     try:
         fdm.do_trim(1)
     except Exception:  # jsbsim.TrimFailureError; DHC6 in a crosswind: the longitudinal trim still holds
         try:
             fdm.do_trim(0)
+            trim = "longitudinal"
+            log.warning("JSBSim %s: the full trim failed; the longitudinal one is used (the lateral axes start "
+                        "untrimmed)", model)
         except Exception as exc:
             raise JSBSimError(f"JSBSim {model}: no trim at {ini.tas:.1f} m/s, {ini.alt:.0f} m: {exc}") from None
     intensity = scenario.turbulence.intensity
@@ -218,7 +232,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     tr["u"], tr["v"], tr["w"] = vb.T
     truth = {c: tr[c] for c in TRUTH_COLUMNS}
     sc = dataclasses.replace(scenario, duration=T)
-    return Flight(sc, ac, frame, truth, None, time.perf_counter() - t0, {}, {"steps": n, "engine": f"jsbsim {model}"})
+    return Flight(sc, ac, frame, truth, None, time.perf_counter() - t0, {}, {"steps": n, "engine": f"jsbsim {model}", "trim": trim})
 
 
 def _excitation(fdm, exc, held, gains):

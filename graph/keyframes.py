@@ -5,7 +5,7 @@ exactly between them. A GPS fix is valid at its report time less the receiver's 
 moved to the nearest keyframe along its own velocity, z_k = z + v_gps (t_k - t_fix): over |t_k - t_fix|
 <= h/2 = 0.05 s the error of that step is 1/2 a dt^2, a few millimetres. Each keyframe averages the
 air-data samples (Pitot, vanes, barometer, TAT, controls) over its window [t_k - h/2, t_k + h/2)
-(h = 1/rate), each sample moved back by its channel's lag (1 / bandwidth of a first-order channel, from
+(h = 1/rate), each sample (but the TAT's) moved back by its channel's lag (1 / bandwidth of a first-order channel, from
 meta.toml; a 10 Hz vane reports alpha 16 ms late, which took CL_alpha 1.6 % off in identification), and
 takes the IMU at its instant: the smoother stacks them in one factor per keyframe, with noise
 sigma / sqrt(n) (and, for Pitot and vanes, a floor: see EstimatorConfig).
@@ -72,8 +72,10 @@ _CHANNELS = {"pitot": (("pitot", "channel"),), "vanes": (("vanes", "alpha"), ("v
 
 
 def channel_lag(meta: dict, stream: str) -> float:
-    """The output lag [s] of a stream's first-order channel: 1 / bandwidth [rad/s] at low frequency, from
-    meta.toml's sensor configuration (the mean over its channels; 0 when the log does not say)."""
+    """The output lag [s] of a stream's channel: 1 / bandwidth [rad/s] of its first-order lag (at low
+    frequency) plus its delay_samples x sample_time, from meta.toml's sensor configuration (the mean over
+    the stream's channels; 0 when the log does not say). Pitot, vanes, barometer, controls: the TAT's
+    slow probe (0.3 s in the realistic preset) is left as it is, the temperature barely moving in that."""
     lags = []
     for path in _CHANNELS.get(stream, ()):
         try:
@@ -81,9 +83,10 @@ def channel_lag(meta: dict, stream: str) -> float:
             for key in path:
                 c = c[key]
             bw = float(c["bandwidth"])
-        except (KeyError, TypeError, ValueError):
+            delay = float(c.get("delay_samples", 0)) * float(c.get("sample_time", 0.0))
+        except (KeyError, TypeError, ValueError, AttributeError):
             continue
-        lags.append(1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0)
+        lags.append((1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0) + delay)
     return float(np.mean(lags)) if lags else 0.0
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from airtwin.cli import main
-from airtwin.identify import IdentifyConfig, Samples, _box, _second_difference_noise, identify, structure
+from airtwin.identify import IdentifyConfig, Samples, _box, _second_difference_noise, identify, structure, window_data
 from dynamics.aircraft import COEFFICIENTS, REGRESSORS, load_aircraft
 
 NAVION = load_aircraft("navion-nelson")
@@ -159,8 +159,13 @@ def test_window_means_are_the_interpolants_integral():
     lin = _box(ts, 3.0 * ts + 1.0, lo, hi)[:, 0]
     assert lin == pytest.approx(3.0 * (lo + hi) / 2 + 1.0, rel=1e-12)               # exact on a line
     gap = np.delete(ts, range(200, 230))                                           # no samples in (4.0, 4.6)
-    out = _box(gap, np.sin(gap), np.array([4.1, 3.95, 3.0, 9.95]), np.array([4.2, 4.05, 3.1, 10.05]))[:, 0]
-    assert np.isnan(out[[0, 1, 3]]).all() and np.isfinite(out[2])
+    out = _box(gap, np.sin(gap), np.array([4.1, 3.95, 3.0, 9.95, 3.9]), np.array([4.2, 4.05, 3.1, 10.05, 3.98]))[:, 0]
+    assert np.isnan(out[[0, 1, 3]]).all() and np.isfinite(out[[2, 4]]).all()   # [3.9, 3.98] ends on a sample
+    bad = np.sin(ts)
+    bad[50] = np.nan                                                               # one bad sample at 1.0 s
+    out = _box(ts, bad, np.array([0.99, 5.0]), np.array([1.01, 5.1]))[:, 0]
+    assert out[1] == pytest.approx((np.cos(5.0) - np.cos(5.1)) / 0.1, abs=5e-5)   # spoils no other window
+    assert out[0] == pytest.approx(np.sin(1.0), abs=1e-3)                         # bridged: one sample missing
 
 
 def test_sensor_noise_from_second_differences_of_a_smooth_signal():
@@ -170,3 +175,37 @@ def test_sensor_noise_from_second_differences_of_a_smooth_signal():
     t = np.arange(0.0, 120.0, 0.02)
     x = 0.05 * np.sin(0.7 * t) + 0.02 * np.sin(3.1 * t) + rng.normal(0, 0.0017, len(t))
     assert _second_difference_noise(x) == pytest.approx(0.0017, rel=0.05)
+
+
+def test_window_data_undoes_the_vanes_lever_arm_upwash_and_lag():
+    """Vanes on a 2.5 m nose boom with 5 % upwash, behind a 16 ms lag, in a pitching and yawing flight:
+    window_data moves each sample to the CG and back by the lag, so the window means of alpha and beta are
+    the true ones; the rate's derivative is the window mean of the true omega_dot."""
+    from sensors.vanes import VanesConfig, vane_angles
+
+    t = np.arange(0.0, 20.0, 0.01)
+    lag = 1.0 / 62.83
+    alpha = lambda x: 0.05 + 0.03 * np.sin(2.0 * x)  # noqa: E731
+    beta = lambda x: 0.02 * np.sin(3.0 * x)          # noqa: E731
+    q = lambda x: 0.1 * np.cos(2.0 * x)              # noqa: E731
+    r = lambda x: 0.05 * np.sin(1.5 * x)             # noqa: E731
+    tv = np.arange(0.0, 20.0, 0.02)
+    cfg = VanesConfig(lever_arm=(2.5, 0.0, 0.0), upwash=0.05)
+    seen = tv - lag                                   # what a vane sample at tv reports
+    a_v, b_v = vane_angles({"tas": np.full_like(tv, 50.0), "alpha": alpha(seen), "beta": beta(seen),
+                            "p": np.zeros_like(tv), "q": q(seen), "r": r(seen)}, cfg)
+    zeros = np.zeros_like(t)
+    streams = {"imu": {"t": t, "ax": zeros, "ay": zeros, "az": zeros, "gx": zeros, "gy": q(t), "gz": r(t)},
+               "vanes": {"t": tv, "alpha": a_v, "beta": b_v},
+               "controls": {"t": t, "elevator": zeros, "aileron": zeros, "rudder": zeros, "throttle": zeros,
+                            "flaps": zeros}}
+    meta = {"sensors": {"config": {"vanes": {"alpha": {"bandwidth": 1.0 / lag}, "beta": {"bandwidth": 1.0 / lag}}}}}
+    tk = np.arange(1.0, 19.0, 0.1)
+    w = window_data(streams, meta, tk, 0.1, np.full_like(tk, 50.0), np.zeros((len(tk), 3)), np.zeros((len(tk), 3)),
+                    cfg.lever_arm, cfg.upwash)
+    fine = np.arange(0.0, 20.0, 0.001)
+    truth_a = _box(fine, alpha(fine), tk - 0.05, tk + 0.05)[:, 0]
+    truth_b = _box(fine, beta(fine), tk - 0.05, tk + 0.05)[:, 0]
+    assert np.max(np.abs(w["alpha"] - truth_a)) < 2e-4     # against 0.005 rad of boom effect and 0.0025 of upwash
+    assert np.max(np.abs(w["beta"] - truth_b)) < 2e-4
+    assert w["omega_dot"][:, 1] == pytest.approx((q(tk + 0.05) - q(tk - 0.05)) / 0.1, abs=1e-3)

@@ -43,7 +43,9 @@ def test_air_data_are_moved_back_by_their_channels_lag(tmp_path):
     write_flight(tmp_path, fl, measure_flight(fl, suite, [], seed=3))
     log = read_log(tmp_path)
     assert channel_lag(log.meta, "vanes") == pytest.approx(1.0 / suite.vanes.alpha.bandwidth)
-    assert channel_lag(log.meta, "gps") == 0.0 and channel_lag({}, "vanes") == 0.0
+    assert channel_lag({}, "vanes") == 0.0
+    delayed = {"sensors": {"config": {"pitot": {"channel": {"bandwidth": 50.0, "delay_samples": 2, "sample_time": 0.02}}}}}
+    assert channel_lag(delayed, "pitot") == pytest.approx(0.02 + 0.04)   # the lag and the output delay
     truth_alpha, _ = vane_angles(fl.truth, suite.vanes)
 
     def error(lg):

@@ -81,6 +81,7 @@ class Fit:
     measured: dict[str, np.ndarray]
     modelled: dict[str, np.ndarray]
     warnings: list[str]
+    compensated: bool = False  # bias-compensated for the regressors' noise (else plain least squares)
 
 
 @dataclass
@@ -476,12 +477,12 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
     dof = max(res.size - len(theta), 1)
     cov_ols = Minv * float(res.reshape(-1) @ res.reshape(-1)) / dof
     cov = _coloured_cov(A[keep], res, segment[keep], lags, Minv)
-    return theta, cov, cov_ols, keep
+    return theta, cov, cov_ols, keep, noise is not None
 
 
 def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate: float, draws=()) -> Fit:
     noise = _noise_moments(A, y, list(draws))
-    theta, cov, cov_ols, keep = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))), cfg.outlier_sigma,
+    theta, cov, cov_ols, keep, compensated = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))), cfg.outlier_sigma,
                                        noise)
     sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))  # never below the white-residual figure
     d = np.sqrt(np.diag(cov))
@@ -502,7 +503,7 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                 warnings.append(f"{nm} and {names[j]}: estimates correlated {corr[i, j]:+.3f}: the data do not "
                                 "separate them")
     return Fit(equation, names, theta, sig, np.sqrt(np.diag(cov_ols)), corr, r2, int(keep.sum()),
-               int((~keep).sum()), s.t, measured, modelled, warnings)
+               int((~keep).sum()), s.t, measured, modelled, warnings, compensated)
 
 
 def _design(s: Samples, aircraft: Aircraft) -> list[tuple[str, list[str], np.ndarray, np.ndarray, list[str]]]:
@@ -643,10 +644,11 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path) -> Path:
                 row += (f" {tv:.5g} | {(th - tv) / tv * 100 if tv else float('nan'):+.1f} % | {(th - tv) / sg:+.2f} |"
                         if tv is not None else " - | - | - |")
             lines.append(row)
-    lines += ["", "| equation | rows | dropped | R^2 |", "|---|---|---|---|"]
+    lines += ["", "| equation | rows | dropped | R^2 | errors in variables |", "|---|---|---|---|---|"]
     for fit in fits:
         lines.append(f"| {fit.equation} | {fit.rows} | {fit.dropped} | "
-                     + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items()) + " |")
+                     + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
+                     + (" | bias-compensated |" if fit.compensated else " | plain least squares |"))
     warn = [w for fit in fits for w in fit.warnings]
     lines += ["", "## Excitation warnings", ""] + ([f"- {w}" for w in warn] if warn else ["none"])
     lines += ["", "![measured against the identified model](fit.png)", ""]

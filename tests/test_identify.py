@@ -102,8 +102,8 @@ def test_too_few_rows_or_no_controls_is_a_clear_error(tmp_path, capsys):
 
 def test_identify_a_simulated_excitation_flight(tmp_path):
     """The excitation flight (doublets and 3-2-1-1s on every axis, still air, realistic sensors): the
-    command writes a loadable aircraft with 1-sigma per term and a fit report; the lateral-directional
-    static derivatives land within 5 % of the simulator's (the status of the rest: benchmarks/identify.py)."""
+    command writes a loadable aircraft with 1-sigma per term and a fit report; the seven derivatives issue 7
+    names land within 5 % of the simulator's (benchmarks/identify.py: within 1.7 % on this flight)."""
     log = tmp_path / "exc"
     assert main(["simulate", "--scenario", "excitation", "-o", str(log), "--no-plots", "-q"]) == 0
     out = tmp_path / "id.toml"
@@ -111,12 +111,13 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
                  "--truth", "navion-nelson"]) == 0
     ident = load_aircraft(out)
     assert ident.name == "navion-id" and ident.aero_sigma["CY"]["beta"] > 0
-    for term in ("CY.beta", "Cn.beta", "CL.1"):
+    for term in ("CL.1", "CL.alpha", "Cm.alpha", "Cm.de", "CY.beta", "Cl.beta", "Cn.beta"):  # issue 7's seven
         c, r = term.split(".")
         assert ident.coefficient(c, r) == pytest.approx(NAVION.coefficient(c, r), rel=0.05), term
     assert ident.propulsion.efficiency == pytest.approx(NAVION.propulsion.efficiency, rel=0.05)
     report = (tmp_path / "id-fit" / "fit.md").read_text()
     assert "| CY.beta |" in report and "Excitation warnings" in report
+    assert report.count("bias-compensated") == 5   # the sensors' noise known from meta.toml: every equation
     assert (tmp_path / "id-fit" / "fit.png").stat().st_size > 20000
 
 

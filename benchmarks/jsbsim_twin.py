@@ -1,7 +1,8 @@
 """A twin identified on one JSBSim flight, tested on another through an air-data outage (issue 7,
 acceptance 2): JSBSim is a flight model nobody here wrote.
 
-    python benchmarks/jsbsim_twin.py [--model c172p] [--duration S] [--turbulence light,moderate]
+    python benchmarks/jsbsim_twin.py [--model c172p|c172x|DHC6] [--duration S] [--turbulence light,moderate]
+                                     [--training excitation|identification]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
 flown by JSBSim, realistic sensors, `airtwin identify` with the shipped prior jsbsim-<model> (mass,

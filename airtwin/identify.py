@@ -182,16 +182,16 @@ def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
     [the column's unit]: meta.toml's sensor configuration (noise_std, one value or one per axis), else
     estimated from the data as the scatter of second differences, sigma^2 = median-based var(x_k+1 - 2 x_k
     + x_k-1) / 6 (white noise over a signal smooth at the sample rate)."""
+    from graph.keyframes import channel_config
+
     out: dict[str, dict[str, float]] = {}
     for name, groups in _NOISE_PATHS.items():
         if name not in streams:
             continue
         for cols, path in groups.items():
             try:
-                cfg_ = log_.meta["sensors"]["config"]
-                for key in path:
-                    cfg_ = cfg_[key]
-                sig = np.broadcast_to(np.asarray(cfg_["noise_std"], dtype=float), (len(cols),))
+                sig = np.broadcast_to(np.asarray(channel_config(log_.meta, path)["noise_std"], dtype=float),
+                                      (len(cols),))
             except (KeyError, TypeError, ValueError):
                 sig = np.array([_second_difference_noise(streams[name][col]) if col in streams[name] else 0.0
                                 for col in cols])
@@ -309,7 +309,7 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     h = 0.5 * width
     lo, hi = t - h, t + h
     imu = streams["imu"]
-    lag_a, lag_g = imu_lags(meta)
+    lag_a, lag_g = channel_lag(meta, "accel"), channel_lag(meta, "gyro")
     ti = np.asarray(imu["t"])
     acc = np.column_stack([imu[k] for k in ("ax", "ay", "az")])
     gyr = np.column_stack([imu[k] for k in ("gx", "gy", "gz")])
@@ -349,19 +349,6 @@ def kinematic_alphadot(V, alpha, beta, omega, f_cg, roll, pitch) -> float:
     ud = f_cg[0] + gx + r * v - q * w
     wd = f_cg[2] + gz + q * u - p * v
     return (u * wd - w * ud) / (u * u + w * w)
-
-
-def imu_lags(meta: dict) -> tuple[float, float]:
-    """The accelerometer's and gyro's output lag [s]: a first-order channel of bandwidth w [rad/s] lags
-    by 1/w at low frequency (meta.toml's sensor configuration; 0 when the log does not say)."""
-    out = []
-    for ch in ("accel", "gyro"):
-        try:
-            bw = float(meta["sensors"]["config"]["imu"][ch]["bandwidth"])
-        except (KeyError, TypeError, ValueError):
-            bw = math.inf
-        out.append(1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0)
-    return out[0], out[1]
 
 
 def concat(samples: list[Samples]) -> Samples:

@@ -66,22 +66,34 @@ def gps_delay(meta: dict) -> float:
         return float(meta.get("gps_delay", 0.0))
 
 
-# meta.toml's sensor configuration path of each air-data stream's channel(s), for channel_lag
+# meta.toml's sensor configuration path of each stream's channel(s), for channel_lag (the IMU's two
+# channels by their own names: airtwin identify reads each at its lag)
 _CHANNELS = {"pitot": (("pitot", "channel"),), "vanes": (("vanes", "alpha"), ("vanes", "beta")),
-             "baro": (("barometer", "channel"),), "controls": (("controls", "channel"),)}
+             "baro": (("barometer", "channel"),), "controls": (("controls", "channel"),),
+             "accel": (("imu", "accel"),), "gyro": (("imu", "gyro"),)}
+
+
+def channel_config(meta: dict, path: tuple[str, ...]) -> dict | None:
+    """The channel table at `path` under meta.toml's sensors.config (e.g. ("vanes", "alpha")); None when the
+    log does not have it."""
+    c = meta.get("sensors", {}).get("config") if isinstance(meta.get("sensors"), dict) else None
+    for key in path:
+        if not isinstance(c, dict) or key not in c:
+            return None
+        c = c[key]
+    return c if isinstance(c, dict) else None
 
 
 def channel_lag(meta: dict, stream: str) -> float:
     """The output lag [s] of a stream's channel: 1 / bandwidth [rad/s] of its first-order lag (at low
     frequency) plus its delay_samples x sample_time, from meta.toml's sensor configuration (the mean over
-    the stream's channels; 0 when the log does not say). Pitot, vanes, barometer, controls: the TAT's
-    slow probe (0.3 s in the realistic preset) is left as it is, the temperature barely moving in that."""
+    the stream's channels; 0 when the log does not say). Pitot, vanes, barometer, controls, and the IMU's
+    accel and gyro: the TAT's slow probe (0.3 s in the realistic preset) is left as it is, the temperature
+    barely moving in that."""
     lags = []
     for path in _CHANNELS.get(stream, ()):
+        c = channel_config(meta, path)
         try:
-            c = meta["sensors"]["config"]
-            for key in path:
-                c = c[key]
             bw = float(c["bandwidth"])
             delay = float(c.get("delay_samples", 0)) * float(c.get("sample_time", 0.0))
         except (KeyError, TypeError, ValueError, AttributeError):

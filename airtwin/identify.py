@@ -8,8 +8,9 @@ from the vanes moved to the CG. Then
 
     f_cg = f_imu - b_a - omega_dot x r - omega x (omega x r)                 specific force at the CG [m/s^2]
     Z:  m f_z / (qbar S) = -CD sin(alpha) - CL cos(alpha)
-    X:  m f_x / (qbar S) = -CD cos(alpha) + CL sin(alpha) + T / (qbar S)       T = eta u (power: u = throttle
-                                                                               P_max lapse / max(V, v_min))
+    X:  m f_x / (qbar S) = -CD cos(alpha) + CL sin(alpha) + T / (qbar S)       T = theta_T . r_T (the
+        propulsion kind's regressors, Propulsion.thrust_regressors: power, eta throttle P_max lapse / V;
+        propeller, ct0 rho D^4 sum n^2 + ct1 rho D^3 V sum n from the measured propeller speeds)
     Y:  m f_y / (qbar S) = CY
     moments: I omega_dot + omega x I omega = qbar S [b Cl, c Cm, b Cn]
 
@@ -96,7 +97,7 @@ class Samples:
     phi: np.ndarray          # (n, len(REGRESSORS))
     f: np.ndarray            # specific force at the CG, body (n, 3) [m/s^2]
     moment: np.ndarray       # aerodynamic moment about the CG, body (n, 3) [N m]
-    thrust_u: np.ndarray     # thrust = eta * thrust_u (power kind) or thrust_max * thrust_u (thrust kind)
+    thrust_r: np.ndarray     # (n, k): thrust = theta . thrust_r, theta the propulsion's TERMS [N per unit theta]
     segment: np.ndarray      # log index, so autocorrelations stay inside one log
     draws: list = dataclasses.field(default_factory=list)  # the same rows with the sensors' noise drawn again
 
@@ -116,6 +117,10 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         raise IdentifyError(f"{log_.folder}: no controls.csv: the control derivatives need the surfaces' deflections")
     if "pitot" not in log_.streams and "vanes" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no Pitot or vanes: identification needs measured air data")
+    if aircraft.propulsion.needs_prop_speed and "engine" not in log_.streams:
+        raise IdentifyError(f"{log_.folder}: no engine.csv: the aircraft's propeller thrust model (propulsion kind "
+                            "'propeller') needs the propellers' measured speeds; give a prior with a 'power' "
+                            "or 'thrust' propulsion")
     if "vanes" not in log_.streams:
         log.warning("%s: no vanes: alpha and beta come from the kinematics and the wind estimate alone, "
                     "so the coefficients' slopes in alpha and beta are weakly determined", log_.folder)
@@ -137,7 +142,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
             excluded += 1
             continue
         usable[i] = True
-    streams = {k: log_.streams[k] for k in ("imu", "vanes", "controls") if k in log_.streams}
+    streams = {k: log_.streams[k] for k in ("imu", "vanes", "controls", "engine") if k in log_.streams}
     rows = _rows(streams, log_.meta, est, c, aircraft, cfg, usable)
     keep = usable & rows.pop("finite")
     nonfinite = int((usable & ~keep).sum())
@@ -169,12 +174,13 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
 
 MIN_INFORMATION_LEFT = 0.2  # the compensated normal matrix keeps at least this share of the least direction's
 
-_ROW_FIELDS = ("V", "alpha", "beta", "qbar", "phi", "f", "moment", "thrust_u")
+_ROW_FIELDS = ("V", "alpha", "beta", "qbar", "phi", "f", "moment", "thrust_r")
 
 # meta.toml's sensor configuration path of each raw channel the rows are built from (for sensor_noise)
 _NOISE_PATHS = {"imu": {("ax", "ay", "az"): ("imu", "accel"), ("gx", "gy", "gz"): ("imu", "gyro")},
                 "vanes": {("alpha",): ("vanes", "alpha"), ("beta",): ("vanes", "beta")},
-                "controls": {("elevator", "aileron", "rudder", "throttle", "flaps"): ("controls", "channel")}}
+                "controls": {("elevator", "aileron", "rudder", "throttle", "flaps"): ("controls", "channel")},
+                "engine": {("prop_speed",): ("tachometer", "channel")}}
 
 
 def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
@@ -182,12 +188,14 @@ def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
     [the column's unit]: meta.toml's sensor configuration (noise_std, one value or one per axis), else
     estimated from the data as the scatter of second differences, sigma^2 = median-based var(x_k+1 - 2 x_k
     + x_k-1) / 6 (white noise over a signal smooth at the sample rate)."""
-    from graph.keyframes import channel_config
+    from graph.keyframes import channel_config, prop_speed_columns
 
     out: dict[str, dict[str, float]] = {}
     for name, groups in _NOISE_PATHS.items():
         if name not in streams:
             continue
+        if name == "engine":  # one column per engine
+            groups = {tuple(prop_speed_columns(streams[name])): path for path in groups.values()}
         for cols, path in groups.items():
             try:
                 sig = np.broadcast_to(np.asarray(channel_config(log_.meta, path)["noise_std"], dtype=float),
@@ -228,7 +236,9 @@ def _rows(streams: dict, meta: dict, est, c: dict, aircraft: Aircraft, cfg: Iden
     a = w["alpha"] if w["alpha"] is not None else np.asarray(c["alpha"], dtype=float)
     b = w["beta"] if w["beta"] is not None else np.asarray(c["beta"], dtype=float)
     out = {"V": V, "alpha": a, "beta": b, "qbar": np.zeros(n), "phi": np.zeros((n, len(REGRESSORS))),
-           "f": np.zeros((n, 3)), "moment": np.zeros((n, 3)), "thrust_u": np.zeros(n), "finite": np.zeros(n, bool)}
+           "f": np.zeros((n, 3)), "moment": np.zeros((n, 3)),
+           "thrust_r": np.zeros((n, len(aircraft.propulsion.TERMS[aircraft.propulsion.kind]))),
+           "finite": np.zeros(n, bool)}
     roll, pitch = np.asarray(c["roll"]), np.asarray(c["pitch"])
     isa = Atmosphere()
     p = aircraft.propulsion
@@ -246,12 +256,11 @@ def _rows(streams: dict, meta: dict, est, c: dict, aircraft: Aircraft, cfg: Iden
         out["phi"][i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot)
         out["moment"][i] = I @ omd + np.cross(om, I @ om)
         out["qbar"][i] = 0.5 * rho * V[i] ** 2
-        sigma_rho = rho / 1.225
-        lapse = (sigma_rho - 0.117) / 0.883 if p.lapse == "gagg-ferrar" else (sigma_rho if p.lapse == "density" else 1.0)
-        out["thrust_u"][i] = throttle * lapse * (p.power_max / max(V[i], p.v_min) if p.kind == "power" else 1.0)
+        n_prop = w["prop_speed"][i] if w["prop_speed"] is not None else None
+        out["thrust_r"][i] = p.thrust_regressors(throttle, float(V[i]), rho, n_prop)[0]
         out["finite"][i] = bool(np.isfinite(out["phi"][i]).all() and np.isfinite(f).all()
                                 and np.isfinite(out["moment"][i]).all() and math.isfinite(out["qbar"][i])
-                                and math.isfinite(out["thrust_u"][i]))
+                                and np.isfinite(out["thrust_r"][i]).all())
     return out
 
 
@@ -302,9 +311,10 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     moved to the CG (v = v_vane - omega x r_vanes, with the upwash undone) and back by the channel's lag;
     the specific force, rate and controls are window means too, every channel read back by its lag.
     Returns f (n, 3) [m/s^2, less the accelerometer bias ba], omega (n, 3) [rad/s, less bg], omega_dot
-    (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes).
+    (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes),
+    prop_speed (n, engines) [rad/s] (None without an engine stream).
     """
-    from graph.keyframes import channel_lag
+    from graph.keyframes import channel_lag, prop_speed_columns
 
     h = 0.5 * width
     lo, hi = t - h, t + h
@@ -320,7 +330,11 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     tc = np.asarray(ctl["t"]) - channel_lag(meta, "controls")
     out["controls"] = _box(tc, np.column_stack([ctl[k] for k in ("elevator", "aileron", "rudder", "throttle",
                                                                   "flaps")]), lo, hi)
-    out["alpha"] = out["beta"] = None
+    out["alpha"] = out["beta"] = out["prop_speed"] = None
+    if "engine" in streams:
+        en = streams["engine"]
+        out["prop_speed"] = _box(np.asarray(en["t"]) - channel_lag(meta, "engine"),
+                                 np.column_stack([en[k] for k in prop_speed_columns(en)]), lo, hi)
     if "vanes" in streams:
         va = streams["vanes"]
         tv = np.asarray(va["t"]) - channel_lag(meta, "vanes")
@@ -500,18 +514,19 @@ def _design(s: Samples, aircraft: Aircraft) -> list[tuple[str, list[str], np.nda
     ca, sa = np.cos(s.alpha), np.sin(s.alpha)
     qS = s.qbar * g.S
     n = len(s.t)
-    # CL, CD and the thrust: two rows per keyframe (Z, X), unknowns [theta_CL, theta_CD, eta or T_max]
+    # CL, CD and the thrust: two rows per keyframe (Z, X), unknowns [theta_CL, theta_CD, the thrust terms]
     iL = [REGRESSORS.index(r) for r in st["CL"]]
     iD = [REGRESSORS.index(r) for r in st["CD"]]
-    A = np.zeros((n, 2, len(iL) + len(iD) + 1))
-    A[:, 0, :len(iL)] = -ca[:, None] * s.phi[:, iL]
-    A[:, 0, len(iL):-1] = -sa[:, None] * s.phi[:, iD]
-    A[:, 1, :len(iL)] = sa[:, None] * s.phi[:, iL]
-    A[:, 1, len(iL):-1] = -ca[:, None] * s.phi[:, iD]
-    A[:, 1, -1] = s.thrust_u / qS
+    terms = aircraft.propulsion.TERMS[aircraft.propulsion.kind]
+    nL, nD, nT = len(iL), len(iD), len(terms)
+    A = np.zeros((n, 2, nL + nD + nT))
+    A[:, 0, :nL] = -ca[:, None] * s.phi[:, iL]
+    A[:, 0, nL:nL + nD] = -sa[:, None] * s.phi[:, iD]
+    A[:, 1, :nL] = sa[:, None] * s.phi[:, iL]
+    A[:, 1, nL:nL + nD] = -ca[:, None] * s.phi[:, iD]
+    A[:, 1, nL + nD:] = s.thrust_r / qS[:, None]
     y = np.column_stack([m * s.f[:, 2] / qS, m * s.f[:, 0] / qS])
-    thrust_name = "propulsion.efficiency" if aircraft.propulsion.kind == "power" else "propulsion.thrust_max"
-    names = [f"CL.{r}" for r in st["CL"]] + [f"CD.{r}" for r in st["CD"]] + [thrust_name]
+    names = [f"CL.{r}" for r in st["CL"]] + [f"CD.{r}" for r in st["CD"]] + [f"propulsion.{t}" for t in terms]
     out = [("CL/CD/thrust", names, A, y, ["Z force", "X force"])]
     ref = {"CY": (m * s.f[:, 1] / qS), "Cl": s.moment[:, 0] / (qS * g.b),
            "Cm": s.moment[:, 1] / (qS * g.c), "Cn": s.moment[:, 2] / (qS * g.b)}
@@ -553,8 +568,9 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
 def _fitted_propulsion(prop, field: str, value: float, fit: Fit):
     """The propulsion with its fitted term. An efficiency above 1 means the prior's rated power is too
     low for the thrust the data show: the product eta P_max is what the fit knows, so P_max is scaled
-    instead (warned). A non-positive thrust term cannot be used: the prior's is kept (warned)."""
-    if value <= 0.0:
+    instead (warned). A non-positive thrust scale (efficiency, thrust_max, ct0) cannot be used: the
+    prior's is kept (warned); ct1, the thrust's fall with advance ratio, is negative."""
+    if value <= 0.0 and field != "ct1":
         fit.warnings.append(f"propulsion.{field} fitted as {value:.4g} (<= 0): the prior's value is kept; "
                             "the flight does not show the thrust (throttle too steady?)")
         return prop

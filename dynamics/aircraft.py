@@ -18,7 +18,11 @@ edge left (nose-left moment, Cn_dr < 0); flaps df > 0 down. Throttle 0..1.
 Propulsion (Propulsion.thrust): shaft power P = throttle P_max f(sigma) with the Gagg-Ferrar lapse
 f = (sigma - 0.117)/0.883 (sigma = rho/rho0), thrust T = eta P / max(V, v_min) along body x through the CG;
 or, for data sets that give a maximum thrust, T = throttle T_max f(sigma). No authoritative Navion propeller
-data exists, so eta is a constant: a modelling assumption, stated in the aircraft files.
+data exists, so eta is a constant: a modelling assumption, stated in the aircraft files. Where the log
+measures each propeller's speed (a tachometer, ESC telemetry), the "propeller" kind is the standard
+fixed-pitch propeller model, T = sum_i rho n_i^2 D^4 C_T(J_i) with C_T = ct0 + ct1 J, J = V / (n D):
+no engine model, no throttle curve and no engine lag. Every kind is linear in its parameters
+(Propulsion.thrust_regressors), so airtwin identify fits them with the aerodynamics.
 """
 from __future__ import annotations
 
@@ -69,39 +73,88 @@ class Geometry:
 
 @dataclass(frozen=True)
 class Propulsion:
-    """Propeller model, one of two kinds:
+    """Propulsion model, one of three kinds (thrust along body x through the CG, sigma = rho / rho0):
 
-    "power":  T = eta * throttle * power_max * lapse(sigma) / max(V, v_min)   [N]  (piston + propeller)
-    "thrust": T = throttle * thrust_max * lapse(sigma)                        [N]  (as data sets that give Tmax)
+    "power":     T = eta * throttle * power_max * lapse(sigma) / max(V, v_min)        [N]  (piston + propeller)
+    "thrust":    T = throttle * thrust_max * lapse(sigma)                               [N]  (data sets that give Tmax)
+    "propeller": T = sum_i rho D^4 (ct0 n_i^2 + ct1 n_i V / D),  n_i = prop_speed_i / 2 pi [rev/s]
+                 (fixed pitch, or a variable-pitch one on its stop; C_T(J) = ct0 + ct1 J; needs the measured
+                 propeller speeds; the C_T(J) term in J^2 is rho V^2 D^2: the drag's intercept takes it)
     """
 
     power_max: float = 0.0      # sea-level rated shaft power [W] ("power")
     efficiency: float = 0.8     # propeller efficiency eta [-], constant (assumption)
     v_min: float = 15.0         # speed below which thrust stops growing (static-thrust limit) [m/s]
     lapse: str = "gagg-ferrar"  # "gagg-ferrar" ((sigma - 0.117)/0.883), "density" (sigma) or "none" (1)
-    kind: str = "power"         # "power" or "thrust"
+    kind: str = "power"         # "power", "thrust" or "propeller"
     thrust_max: float = 0.0     # sea-level maximum thrust [N] ("thrust")
+    diameter: float = 0.0       # propeller diameter D [m] ("propeller")
+    ct0: float = 0.0            # static thrust coefficient C_T(0) [-] ("propeller")
+    ct1: float = 0.0            # C_T slope in the advance ratio J [-] ("propeller", < 0)
+
+    KINDS = ("power", "thrust", "propeller")
+    #: the fitted parameters of each kind: T = sum_k theta_k * thrust_regressors(...)_k
+    TERMS = {"power": ("efficiency",), "thrust": ("thrust_max",), "propeller": ("ct0", "ct1")}
 
     def __post_init__(self):
-        if self.kind not in ("power", "thrust"):
-            raise ValueError(f"kind must be 'power' or 'thrust', got {self.kind!r}")
+        if self.kind not in self.KINDS:
+            raise ValueError(f"kind must be 'power', 'thrust' or 'propeller', got {self.kind!r}")
         if self.kind == "power" and self.power_max <= 0:
             raise ValueError("a 'power' propulsion model needs power_max > 0")
         if self.kind == "thrust" and self.thrust_max <= 0:
             raise ValueError("a 'thrust' propulsion model needs thrust_max > 0")
+        if self.kind == "propeller" and (self.diameter <= 0 or self.ct0 <= 0):
+            raise ValueError("a 'propeller' propulsion model needs diameter > 0 and ct0 > 0")
         if not 0 < self.efficiency <= 1 or self.v_min <= 0:
             raise ValueError("need 0 < efficiency <= 1 and v_min > 0")
         if self.lapse not in ("gagg-ferrar", "density", "none"):
             raise ValueError(f"lapse must be 'gagg-ferrar', 'density' or 'none', got {self.lapse!r}")
 
-    def thrust(self, throttle: float, tas: float, rho: float) -> float:
-        """Thrust [N] at throttle [0..1], true airspeed [m/s] and density [kg/m^3]."""
+    @property
+    def needs_prop_speed(self) -> bool:
+        """True when the thrust comes from the measured propeller speeds (the log's engine stream)."""
+        return self.kind == "propeller"
+
+    def _lapse(self, rho: float) -> float:
         sigma = rho / RHO0
-        lapse = (sigma - 0.117) / 0.883 if self.lapse == "gagg-ferrar" else (
-            sigma if self.lapse == "density" else 1.0)
+        return (sigma - 0.117) / 0.883 if self.lapse == "gagg-ferrar" else (sigma if self.lapse == "density" else 1.0)
+
+    def thrust_regressors(self, throttle: float, tas: float, rho: float, prop_speed=None) -> np.ndarray:
+        """(r, dr/dV): the regressors (len(TERMS[kind]),) with T = theta() . r [N], and their slopes in V
+        [per m/s] at fixed throttle or propeller speed.
+
+        power: r = throttle P_max lapse / max(V, v_min) [W s/m]; thrust: r = throttle lapse [-];
+        propeller: r = rho D^3 (D sum n_i^2, V sum n_i) [N] per unit C_T, n_i in rev/s."""
+        if self.kind == "propeller":
+            if prop_speed is None or len(prop_speed) == 0:
+                raise ValueError("the 'propeller' thrust model needs the propellers' measured speeds "
+                                 "(the flight log's engine stream)")
+            n = np.asarray(prop_speed, dtype=float) / (2.0 * np.pi)
+            D = self.diameter
+            k = rho * D ** 3
+            return np.array([k * D * float(np.sum(n * n)), k * tas * float(np.sum(n))]), np.array([0.0, k * float(np.sum(n))])
+        lapse = self._lapse(rho)
         if self.kind == "thrust":
-            return throttle * self.thrust_max * lapse
-        return self.efficiency * throttle * self.power_max * lapse / (tas if tas > self.v_min else self.v_min)
+            return np.array([throttle * lapse]), np.zeros(1)
+        if tas > self.v_min:
+            r = throttle * self.power_max * lapse / tas
+            return np.array([r]), np.array([-r / tas])
+        return np.array([throttle * self.power_max * lapse / self.v_min]), np.zeros(1)
+
+    def theta(self) -> np.ndarray:
+        """The kind's parameters, in TERMS order."""
+        return np.array([getattr(self, f) for f in self.TERMS[self.kind]], dtype=float)
+
+    def thrust(self, throttle: float, tas: float, rho: float, prop_speed=None) -> float:
+        """Thrust [N] at throttle [0..1], true airspeed [m/s], density [kg/m^3] and, for the propeller
+        kind, the propellers' speeds [rad/s] (one per engine)."""
+        return self.thrust_and_slope(throttle, tas, rho, prop_speed)[0]
+
+    def thrust_and_slope(self, throttle: float, tas: float, rho: float, prop_speed=None) -> tuple[float, float]:
+        """T [N] and dT/dV [N/(m/s)] at fixed throttle (or fixed propeller speeds)."""
+        r, dr = self.thrust_regressors(throttle, tas, rho, prop_speed)
+        th = self.theta()
+        return float(th @ r), float(th @ dr)
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,10 @@ class Airframe:
     def __init__(self, aircraft: Aircraft, atmosphere: Atmosphere = Atmosphere(), *,
                  frozen_thrust: float | None = None):
         """frozen_thrust [N]: if given, thrust is this constant (Nelson's assumption for linearisation)."""
+        if aircraft.propulsion.needs_prop_speed and frozen_thrust is None:
+            raise ValueError(f"{aircraft.name}: a 'propeller' propulsion takes its thrust from measured propeller "
+                             "speeds, which this simulator does not model: fly it with the JSBSim engine, or "
+                             "give a 'power' or 'thrust' propulsion")
         self.aircraft = aircraft
         self.atmosphere = atmosphere
         self.frozen_thrust = frozen_thrust

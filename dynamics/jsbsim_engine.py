@@ -44,6 +44,7 @@ LBF = 4.4482216152605       # [N]
 SLUG = 14.5939029372        # [kg]
 SLUG_FT2 = SLUG * FT * FT   # [kg m^2]
 PSF = LBF / (FT * FT)       # [Pa]
+RPM = 2.0 * math.pi / 60.0   # [rad/s per rpm]
 RANKINE = 5.0 / 9.0         # [K]
 KT = 1852.0 / 3600.0        # [m/s]
 
@@ -67,6 +68,11 @@ C172_PRIOR = {"CL": {"1": 0.307, "alpha": 4.41, "qhat": 3.9, "de": 0.43},
 # Rated shaft power of the models the engine knows [W] (from their engine files: c172's O-320 160 hp, the
 # DHC-6 Twin Otter's two PT6A-27 of 680 hp): the prior's thrust model (power kind), refined by identify.
 RATED_POWER = {"c172p": 119300.0, "c172x": 119300.0, "DHC6": 2 * 680.0 * 745.7}
+# Propeller diameters [m] (their thruster files: the Cessnas' prop_75in2f, the DHC-6's 94 in Propeller):
+# the shipped priors' propeller thrust model (kind "propeller", from the propellers' speeds the engine
+# records), with a typical fixed-pitch C_T(J) = 0.1 - 0.1 J (McCormick) that airtwin identify refines.
+PROP_DIAMETER = {"c172p": 75 * 0.0254, "c172x": 75 * 0.0254, "DHC6": 94 * 0.0254}
+PRIOR_CT = (0.1, -0.1)
 
 
 class JSBSimError(RuntimeError):
@@ -101,8 +107,10 @@ def jsbsim_aircraft(fdm, model: str) -> Aircraft:
                           fdm["inertia/iyy-slugs_ft2"] * SLUG_FT2, fdm["inertia/izz-slugs_ft2"] * SLUG_FT2,
                           fdm["inertia/ixz-slugs_ft2"] * SLUG_FT2)  # JSBSim's tensor has -Ixz off the diagonal, as ours
     geom = Geometry(fdm["metrics/Sw-sqft"] * FT * FT, fdm["metrics/bw-ft"] * FT, fdm["metrics/cbarw-ft"] * FT)
+    prop = (Propulsion(kind="propeller", diameter=PROP_DIAMETER[model], ct0=PRIOR_CT[0], ct1=PRIOR_CT[1])
+            if model in PROP_DIAMETER else Propulsion(power_max=_rated_power(model), efficiency=0.8))
     return Aircraft(name=f"jsbsim-{model}", mass=mass, geometry=geom,  # the shipped jsbsim-c172x.toml is this
-                    propulsion=Propulsion(power_max=_rated_power(model), efficiency=0.8),
+                    propulsion=prop,
                     aero={c: dict(t) for c, t in C172_PRIOR.items()},
                     description=f"JSBSim {model}: mass, inertia, geometry from the model; aerodynamics a textbook prior",
                     source="JSBSim model data (mass, inertia, geometry); Roskam's Cessna 172 derivatives (prior)")
@@ -178,13 +186,16 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
         fdm["ap/altitude_hold"] = 1
         fdm["ap/heading_hold"] = 1
     else:  # the project's autopilot (dynamics.autopilot) on JSBSim's trim, commands mapped to JSBSim's
-        ours = _OurAutopilot(fdm, ac, scenario, gains)
+        # the autopilot's thrust-per-throttle gain wants a throttle model: the rated power's
+        flown = dataclasses.replace(ac, propulsion=Propulsion(power_max=_rated_power(model), efficiency=0.8))
+        ours = _OurAutopilot(fdm, flown, scenario, gains)
     plan = FlightPlan(scenario.plan)
     tas_target, thr_trim, integ = None, float(fdm["fcs/throttle-cmd-norm"]), 0.0
     held = None  # (axis, command held at the input's start)
     cols = ("t", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw", "p", "q", "r", "pdot", "qdot",
             "rdot", "fx", "fy", "fz", "wn", "we", "wd", "tas", "alpha", "beta", "alphadot", "qbar", "thrust",
             "elevator", "aileron", "rudder", "throttle", "flaps", "p_static", "temperature", "rho", "mach")
+    cols = cols + tuple(f"prop_speed_{i + 1}" for i in range(n_eng))  # each propeller's speed [rad/s]
     rec = np.empty((n, len(cols)))
     t0 = time.perf_counter()
     every = max(1, n // 200)
@@ -230,7 +241,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     R = quat_to_dcm_array(q)
     vb = np.einsum("nji,nj->ni", R, np.column_stack([tr["vn"], tr["ve"], tr["vd"]]))
     tr["u"], tr["v"], tr["w"] = vb.T
-    truth = {c: tr[c] for c in TRUTH_COLUMNS}
+    truth = {c: tr[c] for c in (*TRUTH_COLUMNS, *(f"prop_speed_{i + 1}" for i in range(n_eng)))}
     sc = dataclasses.replace(scenario, duration=T)
     return Flight(sc, ac, frame, truth, None, time.perf_counter() - t0, {}, {"steps": n, "engine": f"jsbsim {model}", "trim": trim})
 
@@ -381,4 +392,5 @@ def _row(fdm, t, n_eng=1):
             fdm["fcs/elevator-pos-rad"], 0.5 * (right - left), fdm["fcs/rudder-pos-rad"],
             fdm["fcs/throttle-pos-norm"], fdm["fcs/flap-pos-rad"],
             fdm["atmosphere/P-psf"] * PSF, fdm["atmosphere/T-R"] * RANKINE,
-            fdm["atmosphere/rho-slugs_ft3"] * SLUG / FT ** 3, fdm["velocities/mach"])
+            fdm["atmosphere/rho-slugs_ft3"] * SLUG / FT ** 3, fdm["velocities/mach"],
+            *(fdm[f"propulsion/engine[{i}]/propeller-rpm"] * RPM for i in range(n_eng)))

@@ -2,7 +2,7 @@
 
 Force (keys X pose, V velocity, W wind, B IMU bias):
 
-    e_F = (qbar S / m) [C_X, C_Y, C_Z](V, alpha, beta, rates, controls) + [T(V, throttle, rho) / m, 0, 0]
+    e_F = (qbar S / m) [C_X, C_Y, C_Z](V, alpha, beta, rates, controls) + [T(V, throttle, rho, n) / m, 0, 0]
           - (f_imu - b_a - omega' x r - omega x (omega x r))                                    [m/s^2]
 
     C_X = -C_D cos(alpha) + C_L sin(alpha),  C_Z = -C_D sin(alpha) - C_L cos(alpha),  C = Theta phi
@@ -107,10 +107,11 @@ class TwinModel:
         Dc[j, np.flatnonzero(a)] = s * phi[k]
         return C, dC, Dc
 
-    def evaluate(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None):
+    def evaluate(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None, prop_speed=None):
         """Specific force at the CG [m/s^2] and angular acceleration [rad/s^2] from one coefficient evaluation:
         (f, df/d(V, alpha, beta), df/dc, omega', d omega'/d(V, alpha, beta), d omega'/dc);
-        u = (de, da, dr, throttle, df), corr: the corrections c (None: the file's model), alpha-dot [rad/s]."""
+        u = (de, da, dr, throttle, df), corr: the corrections c (None: the file's model), alpha-dot [rad/s],
+        prop_speed: the propellers' speeds [rad/s] (the propeller kind's input)."""
         C, dC, Dc = self._coefficients(V, alpha, beta, omega, u, alphadot, corr)
         ca, sa = math.cos(alpha), math.sin(alpha)
         CL, CD, CY = C[_CL], C[_CD], C[_CY]
@@ -120,7 +121,7 @@ class TwinModel:
         dcf[2, 1] += -CD * ca + CL * sa
         qS = 0.5 * rho * V * V * self.S
         dqS = rho * V * self.S
-        T, dT = self.thrust(V, u[3], rho)
+        T, dT = self.thrust(V, u[3], rho, prop_speed)
         Jcf = (qS / self.mass) * np.vstack([-Dc[_CD] * ca + Dc[_CL] * sa, Dc[_CY], -Dc[_CD] * sa - Dc[_CL] * ca])
         if self.thrust_index is not None:
             Jcf[0, self.thrust_index] = T * self.thrust_scale / self.mass
@@ -141,22 +142,19 @@ class TwinModel:
         wdot = self.I_inv @ (M - cross(w, self.I @ w))
         return f, Jf, Jcf, wdot, self.I_inv @ dM, self.I_inv @ (qS * scale[:, None] * Dc[rows])
 
-    def thrust(self, V: float, throttle: float, rho: float) -> tuple[float, float]:
-        """T [N] and dT/dV [N/(m/s)] (the file's propulsion model, uncorrected)."""
-        pr = self.prop
-        T = pr.thrust(throttle, V, rho)
-        dT = -T / V if pr.kind == "power" and V > pr.v_min else 0.0
-        return T, dT
+    def thrust(self, V: float, throttle: float, rho: float, prop_speed=None) -> tuple[float, float]:
+        """T [N] and dT/dV [N/(m/s)] at fixed throttle or propeller speeds (the file's model, uncorrected)."""
+        return self.prop.thrust_and_slope(throttle, V, rho, prop_speed)
 
-    def specific_force(self, V, alpha, beta, omega, u, rho, corr=None, alphadot=0.0):
+    def specific_force(self, V, alpha, beta, omega, u, rho, corr=None, alphadot=0.0, prop_speed=None):
         """f at the CG [m/s^2] (3,), df/d(V, alpha, beta) (3, 3) and df/dc (3, n_corr);
         u = (de, da, dr, throttle, df), corr: the corrections c (None: the file's model), alpha-dot [rad/s]."""
-        f, Jf, Jc, _, _, _ = self.evaluate(V, alpha, beta, omega, u, rho, alphadot, corr)
+        f, Jf, Jc, _, _, _ = self.evaluate(V, alpha, beta, omega, u, rho, alphadot, corr, prop_speed)
         return f, Jf, Jc
 
-    def angular_acceleration(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None):
+    def angular_acceleration(self, V, alpha, beta, omega, u, rho, alphadot=0.0, corr=None, prop_speed=None):
         """omega' [rad/s^2] (3,), d omega'/d(V, alpha, beta) (3, 3) and d omega'/dc (3, n_corr)."""
-        _, _, _, wd, Jm, Jc = self.evaluate(V, alpha, beta, omega, u, rho, alphadot, corr)
+        _, _, _, wd, Jm, Jc = self.evaluate(V, alpha, beta, omega, u, rho, alphadot, corr, prop_speed)
         return wd, Jm, Jc
 
 
@@ -165,7 +163,8 @@ class ImuSample:
     """What the twin factors take from the instruments at a keyframe: specific force at the IMU [m/s^2],
     body rate [rad/s] (the smoother passes the gyro mean: the gyro bias, ~1e-3 rad/s, enters only the
     rate regressors and lever-arm terms) and its derivative [rad/s^2], controls (de, da, dr [rad], throttle,
-    flaps [rad]), air density [kg/m^3], the IMU lever arm [m] and alpha-dot [rad/s] (0 if unknown)."""
+    flaps [rad]), air density [kg/m^3], the IMU lever arm [m], alpha-dot [rad/s] (0 if unknown) and the
+    propellers' speeds [rad/s] (the propeller thrust model's input; empty for the other kinds)."""
 
     f_imu: tuple[float, float, float]
     omega: tuple[float, float, float]
@@ -174,6 +173,7 @@ class ImuSample:
     rho: float
     lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     alphadot: float = 0.0
+    prop_speed: tuple = ()
 
 
 def force_error(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
@@ -181,7 +181,7 @@ def force_error(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
     corrections c (3 x n_corr)."""
     vr, Jt, Jv, Jw = air_velocity(R, v, w)
     V, alpha, beta, Ja = airspeed_angles(vr)
-    f, Jf, Jc = model.specific_force(V, alpha, beta, s.omega, s.controls, s.rho, corr, s.alphadot)
+    f, Jf, Jc = model.specific_force(V, alpha, beta, s.omega, s.controls, s.rho, corr, s.alphadot, s.prop_speed)
     om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
     f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
     A = Jf @ Ja
@@ -211,7 +211,8 @@ def moment_error(model: TwinModel, R, v, w, s: ImuSample, corr=None):
     """e_M (3,) and its Jacobians wrt dtheta, v, w (3x3 each) and the corrections c (3 x n_corr)."""
     vr, Jt, Jv, Jw = air_velocity(R, v, w)
     V, alpha, beta, Ja = airspeed_angles(vr)
-    wd, Jm, Jc = model.angular_acceleration(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr)
+    wd, Jm, Jc = model.angular_acceleration(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr,
+                                            s.prop_speed)
     A = Jm @ Ja
     return wd - np.asarray(s.omega_dot), A @ Jt, A @ Jv, A @ Jw, Jc
 
@@ -234,7 +235,8 @@ def twin_errors(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
     Rt = R.T
     u = Rt @ (v - w)
     V, alpha, beta, Ja = airspeed_angles(u)
-    f, Jf, Jcf, wd, Jm, Jcm = model.evaluate(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr)
+    f, Jf, Jcf, wd, Jm, Jcm = model.evaluate(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr,
+                                             s.prop_speed)
     om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
     f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
     A = np.vstack([Jf @ Ja, Jm @ Ja])          # d e / d v_r

@@ -4,7 +4,7 @@ Keyframes sit on a regular grid (rate, default 10 Hz) on IMU sample times, so th
 exactly between them. A GPS fix is valid at its report time less the receiver's delay (meta.toml); it is
 moved to the nearest keyframe along its own velocity, z_k = z + v_gps (t_k - t_fix): over |t_k - t_fix|
 <= h/2 = 0.05 s the error of that step is 1/2 a dt^2, a few millimetres. Each keyframe averages the
-air-data samples (Pitot, vanes, barometer, TAT, controls) over its window [t_k - h/2, t_k + h/2)
+air-data samples (Pitot, vanes, barometer, TAT, controls, propeller speeds) over its window [t_k - h/2, t_k + h/2)
 (h = 1/rate), each sample (but the TAT's) moved back by its channel's lag (1 / bandwidth of a first-order channel, from
 meta.toml; a 10 Hz vane reports alpha 16 ms late, which took CL_alpha 1.6 % off in identification), and
 takes the IMU at its instant: the smoother stacks them in one factor per keyframe, with noise
@@ -43,6 +43,7 @@ class Keyframe:
     omega: np.ndarray | None = None     # body rate at t [rad/s] (the gyro sample)
     omega_dot: np.ndarray | None = None  # gyro slope at t [rad/s^2] (fit over +-0.05 s)
     controls: tuple | None = None       # (de, da, dr, throttle, flaps)
+    prop_speed: tuple | None = None     # each propeller's speed [rad/s] (the engine stream)
 
 
 def _window_means(t_s, cols, edges):
@@ -55,6 +56,12 @@ def _window_means(t_s, cols, edges):
         with np.errstate(invalid="ignore", divide="ignore"):
             out[name] = (csum[idx[1:]] - csum[idx[:-1]]) / counts
     return out, counts
+
+
+def prop_speed_columns(engine: dict) -> list[str]:
+    """The engine stream's propeller-speed columns in engine order: prop_speed, or prop_speed_1 ... n."""
+    cols = [c for c in engine if c == "prop_speed" or c.startswith("prop_speed_")]
+    return sorted(cols, key=lambda c: int(c.rsplit("_", 1)[1]) if c[-1].isdigit() else 0)
 
 
 def gps_delay(meta: dict) -> float:
@@ -70,7 +77,7 @@ def gps_delay(meta: dict) -> float:
 # channels by their own names: airtwin identify reads each at its lag)
 _CHANNELS = {"pitot": (("pitot", "channel"),), "vanes": (("vanes", "alpha"), ("vanes", "beta")),
              "baro": (("barometer", "channel"),), "controls": (("controls", "channel"),),
-             "accel": (("imu", "accel"),), "gyro": (("imu", "gyro"),)}
+             "accel": (("imu", "accel"),), "gyro": (("imu", "gyro"),), "engine": (("tachometer", "channel"),)}
 
 
 def channel_config(meta: dict, path: tuple[str, ...]) -> dict | None:
@@ -170,6 +177,9 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
                                                      setattr(kf, "n_mag", n)))
     fill("controls", ["elevator", "aileron", "rudder", "throttle", "flaps"],
          lambda kf, m, n: setattr(kf, "controls", (m["elevator"], m["aileron"], m["rudder"], m["throttle"], m["flaps"])))
+    if "engine" in log.streams:
+        ecols = prop_speed_columns(log.streams["engine"])
+        fill("engine", ecols, lambda kf, m, n: setattr(kf, "prop_speed", tuple(m[c] for c in ecols)))
     # The IMU at the keyframe's instant, not its window mean: in turbulence the air-relative state changes
     # within a window (moderate turbulence: 0.15 deg of alpha between the instant and the 0.1 s mean), and the
     # accelerometer sees it at once (the twin turns specific force into alpha and airspeed), so the twin

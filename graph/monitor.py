@@ -116,7 +116,7 @@ def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, i
         if not V > 5.0:
             return None
         f, Jf, Jcf, wd, Jm, Jcm = twin.evaluate(V, alpha, beta, sample.omega, sample.controls, sample.rho,
-                                                sample.alphadot, corr)
+                                                sample.alphadot, corr, sample.prop_speed)
         e = np.concatenate([f - f_cg, wd - omd])
         D = np.vstack([Jf @ Ja, Jm @ Ja])
         H = D.T @ (w[:, None] * D)

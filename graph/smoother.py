@@ -187,6 +187,12 @@ class Estimator:
         self.n_corr = self.twin.n_corr
         self._twin_samples: dict[int, ImuSample] = {}  # keyframe -> the twin's inputs (for the outputs)
         self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end)
+        if cfg.use_twin and aircraft.propulsion.needs_prop_speed and "engine" not in flight_log.streams:
+            raise FlightLogError(f"{flight_log.folder}: the aircraft {aircraft.name!r} takes its thrust from the "
+                                 "propellers' measured speeds (propulsion kind 'propeller'), and the log has no "
+                                 "engine.csv: give an aircraft file with a 'power' or 'thrust' propulsion, or "
+                                 "run without the twin")
+        self._needs_prop = aircraft.propulsion.needs_prop_speed
         meta = flight_log.meta
         sens = meta.get("sensors", {})
         arms = sens.get("lever_arms", {}) if isinstance(sens, dict) else {}
@@ -247,6 +253,7 @@ class Estimator:
         cfg, out = self.cfg, {}
         has_air = bool(kf.pitot) or kf.alpha is not None
         why = ("below min_airspeed" if not speed_hint >= cfg.min_airspeed else "no controls" if kf.controls is None
+               else "no propeller speed" if self._needs_prop and kf.prop_speed is None
                else "no static pressure" if kf.p is None else None)
         T = self._static_temperature(kf, speed_hint, count=False) if why is None else None
         if why is None and T is None:
@@ -260,7 +267,7 @@ class Estimator:
             return out
         omega = np.asarray(kf.omega)
         s = ImuSample(tuple(kf.f_imu - bias.accelerometer()), tuple(omega), tuple(kf.omega_dot), kf.controls,
-                      kf.p / (R_AIR * T), tuple(self.arm["imu"]))
+                      kf.p / (R_AIR * T), tuple(self.arm["imu"]), prop_speed=kf.prop_speed or ())
         mc = self.monitor.cfg
         res = twin_air_velocity(self.twin, R, v, R.T @ (v - wind), s, corr, mc.twin_force_sigma,
                                 mc.twin_moment_sigma, corr_cov=self._last_corr_cov)
@@ -352,9 +359,10 @@ class Estimator:
             if self.is_fused("beta_vane"):
                 parts.append(("beta", VaneMeasurement(kf.beta, tuple(omega), tuple(self.arm["vanes"]),
                                                       self.sidewash), [s]))
-        if cfg.use_twin and kf.controls is not None and p is not None and T is not None:
+        if (cfg.use_twin and kf.controls is not None and p is not None and T is not None
+                and not (self._needs_prop and kf.prop_speed is None)):
             s = ImuSample(tuple(kf.f_imu), tuple(omega), tuple(kf.omega_dot), kf.controls, p / (R_AIR * T),
-                          tuple(self.arm["imu"]))
+                          tuple(self.arm["imu"]), prop_speed=kf.prop_speed or ())
             parts.append(("force", s, list(cfg.twin_force_sigma)))
             if cfg.use_moment:
                 parts.append(("moment", s, list(cfg.twin_moment_sigma)))
@@ -426,7 +434,7 @@ class Estimator:
                     m, moment = c
                     Va, alpha, beta, Ja = airspeed_angles(u)
                     f, Jf, Jcf, wd, Jm, Jcm = twin.evaluate(Va, alpha, beta, m.omega, m.controls, m.rho,
-                                                            m.alphadot, values.atVector(kc))
+                                                            m.alphadot, values.atVector(kc), m.prop_speed)
                     om, omd, r = np.asarray(m.omega), np.asarray(m.omega_dot), np.asarray(m.lever_arm)
                     ba = values.atConstantBias(kb).accelerometer()
                     f_cg = np.asarray(m.f_imu) - ba - cross(omd, r) - cross(om, cross(om, r))
@@ -805,7 +813,8 @@ class Estimator:
         dfm = np.zeros(6)
         s = self._twin_samples.get(k)
         if s is not None and tas > 1.0:
-            _, _, Jf, _, _, Jm = self.twin.evaluate(tas, alpha, beta, s.omega, s.controls, s.rho, s.alphadot)
+            _, _, Jf, _, _, Jm = self.twin.evaluate(tas, alpha, beta, s.omega, s.controls, s.rho, s.alphadot,
+                                                    prop_speed=s.prop_speed)
             dfm = np.concatenate([Jf @ c, Jm @ c])
         return (kf.t, tas, sig[0], alpha, sig[1], beta, sig[2], wind[0], wind[1], wind[2], sig[3], sig[4], sig[5],
                 math.degrees(lat), math.degrees(lon), float(alt), vel[0], vel[1], vel[2], ypr[2], ypr[1], ypr[0],

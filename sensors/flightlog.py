@@ -1,7 +1,7 @@
 """The flight-log folder: the one interchange format between simulator, log readers and estimator.
 
 A folder holds `meta.toml` and one CSV file per stream (truth, imu, gps, mag, baro, pitot, vanes, tat,
-controls), each with a header row of column names and `t` first: seconds from the log's origin,
+controls, engine), each with a header row of column names and `t` first: seconds from the log's origin,
 strictly increasing; plus `faults.csv`, the truth of injected faults. Any stream may be absent. Units are
 fixed per column (STREAM_UNITS, docs/flight-log.md): SI, angles in rad, except lat/lon in degrees.
 
@@ -30,7 +30,7 @@ import tomli_w
 
 from dynamics.config import load_toml
 
-FORMAT_VERSION = "1.1"
+FORMAT_VERSION = "1.2"  # 1.2: the engine stream (propeller speeds) and truth's prop_speed_<i>
 log = logging.getLogger("airtwin.flightlog")
 
 
@@ -52,6 +52,7 @@ STREAM_UNITS: dict[str, dict[str, str]] = {
     "vanes": {"t": "s", "alpha": "rad", "beta": "rad"},
     "tat": {"t": "s", "tat": "K"},
     "controls": {"t": "s", "elevator": "rad", "aileron": "rad", "rudder": "rad", "throttle": "-", "flaps": "rad"},
+    "engine": {"t": "s", "prop_speed": "rad/s"},   # or prop_speed_1 ... prop_speed_n, one per engine
 }
 # outputs of the estimator (estimate.csv), not a log stream
 OUTPUT_UNITS: dict[str, str] = {
@@ -76,6 +77,7 @@ _RANGES = {("baro", "p"): (1.0e4, 1.2e5, "Pa"), ("truth", "p_static"): (1.0e4, 1
            ("vanes", "alpha"): (-1.6, 1.6, "rad"), ("vanes", "beta"): (-1.6, 1.6, "rad"),
            ("imu", "gx"): (-35.0, 35.0, "rad/s"), ("imu", "gy"): (-35.0, 35.0, "rad/s"),
            ("imu", "gz"): (-35.0, 35.0, "rad/s")}
+_PROP_SPEED_RANGE = (0.0, 2500.0, "rad/s")  # 24000 rpm: rpm written as rad/s is caught above small props' speeds
 
 
 def units(stream: str, column: str) -> str:
@@ -86,6 +88,8 @@ def units(stream: str, column: str) -> str:
         return table[column]
     if stream == "pitot" and column.startswith("qc_"):
         return "Pa"
+    if stream in ("engine", "truth") and column.startswith("prop_speed_"):
+        return "rad/s"
     return ""
 
 
@@ -210,6 +214,8 @@ def read_stream(folder: str | Path, stream: str, required: tuple[str, ...] = ("t
 def _check_units(path: Path, stream: str, cols: dict[str, np.ndarray]) -> None:
     for name, v in cols.items():
         rng = _RANGES.get((stream, name))
+        if stream == "engine" and (name == "prop_speed" or name.startswith("prop_speed_")):
+            rng = _PROP_SPEED_RANGE
         if rng is None or not len(v):
             continue
         lo, hi, unit = rng
@@ -347,12 +353,15 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
     folder.mkdir(parents=True, exist_ok=True)
     for name in (*STREAM_UNITS, "faults"):  # a previous run's streams must not mix with this one's
         (folder / f"{name}.csv").unlink(missing_ok=True)
-    truth = quantize("truth", {k: flight.truth[k] for k in TRUTH_COLUMNS})
+    from .tachometer import truth_prop_speeds
+
+    cols = [*TRUTH_COLUMNS, *truth_prop_speeds(flight.truth)]  # the propellers' speeds where the model gives them
+    truth = quantize("truth", {k: flight.truth[k] for k in cols})
     write_stream(folder, "truth", truth)
     sc, fr = flight.scenario, flight.frame
     t = flight.truth["t"]
     streams = {"truth": {"file": "truth.csv", "rate": 1.0 / sc.dt, "rows": len(t),
-                         "columns": list(TRUTH_COLUMNS), "units": [u for u, _ in TRUTH_COLUMNS.values()]}}
+                         "columns": cols, "units": [units("truth", c) for c in cols]}}
     meta = {
         "created_by": f"airtwin {command}",
         "origin": {"lat_deg": math.degrees(fr.lat0), "lon_deg": math.degrees(fr.lon0), "alt": fr.alt0,
@@ -410,9 +419,13 @@ def read_log(folder: str | Path, streams: tuple[str, ...] | None = None) -> Flig
     names = streams or tuple(n for n in ("truth", *STREAM_UNITS) if (folder / f"{n}.csv").exists())
     out, reports = {}, {}
     for n in names:
-        required = tuple(c for c in (STREAM_UNITS.get(n) or {"t": "s"}) if not (n == "pitot" and c == "qc"))
+        required = tuple(c for c in (STREAM_UNITS.get(n) or {"t": "s"})
+                         if not (n == "pitot" and c == "qc") and not (n == "engine" and c == "prop_speed"))
         reports[n] = StreamReport()
         out[n] = read_stream(folder, n, required, reports[n])
+        if n == "engine" and not any(c == "prop_speed" or c.startswith("prop_speed_") for c in out[n]):
+            raise FlightLogError(f"{folder / 'engine.csv'}: row 1: no prop_speed column (prop_speed, or "
+                                 "prop_speed_1 ... prop_speed_n for several engines) [rad/s]")
         if n == "gps" and "origin" in meta and len(out[n]["t"]):
             d = max(abs(np.median(out[n]["lat"]) - float(meta["origin"].get("lat_deg", np.median(out[n]["lat"])))),
                     abs(np.median(out[n]["lon"]) - float(meta["origin"].get("lon_deg", np.median(out[n]["lon"])))))

@@ -27,11 +27,15 @@ from .gps import GpsConfig, measure_gps
 from .imu import ImuConfig, measure_imu
 from .magnetometer import MagnetometerConfig, measure_magnetometer
 from .pitot import PitotConfig, impact_pressure, probe_airspeed, true_impact_pressure
+from .tachometer import TachometerConfig, stream_columns, truth_prop_speeds
 from .tat import TatConfig, total_air_temperature
 from .vanes import VanesConfig, vane_angles
 
 PRESET_DIR = Path(__file__).parent / "data" / "presets"
-STREAMS = ("imu", "gps", "mag", "baro", "pitot", "vanes", "tat", "controls")
+STREAMS = ("imu", "gps", "mag", "baro", "pitot", "vanes", "tat", "controls", "engine")
+# the Pitot faults' random streams sit after the first eight streams' (fixed when engine was added, so that
+# every flight's noise stays what it was)
+_FAULT_SPAWN = 8
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,7 @@ class SensorSuite:
     vanes: VanesConfig = field(default_factory=VanesConfig)
     tat: TatConfig = field(default_factory=TatConfig)
     controls: ControlsConfig = field(default_factory=ControlsConfig)
+    tachometer: TachometerConfig = field(default_factory=TachometerConfig)
     streams: tuple[str, ...] = STREAMS   # which streams to write
     preset: str = ""
 
@@ -59,7 +64,7 @@ class SensorSuite:
                 ("gps.velocity", self.gps.velocity), ("magnetometer.channel", self.magnetometer.channel),
                 ("barometer.channel", self.barometer.channel), ("pitot.channel", self.pitot.channel),
                 ("vanes.alpha", self.vanes.alpha), ("vanes.beta", self.vanes.beta), ("tat.channel", self.tat.channel),
-                ("controls.channel", self.controls.channel)]
+                ("controls.channel", self.controls.channel), ("tachometer.channel", self.tachometer.channel)]
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -206,7 +211,7 @@ def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: i
                 return impact_pressure(p, (V + b) / a) - impact_pressure(p, V / a)
 
             cols.setdefault("t", m.t)
-            cols[name] = apply_signal_faults(m.t, m.y, mine, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(len(STREAMS), i))), bias_to_qc)
+            cols[name] = apply_signal_faults(m.t, m.y, mine, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_FAULT_SPAWN, i))), bias_to_qc)
         out["pitot"] = cols
     if "vanes" in want:
         vc = suite.vanes
@@ -226,5 +231,9 @@ def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: i
         m = measure(t, u, suite.controls.channel, rngs["controls"])
         out["controls"] = {"t": m.t, **{c: m.y[:, i] for i, c in enumerate(CONTROL_COLUMNS)}}
         out["controls"]["throttle"] = np.clip(out["controls"]["throttle"], 0.0, 1.0)
+    props = truth_prop_speeds(tr)
+    if "engine" in want and props:  # only flight models that give the propellers' speeds (JSBSim)
+        m = measure(t, np.column_stack([tr[c] for c in props]), suite.tachometer.channel, rngs["engine"])
+        out["engine"] = {"t": m.t, **{c: m.y[:, i] for i, c in enumerate(stream_columns(len(props)))}}
     out = {name: quantize(name, cols) for name, cols in out.items()}  # the instruments' resolution
     return SensorData(out, faults, errors, suite, seed)

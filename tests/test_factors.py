@@ -304,3 +304,57 @@ def test_stacked_twin_errors_equal_the_separate_factors(seed, twin):
     for got, want in ((Jt, (Hf[0], Jtm)), (Jv, (Hf[1], Jvm)), (Jw, (Hf[2], Jwm)), (Jc, (Hf[4], Jcm))):
         assert np.allclose(got, np.vstack(want), rtol=1e-12, atol=1e-12)
     assert np.allclose(Jb[:3], Hf[3]) and not Jb[3:].any()
+
+
+# ------------------------------------------------------------------ the propeller thrust model
+
+def _propeller_twin():
+    import dataclasses
+
+    from dynamics.aircraft import Propulsion
+    ac = load_aircraft("jsbsim-c172p")
+    return TwinModel(dataclasses.replace(ac, propulsion=Propulsion(kind="propeller", diameter=1.9, ct0=0.12,
+                                                                  ct1=-0.095)))
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_twin_jacobians_with_the_propeller_thrust_model(seed):
+    """The propeller kind's thrust rho D^4 (ct0 n^2 + ct1 n V / D) moves with airspeed at fixed propeller
+    speed: its slope is in the force factor's velocity Jacobian (two engines here)."""
+    twin = _propeller_twin()
+    rng = _rng(500 + seed)
+    vals = random_values(rng)
+    import dataclasses
+    s = dataclasses.replace(_sample(rng), prop_speed=tuple(rng.uniform(150.0, 290.0, 2)))
+    assert_jacobians(twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3), vals)
+    vals.insert(C(0), rng.normal(0.0, 1.5, twin.n_corr))
+    assert_jacobians(twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3, kc=C(0)), vals)
+
+
+def test_propeller_thrust_is_the_propeller_equation_and_zero_error_at_truth():
+    """T = sum_i rho n_i^2 D^4 C_T(J_i) (n in rev/s, J = V / (n D)), checked by hand for two engines; the force
+    factor's error is zero when the IMU sees the force the aircraft file's model makes."""
+    from dynamics.aircraft import Propulsion
+    pr = Propulsion(kind="propeller", diameter=1.9, ct0=0.12, ct1=-0.095)
+    rho, tas, w = 1.1, 55.0, (240.0, 230.0)
+    want = sum(rho * (x / (2 * math.pi)) ** 2 * 1.9 ** 4 * (0.12 - 0.095 * tas / (x / (2 * math.pi) * 1.9)) for x in w)
+    T, dT = pr.thrust_and_slope(0.7, tas, rho, w)
+    assert T == pytest.approx(want, rel=1e-12)
+    assert dT == pytest.approx((pr.thrust(0.7, tas + 1e-4, rho, w) - pr.thrust(0.7, tas - 1e-4, rho, w)) / 2e-4, rel=1e-8)
+    assert pr.thrust(0.1, tas, rho, w) == T  # the throttle does not enter: the propeller speed says it all
+    with pytest.raises(ValueError, match="measured speeds"):
+        pr.thrust(0.7, tas, rho)
+    with pytest.raises(ValueError, match="diameter > 0 and ct0 > 0"):
+        Propulsion(kind="propeller", diameter=0.0, ct0=0.1)
+    twin = _propeller_twin()
+    rng = _rng(7)
+    vals = random_values(rng)
+    R, v, wind = vals.atPose3(X(0)).rotation().matrix(), vals.atVector(V(0)), vals.atVector(W(0))
+    Va, alpha, beta, _ = airspeed_angles(R.T @ (v - wind))
+    import dataclasses
+    s = dataclasses.replace(_sample(rng, lever=False), prop_speed=w)
+    f, _, _ = twin.specific_force(Va, alpha, beta, s.omega, s.controls, s.rho, None, s.alphadot, s.prop_speed)
+    s = dataclasses.replace(s, f_imu=tuple(f + vals.atConstantBias(B(0)).accelerometer()))
+    e = twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3).unwhitenedError(vals)
+    assert np.max(np.abs(e)) < 1e-10
+    assert twin.thrust(Va, 0.5, s.rho, w)[0] > twin.thrust(Va, 0.5, s.rho, (0.9 * w[0], 0.9 * w[1]))[0] > 0

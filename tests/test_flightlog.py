@@ -147,3 +147,21 @@ def test_faults_csv_parameters_are_exact(tmp_path):
     (tmp_path / "faults.csv").write_text("sensor,kind,t_start,t_end,parameters\npitot,bias,1.0,,foo=2\n")
     with pytest.raises(FlightLogError, match="unknown parameter 'foo'"):
         read_faults(tmp_path)
+
+
+def test_engine_stream_round_trip_and_its_errors(tmp_path):
+    """engine.csv (format 1.2): one prop_speed column per engine [rad/s]; rpm written in its place is caught,
+    and a file without a speed column is refused."""
+    t = np.arange(20) * 0.02
+    write_meta(tmp_path, {})
+    write_stream(tmp_path, "engine", {"t": t, "prop_speed_1": 250.0 + t, "prop_speed_2": 248.0 - t})
+    lg = read_log(tmp_path)
+    assert np.allclose(lg.streams["engine"]["prop_speed_2"], 248.0 - t)
+    from sensors.flightlog import units
+    assert units("engine", "prop_speed_2") == "rad/s" == units("engine", "prop_speed")
+    (tmp_path / "engine.csv").write_text("t,prop_speed\n0.00,2400\n0.02,2600\n0.04,2610\n")  # rpm
+    with pytest.raises(FlightLogError, match="column prop_speed: 2600 is outside .* rad/s"):
+        read_log(tmp_path)
+    (tmp_path / "engine.csv").write_text("t,rpm\n0.0,250\n0.02,251\n")
+    with pytest.raises(FlightLogError, match="no prop_speed column"):
+        read_log(tmp_path)

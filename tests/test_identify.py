@@ -27,8 +27,12 @@ def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0):
     qbar = 0.5 * 1.1 * V ** 2
     qS = qbar * g.S
     C = phi @ aircraft.theta().T                               # (n, 6): CL CD CY Cl Cm Cn
-    thrust_u = rng.uniform(0.3, 0.9, n) * aircraft.propulsion.power_max / V
-    T = aircraft.propulsion.efficiency * thrust_u
+    pr = aircraft.propulsion
+    if pr.needs_prop_speed:  # one propeller from 150 to 280 rad/s
+        thrust_r = np.array([pr.thrust_regressors(0.0, v, 1.1, (w,))[0] for v, w in zip(V, rng.uniform(150, 280, n))])
+    else:
+        thrust_r = np.array([pr.thrust_regressors(u, v, 1.1)[0] for u, v in zip(rng.uniform(0.3, 0.9, n), V)])
+    T = thrust_r @ pr.theta()
 
     def ar1():
         e = np.zeros(n)
@@ -41,7 +45,7 @@ def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0):
     ca, sa = np.cos(alpha), np.sin(alpha)
     f = np.column_stack([(qS * (-CD * ca + CL * sa) + T) / m, qS * CY / m, qS * (-CD * sa - CL * ca) / m])
     moment = np.column_stack([qS * g.b * Cl, qS * g.c * Cm, qS * g.b * Cn])
-    return Samples(np.arange(n) * 0.1, V, alpha, beta, qbar, phi, f, moment, thrust_u, np.zeros(n, dtype=int))
+    return Samples(np.arange(n) * 0.1, V, alpha, beta, qbar, phi, f, moment, thrust_r, np.zeros(n, dtype=int))
 
 
 def test_least_squares_recovers_the_model_that_made_the_data():
@@ -51,6 +55,18 @@ def test_least_squares_recovers_the_model_that_made_the_data():
             assert ident.coefficient(coef, reg) == pytest.approx(NAVION.coefficient(coef, reg), rel=1e-6, abs=1e-9)
     assert ident.propulsion.efficiency == pytest.approx(NAVION.propulsion.efficiency, rel=1e-6)
     assert all(r2 > 0.999999 for fit in fits for r2 in fit.r2.values())
+
+
+def test_the_propeller_thrust_model_is_identified_with_the_aerodynamics():
+    """With the propeller kind, the X row's thrust is ct0 rho D^4 n^2 + ct1 rho D^3 V n: both terms come back
+    exactly from data the model makes, with CD's intercept beside them (the thrust's J^2 term is the drag's)."""
+    from dynamics.aircraft import Propulsion
+    ac = dataclasses.replace(NAVION, propulsion=Propulsion(kind="propeller", diameter=2.0, ct0=0.11, ct1=-0.09))
+    ident, fits = identify(_samples(ac, 600, np.random.default_rng(2)), ac)
+    assert ident.propulsion.kind == "propeller"
+    assert ident.propulsion.ct0 == pytest.approx(0.11, rel=1e-6) and ident.propulsion.ct1 == pytest.approx(-0.09, rel=1e-6)
+    assert ident.coefficient("CD", "1") == pytest.approx(NAVION.coefficient("CD", "1"), rel=1e-6)
+    assert "propulsion.ct1" in fits[0].names
 
 
 def test_the_coloured_residual_covariance_is_honest_and_the_ordinary_one_is_not():

@@ -121,3 +121,24 @@ def test_the_start_is_trimmed_in_the_wind_at_the_scenarios_airspeed(model):
     assert wind > 3.0  # the test needs the wind
     assert tr["tas"][:100] == pytest.approx(sc.initial.tas, abs=0.5)  # the DHC-6 sheds 0.3 m/s: its turbines spool
     assert np.max(np.abs(np.degrees(tr["beta"][:100]))) < 0.5
+
+
+def test_propeller_speeds_are_recorded_and_explain_the_thrust(excitation, tmp_path):
+    """The engine records each propeller's speed [rad/s] (c172x: 2000-2700 rpm in cruise); with it, JSBSim's
+    thrust is the fixed-pitch propeller's T = rho n^2 D^4 C_T(J), C_T linear in J to 2 % of the thrust,
+    where a thrust linear in the throttle over V leaves 10 %: what the propeller thrust model stands on.
+    The sensor suite turns the speeds into the log's engine stream."""
+    tr = excitation.truth
+    w = tr["prop_speed_1"]
+    assert 2000 * np.pi / 30 < np.median(w) < 2700 * np.pi / 30
+    n, D, V, rho = w / (2 * np.pi), 75 * 0.0254, tr["tas"], tr["rho"]
+    A = np.column_stack([rho * n ** 2 * D ** 4, rho * n * V * D ** 3, rho * V ** 2 * D ** 2])
+    c, *_ = np.linalg.lstsq(A, tr["thrust"], rcond=None)
+    assert np.sqrt(np.mean((A @ c - tr["thrust"]) ** 2)) < 0.02 * np.mean(tr["thrust"])
+    assert c[0] > 0 and c[1] < 0  # C_T falls with the advance ratio
+    B = (tr["throttle"] / V)[:, None]
+    k, *_ = np.linalg.lstsq(B, tr["thrust"], rcond=None)
+    assert np.sqrt(np.mean((B @ k - tr["thrust"]) ** 2)) > 0.05 * np.mean(tr["thrust"])
+    data = measure_flight(excitation, load_suite("realistic"), [], seed=1)
+    e = data.streams["engine"]
+    assert list(e) == ["t", "prop_speed"] and np.std(e["prop_speed"] - np.interp(e["t"], tr["t"], w)) < 1.5

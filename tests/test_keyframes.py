@@ -59,3 +59,35 @@ def test_air_data_are_moved_back_by_their_channels_lag(tmp_path):
     for ax in ("alpha", "beta"):
         unshifted.meta["sensors"]["config"]["vanes"][ax]["bandwidth"] = float("inf")
     assert error(log) < 0.5 * error(unshifted), (error(log), error(unshifted))  # 0.09 against 0.30 mrad
+
+
+def test_propeller_speeds_reach_the_keyframes_and_a_propeller_twin_needs_them(tmp_path, paper_flight):
+    """Each keyframe holds the engine stream's window means, engine by engine; an aircraft whose thrust
+    comes from them (propulsion kind 'propeller') on a log without engine.csv is one clear error, in the
+    estimator and in identify, and fine without the twin."""
+    import dataclasses
+
+    from airtwin.identify import IdentifyConfig, IdentifyError, samples_from_log
+    from dynamics.aircraft import Propulsion, load_aircraft
+    from graph.keyframes import build_keyframes
+    from graph.smoother import Estimator, EstimatorConfig
+    from sensors.flightlog import read_log, write_flight, write_stream
+    from sensors.suite import load_suite, measure_flight
+
+    fl = dataclasses.replace(paper_flight, truth={k: v[:2001] for k, v in paper_flight.truth.items()})
+    write_flight(tmp_path, fl, measure_flight(fl, load_suite("realistic"), seed=1))
+    prop = dataclasses.replace(load_aircraft("navion-nelson"),
+                               propulsion=Propulsion(kind="propeller", diameter=2.0, ct0=0.1, ct1=-0.1))
+    lg = read_log(tmp_path)
+    with pytest.raises(FlightLogError, match="no engine.csv"):
+        Estimator(lg, prop, EstimatorConfig())
+    with pytest.raises(IdentifyError, match="no engine.csv"):
+        samples_from_log(lg, prop, IdentifyConfig())
+    Estimator(lg, prop, EstimatorConfig(use_twin=False))
+    t = np.arange(0.0, 20.0, 0.02)
+    write_stream(tmp_path, "engine", {"t": t, "prop_speed_1": 200.0 + t, "prop_speed_2": 210.0 - t})
+    kfs, _ = build_keyframes(read_log(tmp_path))
+    k = kfs[50]
+    inside = (t >= k.t - 0.05) & (t < k.t + 0.05)
+    assert k.prop_speed == pytest.approx((np.mean(200.0 + t[inside]), np.mean(210.0 - t[inside])), abs=1e-9)
+    assert kfs[-1].t > 19.9 and all(kf.prop_speed is not None for kf in kfs[:-3])

@@ -408,7 +408,7 @@ def test_same_seed_same_streams_other_seed_differs(paper_flight):
     a = measure_flight(paper_flight, suite, seed=42).streams
     b = measure_flight(paper_flight, suite, seed=42).streams
     c = measure_flight(paper_flight, suite, seed=43).streams
-    assert set(a) == set(STREAMS)
+    assert set(a) == set(STREAMS) - {"engine"}  # the project's simulator gives no propeller speeds
     for name in a:
         for col in a[name]:
             assert np.array_equal(a[name][col], b[name][col]), (name, col)
@@ -426,3 +426,22 @@ def test_switching_streams_off_leaves_others_unchanged(paper_flight):
         for name in keep:
             for col in full[name]:
                 assert np.array_equal(part[name][col], full[name][col]), (keep, name, col)
+
+
+def test_tachometer_measures_each_propeller_where_the_flight_model_gives_speeds(paper_flight):
+    """Truth prop_speed_1..n (JSBSim) becomes the engine stream, one column per engine, with the
+    tachometer's noise (1 rad/s); every other stream is the same as without it."""
+    import dataclasses
+    tr = dict(paper_flight.truth)
+    tr["prop_speed_1"] = 250.0 + 0.1 * tr["t"]
+    tr["prop_speed_2"] = 245.0 - 0.1 * tr["t"]
+    fl = dataclasses.replace(paper_flight, truth=tr)
+    a = measure_flight(fl, load_suite("realistic"), seed=3).streams
+    b = measure_flight(paper_flight, load_suite("realistic"), seed=3).streams
+    e = a["engine"]
+    assert list(e) == ["t", "prop_speed_1", "prop_speed_2"] and np.allclose(np.diff(e["t"]), 0.02)
+    err = e["prop_speed_2"] - (245.0 - 0.1 * e["t"])
+    assert abs(np.std(err) - 1.0) < 0.1 and abs(np.mean(err)) < 0.1
+    for name in b:
+        for col in b[name]:
+            assert np.array_equal(a[name][col], b[name][col]), (name, col)

@@ -120,7 +120,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     if aircraft.propulsion.needs_prop_speed and "engine" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no engine.csv: the aircraft's propeller thrust model (propulsion kind "
                             "'propeller') needs the propellers' measured speeds; give a prior with a 'power' "
-                            "or 'thrust' propulsion")
+                            "or 'thrust' propulsion (for JSBSim's models: --aircraft jsbsim-<model>-power)")
     if "vanes" not in log_.streams:
         log.warning("%s: no vanes: alpha and beta come from the kinematics and the wind estimate alone, "
                     "so the coefficients' slopes in alpha and beta are weakly determined", log_.folder)
@@ -188,14 +188,15 @@ def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
     [the column's unit]: meta.toml's sensor configuration (noise_std, one value or one per axis), else
     estimated from the data as the scatter of second differences, sigma^2 = median-based var(x_k+1 - 2 x_k
     + x_k-1) / 6 (white noise over a signal smooth at the sample rate)."""
-    from graph.keyframes import channel_config, prop_speed_columns
+    from graph.keyframes import channel_config
+    from sensors.tachometer import engine_columns
 
     out: dict[str, dict[str, float]] = {}
     for name, groups in _NOISE_PATHS.items():
         if name not in streams:
             continue
         if name == "engine":  # one column per engine
-            groups = {tuple(prop_speed_columns(streams[name])): path for path in groups.values()}
+            groups = {tuple(engine_columns(streams[name])): path for path in groups.values()}
         for cols, path in groups.items():
             try:
                 sig = np.broadcast_to(np.asarray(channel_config(log_.meta, path)["noise_std"], dtype=float),
@@ -314,7 +315,8 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes),
     prop_speed (n, engines) [rad/s] (None without an engine stream).
     """
-    from graph.keyframes import channel_lag, prop_speed_columns
+    from graph.keyframes import channel_lag
+    from sensors.tachometer import engine_columns
 
     h = 0.5 * width
     lo, hi = t - h, t + h
@@ -334,7 +336,7 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     if "engine" in streams:
         en = streams["engine"]
         out["prop_speed"] = _box(np.asarray(en["t"]) - channel_lag(meta, "engine"),
-                                 np.column_stack([en[k] for k in prop_speed_columns(en)]), lo, hi)
+                                 np.column_stack([en[k] for k in engine_columns(en)]), lo, hi)
     if "vanes" in streams:
         va = streams["vanes"]
         tv = np.asarray(va["t"]) - channel_lag(meta, "vanes")
@@ -552,9 +554,18 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
     aero, aero_sigma = {}, {}
     prop = aircraft.propulsion
     for fit in fits:
+        fitted = {nm.split(".")[1]: float(th) for nm, th in zip(fit.names, fit.theta) if nm.startswith("propulsion.")}
+        if prop.kind == "propeller" and fitted:  # ct0 and ct1 come from one joint fit: both, or neither
+            if fitted["ct0"] <= 0.0:
+                fit.warnings.append(f"propulsion.ct0 fitted as {fitted['ct0']:.4g} (<= 0): the prior's ct0 and ct1 "
+                                    "are kept; the flight does not show the thrust")
+            else:
+                prop = dataclasses.replace(prop, **fitted)
+            fitted = {}
+        for field_, value in fitted.items():
+            prop = _fitted_propulsion(prop, field_, value, fit)
         for nm, th, sg in zip(fit.names, fit.theta, fit.sigma):
             if nm.startswith("propulsion."):
-                prop = _fitted_propulsion(prop, nm.split(".")[1], float(th), fit)
                 continue
             c, r = nm.split(".")
             aero.setdefault(c, {})[r] = float(th)
@@ -568,9 +579,9 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
 def _fitted_propulsion(prop, field: str, value: float, fit: Fit):
     """The propulsion with its fitted term. An efficiency above 1 means the prior's rated power is too
     low for the thrust the data show: the product eta P_max is what the fit knows, so P_max is scaled
-    instead (warned). A non-positive thrust scale (efficiency, thrust_max, ct0) cannot be used: the
-    prior's is kept (warned); ct1, the thrust's fall with advance ratio, is negative."""
-    if value <= 0.0 and field != "ct1":
+    instead (warned). A non-positive thrust scale (efficiency, thrust_max) cannot be used: the prior's is
+    kept (warned). (The propeller kind's ct0 and ct1 are taken together in identify.)"""
+    if value <= 0.0:
         fit.warnings.append(f"propulsion.{field} fitted as {value:.4g} (<= 0): the prior's value is kept; "
                             "the flight does not show the thrust (throttle too steady?)")
         return prop

@@ -90,7 +90,9 @@ class Propulsion:
     thrust_max: float = 0.0     # sea-level maximum thrust [N] ("thrust")
     diameter: float = 0.0       # propeller diameter D [m] ("propeller")
     ct0: float = 0.0            # static thrust coefficient C_T(0) [-] ("propeller")
-    ct1: float = 0.0            # C_T slope in the advance ratio J [-] ("propeller", < 0)
+    ct1: float = 0.0            # C_T slope in the advance ratio J [-] ("propeller"; < 0 for a real propeller,
+                                # though fitted with the J^2 term folded into the drag it is an effective value)
+    engines: int = 1            # number of propellers ("propeller": the engine stream has one speed per engine)
 
     KINDS = ("power", "thrust", "propeller")
     #: the fitted parameters of each kind: T = sum_k theta_k * thrust_regressors(...)_k
@@ -105,6 +107,8 @@ class Propulsion:
             raise ValueError("a 'thrust' propulsion model needs thrust_max > 0")
         if self.kind == "propeller" and (self.diameter <= 0 or self.ct0 <= 0):
             raise ValueError("a 'propeller' propulsion model needs diameter > 0 and ct0 > 0")
+        if not (isinstance(self.engines, int) and self.engines >= 1):
+            raise ValueError(f"engines must be a whole number >= 1, got {self.engines!r}")
         if not 0 < self.efficiency <= 1 or self.v_min <= 0:
             raise ValueError("need 0 < efficiency <= 1 and v_min > 0")
         if self.lapse not in ("gagg-ferrar", "density", "none"):
@@ -148,13 +152,28 @@ class Propulsion:
     def thrust(self, throttle: float, tas: float, rho: float, prop_speed=None) -> float:
         """Thrust [N] at throttle [0..1], true airspeed [m/s], density [kg/m^3] and, for the propeller
         kind, the propellers' speeds [rad/s] (one per engine)."""
-        return self.thrust_and_slope(throttle, tas, rho, prop_speed)[0]
+        if self.kind == "propeller":
+            return self.thrust_and_slope(throttle, tas, rho, prop_speed)[0]
+        lapse = self._lapse(rho)
+        if self.kind == "thrust":
+            return throttle * self.thrust_max * lapse
+        return self.efficiency * throttle * self.power_max * lapse / (tas if tas > self.v_min else self.v_min)
 
     def thrust_and_slope(self, throttle: float, tas: float, rho: float, prop_speed=None) -> tuple[float, float]:
         """T [N] and dT/dV [N/(m/s)] at fixed throttle (or fixed propeller speeds)."""
+        if self.kind != "propeller":  # the simulator's own expressions, bit for bit
+            T = self.thrust(throttle, tas, rho)
+            return T, (-T / tas if self.kind == "power" and tas > self.v_min else 0.0)
         r, dr = self.thrust_regressors(throttle, tas, rho, prop_speed)
         th = self.theta()
         return float(th @ r), float(th @ dr)
+
+    def static_thrust(self, throttle: float, tas: float, rho: float, prop_speed=None) -> float:
+        """The thrust's first term [N] (the whole thrust but for the propeller kind, its ct0 term): what a
+        relative thrust correction scales, so that it acts where the thrust is small (near J = ct0/-ct1)."""
+        if self.kind != "propeller":
+            return self.thrust(throttle, tas, rho)
+        return self.ct0 * float(self.thrust_regressors(throttle, tas, rho, prop_speed)[0][0])
 
 
 @dataclass(frozen=True)

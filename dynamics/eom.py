@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 from .aircraft import COEFFICIENTS, REGRESSORS, Aircraft
 from .atmosphere import Atmosphere
+from .config import ConfigError
 from .earth import G0
 
 STATE = ("pn", "pe", "pd", "u", "v", "w", "qw", "qx", "qy", "qz", "p", "q", "r",
@@ -65,9 +66,9 @@ class Airframe:
                  frozen_thrust: float | None = None):
         """frozen_thrust [N]: if given, thrust is this constant (Nelson's assumption for linearisation)."""
         if aircraft.propulsion.needs_prop_speed and frozen_thrust is None:
-            raise ValueError(f"{aircraft.name}: a 'propeller' propulsion takes its thrust from measured propeller "
-                             "speeds, which this simulator does not model: fly it with the JSBSim engine, or "
-                             "give a 'power' or 'thrust' propulsion")
+            raise ConfigError(aircraft.name, "propulsion.kind", "'propeller' takes its thrust from measured "
+                              "propeller speeds, which this simulator does not model: fly it with the JSBSim "
+                              "engine (--engine jsbsim), or give a 'power' or 'thrust' propulsion")
         self.aircraft = aircraft
         self.atmosphere = atmosphere
         self.frozen_thrust = frozen_thrust

@@ -66,13 +66,16 @@ C172_PRIOR = {"CL": {"1": 0.307, "alpha": 4.41, "qhat": 3.9, "de": 0.43},
 
 
 # Rated shaft power of the models the engine knows [W] (from their engine files: c172's O-320 160 hp, the
-# DHC-6 Twin Otter's two PT6A-27 of 680 hp): the prior's thrust model (power kind), refined by identify.
+# DHC-6 Twin Otter's two PT6A-27 of 680 hp): the project's autopilot's throttle gain, and the power-kind
+# priors jsbsim-<model>-power.toml (for logs without propeller speeds).
 RATED_POWER = {"c172p": 119300.0, "c172x": 119300.0, "DHC6": 2 * 680.0 * 745.7}
-# Propeller diameters [m] (their thruster files: the Cessnas' prop_75in2f, the DHC-6's 94 in Propeller):
-# the shipped priors' propeller thrust model (kind "propeller", from the propellers' speeds the engine
-# records), with a typical fixed-pitch C_T(J) = 0.1 - 0.1 J (McCormick) that airtwin identify refines.
-PROP_DIAMETER = {"c172p": 75 * 0.0254, "c172x": 75 * 0.0254, "DHC6": 94 * 0.0254}
-PRIOR_CT = (0.1, -0.1)
+# Each model's propellers: diameter [m], C_T(J) = ct0 + ct1 J fitted over the cruise advance ratios of its
+# thruster file's C_THRUST table, and the number of engines: the shipped priors' propeller thrust model
+# (kind "propeller", from the propellers' speeds the engine records), refined by airtwin identify.
+# c172p/c172x: prop_75in2f, 75 in, J 0.5-1.0; DHC-6: 94 in, on its 12 deg pitch stop (JSBSim flies it below
+# the governor's rpm), ct_factor 4, J 0.8-1.35.
+PROPELLERS = {"c172p": (75 * 0.0254, 0.113, -0.087, 1), "c172x": (75 * 0.0254, 0.113, -0.087, 1),
+              "DHC6": (94 * 0.0254, 0.592, -0.354, 2)}
 
 
 class JSBSimError(RuntimeError):
@@ -107,8 +110,11 @@ def jsbsim_aircraft(fdm, model: str) -> Aircraft:
                           fdm["inertia/iyy-slugs_ft2"] * SLUG_FT2, fdm["inertia/izz-slugs_ft2"] * SLUG_FT2,
                           fdm["inertia/ixz-slugs_ft2"] * SLUG_FT2)  # JSBSim's tensor has -Ixz off the diagonal, as ours
     geom = Geometry(fdm["metrics/Sw-sqft"] * FT * FT, fdm["metrics/bw-ft"] * FT, fdm["metrics/cbarw-ft"] * FT)
-    prop = (Propulsion(kind="propeller", diameter=PROP_DIAMETER[model], ct0=PRIOR_CT[0], ct1=PRIOR_CT[1])
-            if model in PROP_DIAMETER else Propulsion(power_max=_rated_power(model), efficiency=0.8))
+    if model in PROPELLERS:
+        D, ct0, ct1, n = PROPELLERS[model]
+        prop = Propulsion(kind="propeller", diameter=D, ct0=ct0, ct1=ct1, engines=n)
+    else:
+        prop = Propulsion(power_max=_rated_power(model), efficiency=0.8)
     return Aircraft(name=f"jsbsim-{model}", mass=mass, geometry=geom,  # the shipped jsbsim-c172x.toml is this
                     propulsion=prop,
                     aero={c: dict(t) for c, t in C172_PRIOR.items()},

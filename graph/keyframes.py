@@ -22,6 +22,7 @@ from dynamics.earth import LocalFrame
 from sensors.flightlog import FlightLog, FlightLogError
 from sensors.magnetometer import decimal_year, wmm_field_ned
 from sensors.pitot import static_temperature_from_tat
+from sensors.tachometer import engine_columns
 
 
 @dataclass
@@ -56,12 +57,6 @@ def _window_means(t_s, cols, edges):
         with np.errstate(invalid="ignore", divide="ignore"):
             out[name] = (csum[idx[1:]] - csum[idx[:-1]]) / counts
     return out, counts
-
-
-def prop_speed_columns(engine: dict) -> list[str]:
-    """The engine stream's propeller-speed columns in engine order: prop_speed, or prop_speed_1 ... n."""
-    cols = [c for c in engine if c == "prop_speed" or c.startswith("prop_speed_")]
-    return sorted(cols, key=lambda c: int(c.rsplit("_", 1)[1]) if c[-1].isdigit() else 0)
 
 
 def gps_delay(meta: dict) -> float:
@@ -178,7 +173,7 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
     fill("controls", ["elevator", "aileron", "rudder", "throttle", "flaps"],
          lambda kf, m, n: setattr(kf, "controls", (m["elevator"], m["aileron"], m["rudder"], m["throttle"], m["flaps"])))
     if "engine" in log.streams:
-        ecols = prop_speed_columns(log.streams["engine"])
+        ecols = engine_columns(log.streams["engine"])
         fill("engine", ecols, lambda kf, m, n: setattr(kf, "prop_speed", tuple(m[c] for c in ecols)))
     # The IMU at the keyframe's instant, not its window mean: in turbulence the air-relative state changes
     # within a window (moderate turbulence: 0.15 deg of alpha between the instant and the 0.1 s mean), and the

@@ -56,6 +56,25 @@ from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velo
 log = logging.getLogger("airtwin.graph")
 
 
+def check_prop_speeds(flight_log: FlightLog, prop) -> None:
+    """The engine stream against a propeller thrust model: one speed column per engine, and speeds a
+    propeller can turn (tip below Mach 1.2: rpm written as rad/s is 9.5 times that). FlightLogError if not."""
+    from sensors.tachometer import engine_columns
+
+    eng = flight_log.streams["engine"]
+    cols = engine_columns(eng)
+    if len(cols) != prop.engines:
+        raise FlightLogError(f"{flight_log.folder}/engine.csv: {len(cols)} propeller speed column(s), the aircraft "
+                             f"has {prop.engines} engine(s) (propulsion.engines)")
+    limit = 1.2 * 340.3 / (0.5 * prop.diameter)  # [rad/s]
+    for c in cols:
+        top = float(np.max(eng[c])) if len(eng[c]) else 0.0
+        if top > limit:
+            raise FlightLogError(f"{flight_log.folder}/engine.csv: column {c}: {top:g} rad/s puts the tip of a "
+                                 f"{prop.diameter:g} m propeller beyond Mach 1.2 (wrong unit? this column is in "
+                                 "rad/s: rpm x 2 pi / 60)")
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Estimator settings; sigmas are 1-sigma, per sample for averaged sensors. SI units, rad."""
@@ -190,9 +209,12 @@ class Estimator:
         if cfg.use_twin and aircraft.propulsion.needs_prop_speed and "engine" not in flight_log.streams:
             raise FlightLogError(f"{flight_log.folder}: the aircraft {aircraft.name!r} takes its thrust from the "
                                  "propellers' measured speeds (propulsion kind 'propeller'), and the log has no "
-                                 "engine.csv: give an aircraft file with a 'power' or 'thrust' propulsion, or "
-                                 "run without the twin")
+                                 "engine.csv (a flight-log format before 1.2, or a logger without a tachometer): "
+                                 "give an aircraft file with a 'power' or 'thrust' propulsion (for JSBSim's "
+                                 "models: --aircraft jsbsim-<model>-power), or run without the twin")
         self._needs_prop = aircraft.propulsion.needs_prop_speed
+        if cfg.use_twin and self._needs_prop:
+            check_prop_speeds(flight_log, aircraft.propulsion)
         meta = flight_log.meta
         sens = meta.get("sensors", {})
         arms = sens.get("lever_arms", {}) if isinstance(sens, dict) else {}

@@ -30,6 +30,8 @@ import tomli_w
 
 from dynamics.config import load_toml
 
+from .tachometer import engine_columns
+
 FORMAT_VERSION = "1.2"  # 1.2: the engine stream (propeller speeds) and truth's prop_speed_<i>
 log = logging.getLogger("airtwin.flightlog")
 
@@ -214,7 +216,7 @@ def read_stream(folder: str | Path, stream: str, required: tuple[str, ...] = ("t
 def _check_units(path: Path, stream: str, cols: dict[str, np.ndarray]) -> None:
     for name, v in cols.items():
         rng = _RANGES.get((stream, name))
-        if stream == "engine" and (name == "prop_speed" or name.startswith("prop_speed_")):
+        if stream == "engine" and name in engine_columns(cols):
             rng = _PROP_SPEED_RANGE
         if rng is None or not len(v):
             continue
@@ -423,7 +425,7 @@ def read_log(folder: str | Path, streams: tuple[str, ...] | None = None) -> Flig
                          if not (n == "pitot" and c == "qc") and not (n == "engine" and c == "prop_speed"))
         reports[n] = StreamReport()
         out[n] = read_stream(folder, n, required, reports[n])
-        if n == "engine" and not any(c == "prop_speed" or c.startswith("prop_speed_") for c in out[n]):
+        if n == "engine" and not engine_columns(out[n]):
             raise FlightLogError(f"{folder / 'engine.csv'}: row 1: no prop_speed column (prop_speed, or "
                                  "prop_speed_1 ... prop_speed_n for several engines) [rad/s]")
         if n == "gps" and "origin" in meta and len(out[n]["t"]):

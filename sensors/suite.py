@@ -234,6 +234,7 @@ def measure_flight(flight, suite: SensorSuite, faults: list[Fault] = (), seed: i
     props = truth_prop_speeds(tr)
     if "engine" in want and props:  # only flight models that give the propellers' speeds (JSBSim)
         m = measure(t, np.column_stack([tr[c] for c in props]), suite.tachometer.channel, rngs["engine"])
-        out["engine"] = {"t": m.t, **{c: m.y[:, i] for i, c in enumerate(stream_columns(len(props)))}}
+        # a tachometer reads no negative speed (an idle or stopped propeller plus noise)
+        out["engine"] = {"t": m.t, **{c: np.maximum(m.y[:, i], 0.0) for i, c in enumerate(stream_columns(len(props)))}}
     out = {name: quantize(name, cols) for name, cols in out.items()}  # the instruments' resolution
     return SensorData(out, faults, errors, suite, seed)

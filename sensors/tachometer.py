@@ -36,6 +36,15 @@ def truth_prop_speeds(truth: dict) -> list[str]:
     return sorted(cols, key=lambda c: int(c[len(TRUTH_PREFIX):]))
 
 
+def engine_columns(columns) -> list[str]:
+    """The engine stream's propeller-speed columns in engine order: `prop_speed` (one engine), or
+    `prop_speed_1` ... `prop_speed_n` sorted by number; other columns are not speeds."""
+    cols = list(columns)
+    if "prop_speed" in cols:
+        return ["prop_speed"]
+    return truth_prop_speeds(cols)
+
+
 def stream_columns(n_engines: int) -> list[str]:
     """The engine stream's columns: prop_speed for one engine, prop_speed_1 ... n for several."""
     return ["prop_speed"] if n_engines == 1 else [f"prop_speed_{i + 1}" for i in range(n_engines)]

@@ -67,6 +67,12 @@ def test_the_propeller_thrust_model_is_identified_with_the_aerodynamics():
     assert ident.propulsion.ct0 == pytest.approx(0.11, rel=1e-6) and ident.propulsion.ct1 == pytest.approx(-0.09, rel=1e-6)
     assert ident.coefficient("CD", "1") == pytest.approx(NAVION.coefficient("CD", "1"), rel=1e-6)
     assert "propulsion.ct1" in fits[0].names
+    # a flight whose data say ct0 < 0 keeps the prior's pair, with a warning (never half a fit)
+    bad = _samples(ac, 600, np.random.default_rng(2))
+    bad.f[:, 0] -= 2.0 * 0.11 * bad.thrust_r[:, 0] / ac.mass.mass
+    ident, fits = identify(bad, ac)
+    assert (ident.propulsion.ct0, ident.propulsion.ct1) == (0.11, -0.09)
+    assert any("ct0 fitted as" in w for w in fits[0].warnings)
 
 
 def test_the_coloured_residual_covariance_is_honest_and_the_ordinary_one_is_not():

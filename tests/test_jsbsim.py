@@ -125,7 +125,7 @@ def test_the_start_is_trimmed_in_the_wind_at_the_scenarios_airspeed(model):
 
 def test_propeller_speeds_are_recorded_and_explain_the_thrust(excitation, tmp_path):
     """The engine records each propeller's speed [rad/s] (c172x: 2000-2700 rpm in cruise); with it, JSBSim's
-    thrust is the fixed-pitch propeller's T = rho n^2 D^4 C_T(J), C_T linear in J to 2 % of the thrust,
+    thrust is the fixed-pitch propeller's T = rho n^2 D^4 C_T(J), C_T quadratic in J to 2 % of the thrust,
     where a thrust linear in the throttle over V leaves 10 %: what the propeller thrust model stands on.
     The sensor suite turns the speeds into the log's engine stream."""
     tr = excitation.truth
@@ -135,7 +135,8 @@ def test_propeller_speeds_are_recorded_and_explain_the_thrust(excitation, tmp_pa
     A = np.column_stack([rho * n ** 2 * D ** 4, rho * n * V * D ** 3, rho * V ** 2 * D ** 2])
     c, *_ = np.linalg.lstsq(A, tr["thrust"], rcond=None)
     assert np.sqrt(np.mean((A @ c - tr["thrust"]) ** 2)) < 0.02 * np.mean(tr["thrust"])
-    assert c[0] > 0 and c[1] < 0  # C_T falls with the advance ratio
+    J = V / (n * D)
+    assert c[0] > 0 and np.all(np.diff(np.polyval(c[::-1], np.linspace(J.min(), J.max(), 20))) < 0)  # C_T falls with J
     B = (tr["throttle"] / V)[:, None]
     k, *_ = np.linalg.lstsq(B, tr["thrust"], rcond=None)
     assert np.sqrt(np.mean((B @ k - tr["thrust"]) ** 2)) > 0.05 * np.mean(tr["thrust"])

@@ -91,3 +91,20 @@ def test_propeller_speeds_reach_the_keyframes_and_a_propeller_twin_needs_them(tm
     inside = (t >= k.t - 0.05) & (t < k.t + 0.05)
     assert k.prop_speed == pytest.approx((np.mean(200.0 + t[inside]), np.mean(210.0 - t[inside])), abs=1e-9)
     assert kfs[-1].t > 19.9 and all(kf.prop_speed is not None for kf in kfs[:-3])
+    # the engine stream against the aircraft: one column per engine, speeds in rad/s
+    with pytest.raises(FlightLogError, match="2 propeller speed column\\(s\\), the aircraft has 1 engine"):
+        Estimator(read_log(tmp_path), prop, EstimatorConfig())
+    twin = dataclasses.replace(prop, propulsion=dataclasses.replace(prop.propulsion, engines=2))
+    Estimator(read_log(tmp_path), twin, EstimatorConfig())
+    write_stream(tmp_path, "engine", {"t": t, "prop_speed_1": 2400.0 + t, "prop_speed_2": 2400.0 - t})  # rpm
+    with pytest.raises(FlightLogError, match="prop_speed_1: .* beyond Mach 1.2 \\(wrong unit"):
+        Estimator(read_log(tmp_path), twin, EstimatorConfig())
+
+
+def test_the_simulator_refuses_a_propeller_aircraft_clearly():
+    from dynamics.aircraft import load_aircraft
+    from dynamics.config import ConfigError
+    from dynamics.eom import Airframe
+    with pytest.raises(ConfigError, match="propulsion.kind: 'propeller' .* JSBSim engine"):
+        Airframe(load_aircraft("jsbsim-c172p"))
+    Airframe(load_aircraft("jsbsim-c172p-power"))

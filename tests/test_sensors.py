@@ -235,7 +235,7 @@ def test_sample_times_are_exact_multiples_from_origin(survey_flight, survey_data
     ts = {"imu": suite.imu.accel, "gps": suite.gps.position, "mag": suite.magnetometer.channel,
           "baro": suite.barometer.channel, "pitot": suite.pitot.channel, "vanes": suite.vanes.alpha,
           "tat": suite.tat.channel, "controls": suite.controls.channel}
-    assert set(survey_data[preset].streams) == set(STREAMS)
+    assert set(survey_data[preset].streams) == set(STREAMS) - {"engine"}
     for name, cfg in ts.items():
         t = survey_data[preset].streams[name]["t"]
         k = t / cfg.sample_time
@@ -445,3 +445,6 @@ def test_tachometer_measures_each_propeller_where_the_flight_model_gives_speeds(
     for name in b:
         for col in b[name]:
             assert np.array_equal(a[name][col], b[name][col]), (name, col)
+    tr["prop_speed_1"] = 0.0 * tr["t"]  # a stopped propeller: the tachometer reads no negative speed
+    e = measure_flight(dataclasses.replace(paper_flight, truth=tr), load_suite("realistic"), seed=3).streams["engine"]
+    assert e["prop_speed_1"].min() == 0.0 and 0.3 < np.mean(e["prop_speed_1"] == 0.0) < 0.7

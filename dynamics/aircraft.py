@@ -168,13 +168,6 @@ class Propulsion:
         th = self.theta()
         return float(th @ r), float(th @ dr)
 
-    def static_thrust(self, throttle: float, tas: float, rho: float, prop_speed=None) -> float:
-        """The thrust's first term [N] (the whole thrust but for the propeller kind, its ct0 term): what a
-        relative thrust correction scales, so that it acts where the thrust is small (near J = ct0/-ct1)."""
-        if self.kind != "propeller":
-            return self.thrust(throttle, tas, rho)
-        return self.ct0 * float(self.thrust_regressors(throttle, tas, rho, prop_speed)[0][0])
-
 
 @dataclass(frozen=True)
 class Surface:

@@ -50,11 +50,11 @@ class TwinModel:
     """The aircraft model the estimator believes in, with Jacobians wrt (V, alpha, beta) and wrt the
     coefficient corrections c (dimensionless, prior N(0, 1)):
 
-        theta_jk' = theta_jk + s_jk c_i,   T' = T + s_T c_T T_0
+        theta_jk' = theta_jk + s_jk c_i,   T' = T (1 + s_T c_T)
 
     with s_jk = uncertainty |theta_jk| (uncertainty: the twin's relative 1-sigma, e.g. 0.2), or, for an
     intercept the file gives as 0, uncertainty times the coefficient's other terms at typical regressor
-    values; s_T = uncertainty, T_0 the thrust (power and thrust kinds) or its static ct0 term (propeller)."""
+    values; s_T = uncertainty."""
 
     def __init__(self, aircraft: Aircraft, uncertainty: float = 0.2, corrections=CORRECTIONS):
         self.aircraft = aircraft
@@ -124,16 +124,12 @@ class TwinModel:
         T, dT = self.thrust(V, u[3], rho, prop_speed)
         Jcf = (qS / self.mass) * np.vstack([-Dc[_CD] * ca + Dc[_CL] * sa, Dc[_CY], -Dc[_CD] * sa - Dc[_CL] * ca])
         if self.thrust_index is not None:
-            # the correction scales the thrust's first term: all of it (power, thrust kinds), or the propeller's
-            # static ct0 term, which does not change sign where the whole thrust does (J near ct0 / -ct1)
-            if self.prop.kind == "propeller":
-                T0, dT0 = self.prop.static_thrust(u[3], V, rho, prop_speed), 0.0
-            else:
-                T0, dT0 = T, dT
-            Jcf[0, self.thrust_index] = T0 * self.thrust_scale / self.mass
+            # relative to the whole thrust, every kind: a propeller's static ct0 term alone would be a looser
+            # prior by T0 / T (3.6 for the DHC-6 at J = 1.2), and the learnt thrust drifts in an outage
+            Jcf[0, self.thrust_index] = T * self.thrust_scale / self.mass
             if corr is not None:
-                g = self.thrust_scale * corr[self.thrust_index]
-                T, dT = T + T0 * g, dT + dT0 * g
+                g = 1.0 + self.thrust_scale * corr[self.thrust_index]
+                T, dT = T * g, dT * g
         f = (qS * cf + np.array([T, 0.0, 0.0])) / self.mass
         Jf = qS * dcf / self.mass
         Jf[:, 0] += dqS * cf / self.mass

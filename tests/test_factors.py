@@ -358,9 +358,3 @@ def test_propeller_thrust_is_the_propeller_equation_and_zero_error_at_truth():
     e = twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3).unwhitenedError(vals)
     assert np.max(np.abs(e)) < 1e-10
     assert twin.thrust(Va, 0.5, s.rho, w)[0] > twin.thrust(Va, 0.5, s.rho, (0.9 * w[0], 0.9 * w[1]))[0] > 0
-    # where the whole thrust is near zero (J = ct0 / -ct1), the thrust correction still acts: on the ct0 term
-    n0 = 55.0 / (0.12 / 0.095 * 1.9) * 2 * math.pi
-    assert abs(twin.thrust(55.0, 0.5, 1.1, (n0, n0))[0]) < 1e-6
-    _, _, Jc = twin.specific_force(55.0, 0.05, 0.0, (0, 0, 0), (0, 0, 0, 0.5, 0), 1.1, None, 0.0, (n0, n0))
-    assert Jc[0, twin.thrust_index] * twin.mass == pytest.approx(
-        0.2 * 0.12 * 1.1 * 1.9 ** 4 * 2 * (n0 / (2 * math.pi)) ** 2, rel=1e-9)

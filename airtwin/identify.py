@@ -315,32 +315,51 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes),
     prop_speed (n, engines) [rad/s] (None without an engine stream).
     """
-    from graph.keyframes import channel_lag
+    from graph.keyframes import channel_lag, channel_lag_parts
     from sensors.tachometer import engine_columns
 
     h = 0.5 * width
     lo, hi = t - h, t + h
+
+    def mean_of_input(ts, y, stream):
+        """Window mean of a first-order channel's input x from its output y: x = y + tau y' exactly, so
+        mean(x) = mean(y) + tau (y(hi) - y(lo)) / w, the output read back by its pure delay only. A time
+        shift by tau corrects the phase, not the gain, and the vanes' 10 Hz lag takes 1-2 % off beta's
+        gust content at 2 Hz: CY_beta and Cl_beta came out 3-4 sigma off in light turbulence."""
+        tau, delay = channel_lag_parts(meta, stream)
+        tt = np.asarray(ts) - delay
+        y = np.asarray(y, dtype=float).reshape(len(tt), -1)
+        m = _box(tt, y, lo, hi)
+        if tau > 0.0:
+            at = lambda x: np.column_stack([np.interp(x, tt, y[:, j]) for j in range(y.shape[1])])  # noqa: E731
+            m = m + tau * (at(hi) - at(lo)) / width
+        return m
+
     imu = streams["imu"]
-    lag_a, lag_g = channel_lag(meta, "accel"), channel_lag(meta, "gyro")
+    lag_g = channel_lag(meta, "gyro")
     ti = np.asarray(imu["t"])
     acc = np.column_stack([imu[k] for k in ("ax", "ay", "az")])
     gyr = np.column_stack([imu[k] for k in ("gx", "gy", "gz")])
-    out = {"f": _box(ti - lag_a, acc, lo, hi) - ba, "omega": _box(ti - lag_g, gyr, lo, hi) - bg}
+    out = {"f": mean_of_input(ti, acc, "accel") - ba, "omega": mean_of_input(ti, gyr, "gyro") - bg}
+    # the rate's derivative from the rate at the window's ends (read back by the whole lag: a derivative of
+    # the output's slope would bring the gyro's noise in)
     gyro_at = lambda tt: np.column_stack([np.interp(tt, ti - lag_g, gyr[:, j]) for j in range(3)])  # noqa: E731
     out["omega_dot"] = (gyro_at(hi) - gyro_at(lo)) / width
     ctl = streams["controls"]
-    tc = np.asarray(ctl["t"]) - channel_lag(meta, "controls")
-    out["controls"] = _box(tc, np.column_stack([ctl[k] for k in ("elevator", "aileron", "rudder", "throttle",
-                                                                  "flaps")]), lo, hi)
+    out["controls"] = mean_of_input(ctl["t"], np.column_stack([ctl[k] for k in ("elevator", "aileron", "rudder",
+                                                                                 "throttle", "flaps")]), "controls")
     out["alpha"] = out["beta"] = out["prop_speed"] = None
     if "engine" in streams:
         en = streams["engine"]
-        out["prop_speed"] = _box(np.asarray(en["t"]) - channel_lag(meta, "engine"),
-                                 np.column_stack([en[k] for k in engine_columns(en)]), lo, hi)
+        out["prop_speed"] = mean_of_input(en["t"], np.column_stack([en[k] for k in engine_columns(en)]), "engine")
     if "vanes" in streams:
         va = streams["vanes"]
-        tv = np.asarray(va["t"]) - channel_lag(meta, "vanes")
+        tau, delay = channel_lag_parts(meta, "vanes")
+        tv = np.asarray(va["t"]) - delay
         al, be = np.asarray(va["alpha"]) / (1.0 + upwash), np.asarray(va["beta"]) / (1.0 + sidewash)
+        if tau > 0.0:  # the vane's input, x = y + tau y', sample by sample (their window means are exact)
+            al = al + tau * np.gradient(al, tv)
+            be = be + tau * np.gradient(be, tv)
         Vs = np.interp(tv, t, V)
         v = Vs[:, None] * np.column_stack([np.cos(al) * np.cos(be), np.sin(be), np.sin(al) * np.cos(be)])
         bgs = np.column_stack([np.interp(tv, t, bg[:, j]) for j in range(3)])

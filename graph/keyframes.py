@@ -92,7 +92,14 @@ def channel_lag(meta: dict, stream: str) -> float:
     the stream's channels; 0 when the log does not say). Pitot, vanes, barometer, controls, and the IMU's
     accel and gyro: the TAT's slow probe (0.3 s in the realistic preset) is left as it is, the temperature
     barely moving in that."""
-    lags = []
+    tau, delay = channel_lag_parts(meta, stream)
+    return tau + delay
+
+
+def channel_lag_parts(meta: dict, stream: str) -> tuple[float, float]:
+    """(tau, delay) [s] of a stream's channel: the first-order lag's time constant 1 / bandwidth and the
+    pure output delay (means over the stream's channels; (0, 0) when the log does not say)."""
+    parts = []
     for path in _CHANNELS.get(stream, ()):
         c = channel_config(meta, path)
         try:
@@ -100,8 +107,8 @@ def channel_lag(meta: dict, stream: str) -> float:
             delay = float(c.get("delay_samples", 0)) * float(c.get("sample_time", 0.0))
         except (KeyError, TypeError, ValueError, AttributeError):
             continue
-        lags.append((1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0) + delay)
-    return float(np.mean(lags)) if lags else 0.0
+        parts.append((1.0 / bw if bw > 0 and math.isfinite(bw) else 0.0, delay))
+    return tuple(float(x) for x in np.mean(parts, axis=0)) if parts else (0.0, 0.0)
 
 
 def reference_field(log: FlightLog, frame: LocalFrame) -> tuple[float, np.ndarray]:

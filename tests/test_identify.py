@@ -200,6 +200,34 @@ def test_sensor_noise_from_second_differences_of_a_smooth_signal():
     assert _second_difference_noise(x) == pytest.approx(0.0017, rel=0.05)
 
 
+def test_window_data_undoes_a_first_order_channel_not_only_its_delay():
+    """A vane behind a 10 Hz first-order lag in a 1.6 Hz sideslip oscillation (gust content): reading the
+    samples back by 1/bandwidth fixes the phase but leaves the gain 1.3 % low; window_data inverts the lag
+    (x = y + tau y'), and its window means are the true ones to the sampling's own resolution."""
+    from sensors.channel import first_order_lag
+
+    bw, w_ = 62.83, 10.0
+    fine = np.arange(0.0, 20.0, 0.001)
+    beta = 0.02 * np.sin(w_ * fine)
+    seen = first_order_lag(beta[:, None], 0.001, bw)[:, 0]
+    tv, yv = fine[::20], seen[::20]   # 50 Hz samples of the lagged output
+    t = np.arange(0.0, 20.0, 0.01)
+    zeros = np.zeros_like(t)
+    streams = {"imu": {"t": t, "ax": zeros, "ay": zeros, "az": zeros, "gx": zeros, "gy": zeros, "gz": zeros},
+               "vanes": {"t": tv, "alpha": np.zeros_like(tv), "beta": yv},
+               "controls": {"t": t, "elevator": zeros, "aileron": zeros, "rudder": zeros, "throttle": zeros,
+                            "flaps": zeros}}
+    meta = {"sensors": {"config": {"vanes": {"alpha": {"bandwidth": bw}, "beta": {"bandwidth": bw}}}}}
+    tk = np.arange(2.0, 19.0, 0.1)
+    got = window_data(streams, meta, tk, 0.1, np.full_like(tk, 50.0), np.zeros((len(tk), 3)),
+                      np.zeros((len(tk), 3)))["beta"]
+    truth = _box(fine, beta, tk - 0.05, tk + 0.05)[:, 0]
+    shifted = _box(tv - 1.0 / bw, yv, tk - 0.05, tk + 0.05)[:, 0]
+    amp = np.max(np.abs(truth))
+    assert np.max(np.abs(shifted - truth)) > 0.01 * amp        # the shift's gain error
+    assert np.max(np.abs(got - truth)) < 0.005 * amp            # the 50 Hz sampling's own (0.3 %)
+
+
 def test_window_data_undoes_the_vanes_lever_arm_upwash_and_lag():
     """Vanes on a 2.5 m nose boom with 5 % upwash, behind a 16 ms lag, in a pitching and yawing flight:
     window_data moves each sample to the CG and back by the lag, so the window means of alpha and beta are

@@ -2,13 +2,14 @@
 acceptance 2): JSBSim is a flight model nobody here wrote.
 
     python benchmarks/jsbsim_twin.py [--model c172p|c172x|DHC6] [--duration S] [--turbulence light,moderate]
-                                     [--training excitation|identification]
+                                     [--training excitation|identification] [--test-seed 5]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
 flown by JSBSim, realistic sensors, `airtwin identify` with the shipped prior jsbsim-<model> (mass,
-inertia, geometry from JSBSim; structure from a textbook Cessna 172). Test: survey-20min (turns, climbs
-500-800 m, a wind table veering with height, seed 5) in each turbulence, all air data (Pitot, vanes)
-lost from 60 s. Rows: the identified twin, the textbook prior as the twin, and --no-twin; TAS, alpha
+inertia, geometry from JSBSim; structure from a textbook Cessna 172; thrust from the propellers' measured
+speeds, C_T(J) from the thruster table). Test: survey-20min (turns, climbs 500-800 m, a wind table
+veering with height, seed 5) in each turbulence, all air data (Pitot, vanes) lost from 60 s. Rows: the
+identified twin, the prior as the twin (corrected online before the loss), and --no-twin; TAS, alpha
 and beta RMSE over the outage.
 """
 import argparse
@@ -36,6 +37,7 @@ def main():
     ap.add_argument("--model", default="c172p")
     ap.add_argument("--duration", type=float, default=1200.0)
     ap.add_argument("--turbulence", default="light,moderate")
+    ap.add_argument("--test-seed", type=int, default=5, help="the test flight's seed (turbulence, sensors)")
     ap.add_argument("--training", default="excitation", help="the training flight's scenario (identification: "
                                                                "two speeds, throttle doublets)")
     args = ap.parse_args()
@@ -48,15 +50,15 @@ def main():
         twin, fits = identify(samples_from_log(read_log(d), prior, IdentifyConfig()), prior)
         print(f"\ntraining: {args.training} flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
               + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
-    print(f"\ntest: survey-20min ({args.duration:.0f} s, seed 5), all air data lost from {T_LOSS:.0f} s; RMSE over the outage\n")
+    print(f"\ntest: survey-20min ({args.duration:.0f} s, seed {args.test_seed}), all air data lost from {T_LOSS:.0f} s; RMSE over the outage\n")
     print("| turbulence | twin | TAS [m/s] | alpha [deg] | beta [deg] | numerical failures | wall [s] |\n|---|---|---|---|---|---|---|")
     for turb in args.turbulence.split(","):
         sc = load_scenario("survey-20min")
         sc = dataclasses.replace(sc, duration=args.duration, plan=tuple(s for s in sc.plan if s.t <= args.duration),
-                                 seed=5, turbulence=dataclasses.replace(sc.turbulence, intensity=turb))
+                                 seed=args.test_seed, turbulence=dataclasses.replace(sc.turbulence, intensity=turb))
         fl = simulate_jsbsim(sc, args.model)
         with tempfile.TemporaryDirectory() as d:
-            write_flight(d, fl, measure_flight(fl, load_suite("realistic"), [], seed=5))
+            write_flight(d, fl, measure_flight(fl, load_suite("realistic"), [], seed=args.test_seed))
             for label, ac, cfg in (("identified", twin, EstimatorConfig()), ("textbook prior", prior, EstimatorConfig()),
                                    ("--no-twin", twin, EstimatorConfig(use_twin=False))):
                 t0 = time.perf_counter()

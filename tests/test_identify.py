@@ -125,7 +125,8 @@ def test_too_few_rows_or_no_controls_is_a_clear_error(tmp_path, capsys):
 def test_identify_a_simulated_excitation_flight(tmp_path):
     """The excitation flight (doublets and 3-2-1-1s on every axis, still air, realistic sensors): the
     command writes a loadable aircraft with 1-sigma per term and a fit report; the seven derivatives issue 7
-    names land within 5 % of the simulator's (benchmarks/identify.py: within 1.7 % on this flight)."""
+    names land within 5 % of the simulator's (benchmarks/identify.py --scenario excitation, seeds 1 and 2:
+    within 2.3 %, but for Cm_alpha on seed 2, 15 % at a 5.7 % sigma: this short flight determines it poorly)."""
     log = tmp_path / "exc"
     assert main(["simulate", "--scenario", "excitation", "-o", str(log), "--no-plots", "-q"]) == 0
     out = tmp_path / "id.toml"

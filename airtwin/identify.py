@@ -111,16 +111,18 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     keyframe, every signal averaged over the same window [t - w/2, t + w/2] (see window_data); plus
     `cfg.noise_draws` copies of the rows with the raw sensors' white noise drawn once more (sensor_noise),
     from which identify() takes the regressors' noise covariance (errors in variables)."""
-    from graph.smoother import Estimator, EstimatorConfig
+    from graph.smoother import Estimator, EstimatorConfig, check_prop_speeds
+    from sensors.flightlog import FlightLogError
 
     if "controls" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no controls.csv: the control derivatives need the surfaces' deflections")
     if "pitot" not in log_.streams and "vanes" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no Pitot or vanes: identification needs measured air data")
-    if aircraft.propulsion.needs_prop_speed and "engine" not in log_.streams:
-        raise IdentifyError(f"{log_.folder}: no engine.csv: the aircraft's propeller thrust model (propulsion kind "
-                            "'propeller') needs the propellers' measured speeds; give a prior with a 'power' "
-                            "or 'thrust' propulsion (for JSBSim's models: --aircraft jsbsim-<model>-power)")
+    if aircraft.propulsion.needs_prop_speed:  # the estimator without the twin does not check the engine stream
+        try:
+            check_prop_speeds(log_, aircraft)
+        except FlightLogError as exc:
+            raise IdentifyError(str(exc)) from None
     if "vanes" not in log_.streams:
         log.warning("%s: no vanes: alpha and beta come from the kinematics and the wind estimate alone, "
                     "so the coefficients' slopes in alpha and beta are weakly determined", log_.folder)
@@ -309,8 +311,9 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     it, an instant alpha or beta is the wrong regressor: Dryden gusts are rough (their velocity's derivative
     is white), the moment follows beta at once, and a window-mean omega_dot regressed on the instant beta
     took Cl_beta 13 % off in light turbulence. So alpha and beta are the vanes' window means, each sample
-    moved to the CG (v = v_vane - omega x r_vanes, with the upwash undone) and back by the channel's lag;
-    the specific force, rate and controls are window means too, every channel read back by its lag.
+    with the channel's first-order lag inverted and moved to the CG (v = v_vane - omega x r_vanes, with the
+    upwash undone); the specific force, rate, controls and propeller speeds are window means too, each
+    channel's lag inverted (mean_of_input), read back by its pure delay.
     Returns f (n, 3) [m/s^2, less the accelerometer bias ba], omega (n, 3) [rad/s, less bg], omega_dot
     (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes),
     prop_speed (n, engines) [rad/s] (None without an engine stream).
@@ -574,15 +577,8 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
     prop = aircraft.propulsion
     for fit in fits:
         fitted = {nm.split(".")[1]: float(th) for nm, th in zip(fit.names, fit.theta) if nm.startswith("propulsion.")}
-        if prop.kind == "propeller" and fitted:  # ct0 and ct1 come from one joint fit: both, or neither
-            if fitted["ct0"] <= 0.0:
-                fit.warnings.append(f"propulsion.ct0 fitted as {fitted['ct0']:.4g} (<= 0): the prior's ct0 and ct1 "
-                                    "are kept; the flight does not show the thrust")
-            else:
-                prop = dataclasses.replace(prop, **fitted)
-            fitted = {}
-        for field_, value in fitted.items():
-            prop = _fitted_propulsion(prop, field_, value, fit)
+        if fitted:
+            prop = _fitted_propulsion(prop, fitted, fit)
         for nm, th, sg in zip(fit.names, fit.theta, fit.sigma):
             if nm.startswith("propulsion."):
                 continue
@@ -595,21 +591,23 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
     return ident, fits
 
 
-def _fitted_propulsion(prop, field: str, value: float, fit: Fit):
-    """The propulsion with its fitted term. An efficiency above 1 means the prior's rated power is too
+def _fitted_propulsion(prop, fitted: dict[str, float], fit: Fit):
+    """The propulsion with its fitted terms {name: value} (its kind's TERMS, from one joint fit: all are
+    taken, or none). A non-positive thrust scale (efficiency, thrust_max, the propeller's ct0) cannot be
+    used: the prior's terms are kept (warned). An efficiency above 1 means the prior's rated power is too
     low for the thrust the data show: the product eta P_max is what the fit knows, so P_max is scaled
-    instead (warned). A non-positive thrust scale (efficiency, thrust_max) cannot be used: the prior's is
-    kept (warned). (The propeller kind's ct0 and ct1 are taken together in identify.)"""
+    instead (warned)."""
+    field, value = prop.TERMS[prop.kind][0], fitted[prop.TERMS[prop.kind][0]]
     if value <= 0.0:
-        fit.warnings.append(f"propulsion.{field} fitted as {value:.4g} (<= 0): the prior's value is kept; "
-                            "the flight does not show the thrust (throttle too steady?)")
+        fit.warnings.append(f"propulsion.{field} fitted as {value:.4g} (<= 0): the prior's "
+                            f"{' and '.join(fitted)} kept; the flight does not show the thrust (throttle too steady?)")
         return prop
     if field == "efficiency" and value > 1.0:
         fit.warnings.append(f"propulsion.efficiency fitted as {value:.3f} (> 1): power_max scaled by it instead "
                             f"({prop.power_max:.0f} -> {prop.power_max * value / prop.efficiency:.0f} W at "
                             f"efficiency {prop.efficiency:g})")
         return dataclasses.replace(prop, power_max=prop.power_max * value / prop.efficiency)
-    return dataclasses.replace(prop, **{field: value})
+    return dataclasses.replace(prop, **fitted)
 
 
 def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: list[str]) -> Path:

@@ -123,7 +123,8 @@ class Propulsion:
         sigma = rho / RHO0
         return (sigma - 0.117) / 0.883 if self.lapse == "gagg-ferrar" else (sigma if self.lapse == "density" else 1.0)
 
-    def thrust_regressors(self, throttle: float, tas: float, rho: float, prop_speed=None) -> np.ndarray:
+    def thrust_regressors(self, throttle: float, tas: float, rho: float,
+                          prop_speed=None) -> tuple[np.ndarray, np.ndarray]:
         """(r, dr/dV): the regressors (len(TERMS[kind]),) with T = theta() . r [N], and their slopes in V
         [per m/s] at fixed throttle or propeller speed.
 

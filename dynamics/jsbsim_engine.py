@@ -114,12 +114,17 @@ def jsbsim_aircraft(fdm, model: str) -> Aircraft:
         D, ct0, ct1, n = PROPELLERS[model]
         prop = Propulsion(kind="propeller", diameter=D, ct0=ct0, ct1=ct1, engines=n)
     else:
-        prop = Propulsion(power_max=_rated_power(model), efficiency=0.8)
+        prop = _power_propulsion(model)
     return Aircraft(name=f"jsbsim-{model}", mass=mass, geometry=geom,  # the shipped jsbsim-c172x.toml is this
                     propulsion=prop,
                     aero={c: dict(t) for c, t in C172_PRIOR.items()},
                     description=f"JSBSim {model}: mass, inertia, geometry from the model; aerodynamics a textbook prior",
                     source="JSBSim model data (mass, inertia, geometry); Roskam's Cessna 172 derivatives (prior)")
+
+
+def _power_propulsion(model: str) -> Propulsion:
+    """The rated-power thrust model (kind "power", efficiency 0.8) of a JSBSim model."""
+    return Propulsion(power_max=_rated_power(model), efficiency=0.8)
 
 
 def _rated_power(model: str) -> float:
@@ -193,7 +198,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
         fdm["ap/heading_hold"] = 1
     else:  # the project's autopilot (dynamics.autopilot) on JSBSim's trim, commands mapped to JSBSim's
         # the autopilot's thrust-per-throttle gain wants a throttle model: the rated power's
-        flown = dataclasses.replace(ac, propulsion=Propulsion(power_max=_rated_power(model), efficiency=0.8))
+        flown = dataclasses.replace(ac, propulsion=_power_propulsion(model))
         ours = _OurAutopilot(fdm, flown, scenario, gains)
     plan = FlightPlan(scenario.plan)
     tas_target, thr_trim, integ = None, float(fdm["fcs/throttle-cmd-norm"]), 0.0
@@ -247,7 +252,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     R = quat_to_dcm_array(q)
     vb = np.einsum("nji,nj->ni", R, np.column_stack([tr["vn"], tr["ve"], tr["vd"]]))
     tr["u"], tr["v"], tr["w"] = vb.T
-    truth = {c: tr[c] for c in (*TRUTH_COLUMNS, *(f"prop_speed_{i + 1}" for i in range(n_eng)))}
+    truth = {c: tr[c] for c in (*TRUTH_COLUMNS, *cols[-n_eng:])}  # and the propellers' speeds
     sc = dataclasses.replace(scenario, duration=T)
     return Flight(sc, ac, frame, truth, None, time.perf_counter() - t0, {}, {"steps": n, "engine": f"jsbsim {model}", "trim": trim})
 

@@ -56,11 +56,19 @@ from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velo
 log = logging.getLogger("airtwin.graph")
 
 
-def check_prop_speeds(flight_log: FlightLog, prop) -> None:
-    """The engine stream against a propeller thrust model: one speed column per engine, and speeds a
-    propeller can turn (tip below Mach 1.2: rpm written as rad/s is 9.5 times that). FlightLogError if not."""
+def check_prop_speeds(flight_log: FlightLog, aircraft: Aircraft) -> None:
+    """The engine stream against an aircraft whose thrust comes from the propellers' speeds: there is one,
+    with one speed column per engine, and speeds a propeller can turn (tip below Mach 1.2: rpm written as
+    rad/s is 9.5 times that). FlightLogError if not."""
     from sensors.tachometer import engine_columns
 
+    prop = aircraft.propulsion
+    if "engine" not in flight_log.streams:
+        raise FlightLogError(f"{flight_log.folder}: the aircraft {aircraft.name!r} takes its thrust from the "
+                             "propellers' measured speeds (propulsion kind 'propeller'), and the log has no "
+                             "engine.csv (a flight-log format before 1.2, or a logger without a tachometer): "
+                             "give an aircraft file with a 'power' or 'thrust' propulsion (for JSBSim's "
+                             "models: --aircraft jsbsim-<model>-power), or run without the twin")
     eng = flight_log.streams["engine"]
     cols = engine_columns(eng)
     if len(cols) != prop.engines:
@@ -206,15 +214,9 @@ class Estimator:
         self.n_corr = self.twin.n_corr
         self._twin_samples: dict[int, ImuSample] = {}  # keyframe -> the twin's inputs (for the outputs)
         self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end)
-        if cfg.use_twin and aircraft.propulsion.needs_prop_speed and "engine" not in flight_log.streams:
-            raise FlightLogError(f"{flight_log.folder}: the aircraft {aircraft.name!r} takes its thrust from the "
-                                 "propellers' measured speeds (propulsion kind 'propeller'), and the log has no "
-                                 "engine.csv (a flight-log format before 1.2, or a logger without a tachometer): "
-                                 "give an aircraft file with a 'power' or 'thrust' propulsion (for JSBSim's "
-                                 "models: --aircraft jsbsim-<model>-power), or run without the twin")
         self._needs_prop = aircraft.propulsion.needs_prop_speed
         if cfg.use_twin and self._needs_prop:
-            check_prop_speeds(flight_log, aircraft.propulsion)
+            check_prop_speeds(flight_log, aircraft)
         meta = flight_log.meta
         sens = meta.get("sensors", {})
         arms = sens.get("lever_arms", {}) if isinstance(sens, dict) else {}

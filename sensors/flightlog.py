@@ -214,10 +214,9 @@ def read_stream(folder: str | Path, stream: str, required: tuple[str, ...] = ("t
 
 
 def _check_units(path: Path, stream: str, cols: dict[str, np.ndarray]) -> None:
+    speeds = engine_columns(cols) if stream == "engine" else ()
     for name, v in cols.items():
-        rng = _RANGES.get((stream, name))
-        if stream == "engine" and name in engine_columns(cols):
-            rng = _PROP_SPEED_RANGE
+        rng = _PROP_SPEED_RANGE if name in speeds else _RANGES.get((stream, name))
         if rng is None or not len(v):
             continue
         lo, hi, unit = rng

@@ -1,4 +1,4 @@
-"""airtwin command line: demo, simulate, estimate, trim, list.
+"""airtwin command line: demo, simulate, convert, estimate, trim, list.
 
 Every command turns bad input into one clear line on stderr and exit status 2, never a traceback.
 """
@@ -256,9 +256,49 @@ def _json_safe(obj):
     return obj
 
 
+def _convert_options(args, aircraft=None):
+    from sensors.conversion import ConvertOptions
+
+    throw = None
+    if getattr(args, "surface_throw_deg", None):
+        try:
+            throw = tuple(math.radians(float(x)) for x in args.surface_throw_deg.split(","))
+        except ValueError:
+            throw = ()
+        if len(throw) != 3 or not all(0.0 < x < math.radians(90.0) for x in throw):
+            raise ConfigError("--surface-throw-deg", "", "give three deflections ELEV,AIL,RUD in degrees, "
+                              f"each in (0, 90), got {args.surface_throw_deg!r}")
+    return ConvertOptions(surface_throw=throw, date=getattr(args, "date", None), aircraft=aircraft)
+
+
+def _convert(path, folder, options, quiet=False):
+    from sensors.conversion import convert
+
+    rep = convert(path, folder, options)
+    if not quiet:
+        print("\n".join(rep.lines()))
+    return rep
+
+
+def cmd_convert(args) -> int:
+    if args.date:
+        from sensors.magnetometer import decimal_year
+        try:
+            decimal_year(args.date)
+        except ValueError:
+            raise ConfigError("--date", "", f"not an ISO 8601 date-time: {args.date!r}") from None
+    rep = _convert(args.file, args.output, _convert_options(args, args.aircraft), args.quiet)
+    print(f"wrote {rep.folder}/ (flight-log folder, docs/flight-log.md)")
+    return 0
+
+
 def cmd_estimate(args) -> int:
     import time as _time
 
+    if Path(args.logdir).is_file():  # a PX4 ULog or ArduPilot DataFlash file: convert next to the outputs
+        folder = Path(args.output) / "log"
+        _convert(args.logdir, folder, _convert_options(args, args.aircraft), args.quiet)
+        args.logdir = str(folder)
     t0 = _time.perf_counter()
     log, est, cfg = run_estimator(args.logdir, args.aircraft, args.config, args.mode, args.no_air_data,
                                   args.no_twin, not args.quiet, monitor=not args.no_monitor,
@@ -525,8 +565,23 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--json", action="store_true", help="print JSON")
     t.set_defaults(func=cmd_trim)
 
+    cv = sub.add_parser("convert", help="convert a PX4 ULog (.ulg) or ArduPilot DataFlash (.bin) log into a "
+                                         "flight-log folder")
+    cv.add_argument("file", help="the autopilot's log file (format told by its first bytes)")
+    cv.add_argument("-o", "--output", required=True, help="output folder")
+    cv.add_argument("--aircraft", help="aircraft name or .toml to record in meta.toml (the estimator's twin)")
+    cv.add_argument("--surface-throw-deg", metavar="ELEV,AIL,RUD",
+                    help="full-scale deflections [deg] of a normalised command of 1: writes controls.csv")
+    cv.add_argument("--date", help="UTC date-time of the log's start, ISO 8601 (default: from the GPS)")
+    cv.add_argument("-q", "--quiet", action="store_true", help="print only the output folder")
+    cv.set_defaults(func=cmd_convert)
+
     e = sub.add_parser("estimate", help="estimate airspeed, alpha, beta and wind from a flight-log folder")
-    e.add_argument("logdir", help="flight-log folder (docs/flight-log.md)")
+    e.add_argument("logdir", help="flight-log folder (docs/flight-log.md), or a PX4 .ulg / ArduPilot .bin file "
+                                  "(converted into OUTPUT/log first)")
+    e.add_argument("--surface-throw-deg", metavar="ELEV,AIL,RUD",
+                   help="with a .ulg/.bin file: the surfaces' full-scale deflections [deg] (see convert)")
+    e.add_argument("--date", help="with a .ulg/.bin file: the log's UTC start, ISO 8601 (see convert)")
     e.add_argument("-o", "--output", required=True, help="output folder")
     e.add_argument("--mode", choices=("online", "batch"), help="online fixed-lag smoother (default) or batch")
     e.add_argument("--aircraft", help="the digital twin: aircraft name or .toml (default: the log's aircraft)")

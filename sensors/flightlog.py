@@ -32,7 +32,7 @@ from dynamics.config import load_toml
 
 from .tachometer import engine_columns
 
-FORMAT_VERSION = "1.2"  # 1.2: the engine stream (propeller speeds) and truth's prop_speed_<i>
+FORMAT_VERSION = "1.3"  # 1.2: the engine stream and truth's prop_speed_<i>; 1.3: instance streams <s>_<k>, [source]
 log = logging.getLogger("airtwin.flightlog")
 
 
@@ -82,8 +82,16 @@ _RANGES = {("baro", "p"): (1.0e4, 1.2e5, "Pa"), ("truth", "p_static"): (1.0e4, 1
 _PROP_SPEED_RANGE = (0.0, 2500.0, "rad/s")  # 24000 rpm: rpm written as rad/s is caught above small props' speeds
 
 
+def base_stream(stream: str) -> str:
+    """The sensor stream an instance stream belongs to: `baro_2` -> `baro` (format 1.3: the k-th instance
+    of a sensor in a converted autopilot log, same columns and units as its base); other names unchanged."""
+    base, _, k = stream.rpartition("_")
+    return base if k.isdigit() and base in STREAM_UNITS else stream
+
+
 def units(stream: str, column: str) -> str:
     """The unit of a column ('' when the format does not fix it)."""
+    stream = base_stream(stream)
     table = _truth_units() if stream == "truth" else (OUTPUT_UNITS if stream == "estimate" else
                                                       STREAM_UNITS.get(stream, {}))
     if column in table:
@@ -96,6 +104,7 @@ def units(stream: str, column: str) -> str:
 
 
 def decimals(stream: str, column: str) -> int:
+    stream = base_stream(stream)
     return _DECIMALS_OVERRIDE.get((stream, column), _DECIMALS_BY_UNIT.get(units(stream, column), 9))
 
 
@@ -214,6 +223,7 @@ def read_stream(folder: str | Path, stream: str, required: tuple[str, ...] = ("t
 
 
 def _check_units(path: Path, stream: str, cols: dict[str, np.ndarray]) -> None:
+    stream = base_stream(stream)
     speeds = engine_columns(cols) if stream == "engine" else ()
     for name, v in cols.items():
         rng = _PROP_SPEED_RANGE if name in speeds else _RANGES.get((stream, name))
@@ -420,19 +430,20 @@ def read_log(folder: str | Path, streams: tuple[str, ...] | None = None) -> Flig
     names = streams or tuple(n for n in ("truth", *STREAM_UNITS) if (folder / f"{n}.csv").exists())
     out, reports = {}, {}
     for n in names:
-        required = tuple(c for c in (STREAM_UNITS.get(n) or {"t": "s"})
-                         if not (n == "pitot" and c == "qc") and not (n == "engine" and c == "prop_speed"))
+        b = base_stream(n)
+        required = tuple(c for c in (STREAM_UNITS.get(b) or {"t": "s"})
+                         if not (b == "pitot" and c == "qc") and not (b == "engine" and c == "prop_speed"))
         reports[n] = StreamReport()
         out[n] = read_stream(folder, n, required, reports[n])
-        if n == "engine" and not engine_columns(out[n]):
-            raise FlightLogError(f"{folder / 'engine.csv'}: row 1: no prop_speed column (prop_speed, or "
+        if b == "engine" and not engine_columns(out[n]):
+            raise FlightLogError(f"{folder / f'{n}.csv'}: row 1: no prop_speed column (prop_speed, or "
                                  "prop_speed_1 ... prop_speed_n for several engines) [rad/s]")
-        if n == "gps" and "origin" in meta and len(out[n]["t"]):
+        if b == "gps" and "origin" in meta and "lat_deg" in meta["origin"] and len(out[n]["t"]):
             d = max(abs(np.median(out[n]["lat"]) - float(meta["origin"].get("lat_deg", np.median(out[n]["lat"])))),
                     abs(np.median(out[n]["lon"]) - float(meta["origin"].get("lon_deg", np.median(out[n]["lon"])))))
             if d > 2.0:
-                raise FlightLogError(f"{folder / 'gps.csv'}: columns lat, lon: the fixes are {d:.1f} deg from the "
+                raise FlightLogError(f"{folder / f'{n}.csv'}: columns lat, lon: the fixes are {d:.1f} deg from the "
                                      "log's origin in meta.toml (wrong unit? these columns are in degrees)")
-        if n == "pitot" and not any(c == "qc" or c.startswith("qc_") for c in out[n]):
-            raise FlightLogError(f"{folder / 'pitot.csv'}: row 1: needs a qc or qc_1 ... qc_n column")
+        if b == "pitot" and not any(c == "qc" or c.startswith("qc_") for c in out[n]):
+            raise FlightLogError(f"{folder / f'{n}.csv'}: row 1: needs a qc or qc_1 ... qc_n column")
     return FlightLog(folder, meta, out, read_faults(folder), reports)

@@ -1,0 +1,314 @@
+"""Autopilot logs (PX4 ULog, ArduPilot DataFlash) into flight-log folders: what both readers share.
+
+A reader (sensors.ulog, sensors.dataflash) turns the file into `Source`s: one per sensor instance the log
+holds, its samples' boot times [us] and its columns already in the flight-log folder's names, SI units
+and frames (body FRD, NED). This module then, the same for both formats:
+
+- drops phantom instances (a device id of 0, no finite sample, every value exactly 0), listed in meta;
+- skips rows with NaN or infinity and rows whose time does not increase, counted per stream;
+- aligns the time bases: t = (boot time - t0) / 1e6 [s], t0 the earliest sample kept in any stream, and
+  origin.date = the UTC instant of t0 from the GPS's time (PX4 time_utc_usec, ArduPilot GWk/GMS);
+- keeps several instances apart: the stream `<s>` is what the autopilot itself used (its selected or
+  voted topic, else its primary, else the lowest instance); when a log holds two or more instances,
+  each is written as `<s>_<k>` too, k = the autopilot's instance number + 1 (flight-log format 1.3);
+- writes the folder (sensors.flightlog) with a [source] table saying where every stream came from.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+
+import numpy as np
+
+from .flightlog import FlightLogError, quantize, units, write_meta, write_stream, STREAM_UNITS
+
+log = logging.getLogger("airtwin.convert")
+
+DEFAULT_DATE = "2026-01-01T00:00:00Z"  # when the log has no GPS time and none is given (the WMM's epoch)
+
+
+@dataclass
+class ConvertOptions:
+    """What a log cannot say about itself.
+
+    surface_throw: full-scale deflection of elevator, aileron, rudder [rad]: a normalised command of 1
+        (PX4 actuator_controls, ArduPilot servo output at SERVOn_MAX) is this deflection; without it no
+        controls stream is written (the twin then has no moments to work with).
+    date: ISO 8601 UTC instant of the log's t = 0; overrides the GPS's time.
+    aircraft: the aircraft name to record in meta.toml (the estimator's twin).
+    min_fix: lowest GPS fix type kept (3: 3-D fix).
+    """
+
+    surface_throw: tuple[float, float, float] | None = None
+    date: str | None = None
+    aircraft: str | None = None
+    min_fix: int = 3
+
+
+@dataclass
+class Source:
+    """One sensor instance as the log holds it, in flight-log units (readers fill this).
+
+    stream: the flight-log stream (imu, gps, mag, baro, pitot, vanes, tat, controls, engine);
+    instance: the autopilot's instance number, or None for its selected/voted topic;
+    origin: where in the file, e.g. "vehicle_air_data" or "BARO I=1"; t_us: boot time [us];
+    columns: {flight-log column: array} without t; device_id: the driver's id (0: a phantom), if logged.
+    """
+
+    stream: str
+    instance: int | None
+    origin: str
+    t_us: np.ndarray
+    columns: dict[str, np.ndarray]
+    device_id: int | None = None
+    fields: dict[str, str] = field(default_factory=dict)   # flight-log column -> the file's field(s)
+    skipped: dict[str, int] = field(default_factory=dict)  # reason -> rows the reader left out
+
+
+@dataclass
+class RawLog:
+    """What a reader returns: every source found, and what it could not use."""
+
+    format: str                     # "px4-ulog" or "ardupilot-dataflash"
+    path: Path
+    firmware: str
+    sources: list[Source]
+    utc_minus_boot_us: float | None  # UTC [us since 1970] - boot time [us], from the GPS; None if unknown
+    dropped: list[dict] = field(default_factory=list)   # {origin, reason}
+    notes: list[str] = field(default_factory=list)
+    primary: dict[str, int] = field(default_factory=dict)  # stream -> instance the autopilot used
+
+
+@dataclass
+class ConversionReport:
+    folder: Path
+    format: str
+    streams: dict[str, dict]        # stream -> {origin, rows, rate, skipped}
+    dropped: list[dict]
+    notes: list[str]
+    duration: float
+
+    def lines(self) -> list[str]:
+        out = [f"converted {self.format} log: {self.duration:.1f} s, {len(self.streams)} stream(s)"]
+        for name, s in self.streams.items():
+            sk = ", ".join(f"{n} {r}" for r, n in s["skipped"].items())
+            out.append(f"  {name:10s} {s['rows']:7d} rows {s['rate']:7.1f} Hz  from {s['origin']}"
+                       + (f"  (skipped: {sk})" if sk else ""))
+        for d in self.dropped:
+            out.append(f"  dropped {d['origin']}: {d['reason']}")
+        out += [f"  note: {n}" for n in self.notes]
+        return out
+
+
+def phantom_reason(src: Source) -> str | None:
+    """Why a source is a phantom instance (an unpopulated slot the logger writes anyway), or None."""
+    if src.device_id is not None and src.device_id == 0:
+        return "device_id 0 (no sensor in this slot)"
+    if not len(src.t_us):
+        return "no samples"
+    vals = np.column_stack(list(src.columns.values())) if src.columns else np.zeros((len(src.t_us), 0))
+    finite = np.isfinite(vals).all(axis=1)
+    if not finite.any():
+        return "no finite sample"
+    if vals.size and np.all(vals[finite] == 0.0):
+        return "every value exactly 0"
+    return None
+
+
+def clean(src: Source) -> Source:
+    """Rows with NaN/inf and rows whose time does not increase left out, counted in src.skipped."""
+    t = np.asarray(src.t_us, dtype=float)
+    vals = np.column_stack([t, *src.columns.values()])
+    ok = np.isfinite(vals).all(axis=1)
+    if (~ok).any():
+        src.skipped["rows with NaN or inf"] = src.skipped.get("rows with NaN or inf", 0) + int((~ok).sum())
+    keep = np.flatnonzero(ok)
+    # keep a row only if its time exceeds every earlier kept row's (a clock step back drops the rows
+    # until time passes the last kept sample again)
+    tk = t[keep]
+    run_max = np.maximum.accumulate(np.concatenate([[-np.inf], tk[:-1]])) if len(tk) else tk
+    mono = tk > run_max
+    if (~mono).any():
+        src.skipped["time not increasing"] = src.skipped.get("time not increasing", 0) + int((~mono).sum())
+    keep = keep[mono]
+    src.t_us = t[keep]
+    src.columns = {k: np.asarray(v, dtype=float)[keep] for k, v in src.columns.items()}
+    return src
+
+
+def utc_iso(us_since_epoch: float) -> str:
+    d = datetime(1970, 1, 1, tzinfo=timezone.utc) + timedelta(microseconds=float(us_since_epoch))
+    return d.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+def gps_time_to_utc_us(week: int, ms_of_week: float, leap_seconds: int = 18) -> float:
+    """GPS week and milliseconds of week -> UTC [us since 1970] (GPS epoch 1980-01-06; 18 leap seconds
+    since 2017-01-01)."""
+    gps_epoch_us = 315964800.0e6
+    return gps_epoch_us + (week * 604800.0 + ms_of_week * 1e-3 - leap_seconds) * 1e6
+
+
+def _instance_name(stream: str, instance: int) -> str:
+    return f"{stream}_{instance + 1}"
+
+
+def assemble(raw: RawLog, options: ConvertOptions) -> tuple[dict[str, Source], list[dict]]:
+    """{flight-log stream name: source} after dropping phantoms and cleaning; also the dropped list."""
+    dropped = list(raw.dropped)
+    kept: list[Source] = []
+    for s in raw.sources:
+        why = phantom_reason(s)
+        if why is not None:
+            dropped.append({"origin": s.origin, "reason": why})
+            continue
+        s = clean(s)
+        if not len(s.t_us):
+            dropped.append({"origin": s.origin, "reason": "no usable row"})
+            continue
+        kept.append(s)
+    by_stream: dict[str, list[Source]] = {}
+    for s in kept:
+        by_stream.setdefault(s.stream, []).append(s)
+    out: dict[str, Source] = {}
+    for stream, group in by_stream.items():
+        selected = [s for s in group if s.instance is None]
+        inst = sorted((s for s in group if s.instance is not None), key=lambda s: s.instance)
+        prim = raw.primary.get(stream)
+        if selected:
+            main = selected[0]
+        else:
+            main = next((s for s in inst if s.instance == prim), inst[0])
+        out[stream] = main
+        if len(inst) >= 2:
+            for s in inst:
+                out[_instance_name(stream, s.instance)] = s
+    return out, dropped
+
+
+def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> ConversionReport:
+    """Write a RawLog as a flight-log folder (see the module docstring)."""
+    folder = Path(folder)
+    streams, dropped = assemble(raw, options)
+    if not streams:
+        raise FlightLogError(f"{raw.path}: no sensor data the flight-log format holds (found: "
+                             + (", ".join(d["origin"] for d in dropped) or "nothing") + ")")
+    t0 = min(float(s.t_us[0]) for s in streams.values())
+    t1 = max(float(s.t_us[-1]) for s in streams.values())
+    notes = list(raw.notes)
+    if options.date:
+        date = options.date
+    elif raw.utc_minus_boot_us is not None:
+        date = utc_iso(t0 + raw.utc_minus_boot_us)
+    else:
+        date = DEFAULT_DATE
+        notes.append(f"no GPS time in the log: origin.date set to {DEFAULT_DATE} (give --date for the "
+                     "magnetic model's epoch)")
+    folder.mkdir(parents=True, exist_ok=True)
+    from .flightlog import STREAM_UNITS as _SU
+    for old in folder.glob("*.csv"):  # an earlier conversion's streams must not mix with this one's
+        base = old.stem.rsplit("_", 1)[0] if old.stem.rsplit("_", 1)[-1].isdigit() else old.stem
+        if base in _SU or old.stem in ("truth", "faults"):
+            old.unlink()
+    index, summary = {}, {}
+    source_tab = {}
+    for name in sorted(streams, key=_stream_order):
+        s = streams[name]
+        cols = {"t": (s.t_us - t0) * 1e-6, **s.columns}
+        cols = quantize(name, cols)
+        keep = np.concatenate([[True], np.diff(cols["t"]) > 0])  # 1 us resolution: equal times after rounding
+        if (~keep).any():
+            s.skipped["repeated times"] = s.skipped.get("repeated times", 0) + int((~keep).sum())
+            cols = {k: v[keep] for k, v in cols.items()}
+        write_stream(folder, name, cols)
+        tt = cols["t"]
+        rate = float(1.0 / np.median(np.diff(tt))) if len(tt) > 1 else 0.0
+        index[name] = {"file": f"{name}.csv", "rows": len(tt), "rate": round(rate, 6), "columns": list(cols),
+                       "units": [units(name, c) for c in cols]}
+        source_tab[name] = {"origin": s.origin, **({"instance": s.instance} if s.instance is not None else {}),
+                            **({"device_id": int(s.device_id)} if s.device_id is not None else {}),
+                            "fields": dict(s.fields), "skipped": dict(s.skipped)}
+        summary[name] = {"origin": s.origin, "rows": len(tt), "rate": rate, "skipped": dict(s.skipped)}
+    meta = {"created_by": "airtwin convert"}
+    gps = streams.get("gps")
+    if gps is not None:
+        meta["origin"] = {"lat_deg": float(gps.columns["lat"][0]), "lon_deg": float(gps.columns["lon"][0]),
+                          "alt": float(gps.columns["alt"][0]), "date": date}
+    else:
+        meta["origin"] = {"date": date}
+        notes.append("no GPS fix in the log: no origin written (the estimator needs GPS)")
+    if options.aircraft:
+        meta["aircraft"] = {"name": options.aircraft}
+    meta["source"] = {"file": str(raw.path), "format": raw.format, "firmware": raw.firmware,
+                      "sha256": _sha256(raw.path), "boot_time_t0_us": int(t0),
+                      "date_from": "option" if options.date else ("gps" if raw.utc_minus_boot_us is not None
+                                                                   else "default"),
+                      "streams": source_tab, "dropped": dropped, "notes": notes}
+    meta["streams"] = index
+    write_meta(folder, meta)
+    for n in notes:
+        log.warning("%s: %s", raw.path, n)
+    return ConversionReport(folder, raw.format, summary, dropped, notes, (t1 - t0) * 1e-6)
+
+
+def _stream_order(name: str):
+    base, _, k = name.rpartition("_")
+    order = list(STREAM_UNITS)
+    if k.isdigit() and base in order:
+        return (order.index(base), int(k))
+    return (order.index(name) if name in order else len(order), 0)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def detect_format(path: str | Path) -> str:
+    """"px4-ulog" or "ardupilot-dataflash" from the file's first bytes (not its name)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FlightLogError(f"{p}: no such file")
+    with open(p, "rb") as f:
+        head = f.read(7)
+    if head[:7] == b"ULog\x01\x12\x35":
+        return "px4-ulog"
+    if head[:2] == b"\xa3\x95":
+        return "ardupilot-dataflash"
+    raise FlightLogError(f"{p}: neither a PX4 ULog (starts with 'ULog') nor an ArduPilot DataFlash log "
+                         "(starts with 0xA3 0x95); telemetry .tlog files are not supported")
+
+
+def read_autopilot_log(path: str | Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
+    fmt = detect_format(path)
+    if fmt == "px4-ulog":
+        from .ulog import read_ulog
+        return read_ulog(Path(path), options)
+    from .dataflash import read_dataflash
+    return read_dataflash(Path(path), options)
+
+
+def convert(path: str | Path, folder: str | Path, options: ConvertOptions = ConvertOptions()) -> ConversionReport:
+    """Convert a PX4 ULog or ArduPilot DataFlash file into a flight-log folder."""
+    return convert_raw(read_autopilot_log(path, options), folder, options)
+
+
+def controls_from_normalised(elev_up, roll_right, yaw_right, throttle, throw) -> dict[str, np.ndarray]:
+    """The flight-log controls from normalised commands (+1 = full nose-up, right-roll, right-yaw
+    authority; throttle 0..1) and the full-scale throw (elevator, aileron, rudder) [rad]. The signs are
+    the format's: elevator > 0 trailing edge down (nose down), aileron > 0 rolls left, rudder > 0 yaws left."""
+    te, ta, tr = throw
+    n = len(throttle)
+    return {"elevator": -te * np.asarray(elev_up, float), "aileron": -ta * np.asarray(roll_right, float),
+            "rudder": -tr * np.asarray(yaw_right, float), "throttle": np.clip(np.asarray(throttle, float), 0.0, 1.0),
+            "flaps": np.zeros(n)}
+
+
+def rpm_to_rad_s(rpm) -> np.ndarray:
+    return np.asarray(rpm, dtype=float) * (2.0 * math.pi / 60.0)

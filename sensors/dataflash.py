@@ -1,0 +1,295 @@
+"""ArduPilot DataFlash (.bin) reader (through pymavlink): records -> flight-log sources (sensors.conversion).
+
+Field names, and units where the log has FMTU records, come from the file's own FMT/FMTU/UNIT/MULT
+records, so the mapping looks fields up by name and converts by the unit the file states (a log
+without FMTU gets the unit ArduPilot has always used for the field). Several instances of a sensor
+share one record name and are told apart by its instance field (`I`, marked `#` in FMTU; older logs:
+IMU2, BAR2, MAG2, GPS2 ... records). ArduPilot logs body FRD and NED already. The mapping table is in
+docs/log-conversion.md.
+
+Time: TimeUS is the boot clock [us] when the record was written. A record's own sample time is used
+where it logs one: BARO SMS [ms], MAG S [us], GPA SMS [ms] (the GPS fix's time).
+
+Not mapped: AOA/SSA (ArduPilot's estimate from its velocity and wind, not a vane), ARSP Temp (the
+transducer's die, not a total-temperature probe).
+"""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .conversion import ConvertOptions, RawLog, Source, controls_from_normalised, gps_time_to_utc_us
+from .flightlog import FlightLogError
+
+# unit string (as pymavlink reports it from FMTU, multiplier prefix included) -> factor to the flight-log unit
+UNIT_FACTORS = {
+    "rad/s": 1.0, "deg/s": math.pi / 180.0, "m/s/s": 1.0, "m/s^2": 1.0, "mGauss": 100.0, "Gauss": 1.0e5,
+    "Pa": 1.0, "hPa": 100.0, "kPa": 1.0e3, "m": 1.0, "cm": 0.01, "mm": 1.0e-3, "m/s": 1.0, "cm/s": 0.01,
+    "deglatitude": 1.0, "deglongitude": 1.0, "deg": math.pi / 180.0, "degheading": math.pi / 180.0,
+    "rpm": 2.0 * math.pi / 60.0, "us": 1.0, "\u00b5s": 1.0, "ms": 1.0e3,
+}
+# the unit ArduPilot has always logged each mapped field in (used when the log has no FMTU records)
+DEFAULT_UNITS = {
+    ("IMU", "GyrX"): "rad/s", ("IMU", "AccX"): "m/s/s", ("MAG", "MagX"): "mGauss", ("BARO", "Press"): "Pa",
+    ("ARSP", "DiffPress"): "Pa", ("GPS", "Lat"): "deglatitude", ("GPS", "Lng"): "deglongitude",
+    ("GPS", "Alt"): "m", ("GPS", "Spd"): "m/s", ("GPS", "GCrs"): "degheading", ("GPS", "VZ"): "m/s",
+    ("GPA", "Und"): "m", ("RPM", "rpm1"): "rpm", ("ESC", "RPM"): "rpm", ("BARO", "SMS"): "ms",
+    ("GPA", "SMS"): "ms", ("MAG", "S"): "\u00b5s",
+}
+WANTED = ("IMU", "GPS", "GPA", "MAG", "BARO", "ARSP", "RCOU", "RPM", "ESC")
+_LEGACY = re.compile(r"^(IMU|GPS|GPA|MAG|BAR|ARSP|ASP)(\d)$")  # IMU2, BAR2, MAG3 ... before instance fields
+_LEGACY_NAME = {"BAR": "BARO", "ASP": "ARSP"}
+SERVO_FUNCTIONS = {4: "aileron", 19: "elevator", 21: "rudder", 70: "throttle"}
+
+
+class _Table:
+    """One record type's rows, split by instance."""
+
+    def __init__(self, fmt):
+        self.fmt = fmt
+        self.rows: dict[int, list] = {}
+
+
+def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progress=None) -> RawLog:
+    try:
+        from pymavlink import DFReader
+    except ImportError:  # pragma: no cover - a dependency of the package
+        raise FlightLogError("reading ArduPilot DataFlash files needs pymavlink (pip install pymavlink)") from None
+    try:
+        df = DFReader.DFReader_binary(str(path), zero_time_base=False)
+    except Exception as exc:
+        raise FlightLogError(f"{path}: not a readable DataFlash log ({type(exc).__name__}: {exc})") from None
+    tables: dict[str, _Table] = {}
+    params: dict[str, float] = {}
+    firmware = "ArduPilot"
+    n_msgs = 0
+    while True:
+        try:
+            m = df.recv_msg()
+        except Exception as exc:  # a record pymavlink cannot decode: stop there, keep what was read
+            raise FlightLogError(f"{path}: DataFlash record {n_msgs + 1} cannot be decoded ({exc})") from None
+        if m is None:
+            break
+        n_msgs += 1
+        if progress is not None and n_msgs % 5000 == 0:
+            progress(df.percent)
+        name = m.get_type()
+        if name == "PARM":
+            params[str(m.Name)] = float(m.Value)
+            continue
+        if name == "MSG":
+            text = str(m.Message)
+            if text.startswith(("ArduPlane", "ArduCopter", "ArduRover", "ArduSub", "Blimp", "AntennaTracker")):
+                firmware = text
+            continue
+        legacy = _LEGACY.match(name)
+        inst_from_name = None
+        if legacy:
+            name, inst_from_name = _LEGACY_NAME.get(legacy.group(1), legacy.group(1)), int(legacy.group(2)) - 1
+        elif name in ("BAR", "ASP"):
+            name = _LEGACY_NAME[name]
+        if name not in WANTED:
+            continue
+        tab = tables.setdefault(name, _Table(m.fmt))
+        ifield = m.fmt.instance_field or ("I" if "I" in m.fmt.colhash else
+                                          "Instance" if "Instance" in m.fmt.colhash else None)
+        inst = inst_from_name if inst_from_name is not None else (int(getattr(m, ifield)) if ifield else 0)
+        tab.rows.setdefault(inst, []).append(m)
+    raw = RawLog("ardupilot-dataflash", path, firmware, [], None)
+    if progress is not None:
+        progress(100.0)
+
+    def col(msgs, field):
+        return np.array([float(getattr(x, field)) for x in msgs], dtype=float)
+
+    def time_us(msgs):
+        f = msgs[0].fmt
+        if "TimeUS" in f.colhash:
+            return col(msgs, "TimeUS")
+        if "TimeMS" in f.colhash:
+            return col(msgs, "TimeMS") * 1e3
+        raise KeyError("TimeUS")
+
+    def factor(tab, field, rec):
+        """Multiplier from the value pymavlink returns to the flight-log unit, from the file's units."""
+        unit = None
+        f = tab.fmt
+        if f.units is not None and field in f.colhash:
+            unit = f.units[f.colhash[field]] or None
+        if unit is None:
+            unit = DEFAULT_UNITS.get((rec, field)) or DEFAULT_UNITS.get((rec, field[:-1] + "X"))
+        if unit not in UNIT_FACTORS:
+            raise KeyError(f"{rec}.{field} in unit {unit!r}")
+        return UNIT_FACTORS[unit], unit
+
+    def add(rec, build):
+        tab = tables.get(rec)
+        if tab is None:
+            return
+        for inst, msgs in sorted(tab.rows.items()):
+            try:
+                s = build(tab, inst, msgs)
+            except KeyError as exc:
+                raw.dropped.append({"origin": f"{rec} I={inst}", "reason": f"field {exc} not in this format"})
+                continue
+            if s is not None:
+                raw.sources.append(s)
+
+    def imu(tab, inst, msgs):
+        kg, ug = factor(tab, "GyrX", "IMU")
+        ka, ua = factor(tab, "AccX", "IMU")
+        cols = {c: col(msgs, f) * ka for c, f in (("ax", "AccX"), ("ay", "AccY"), ("az", "AccZ"))}
+        cols.update({c: col(msgs, f) * kg for c, f in (("gx", "GyrX"), ("gy", "GyrY"), ("gz", "GyrZ"))})
+        return Source("imu", inst, f"IMU I={inst}", time_us(msgs), cols,
+                      fields={"ax": f"AccX [{ua}]", "gx": f"GyrX [{ug}]", "t": "TimeUS"})
+
+    add("IMU", imu)
+
+    gpa = tables.get("GPA")
+
+    def gps(tab, inst, msgs):
+        t = time_us(msgs)
+        tk = "TimeUS"
+        lat = col(msgs, "Lat") * factor(tab, "Lat", "GPS")[0]
+        lon = col(msgs, "Lng") * factor(tab, "Lng", "GPS")[0]
+        alt = col(msgs, "Alt") * factor(tab, "Alt", "GPS")[0]
+        spd = col(msgs, "Spd") * factor(tab, "Spd", "GPS")[0]
+        crs = col(msgs, "GCrs") * factor(tab, "GCrs", "GPS")[0]
+        vz = col(msgs, "VZ") * factor(tab, "VZ", "GPS")[0]
+        status = col(msgs, "Status")
+        f_alt = "Alt above MSL (no GPA.Und in the log)"
+        pa = gpa.rows.get(inst) if gpa is not None else None
+        if pa:
+            tpa = time_us(pa)
+            j = np.searchsorted(tpa, t)
+            j = np.clip(j, 0, len(tpa) - 1)
+            same = tpa[j] == t  # GPA is written with its GPS record, same TimeUS
+            if "Und" in gpa.fmt.colhash:
+                und = col(pa, "Und") * factor(gpa, "Und", "GPA")[0]
+                alt = np.where(same, alt - und[j], np.nan)  # Und = MSL - ellipsoid height
+                f_alt = "Alt - GPA.Und (ellipsoid height)"
+            if "SMS" in gpa.fmt.colhash:
+                sms = col(pa, "SMS") * factor(gpa, "SMS", "GPA")[0]
+                t = np.where(same & (sms[j] > 0), sms[j], t)
+                tk = "GPA.SMS (the fix's time)"
+        else:
+            raw.notes.append(f"GPS I={inst}: no GPA record: gps alt is above MSL, t is the record's TimeUS")
+        bad = status < options.min_fix
+        skipped = {f"no fix (Status < {options.min_fix})": int(bad.sum())} if bad.any() else {}
+        lat, lon, alt = (np.where(bad, np.nan, x) for x in (lat, lon, alt))
+        cols = {"lat": lat, "lon": lon, "alt": alt, "vn": spd * np.cos(crs), "ve": spd * np.sin(crs), "vd": vz}
+        if raw.utc_minus_boot_us is None and "GWk" in tab.fmt.colhash:
+            wk, gms = col(msgs, "GWk"), col(msgs, "GMS")
+            good = np.flatnonzero(~bad & (wk > 0))
+            if len(good):
+                k = good[0]
+                raw.utc_minus_boot_us = gps_time_to_utc_us(int(wk[k]), gms[k]) - float(t[k])
+        return Source("gps", inst, f"GPS I={inst}", t, cols,
+                      fields={"lat": "Lat", "lon": "Lng", "alt": f_alt, "vn": "Spd cos(GCrs)", "ve": "Spd sin(GCrs)",
+                              "vd": "VZ", "t": tk}, skipped=skipped)
+
+    add("GPS", gps)
+
+    def mag(tab, inst, msgs):
+        k, u = factor(tab, "MagX", "MAG")
+        t, tk = time_us(msgs), "TimeUS"
+        if "S" in tab.fmt.colhash:
+            s = col(msgs, "S") * factor(tab, "S", "MAG")[0]
+            t, tk = np.where(s > 0, s, t), "S (the sample's time)"
+        cols = {c: col(msgs, f) * k for c, f in (("mx", "MagX"), ("my", "MagY"), ("mz", "MagZ"))}
+        if "Health" in tab.fmt.colhash:
+            h = col(msgs, "Health") == 0
+            for v in cols.values():
+                v[h] = np.nan
+        return Source("mag", inst, f"MAG I={inst}", t, cols,
+                      fields={"mx": f"MagX [{u}], offsets applied", "t": tk})
+
+    add("MAG", mag)
+
+    def baro(tab, inst, msgs):
+        k, u = factor(tab, "Press", "BARO")
+        t, tk = time_us(msgs), "TimeUS"
+        if "SMS" in tab.fmt.colhash:
+            s = col(msgs, "SMS") * factor(tab, "SMS", "BARO")[0]
+            t, tk = np.where(s > 0, s, t), "SMS (the sample's time)"
+        p = col(msgs, "Press") * k
+        if "Health" in tab.fmt.colhash:
+            p[col(msgs, "Health") == 0] = np.nan
+        return Source("baro", inst, f"BARO I={inst}", t, {"p": p}, fields={"p": f"Press [{u}]", "t": tk})
+
+    add("BARO", baro)
+
+    def arsp(tab, inst, msgs):
+        k, u = factor(tab, "DiffPress", "ARSP")
+        q = col(msgs, "DiffPress") * k
+        if "H" in tab.fmt.colhash:
+            q[col(msgs, "H") == 0] = np.nan
+        return Source("pitot", inst, f"ARSP I={inst}", time_us(msgs), {"qc": q},
+                      fields={"qc": f"DiffPress [{u}] (offset removed, ARSPD_RATIO not applied)", "t": "TimeUS"})
+
+    add("ARSP", arsp)
+    for stream, param in (("pitot", "ARSPD_PRIMARY"), ("baro", "BARO_PRIMARY"), ("gps", "GPS_PRIMARY")):
+        if param in params:
+            raw.primary[stream] = int(params[param])
+
+    # --- controls: servo outputs through the SERVOn_ parameters, with the surfaces' throw
+    rcou = tables.get("RCOU")
+    if rcou is not None:
+        funcs = {SERVO_FUNCTIONS[int(v)]: int(k[5:-9]) for k, v in params.items()
+                 if re.fullmatch(r"SERVO\d+_FUNCTION", k) and int(v) in SERVO_FUNCTIONS}
+        if options.surface_throw is None:
+            raw.notes.append("RCOU present, but no controls stream written: the surfaces' throw is not in the "
+                             "log (give --surface-throw-deg ELEV,AIL,RUD)")
+        elif not {"aileron", "elevator", "rudder", "throttle"} <= funcs.keys():
+            raw.notes.append("no controls stream: SERVOn_FUNCTION does not name an aileron (4), elevator (19), "
+                             f"rudder (21) and throttle (70) output (found: {', '.join(sorted(funcs)) or 'none'})")
+        else:
+            msgs = rcou.rows[min(rcou.rows)]
+            norm = {}
+            for what, ch in funcs.items():
+                pwm = col(msgs, f"C{ch}")
+                lo, hi = params.get(f"SERVO{ch}_MIN", 1100.0), params.get(f"SERVO{ch}_MAX", 1900.0)
+                trim = params.get(f"SERVO{ch}_TRIM", 1500.0)
+                rev = params.get(f"SERVO{ch}_REVERSED", 0.0) != 0
+                if what == "throttle":
+                    x = (pwm - lo) / (hi - lo)
+                    norm[what] = 1.0 - x if rev else x
+                else:
+                    x = np.where(pwm >= trim, (pwm - trim) / max(hi - trim, 1.0), (pwm - trim) / max(trim - lo, 1.0))
+                    norm[what] = -x if rev else x
+            cols = controls_from_normalised(norm["elevator"], norm["aileron"], norm["rudder"], norm["throttle"],
+                                            options.surface_throw)
+            raw.sources.append(Source("controls", None, "RCOU", time_us(msgs), cols,
+                                      fields={k: f"RCOU C{funcs[k]} (SERVO{funcs[k]}_MIN/TRIM/MAX/REVERSED)"
+                                              for k in funcs} | {"flaps": "not logged: 0", "t": "TimeUS"}))
+            raw.notes.append("controls are servo outputs scaled by the given throw, not measured surface positions")
+
+    # --- propeller speed: RPM (rpm1, rpm2 ...; < 0 = no reading) else ESC telemetry per instance
+    rpm = tables.get("RPM")
+    if rpm is not None:
+        msgs = rpm.rows[min(rpm.rows)]
+        names = [c for c in rpm.fmt.columns if re.fullmatch(r"rpm\d+", c)]
+        vals = {c: col(msgs, c) for c in names}
+        live = [c for c in names if np.any(vals[c] > 0)]
+        if live:
+            k = factor(rpm, live[0], "RPM")[0]
+            cols = {("prop_speed" if len(live) == 1 else f"prop_speed_{i + 1}"): np.where(vals[c] >= 0, vals[c] * k, np.nan)
+                    for i, c in enumerate(live)}
+            raw.sources.append(Source("engine", None, "RPM", time_us(msgs), cols,
+                                      fields={"prop_speed": ", ".join(live) + " [rpm]", "t": "TimeUS"}))
+    elif "ESC" in tables:
+        esc = tables["ESC"]
+        insts = sorted(esc.rows)
+        t = time_us(esc.rows[insts[0]])
+        k = factor(esc, "RPM", "ESC")[0]
+        cols = {}
+        for i, inst in enumerate(insts):
+            ti = time_us(esc.rows[inst])
+            cols["prop_speed" if len(insts) == 1 else f"prop_speed_{i + 1}"] = np.interp(t, ti, col(esc.rows[inst], "RPM") * k)
+        raw.sources.append(Source("engine", None, "ESC", t, cols,
+                                  fields={"prop_speed": "ESC RPM per instance (interpolated onto the first's times)",
+                                          "t": "TimeUS"}))
+    return raw

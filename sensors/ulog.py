@@ -1,0 +1,263 @@
+"""PX4 ULog reader (through pyulog): topics -> flight-log sources (sensors.conversion).
+
+Field names come from the file's own message formats, so each stream lists the names PX4 has used
+across versions and takes the first the file has. Units and frames are the flight-log folder's: PX4
+logs body FRD and NED already; the conversions are gauss -> nT (x 1e5), 1e-7 deg -> deg, mm -> m,
+mbar -> Pa (sensor_baro before v1.13: told apart by the value, 1e3 against 1e5), rpm -> rad/s.
+The mapping table is in docs/log-conversion.md.
+
+Time: every ULog timestamp is the same boot clock [us]; a topic's `timestamp_sample` (the instant the
+sensor sampled) is used where the topic has one, its `timestamp` (when it was published) otherwise.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .conversion import ConvertOptions, RawLog, Source, controls_from_normalised, rpm_to_rad_s
+from .flightlog import FlightLogError
+
+GAUSS_TO_NT = 1.0e5
+# sentinel of sensor_combined.accelerometer_timestamp_relative: no accelerometer sample with this gyro one
+RELATIVE_TIMESTAMP_INVALID = 2 ** 31 - 1
+
+
+def _first(data: dict, names) -> str | None:
+    return next((n for n in names if n in data), None)
+
+
+def _vec(data: dict, stem: str) -> list[str] | None:
+    names = [f"{stem}[{i}]" for i in range(3)]
+    return names if all(n in data for n in names) else None
+
+
+def _time(data: dict) -> tuple[np.ndarray, str]:
+    key = "timestamp_sample" if "timestamp_sample" in data else "timestamp"
+    return data[key].astype(float), key
+
+
+def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
+    try:
+        from pyulog import ULog
+    except ImportError:  # pragma: no cover - a dependency of the package
+        raise FlightLogError("reading PX4 ULog files needs pyulog (pip install pyulog)") from None
+    try:
+        ulog = ULog(str(path))
+    except Exception as exc:  # pyulog raises bare Exceptions on corrupt files
+        raise FlightLogError(f"{path}: not a readable ULog file ({type(exc).__name__}: {exc})") from None
+    topics: dict[str, dict[int, dict]] = {}
+    for d in ulog.data_list:
+        topics.setdefault(d.name, {})[d.multi_id] = d.data
+    info = ulog.msg_info_dict
+    firmware = " ".join(str(info[k]) for k in ("sys_name", "ver_sw_branch", "ver_hw") if k in info) or "PX4"
+    raw = RawLog("px4-ulog", path, firmware, [], None)
+    if ulog.file_corruption:
+        raw.notes.append("pyulog reports file corruption: messages after the damage may be missing")
+    params = ulog.initial_parameters
+
+    def sources(name, build):
+        for multi, data in sorted(topics.get(name, {}).items()):
+            try:
+                s = build(data, multi)
+            except KeyError as exc:  # a format without the fields this mapping needs
+                raw.dropped.append({"origin": f"{name} {multi}", "reason": f"field {exc} not in this format"})
+                continue
+            if s is not None:
+                raw.sources.append(s)
+
+    # --- IMU: sensor_combined (the selected IMU, full rate); vehicle_imu per instance (integrated)
+    def combined(d, multi):
+        g = _vec(d, "gyro_rad")
+        a = _vec(d, "accelerometer_m_s2")
+        if g is None or a is None:
+            raise KeyError("gyro_rad[0] / accelerometer_m_s2[0]")
+        t = d["timestamp"].astype(float)
+        rel = d.get("accelerometer_timestamp_relative")
+        skipped = {}
+        cols = {"gx": d[g[0]], "gy": d[g[1]], "gz": d[g[2]]}
+        acc = [d[a[i]].astype(float) for i in range(3)]
+        if rel is not None:
+            ok = rel.astype(np.int64) != RELATIVE_TIMESTAMP_INVALID
+            ta = t + rel.astype(float)
+            if (~ok).any():
+                skipped["no accelerometer sample"] = int((~ok).sum())
+            if np.any(rel[ok] != 0):  # the accelerometer sampled at another instant: onto the gyro's times
+                acc = [np.interp(t, ta[ok], x[ok]) for x in acc]
+            for x in acc:
+                x[~ok] = np.nan
+        cols.update(ax=acc[0], ay=acc[1], az=acc[2])
+        return Source("imu", None, "sensor_combined", t, {k: cols[k] for k in ("ax", "ay", "az", "gx", "gy", "gz")},
+                      fields={"ax": a[0], "ay": a[1], "az": a[2], "gx": g[0], "gy": g[1], "gz": g[2],
+                              "t": "timestamp"}, skipped=skipped)
+
+    sources("sensor_combined", combined)
+
+    def vehicle_imu(d, multi):
+        da, dv = _vec(d, "delta_angle"), _vec(d, "delta_velocity")
+        if da is None or dv is None:
+            raise KeyError("delta_angle[0]")
+        t, tk = _time(d)
+        dta = d["delta_angle_dt"].astype(float) * 1e-6  # [us] -> s
+        dtv = d["delta_velocity_dt"].astype(float) * 1e-6
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cols = {"ax": d[dv[0]] / dtv, "ay": d[dv[1]] / dtv, "az": d[dv[2]] / dtv,
+                    "gx": d[da[0]] / dta, "gy": d[da[1]] / dta, "gz": d[da[2]] / dta}
+        return Source("imu", multi, f"vehicle_imu {multi}", t, cols,
+                      device_id=int(d["accel_device_id"][0]) if "accel_device_id" in d else None,
+                      fields={"a": "delta_velocity / delta_velocity_dt", "g": "delta_angle / delta_angle_dt", "t": tk})
+
+    sources("vehicle_imu", vehicle_imu)
+
+    # --- GPS: vehicle_gps_position (<= v1.13) or sensor_gps (v1.14+)
+    def gps(d, multi):
+        t, tk = _time(d)
+        if "latitude_deg" in d:
+            lat, lon = d["latitude_deg"].astype(float), d["longitude_deg"].astype(float)
+            f_lat = "latitude_deg"
+        else:
+            lat, lon = d["lat"].astype(float) * 1e-7, d["lon"].astype(float) * 1e-7
+            f_lat = "lat [1e-7 deg]"
+        skipped = {}
+        if "altitude_ellipsoid_m" in d:
+            alt, f_alt = d["altitude_ellipsoid_m"].astype(float), "altitude_ellipsoid_m"
+        elif "alt_ellipsoid" in d and np.any(d["alt_ellipsoid"] != 0):
+            alt, f_alt = d["alt_ellipsoid"].astype(float) * 1e-3, "alt_ellipsoid [mm]"
+        else:
+            alt = (d["altitude_msl_m"].astype(float) if "altitude_msl_m" in d else d["alt"].astype(float) * 1e-3)
+            f_alt = "altitude above MSL (no ellipsoid height in the log)"
+            raw.notes.append(f"vehicle GPS {multi}: no ellipsoid height logged: gps alt is above MSL")
+        fix = d["fix_type"].astype(int)
+        bad = fix < options.min_fix
+        if "vel_ned_valid" in d:
+            bad |= d["vel_ned_valid"] == 0
+        lat, lon, alt = (np.where(bad, np.nan, x) for x in (lat, lon, alt))
+        if bad.any():
+            skipped[f"no fix (fix_type < {options.min_fix}) or no velocity"] = int(bad.sum())
+        cols = {"lat": lat, "lon": lon, "alt": alt, "vn": d["vel_n_m_s"], "ve": d["vel_e_m_s"], "vd": d["vel_d_m_s"]}
+        if raw.utc_minus_boot_us is None and "time_utc_usec" in d:
+            good = np.flatnonzero(~bad & (d["time_utc_usec"] > 0))
+            if len(good):
+                k = good[0]
+                raw.utc_minus_boot_us = float(d["time_utc_usec"][k]) - float(d["timestamp"][k])
+        return Source("gps", multi, f"{name_gps} {multi}", t, cols,
+                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
+                      fields={"lat": f_lat, "alt": f_alt, "vn": "vel_n_m_s", "ve": "vel_e_m_s", "vd": "vel_d_m_s",
+                              "t": tk}, skipped=skipped)
+
+    name_gps = "sensor_gps" if "sensor_gps" in topics else "vehicle_gps_position"
+    sources(name_gps, gps)
+    if raw.sources and sum(s.stream == "gps" for s in raw.sources) > 1:
+        raw.primary["gps"] = 0
+
+    # --- magnetometer: vehicle_magnetometer (selected, calibrated) and sensor_mag per instance (raw)
+    def vmag(d, multi):
+        v = _vec(d, "magnetometer_ga")
+        if v is None:
+            raise KeyError("magnetometer_ga[0]")
+        t, tk = _time(d)
+        return Source("mag", None if multi == 0 else multi, "vehicle_magnetometer" + (f" {multi}" if multi else ""),
+                      t, {c: d[f].astype(float) * GAUSS_TO_NT for c, f in zip(("mx", "my", "mz"), v)},
+                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
+                      fields={"mx": f"{v[0]} [gauss]", "t": tk})
+
+    sources("vehicle_magnetometer", vmag)
+
+    def smag(d, multi):
+        t, tk = _time(d)
+        return Source("mag", multi, f"sensor_mag {multi}", t,
+                      {c: d[c[1]].astype(float) * GAUSS_TO_NT for c in ("mx", "my", "mz")},
+                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
+                      fields={"mx": "x [gauss], uncalibrated", "t": tk})
+
+    sources("sensor_mag", smag)
+
+    # --- barometer: vehicle_air_data (selected) and sensor_baro per instance
+    def air_data(d, multi):
+        t, tk = _time(d)
+        f = _first(d, ("baro_pressure_pa",))
+        if f is None:
+            raise KeyError("baro_pressure_pa")
+        return Source("baro", None, "vehicle_air_data", t, {"p": d[f].astype(float)},
+                      device_id=int(d["baro_device_id"][0]) if "baro_device_id" in d else None,
+                      fields={"p": f, "t": tk})
+
+    sources("vehicle_air_data", air_data)
+
+    def sbaro(d, multi):
+        t, tk = _time(d)
+        p = d["pressure"].astype(float)
+        med = float(np.nanmedian(p)) if len(p) else 0.0
+        mbar = 0.0 < med < 2000.0  # PX4 before v1.13 logged mbar (~1000), later Pa (~100000)
+        return Source("baro", multi, f"sensor_baro {multi}", t, {"p": p * 100.0 if mbar else p},
+                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
+                      fields={"p": "pressure [mbar]" if mbar else "pressure [Pa]", "t": tk})
+
+    sources("sensor_baro", sbaro)
+
+    # --- Pitot: differential_pressure per instance (the transducer's reading, Pa)
+    def dpres(d, multi):
+        t, tk = _time(d)
+        f = _first(d, ("differential_pressure_pa", "differential_pressure_raw_pa", "differential_pressure_filtered_pa"))
+        if f is None:
+            raise KeyError("differential_pressure_pa")
+        return Source("pitot", multi, f"differential_pressure {multi}", t, {"qc": d[f].astype(float)},
+                      device_id=int(d["device_id"][0]) if "device_id" in d else None, fields={"qc": f, "t": tk})
+
+    sources("differential_pressure", dpres)
+
+    # --- flow vanes: airflow_aoa / airflow_slip (PX4 v1.13+), one vane each
+    aoa, slip = topics.get("airflow_aoa", {}).get(0), topics.get("airflow_slip", {}).get(0)
+    if aoa is not None and slip is not None and "aoa_rad" in aoa and "slip_rad" in slip:
+        ta, tka = _time(aoa)
+        ts, _ = _time(slip)
+        beta = np.interp(ta, ts, slip["slip_rad"].astype(float)) if len(ts) else np.full(len(ta), np.nan)
+        alpha = aoa["aoa_rad"].astype(float).copy()
+        if "valid" in aoa:
+            alpha[aoa["valid"] == 0] = np.nan
+        raw.sources.append(Source("vanes", None, "airflow_aoa + airflow_slip", ta, {"alpha": alpha, "beta": beta},
+                                  fields={"alpha": "airflow_aoa.aoa_rad", "beta": "airflow_slip.slip_rad "
+                                          "(interpolated onto aoa's times)", "t": tka}))
+
+    # --- controls: actuator_controls_0 (normalised commands), with the surfaces' throw
+    ac = topics.get("actuator_controls_0", {}).get(0)
+    if ac is not None and all(f"control[{i}]" in ac for i in range(4)):
+        if options.surface_throw is None:
+            raw.notes.append("actuator_controls_0 present, but no controls stream written: the surfaces' "
+                             "throw is not in the log (give --surface-throw-deg ELEV,AIL,RUD)")
+        else:
+            t, tk = _time(ac)
+            # PX4: control[0] roll, [1] pitch, [2] yaw (+ = right roll, nose up, nose right), [3] throttle 0..1
+            cols = controls_from_normalised(ac["control[1]"], ac["control[0]"], ac["control[2]"], ac["control[3]"],
+                                            options.surface_throw)
+            raw.sources.append(Source("controls", None, "actuator_controls_0", t, cols,
+                                      fields={"elevator": "-control[1] x throw", "aileron": "-control[0] x throw",
+                                              "rudder": "-control[2] x throw", "throttle": "control[3]",
+                                              "flaps": "not logged: 0", "t": tk}))
+            raw.notes.append("controls are the autopilot's normalised commands times the given throw, not "
+                             "measured surface positions")
+
+    # --- propeller speed: the rpm topic (an RPM sensor), else esc_status
+    rpm = topics.get("rpm", {}).get(0)
+    f = _first(rpm, ("rpm_estimate", "indicated_frequency_rpm")) if rpm is not None else None
+    if f is not None:
+        t, tk = _time(rpm)
+        raw.sources.append(Source("engine", None, "rpm", t, {"prop_speed": rpm_to_rad_s(rpm[f])},
+                                  fields={"prop_speed": f"{f} [rpm]", "t": tk}))
+    else:
+        esc = topics.get("esc_status", {}).get(0)
+        if esc is not None and "esc_count" in esc:
+            n = int(np.max(esc["esc_count"])) if len(esc["esc_count"]) else 0
+            names = [f"esc[{i}].esc_rpm" for i in range(n)]
+            if n and all(x in esc for x in names):
+                t, tk = _time(esc)
+                cols = {("prop_speed" if n == 1 else f"prop_speed_{i + 1}"): rpm_to_rad_s(esc[x])
+                        for i, x in enumerate(names)}
+                raw.sources.append(Source("engine", None, "esc_status", t, cols,
+                                          fields={"prop_speed": "esc[i].esc_rpm [rpm]", "t": tk}))
+    mag_prime = params.get("CAL_MAG_PRIME")
+    if mag_prime:
+        for s in raw.sources:
+            if s.stream == "mag" and s.device_id == mag_prime and s.instance is not None:
+                raw.primary["mag"] = s.instance
+    return raw

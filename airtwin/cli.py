@@ -268,7 +268,8 @@ def _convert_options(args, aircraft=None):
         if len(throw) != 3 or not all(0.0 < x < math.radians(90.0) for x in throw):
             raise ConfigError("--surface-throw-deg", "", "give three deflections ELEV,AIL,RUD in degrees, "
                               f"each in (0, 90), got {args.surface_throw_deg!r}")
-    return ConvertOptions(surface_throw=throw, date=getattr(args, "date", None), aircraft=aircraft)
+    return ConvertOptions(surface_throw=throw, date=getattr(args, "date", None), aircraft=aircraft,
+                          sensors=getattr(args, "sensors", None))
 
 
 def _convert(path, folder, options, quiet=False):
@@ -573,6 +574,9 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument("--surface-throw-deg", metavar="ELEV,AIL,RUD",
                     help="full-scale deflections [deg] of a normalised command of 1: writes controls.csv")
     cv.add_argument("--date", help="UTC date-time of the log's start, ISO 8601 (default: from the GPS)")
+    cv.add_argument("--sensors", metavar="PRESET",
+                    help="sensor preset name or .toml with the instruments' lever arms, GPS delay and lags "
+                         "(docs/sensors.md), recorded for the estimator")
     cv.add_argument("-q", "--quiet", action="store_true", help="print only the output folder")
     cv.set_defaults(func=cmd_convert)
 
@@ -582,6 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--surface-throw-deg", metavar="ELEV,AIL,RUD",
                    help="with a .ulg/.bin file: the surfaces' full-scale deflections [deg] (see convert)")
     e.add_argument("--date", help="with a .ulg/.bin file: the log's UTC start, ISO 8601 (see convert)")
+    e.add_argument("--sensors", metavar="PRESET", help="with a .ulg/.bin file: the instruments' preset (see convert)")
     e.add_argument("-o", "--output", required=True, help="output folder")
     e.add_argument("--mode", choices=("online", "batch"), help="online fixed-lag smoother (default) or batch")
     e.add_argument("--aircraft", help="the digital twin: aircraft name or .toml (default: the log's aircraft)")

@@ -40,12 +40,16 @@ class ConvertOptions:
         controls stream is written (the twin then has no moments to work with).
     date: ISO 8601 UTC instant of the log's t = 0; overrides the GPS's time.
     aircraft: the aircraft name to record in meta.toml (the estimator's twin).
+    sensors: a sensor preset (name or .toml, docs/sensors.md) describing the instruments: their lever
+        arms, GPS delay, lags and noise go into meta.toml's [sensors] for the estimator; without it the
+        estimator takes no lever arm, delay or lag.
     min_fix: lowest GPS fix type kept (3: 3-D fix).
     """
 
     surface_throw: tuple[float, float, float] | None = None
     date: str | None = None
     aircraft: str | None = None
+    sensors: str | None = None
     min_fix: int = 3
 
 
@@ -66,7 +70,14 @@ class Source:
     columns: dict[str, np.ndarray]
     device_id: int | None = None
     fields: dict[str, str] = field(default_factory=dict)   # flight-log column -> the file's field(s)
-    skipped: dict[str, int] = field(default_factory=dict)  # reason -> rows the reader left out
+    skipped: dict[str, int] = field(default_factory=dict)  # reason -> rows left out (counted by clean)
+    invalid: dict[str, np.ndarray] = field(default_factory=dict)  # reason -> rows the log marks invalid
+
+    def drop(self, reason: str, mask) -> None:
+        """Leave out the rows where mask is True (the log says they are not measurements), counted."""
+        mask = np.asarray(mask, dtype=bool)
+        if mask.any():
+            self.invalid[reason] = self.invalid[reason] | mask if reason in self.invalid else mask
 
 
 @dataclass
@@ -114,7 +125,8 @@ def phantom_reason(src: Source) -> str | None:
     finite = np.isfinite(vals).all(axis=1)
     if not finite.any():
         return "no finite sample"
-    if vals.size and np.all(vals[finite] == 0.0):
+    # a real transducer's noise is never exactly 0 throughout; a stopped propeller or centred controls are
+    if src.stream not in ("controls", "engine") and vals.size and np.all(vals[finite] == 0.0):
         return "every value exactly 0"
     return None
 
@@ -123,10 +135,17 @@ def clean(src: Source) -> Source:
     """Rows with NaN/inf and rows whose time does not increase left out, counted in src.skipped."""
     t = np.asarray(src.t_us, dtype=float)
     vals = np.column_stack([t, *src.columns.values()])
-    ok = np.isfinite(vals).all(axis=1)
-    if (~ok).any():
-        src.skipped["rows with NaN or inf"] = src.skipped.get("rows with NaN or inf", 0) + int((~ok).sum())
-    keep = np.flatnonzero(ok)
+    marked = np.zeros(len(t), bool)
+    for reason, mask in src.invalid.items():
+        new = mask & ~marked
+        if new.any():
+            src.skipped[reason] = src.skipped.get(reason, 0) + int(new.sum())
+        marked |= mask
+    ok = np.isfinite(vals).all(axis=1) | marked
+    ok_vals = ok.copy()
+    if (~ok_vals).any():
+        src.skipped["rows with NaN or inf"] = src.skipped.get("rows with NaN or inf", 0) + int((~ok_vals).sum())
+    keep = np.flatnonzero(ok & ~marked)
     # keep a row only if its time exceeds every earlier kept row's (a clock step back drops the rows
     # until time passes the last kept sample again)
     tk = t[keep]
@@ -242,6 +261,17 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
         notes.append("no GPS fix in the log: no origin written (the estimator needs GPS)")
     if options.aircraft:
         meta["aircraft"] = {"name": options.aircraft}
+    if options.sensors:
+        import dataclasses
+
+        from .suite import load_suite
+        suite = load_suite(options.sensors, source="--sensors")
+        pitot = streams.get("pitot")
+        meta["sensors"] = {"preset": suite.preset,
+                           "lever_arms": {"imu": suite.imu.lever_arm, "gps": suite.gps.lever_arm,
+                                          "pitot": suite.pitot.lever_arm, "vanes": suite.vanes.lever_arm},
+                           "pitot_count": len(pitot.columns) if pitot is not None else 0,
+                           "config": dataclasses.asdict(suite)}
     meta["source"] = {"file": str(raw.path), "format": raw.format, "firmware": raw.firmware,
                       "sha256": _sha256(raw.path), "boot_time_t0_us": int(t0),
                       "date_from": "option" if options.date else ("gps" if raw.utc_minus_boot_us is not None

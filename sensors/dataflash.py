@@ -178,8 +178,6 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
         else:
             raw.notes.append(f"GPS I={inst}: no GPA record: gps alt is above MSL, t is the record's TimeUS")
         bad = status < options.min_fix
-        skipped = {f"no fix (Status < {options.min_fix})": int(bad.sum())} if bad.any() else {}
-        lat, lon, alt = (np.where(bad, np.nan, x) for x in (lat, lon, alt))
         cols = {"lat": lat, "lon": lon, "alt": alt, "vn": spd * np.cos(crs), "ve": spd * np.sin(crs), "vd": vz}
         if raw.utc_minus_boot_us is None and "GWk" in tab.fmt.colhash:
             wk, gms = col(msgs, "GWk"), col(msgs, "GMS")
@@ -187,9 +185,11 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
             if len(good):
                 k = good[0]
                 raw.utc_minus_boot_us = gps_time_to_utc_us(int(wk[k]), gms[k]) - float(t[k])
-        return Source("gps", inst, f"GPS I={inst}", t, cols,
-                      fields={"lat": "Lat", "lon": "Lng", "alt": f_alt, "vn": "Spd cos(GCrs)", "ve": "Spd sin(GCrs)",
-                              "vd": "VZ", "t": tk}, skipped=skipped)
+        src = Source("gps", inst, f"GPS I={inst}", t, cols,
+                     fields={"lat": "Lat", "lon": "Lng", "alt": f_alt, "vn": "Spd cos(GCrs)", "ve": "Spd sin(GCrs)",
+                             "vd": "VZ", "t": tk})
+        src.drop(f"no fix (Status < {options.min_fix})", bad)
+        return src
 
     add("GPS", gps)
 
@@ -200,12 +200,10 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
             s = col(msgs, "S") * factor(tab, "S", "MAG")[0]
             t, tk = np.where(s > 0, s, t), "S (the sample's time)"
         cols = {c: col(msgs, f) * k for c, f in (("mx", "MagX"), ("my", "MagY"), ("mz", "MagZ"))}
+        src = Source("mag", inst, f"MAG I={inst}", t, cols, fields={"mx": f"MagX [{u}], offsets applied", "t": tk})
         if "Health" in tab.fmt.colhash:
-            h = col(msgs, "Health") == 0
-            for v in cols.values():
-                v[h] = np.nan
-        return Source("mag", inst, f"MAG I={inst}", t, cols,
-                      fields={"mx": f"MagX [{u}], offsets applied", "t": tk})
+            src.drop("unhealthy (Health 0)", col(msgs, "Health") == 0)
+        return src
 
     add("MAG", mag)
 
@@ -215,20 +213,20 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
         if "SMS" in tab.fmt.colhash:
             s = col(msgs, "SMS") * factor(tab, "SMS", "BARO")[0]
             t, tk = np.where(s > 0, s, t), "SMS (the sample's time)"
-        p = col(msgs, "Press") * k
+        src = Source("baro", inst, f"BARO I={inst}", t, {"p": col(msgs, "Press") * k}, fields={"p": f"Press [{u}]", "t": tk})
         if "Health" in tab.fmt.colhash:
-            p[col(msgs, "Health") == 0] = np.nan
-        return Source("baro", inst, f"BARO I={inst}", t, {"p": p}, fields={"p": f"Press [{u}]", "t": tk})
+            src.drop("unhealthy (Health 0)", col(msgs, "Health") == 0)
+        return src
 
     add("BARO", baro)
 
     def arsp(tab, inst, msgs):
         k, u = factor(tab, "DiffPress", "ARSP")
-        q = col(msgs, "DiffPress") * k
+        src = Source("pitot", inst, f"ARSP I={inst}", time_us(msgs), {"qc": col(msgs, "DiffPress") * k},
+                     fields={"qc": f"DiffPress [{u}] (offset removed, ARSPD_RATIO not applied)", "t": "TimeUS"})
         if "H" in tab.fmt.colhash:
-            q[col(msgs, "H") == 0] = np.nan
-        return Source("pitot", inst, f"ARSP I={inst}", time_us(msgs), {"qc": q},
-                      fields={"qc": f"DiffPress [{u}] (offset removed, ARSPD_RATIO not applied)", "t": "TimeUS"})
+            src.drop("unhealthy (H 0)", col(msgs, "H") == 0)
+        return src
 
     add("ARSP", arsp)
     for stream, param in (("pitot", "ARSPD_PRIMARY"), ("baro", "BARO_PRIMARY"), ("gps", "GPS_PRIMARY")):

@@ -74,22 +74,21 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
             raise KeyError("gyro_rad[0] / accelerometer_m_s2[0]")
         t = d["timestamp"].astype(float)
         rel = d.get("accelerometer_timestamp_relative")
-        skipped = {}
+        no_acc = np.zeros(len(t), bool)
         cols = {"gx": d[g[0]], "gy": d[g[1]], "gz": d[g[2]]}
         acc = [d[a[i]].astype(float) for i in range(3)]
         if rel is not None:
             ok = rel.astype(np.int64) != RELATIVE_TIMESTAMP_INVALID
             ta = t + rel.astype(float)
-            if (~ok).any():
-                skipped["no accelerometer sample"] = int((~ok).sum())
-            if np.any(rel[ok] != 0):  # the accelerometer sampled at another instant: onto the gyro's times
+            no_acc = ~ok
+            if np.any(rel[ok] != 0) and ok.sum() > 1:  # the accelerometer sampled at another instant
                 acc = [np.interp(t, ta[ok], x[ok]) for x in acc]
-            for x in acc:
-                x[~ok] = np.nan
         cols.update(ax=acc[0], ay=acc[1], az=acc[2])
-        return Source("imu", None, "sensor_combined", t, {k: cols[k] for k in ("ax", "ay", "az", "gx", "gy", "gz")},
-                      fields={"ax": a[0], "ay": a[1], "az": a[2], "gx": g[0], "gy": g[1], "gz": g[2],
-                              "t": "timestamp"}, skipped=skipped)
+        src = Source("imu", None, "sensor_combined", t, {k: cols[k] for k in ("ax", "ay", "az", "gx", "gy", "gz")},
+                     fields={"ax": a[0], "ay": a[1], "az": a[2], "gx": g[0], "gy": g[1], "gz": g[2],
+                             "t": "timestamp"})
+        src.drop("no accelerometer sample", no_acc)
+        return src
 
     sources("sensor_combined", combined)
 
@@ -118,7 +117,6 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         else:
             lat, lon = d["lat"].astype(float) * 1e-7, d["lon"].astype(float) * 1e-7
             f_lat = "lat [1e-7 deg]"
-        skipped = {}
         if "altitude_ellipsoid_m" in d:
             alt, f_alt = d["altitude_ellipsoid_m"].astype(float), "altitude_ellipsoid_m"
         elif "alt_ellipsoid" in d and np.any(d["alt_ellipsoid"] != 0):
@@ -131,19 +129,18 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         bad = fix < options.min_fix
         if "vel_ned_valid" in d:
             bad |= d["vel_ned_valid"] == 0
-        lat, lon, alt = (np.where(bad, np.nan, x) for x in (lat, lon, alt))
-        if bad.any():
-            skipped[f"no fix (fix_type < {options.min_fix}) or no velocity"] = int(bad.sum())
         cols = {"lat": lat, "lon": lon, "alt": alt, "vn": d["vel_n_m_s"], "ve": d["vel_e_m_s"], "vd": d["vel_d_m_s"]}
         if raw.utc_minus_boot_us is None and "time_utc_usec" in d:
             good = np.flatnonzero(~bad & (d["time_utc_usec"] > 0))
             if len(good):
                 k = good[0]
                 raw.utc_minus_boot_us = float(d["time_utc_usec"][k]) - float(d["timestamp"][k])
-        return Source("gps", multi, f"{name_gps} {multi}", t, cols,
-                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
-                      fields={"lat": f_lat, "alt": f_alt, "vn": "vel_n_m_s", "ve": "vel_e_m_s", "vd": "vel_d_m_s",
-                              "t": tk}, skipped=skipped)
+        src = Source("gps", multi, f"{name_gps} {multi}", t, cols,
+                     device_id=int(d["device_id"][0]) if "device_id" in d else None,
+                     fields={"lat": f_lat, "alt": f_alt, "vn": "vel_n_m_s", "ve": "vel_e_m_s", "vd": "vel_d_m_s",
+                             "t": tk})
+        src.drop(f"no fix (fix_type < {options.min_fix}) or no velocity", bad)
+        return src
 
     name_gps = "sensor_gps" if "sensor_gps" in topics else "vehicle_gps_position"
     sources(name_gps, gps)
@@ -212,12 +209,13 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         ta, tka = _time(aoa)
         ts, _ = _time(slip)
         beta = np.interp(ta, ts, slip["slip_rad"].astype(float)) if len(ts) else np.full(len(ta), np.nan)
-        alpha = aoa["aoa_rad"].astype(float).copy()
+        alpha = aoa["aoa_rad"].astype(float)
+        src = Source("vanes", None, "airflow_aoa + airflow_slip", ta, {"alpha": alpha, "beta": beta},
+                     fields={"alpha": "airflow_aoa.aoa_rad", "beta": "airflow_slip.slip_rad "
+                             "(interpolated onto aoa's times)", "t": tka})
         if "valid" in aoa:
-            alpha[aoa["valid"] == 0] = np.nan
-        raw.sources.append(Source("vanes", None, "airflow_aoa + airflow_slip", ta, {"alpha": alpha, "beta": beta},
-                                  fields={"alpha": "airflow_aoa.aoa_rad", "beta": "airflow_slip.slip_rad "
-                                          "(interpolated onto aoa's times)", "t": tka}))
+            src.drop("not valid", aoa["valid"] == 0)
+        raw.sources.append(src)
 
     # --- controls: actuator_controls_0 (normalised commands), with the surfaces' throw
     ac = topics.get("actuator_controls_0", {}).get(0)

@@ -1,0 +1,192 @@
+"""X-Plane 11/12 UDP "DATA" packets: parse, build, and their rows in SI units and the project's frames.
+
+A DATA packet is a 5-byte header ("DATA" and one byte that differs between versions) and 36-byte
+records, each an int32 row index and 8 float32 values, little-endian; -999 means "no value". The rows
+used (shared/reference/jsbsim-and-xplane.md):
+
+| row | values used | unit in the packet -> here |
+|---|---|---|
+| 1 | [2] simulation time | s |
+| 3 | [0] IAS, [2] TAS | kt -> m/s |
+| 4 | [4] normal, [5] axial, [6] side load | g -> specific force FRD m/s^2: (axial, side, -normal) g0 |
+| 16 | angular velocities | X-Plane 11: [0] Q, [1] P, [2] R rad/s; X-Plane 12: [0] P, [1] Q, [2] R deg/s -> (p, q, r) rad/s |
+| 17 | [0] pitch, [1] roll, [2] true heading | deg -> rad (yaw in (-pi, pi]) |
+| 18 | [0] alpha, [1] beta | deg -> rad |
+| 20 | [0] latitude, [1] longitude, [2] altitude MSL | deg, ft -> m |
+| 21 | [3..5] vx, vy, vz (OpenGL: east = x, up = y, south = z) | m/s -> NED (-vz, vx, -vy) |
+| 25 | [0] throttle command | 0..1 |
+| 38 | [0] propeller speed | rpm -> rad/s |
+
+Parsing never sizes anything by a packet's content: a packet is at most MAX_PACKET bytes (what the
+receiver reads), and its records are read by offset up to MAX_RECORDS; a malformed packet raises
+PacketError with the reason, which the receiver counts. The packet's float32 holds latitude to
+4e-6 deg (0.4 m) and the simulation time to 1 ms after 2.3 h.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+HEADER = b"DATA"
+RECORD = struct.Struct("<i8f")        # 36 bytes
+NO_VALUE = -999.0
+MAX_PACKET = 4096                     # bytes read per datagram (X-Plane sends 5 + 36 n, n <= ~100)
+MAX_RECORDS = 100
+KNOT = 1852.0 / 3600.0                # m/s
+FOOT = 0.3048                         # m
+G0 = 9.80665                          # m/s^2
+XPLANE_PORT = 49000                   # X-Plane listens here (RREF requests)
+RREF = struct.Struct("<4sxii400s")    # "RREF\0", frequency [Hz], client index, dataref name (413 bytes)
+KNOWN_ROWS = frozenset({1, 3, 4, 16, 17, 18, 20, 21, 25, 37, 38})
+
+
+class PacketError(ValueError):
+    """A datagram that is not a usable DATA packet; .reason is its counter's name."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+def parse_data(packet: bytes) -> dict[int, tuple[float, ...]]:
+    """{row index: 8 values} of a DATA packet. Raises PacketError: "not DATA" (another header, e.g. RREF),
+    "short" (no whole record), "truncated" (a partial record at the end), "too many records"."""
+    if len(packet) > MAX_PACKET:
+        raise PacketError("oversized", f"{len(packet)} bytes")
+    if packet[:4] != HEADER:
+        raise PacketError("not DATA", repr(bytes(packet[:4])))
+    body = len(packet) - 5
+    if body < RECORD.size:
+        raise PacketError("short", f"{len(packet)} bytes")
+    if body % RECORD.size:
+        raise PacketError("truncated", f"{body % RECORD.size} bytes of a partial record")
+    n = body // RECORD.size
+    if n > MAX_RECORDS:
+        raise PacketError("too many records", str(n))
+    rows = {}
+    for k in range(n):
+        vals = RECORD.unpack_from(packet, 5 + k * RECORD.size)
+        rows[vals[0]] = vals[1:]
+    return rows
+
+
+def build_data(rows: dict[int, tuple[float, ...]], version_byte: bytes = b"*") -> bytes:
+    """A DATA packet of the given rows (8 values each; None or a missing value = -999)."""
+    out = bytearray(HEADER + version_byte[:1])
+    for idx, vals in rows.items():
+        v = [NO_VALUE if x is None else float(x) for x in vals] + [NO_VALUE] * (8 - len(vals))
+        out += RECORD.pack(int(idx), *v[:8])
+    return bytes(out)
+
+
+def rref_request(dataref: str, frequency: int = 1, index: int = 0) -> bytes:
+    """An RREF subscription (413 bytes): X-Plane replies "RREF" + (int32 index, float32 value) pairs."""
+    return RREF.pack(b"RREF", frequency, index, dataref.encode()[:399])
+
+
+def parse_rref(packet: bytes) -> dict[int, float]:
+    if packet[:4] != b"RREF" or (len(packet) - 5) % 8 or len(packet) > MAX_PACKET:
+        raise PacketError("not RREF")
+    return {i: v for i, v in struct.iter_unpack("<if", packet[5:])}
+
+
+def _ok(x) -> bool:
+    return x is not None and math.isfinite(x) and x != NO_VALUE
+
+
+@dataclass
+class XPlaneState:
+    """One packet's content in SI units and the project's frames (None where the packet lacks a row)."""
+
+    t: float | None = None                  # simulation time [s]
+    ias: float | None = None                # indicated airspeed [m/s]
+    tas: float | None = None                # true airspeed [m/s]
+    f_body: tuple | None = None             # specific force, body FRD [m/s^2]
+    omega: tuple | None = None              # body rates p, q, r [rad/s]
+    euler: tuple | None = None              # roll, pitch, yaw (true heading) [rad]
+    alpha: float | None = None              # [rad]
+    beta: float | None = None               # [rad]
+    lat: float | None = None                # [deg]
+    lon: float | None = None                # [deg]
+    alt: float | None = None                # MSL [m]
+    v_ned: tuple | None = None              # ground velocity NED [m/s]
+    throttle: float | None = None           # 0..1
+    prop_speed: float | None = None         # [rad/s]
+
+
+def decode(rows: dict[int, tuple[float, ...]], version: int) -> XPlaneState:
+    """The rows of a DATA packet as an XPlaneState; version 11 or 12 (the angular velocities differ)."""
+    if version not in (11, 12):
+        raise ValueError(f"X-Plane version must be 11 or 12, got {version}")
+    s = XPlaneState()
+    r = rows.get(1)
+    if r and _ok(r[2]):
+        s.t = float(r[2])
+    r = rows.get(3)
+    if r:
+        s.ias = r[0] * KNOT if _ok(r[0]) else None
+        s.tas = r[2] * KNOT if _ok(r[2]) else None
+    r = rows.get(4)
+    if r and all(_ok(x) for x in r[4:7]):
+        s.f_body = (r[5] * G0, r[6] * G0, -r[4] * G0)
+    r = rows.get(16)
+    if r and all(_ok(x) for x in r[:3]):
+        if version == 11:
+            s.omega = (float(r[1]), float(r[0]), float(r[2]))
+        else:
+            s.omega = tuple(math.radians(x) for x in r[:3])
+    r = rows.get(17)
+    if r and all(_ok(x) for x in r[:3]):
+        # the true heading in (-pi, pi], the flight-log format's yaw
+        s.euler = (math.radians(r[1]), math.radians(r[0]), math.remainder(math.radians(r[2]), 2.0 * math.pi))
+    r = rows.get(18)
+    if r and _ok(r[0]) and _ok(r[1]):
+        s.alpha, s.beta = math.radians(r[0]), math.radians(r[1])
+    r = rows.get(20)
+    if r and all(_ok(x) for x in r[:3]):
+        s.lat, s.lon, s.alt = float(r[0]), float(r[1]), r[2] * FOOT
+    r = rows.get(21)
+    if r and all(_ok(x) for x in r[3:6]):
+        s.v_ned = (-r[5], r[3], -r[4])
+    r = rows.get(25)
+    if r and _ok(r[0]):
+        s.throttle = float(r[0])
+    r = rows.get(38)
+    if r and _ok(r[0]):
+        s.prop_speed = r[0] * 2.0 * math.pi / 60.0
+    return s
+
+
+def encode(state: XPlaneState, version: int) -> dict[int, tuple[float, ...]]:
+    """The DATA rows X-Plane would send for a state (the inverse of decode, for `airtwin replay`)."""
+    if version not in (11, 12):
+        raise ValueError(f"X-Plane version must be 11 or 12, got {version}")
+    N = None
+    rows: dict[int, tuple] = {}
+    if state.t is not None:
+        rows[1] = (N, N, state.t, N, N, N, N, N)
+    if state.ias is not None or state.tas is not None:
+        rows[3] = (None if state.ias is None else state.ias / KNOT, N,
+                   None if state.tas is None else state.tas / KNOT, N, N, N, N, N)
+    if state.f_body is not None:
+        fx, fy, fz = state.f_body
+        rows[4] = (N, N, N, N, -fz / G0, fx / G0, fy / G0, N)
+    if state.omega is not None:
+        p, q, r = state.omega
+        rows[16] = ((q, p, r) if version == 11 else tuple(math.degrees(x) for x in (p, q, r))) + (N,) * 5
+    if state.euler is not None:
+        roll, pitch, yaw = state.euler
+        rows[17] = (math.degrees(pitch), math.degrees(roll), math.degrees(yaw) % 360.0, N, N, N, N, N)
+    if state.alpha is not None:
+        rows[18] = (math.degrees(state.alpha), math.degrees(state.beta), N, N, N, N, N, N)
+    if state.lat is not None:
+        rows[20] = (state.lat, state.lon, state.alt / FOOT, N, N, N, N, N)
+    if state.v_ned is not None:
+        vn, ve, vd = state.v_ned
+        rows[21] = (N, N, N, ve, -vd, -vn, N, N)
+    if state.throttle is not None:
+        rows[25] = (state.throttle, N, N, N, N, N, N, N)
+    if state.prop_speed is not None:
+        rows[38] = (state.prop_speed * 60.0 / (2.0 * math.pi), N, N, N, N, N, N, N)
+    return rows

@@ -293,6 +293,28 @@ def cmd_convert(args) -> int:
     return 0
 
 
+def cmd_replay(args) -> int:
+    from airtwin.replay import parse_address, replay
+
+    try:
+        host, port = parse_address(args.xplane_to)
+    except ValueError as exc:
+        raise ConfigError("--xplane-to", "", str(exc)) from None
+    update, close = _progress_bar(f"replaying to {host}:{port}", not args.quiet)
+    try:
+        out = replay(args.logdir, host, port, version=args.xplane_version, rate=args.rate, speed=args.speed,
+                     duration=args.duration, progress=update)
+    except ValueError as exc:
+        if isinstance(exc, FlightLogError):
+            raise
+        raise ConfigError("replay", "", str(exc)) from None
+    finally:
+        close()
+    print(f"sent {out['packets']} X-Plane {args.xplane_version} DATA packets to {host}:{port} in "
+          f"{out['seconds']:.1f} s (at most {out['late_max_ms']:.1f} ms behind schedule)")
+    return 0
+
+
 def cmd_estimate(args) -> int:
     import time as _time
 
@@ -579,6 +601,17 @@ def build_parser() -> argparse.ArgumentParser:
                          "(docs/sensors.md), recorded for the estimator")
     cv.add_argument("-q", "--quiet", action="store_true", help="print only the output folder")
     cv.set_defaults(func=cmd_convert)
+
+    rpl = sub.add_parser("replay", help="send a flight log's true state as X-Plane DATA packets at real-time pace")
+    rpl.add_argument("logdir", help="flight-log folder with truth.csv (airtwin simulate)")
+    rpl.add_argument("--xplane-to", required=True, metavar="HOST:PORT", help="where to send, e.g. 127.0.0.1:49005")
+    rpl.add_argument("--xplane-version", type=int, choices=(11, 12), default=12,
+                     help="packet layout to imitate (angular velocities differ; default 12)")
+    rpl.add_argument("--rate", type=float, default=50.0, help="packets per second of flight (default 50)")
+    rpl.add_argument("--speed", type=float, default=1.0, help="pace: 1 = real time (default), 2 = twice as fast")
+    rpl.add_argument("--duration", type=float, help="send only the first N seconds")
+    rpl.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    rpl.set_defaults(func=cmd_replay)
 
     e = sub.add_parser("estimate", help="estimate airspeed, alpha, beta and wind from a flight-log folder")
     e.add_argument("logdir", help="flight-log folder (docs/flight-log.md), or a PX4 .ulg / ArduPilot .bin file "

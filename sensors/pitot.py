@@ -35,6 +35,21 @@ def tas_from_qc(qc, p, T) -> np.ndarray:
     return mach_from_qc(qc, p) * np.sqrt(GAMMA_AIR * R_AIR * np.asarray(T))
 
 
+P0 = 101325.0                       # sea-level ISA pressure [Pa]
+A0 = 340.294                        # sea-level ISA speed of sound [m/s]
+
+
+def calibrated_airspeed(qc) -> np.ndarray:
+    """CAS [m/s] from impact pressure [Pa]: the airspeed at which sea-level air gives this qc,
+    CAS = a0 sqrt(5 [((qc/p0) + 1)^(2/7) - 1]) (an airspeed indicator's reading)."""
+    return A0 * mach_from_qc(qc, P0)
+
+
+def impact_pressure_from_cas(cas) -> np.ndarray:
+    """qc [Pa] from CAS [m/s]: p0 [(1 + 0.2 (CAS/a0)^2)^3.5 - 1]."""
+    return impact_pressure(P0, np.asarray(cas, dtype=float) / A0)
+
+
 def static_temperature_from_tat(tat, mach, recovery: float = 1.0):
     """T = TAT / (1 + r 0.2 M^2) [K]."""
     return np.asarray(tat) / (1.0 + recovery * 0.2 * np.asarray(mach) ** 2)

@@ -125,19 +125,36 @@ def reference_field(log: FlightLog, frame: LocalFrame) -> tuple[float, np.ndarra
     return scale, m / scale
 
 
-def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None) -> tuple[list[Keyframe], LocalFrame]:
-    """Keyframes over the IMU's time span (or up to t_end) and the log's local frame."""
-    imu = log.stream("imu")
+def log_frame(log: FlightLog) -> LocalFrame:
+    """The log's local NED frame: meta.toml's origin, else the first GPS fix."""
     gps = log.stream("gps")
     o = log.meta.get("origin", {})
     if not len(gps["t"]):
         raise FlightLogError(f"{log.folder}: gps.csv has no fix: the estimator needs GPS to start")
     try:
-        frame = LocalFrame(math.radians(float(o["lat_deg"])), math.radians(float(o["lon_deg"])), float(o["alt"]))
+        return LocalFrame(math.radians(float(o["lat_deg"])), math.radians(float(o["lon_deg"])), float(o["alt"]))
     except KeyError:
-        frame = LocalFrame(math.radians(gps["lat"][0]), math.radians(gps["lon"][0]), float(gps["alt"][0]))
+        return LocalFrame(math.radians(gps["lat"][0]), math.radians(gps["lon"][0]), float(gps["alt"][0]))
     except (TypeError, ValueError):
         raise FlightLogError(f"{log.folder}/meta.toml: origin.lat_deg, lon_deg and alt must be numbers") from None
+
+
+def keyframe_grid(t0: float, rate: float, i0: int, i1: int) -> np.ndarray:
+    """Nominal keyframe times i0 .. i1-1 of a grid starting at t0 [s], element for element what
+    np.arange(t0, ..., 1/rate) gives (graph.live builds the grid piece by piece)."""
+    h = 1.0 / rate
+    delta = (t0 + h) - t0
+    i = np.arange(i0, i1, dtype=float)
+    out = t0 + i * delta
+    if i0 <= 1 < i1:
+        out[1 - i0] = t0 + h
+    return out
+
+
+def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None) -> tuple[list[Keyframe], LocalFrame]:
+    """Keyframes over the IMU's time span (or up to t_end) and the log's local frame."""
+    imu = log.stream("imu")
+    frame = log_frame(log)
     ti = imu["t"]
     if len(ti) < 10:
         raise FlightLogError(f"{log.folder}: the IMU stream has {len(ti)} samples: too short to estimate")
@@ -145,8 +162,21 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
     h = 1.0 / rate
     t0, t1 = ti[0], ti[-1] if t_end is None else min(ti[-1], t_end)
     times = np.arange(t0, t1 + 1e-9, h)
+    return keyframes_at(log, frame, times, dt_imu, h, span=(t0, t1)), frame
+
+
+def keyframes_at(log: FlightLog, frame: LocalFrame, times: np.ndarray, dt_imu: float, h: float,
+                 imu_offset: int = 0, span: tuple[float, float] | None = None) -> list[Keyframe]:
+    """Keyframes at the nominal times (snapped to IMU samples), each with its window's measurements.
+    The log may hold only a piece of a flight (graph.live): imu_offset is the global index of its first
+    IMU sample; the first and last keyframes then lack a neighbour and are the caller's to discard.
+    GPS fixes valid within span (default: the first and last nominal time) +- h/2 are used."""
+    imu = log.stream("imu")
+    gps = log.stream("gps")
+    ti = imu["t"]
     delay = gps_delay(log.meta)
     tg = gps["t"] - delay
+    t0, t1 = span if span is not None else (times[0], times[-1])
     okg = (tg >= t0 - h / 2) & (tg <= t1 + h / 2)
     # snap to IMU samples and drop duplicates
     ii = np.clip(np.searchsorted(ti, times - 0.5 * dt_imu), 0, len(ti) - 1)
@@ -210,7 +240,10 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
         if kfs[k].gps is None or abs(kt[k] - tg[j]) < abs(kfs[k].gps["dt"]):
             d = kt[k] - tg[j]
             kfs[k].gps = {"ned": pos[j] + vel[j] * d, "vel": vel[j], "dt": d}
-    return kfs, frame
+    if imu_offset:
+        for kf in kfs:
+            kf.imu_index += imu_offset
+    return kfs
 
 
 def start_fix(kfs: list[Keyframe], folder, who: str) -> tuple[Keyframe, np.ndarray]:

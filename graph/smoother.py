@@ -189,6 +189,26 @@ class EstimatorConfig:
 OUTPUT_COLUMNS = tuple(OUTPUT_UNITS)
 
 
+class _Rows:
+    """The output rows, one float array grown by doubling (a streaming run does not know its length)."""
+
+    def __init__(self, width: int, capacity: int):
+        self.data = np.full((max(capacity, 16), width), np.nan)
+        self.n = 0
+
+    def set(self, k: int, row) -> None:
+        if k >= len(self.data):
+            grown = np.full((2 * len(self.data), self.data.shape[1]), np.nan)
+            grown[:len(self.data)] = self.data
+            self.data = grown
+        if row is not None:
+            self.data[k] = row
+        self.n = max(self.n, k + 1)
+
+    def array(self) -> np.ndarray:
+        return self.data[:self.n]
+
+
 def _first_line(exc: Exception) -> str:
     """The first non-blank line of an exception's message (GTSAM's start with a newline)."""
     return next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)  # estimate.csv: columns and units in sensors.flightlog
@@ -642,7 +662,23 @@ class Estimator:
         return gtsam.IncrementalFixedLagSmoother(getattr(self, "_lag", self.cfg.lag), params)
 
     def _online(self, progress):
+        """The online pass over every keyframe of the log: (estimate, factors per keyframe)."""
+        steps = self.online_steps()
+        n = len(self.kfs)
+        every = max(1, n // 100)
+        for k in steps:
+            if progress is not None and k % every == 0:
+                progress(k, n)
+        if progress is not None:
+            progress(n, n)
+        return self._online_result
+
+    def online_steps(self, streaming: bool = False):
+        """The online pass as a generator: yields k after keyframe k is in the smoother and its output row
+        is in self.rows[k]. With streaming, it yields None when it has used every keyframe in self.kfs and
+        resumes when the caller has appended more (graph.live); it ends when self.end_of_stream is True."""
         cfg, kfs = self.cfg, self.kfs
+        self.end_of_stream = not streaming
         smoother = self._new_smoother()
         pose, vel, bias, wind, z0, h0, c0 = self._initial_state()
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -655,17 +691,22 @@ class Estimator:
         all_factors = [graph]
         stamps = {key: self._stamp(kfs[0].t) for key in self._keys(0)}
         # the outputs in one float array (a tuple of Python floats per keyframe held 1.3 kB: 70 MB an hour)
-        rows = np.full((len(kfs), len(OUTPUT_COLUMNS)), np.nan)
+        self.rows = rows = _Rows(len(OUTPUT_COLUMNS), len(kfs))
         state = (pose, vel, bias, wind, z0, h0, c0)
         smoother = self._update(smoother, graph, values, stamps, 0, state)
         state = self._read(smoother, 0, state)
         first_pass = cfg.mode == "batch"  # its states start the batch solve; its outputs are not needed
-        if not first_pass:
-            rows[0] = self._output_row(smoother, 0, kfs[0], state)
+        rows.set(0, self._output_row(smoother, 0, kfs[0], state) if not first_pass else None)
         self._online_states = [state]
-        every = max(1, len(kfs) // 100)
         lat = self.latencies = []
-        for k in range(1, len(kfs)):
+        yield 0
+        k = 1
+        while True:
+            if k >= len(kfs):
+                if self.end_of_stream:
+                    break
+                yield None
+                continue
             tic = time.perf_counter()
             kf, prev = kfs[k], kfs[k - 1]
             pose, vel, bias, wind, z, h, c = state
@@ -696,19 +737,18 @@ class Estimator:
             smoother = self._update(smoother, graph, values, stamps, k, state, n_between)
             state = self._read(smoother, k, state)
             if not first_pass:
-                rows[k] = self._output_row(smoother, k, kf, state)
+                rows.set(k, self._output_row(smoother, k, kf, state))
                 self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
             else:
                 self._online_states.append(state)
             lat.append(time.perf_counter() - tic)
-            if progress is not None and k % every == 0:
-                progress(k, len(kfs))
-        if progress is not None:
-            progress(len(kfs), len(kfs))
+            yield k
+            k += 1
         if lat:
             self.counters["latency_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
             self.counters["latency_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
-        return (None if first_pass else self._to_estimate(rows)), all_factors
+        self.counters["keyframes"] = len(kfs)
+        self._online_result = (None if first_pass else self._to_estimate(rows.array())), all_factors
 
     def _stamp(self, t: float) -> float:
         """Smoother timestamp of a keyframe: quantised to marginalize_every seconds, so iSAM2 marginalises

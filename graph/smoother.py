@@ -617,6 +617,31 @@ class Estimator:
     # ------------------------------------------------------------ running
 
     def run(self, progress=None) -> Estimate:
+        self._begin()
+        batch = self.cfg.mode == "batch"
+        t0 = time.perf_counter()
+        est, factors = self._online(progress)
+        self.counters["online_seconds"] = time.perf_counter() - t0
+        if batch:
+            t1 = time.perf_counter()
+            est = self._batch(factors)
+            self.counters["batch_seconds"] = time.perf_counter() - t1
+        return self._finish(est)
+
+    def stream(self):
+        """A streaming online pass (graph.live): the step generator of online_steps(streaming=True); append
+        keyframes to self.kfs (and extend the IMU arrays) between steps, set end_of_stream and exhaust it,
+        then finish() gives the Estimate."""
+        if self.cfg.mode != "online":
+            raise ValueError("streaming needs the online mode")
+        self._begin()
+        return self.online_steps(streaming=True)
+
+    def finish(self) -> Estimate:
+        """The Estimate of a streaming pass that has ended."""
+        return self._finish(self._online_result[0])
+
+    def _begin(self):
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
         self._last_cov = self._last_corr_cov = None
         if self.monitor is not None:  # a second run judges the log afresh
@@ -627,13 +652,8 @@ class Estimator:
         batch = self.cfg.mode == "batch"
         self._lag = self.cfg.batch_init_lag if batch else self.cfg.lag
         self._want_cov = self.cfg.covariance and not batch
-        t0 = time.perf_counter()
-        est, factors = self._online(progress)
-        self.counters["online_seconds"] = time.perf_counter() - t0
-        if batch:
-            t1 = time.perf_counter()
-            est = self._batch(factors)
-            self.counters["batch_seconds"] = time.perf_counter() - t1
+
+    def _finish(self, est: Estimate) -> Estimate:
         est.info.update(self.counters)
         if self.monitor is not None:
             est.monitor = self.monitor

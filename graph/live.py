@@ -1,0 +1,210 @@
+"""The online smoother on measurements that arrive while it runs (airtwin live).
+
+Measurements are pushed one sample at a time into growing stream buffers (their size follows the
+number of samples, never a packet's content). poll() builds every keyframe whose data are complete and
+runs the smoother over it. A keyframe k is built once the data reach
+
+    t_k+1 + h/2 + max(GPS delay, air-data lag) + 2 dt_imu
+
+so that it is the keyframe an offline run (graph.keyframes.build_keyframes over the finished log) builds:
+the same snapping to IMU samples, window means, GPS assignment and IMU slope. Pieces of the grid are
+built with one keyframe of margin on each side, which is thrown away (it lacks a neighbour). The
+offline run takes the IMU period as the whole log's median, the live one as the first second's: the
+keyframes agree while the IMU's rate holds.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from dynamics.aircraft import Aircraft
+from sensors.flightlog import STREAM_UNITS, FlightLog, FlightLogError
+
+from .keyframes import channel_lag_parts, gps_delay, keyframe_grid, keyframes_at
+from .monitor import Monitor
+from .smoother import Estimate, Estimator, EstimatorConfig
+
+START_SECONDS = 1.0   # data before the smoother starts: its IMU period and first fix come from these [s]
+
+
+class StreamBuffer:
+    """One stream's samples as a float array grown by doubling; views of it are handed out."""
+
+    def __init__(self, columns: list[str], capacity: int = 1024):
+        if columns[0] != "t":
+            raise ValueError("the first column must be t")
+        self.columns = list(columns)
+        self.data = np.empty((capacity, len(columns)))
+        self.n = 0
+
+    def append(self, row) -> bool:
+        """Add one sample (t first); a sample whose t does not increase is refused (False)."""
+        if self.n and row[0] <= self.data[self.n - 1, 0]:
+            return False
+        if self.n == len(self.data):
+            grown = np.empty((2 * len(self.data), self.data.shape[1]))
+            grown[:self.n] = self.data[:self.n]
+            self.data = grown
+        self.data[self.n] = row
+        self.n += 1
+        return True
+
+    def columns_view(self, i0: int = 0, i1: int | None = None) -> dict[str, np.ndarray]:
+        i1 = self.n if i1 is None else i1
+        return {c: self.data[i0:i1, j] for j, c in enumerate(self.columns)}
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.data[:self.n, 0]
+
+
+class LiveEstimator:
+    """graph.smoother.Estimator fed sample by sample.
+
+    meta: the flight-log meta.toml content the run describes (origin, aircraft, sensors); columns: each
+    stream's columns, t first (sensors.flightlog.STREAM_UNITS names).
+    """
+
+    def __init__(self, meta: dict, aircraft: Aircraft, columns: dict[str, list[str]],
+                 cfg: EstimatorConfig = EstimatorConfig(), monitor: Monitor | None = None, folder: str = "live"):
+        if cfg.mode != "online":
+            raise ValueError("live estimation runs the online mode")
+        for name in columns:
+            if name not in STREAM_UNITS:
+                raise ValueError(f"unknown stream {name!r}")
+        self.meta, self.aircraft, self.cfg, self.monitor = meta, aircraft, cfg, monitor
+        self.folder = Path(folder)
+        self.buffers = {name: StreamBuffer(cols) for name, cols in columns.items()}
+        self.refused = {name: 0 for name in columns}   # samples whose time did not increase
+        self.h = 1.0 / cfg.keyframe_rate
+        self.est: Estimator | None = None
+        self._steps = None
+        self.done: list[int] = []                      # keyframes in the smoother, in order
+        lags = [channel_lag_parts(meta, s) for s in ("pitot", "vanes", "baro", "tat", "controls", "engine")]
+        self._wait = max([gps_delay(meta)] + [tau + d for tau, d in lags]) + 1e-6
+
+    # ------------------------------------------------------------ data in
+
+    def push(self, stream: str, row) -> bool:
+        ok = self.buffers[stream].append(row)
+        if not ok:
+            self.refused[stream] += 1
+        return ok
+
+    def latest(self) -> float:
+        """The newest sample time over the streams [s] (-inf before any)."""
+        return max((b.data[b.n - 1, 0] for b in self.buffers.values() if b.n), default=-math.inf)
+
+    def flight_log(self, i0: dict | None = None) -> FlightLog:
+        """The data so far (from row i0[stream] on) as a FlightLog of views."""
+        streams = {name: b.columns_view((i0 or {}).get(name, 0)) for name, b in self.buffers.items() if b.n}
+        return FlightLog(self.folder, self.meta, streams, [], {})
+
+    # ------------------------------------------------------------ running
+
+    def _ready_to_start(self) -> bool:
+        imu, gps = self.buffers.get("imu"), self.buffers.get("gps")
+        mag = self.buffers.get("mag")
+        if imu is None or gps is None or mag is None or imu.n < 10 or not gps.n or not mag.n:
+            return False
+        return self.latest() >= imu.t[0] + START_SECONDS + self._wait + self.h
+
+    def _start(self):
+        imu = self.buffers["imu"]
+        log = self.flight_log()
+        self.t0 = float(imu.t[0])
+        self.dt_imu = float(np.median(np.diff(imu.t)))
+        t_end = self.t0 + START_SECONDS
+        self.est = est = Estimator(log, self.aircraft, self.cfg, t_end=t_end, monitor=self.monitor)
+        # the last keyframe has no right neighbour yet: rebuilt with the next piece
+        est.kfs.pop()
+        self.next_k = len(est.kfs)
+        if self.next_k < 1:
+            raise FlightLogError(f"{self.folder}: no keyframe in the first {START_SECONDS:.0f} s")
+        self._refresh_imu()
+        self._steps = est.stream()
+
+    def _refresh_imu(self):
+        imu = self.buffers["imu"]
+        cols = imu.columns_view()
+        est = self.est
+        est.imu_t = cols["t"]
+        est.imu_f = imu.data[:imu.n, 1:4] if imu.columns[1:4] == ["ax", "ay", "az"] else \
+            np.column_stack([cols["ax"], cols["ay"], cols["az"]])
+        est.imu_g = imu.data[:imu.n, 4:7] if imu.columns[4:7] == ["gx", "gy", "gz"] else \
+            np.column_stack([cols["gx"], cols["gy"], cols["gz"]])
+        est.log = self.flight_log()
+
+    def _nominal(self, i0: int, i1: int) -> np.ndarray:
+        return keyframe_grid(self.t0, self.cfg.keyframe_rate, i0, i1)
+
+    def _build(self, a: int, b: int, final: bool) -> list:
+        """Keyframes a .. b-1 (built with a margin keyframe each side; without the right one when final)."""
+        lo = max(a - 1, 0)
+        hi = b if final else b + 1
+        times = self._nominal(lo, hi)
+        t_from = times[0] - self.h - self._wait - 1.0
+        i0 = {name: int(np.searchsorted(buf.t, t_from)) for name, buf in self.buffers.items()}
+        log = self.flight_log(i0)
+        span = (times[0], float(self.buffers["imu"].t[-1])) if final else None
+        kfs = keyframes_at(log, self.est.frame, times, self.dt_imu, self.h, imu_offset=i0["imu"], span=span)
+        if len(kfs) != len(times):
+            raise FlightLogError(f"{self.folder}: keyframes {lo}..{hi - 1} snap to fewer IMU samples "
+                                 f"({len(kfs)} of {len(times)}): the IMU stream has a gap")
+        return kfs[a - lo:b - lo]
+
+    def poll(self, final: bool = False) -> list[int]:
+        """Build and solve every keyframe whose data are complete (all remaining ones when final);
+        returns the keyframe indices solved now."""
+        if self.est is None:
+            if not self._ready_to_start() and not (final and self._can_start_at_all()):
+                return []
+            self._start()
+        est = self.est
+        imu_t = self.buffers["imu"].t
+        if final:
+            n_total = len(np.arange(self.t0, imu_t[-1] + 1e-9, self.h))
+            b = n_total
+        else:
+            # the largest b with nominal(b) + h/2 + wait + 2 dt_imu <= latest
+            limit = self.latest() - self.h / 2 - self._wait - 2 * self.dt_imu
+            b = int(math.floor((limit - self.t0) / self.h)) if limit > self.t0 else 0
+            while b > 0 and self._nominal(b, b + 1)[0] > limit:
+                b -= 1
+            b = min(b, len(np.arange(self.t0, imu_t[-1] + 1e-9, self.h)) - 1)
+        if b > self.next_k:
+            self._refresh_imu()
+            est.kfs.extend(self._build(self.next_k, b, final))
+            self.next_k = b
+        elif final:
+            self._refresh_imu()
+        if final:
+            est.end_of_stream = True
+        solved = []
+        for k in self._steps:
+            if k is None:
+                break
+            solved.append(k)
+        self.done += solved
+        return solved
+
+    def _can_start_at_all(self) -> bool:
+        imu, gps, mag = (self.buffers.get(s) for s in ("imu", "gps", "mag"))
+        return bool(imu is not None and gps is not None and mag is not None and imu.n >= 10 and gps.n and mag.n
+                    and imu.t[-1] - imu.t[0] > START_SECONDS + self.h)
+
+    def row(self, k: int) -> dict[str, float]:
+        from .smoother import OUTPUT_COLUMNS
+        return dict(zip(OUTPUT_COLUMNS, self.est.rows.data[k]))
+
+    def finish(self) -> Estimate:
+        """End the stream: solve what is left and return the Estimate (call once)."""
+        if self.est is None:
+            raise FlightLogError(f"{self.folder}: the stream ended before the estimator could start (it needs "
+                                 f"{START_SECONDS:.0f} s of IMU with a GPS fix and a magnetometer sample)")
+        self.poll(final=True)
+        for _ in self._steps:
+            pass
+        return self.est.finish()

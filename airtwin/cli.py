@@ -268,7 +268,14 @@ def _convert_options(args, aircraft=None):
         if len(throw) != 3 or not all(0.0 < x < math.radians(90.0) for x in throw):
             raise ConfigError("--surface-throw-deg", "", "give three deflections ELEV,AIL,RUD in degrees, "
                               f"each in (0, 90), got {args.surface_throw_deg!r}")
-    return ConvertOptions(surface_throw=throw, date=getattr(args, "date", None), aircraft=aircraft,
+    date = getattr(args, "date", None)
+    if date:
+        from sensors.magnetometer import decimal_year
+        try:
+            decimal_year(date)
+        except ValueError:
+            raise ConfigError("--date", "", f"not an ISO 8601 date-time: {date!r}") from None
+    return ConvertOptions(surface_throw=throw, date=date, aircraft=aircraft,
                           sensors=getattr(args, "sensors", None))
 
 
@@ -282,12 +289,6 @@ def _convert(path, folder, options, quiet=False):
 
 
 def cmd_convert(args) -> int:
-    if args.date:
-        from sensors.magnetometer import decimal_year
-        try:
-            decimal_year(args.date)
-        except ValueError:
-            raise ConfigError("--date", "", f"not an ISO 8601 date-time: {args.date!r}") from None
     rep = _convert(args.file, args.output, _convert_options(args, args.aircraft), args.quiet)
     print(f"wrote {rep.folder}/ (flight-log folder, docs/flight-log.md)")
     return 0
@@ -303,7 +304,7 @@ def cmd_replay(args) -> int:
     update, close = _progress_bar(f"replaying to {host}:{port}", not args.quiet)
     try:
         out = replay(args.logdir, host, port, version=args.xplane_version, rate=args.rate, speed=args.speed,
-                     duration=args.duration, progress=update)
+                     duration=args.duration, progress=update, surface_throw=_convert_options(args).surface_throw)
     except ValueError as exc:
         if isinstance(exc, FlightLogError):
             raise
@@ -312,6 +313,36 @@ def cmd_replay(args) -> int:
         close()
     print(f"sent {out['packets']} X-Plane {args.xplane_version} DATA packets to {host}:{port} in "
           f"{out['seconds']:.1f} s (at most {out['late_max_ms']:.1f} ms behind schedule)")
+    return 0
+
+
+def cmd_live(args) -> int:
+    from airtwin.live import LiveOptions, LiveRun
+    from dynamics.config import load_toml
+
+    if not args.xplane:
+        raise ConfigError("live", "", "give the source: --xplane (X-Plane 11/12 DATA packets over UDP)")
+    if not 0 < args.port < 65536:
+        raise ConfigError("--port", "", f"must be 1..65535, got {args.port}")
+    json_to = None if args.json == "none" else args.json
+    if json_to not in (None, "-"):
+        from airtwin.replay import parse_address
+        try:
+            parse_address(json_to)
+        except ValueError as exc:
+            raise ConfigError("--json", "", str(exc)) from None
+    opts = LiveOptions(address=args.address, port=args.port, xplane_version=args.xplane_version,
+                       aircraft=args.aircraft, sensors=args.sensors, seed=args.seed,
+                       surface_throw=_convert_options(args).surface_throw, json_to=json_to, output=args.output,
+                       idle_exit=args.idle_exit, duration=args.duration, status=not args.quiet,
+                       monitor=not args.no_monitor, date=args.date,
+                       config=load_toml(args.config) if args.config else {})
+    run = LiveRun(opts)
+    s = run.run()
+    lat = s["latency_ms"]
+    print(f"live: {s['packets']} packets ({sum(s['rejected'].values())} rejected, {s['lost_packets']} lost), "
+          f"{s['keyframes']} keyframes, latency p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms"
+          + (" (interrupted)" if s["interrupted"] else ""), file=sys.stderr)
     return 0
 
 
@@ -610,8 +641,32 @@ def build_parser() -> argparse.ArgumentParser:
     rpl.add_argument("--rate", type=float, default=50.0, help="packets per second of flight (default 50)")
     rpl.add_argument("--speed", type=float, default=1.0, help="pace: 1 = real time (default), 2 = twice as fast")
     rpl.add_argument("--duration", type=float, help="send only the first N seconds")
+    rpl.add_argument("--surface-throw-deg", metavar="ELEV,AIL,RUD",
+                     help="send the control surfaces in row 11 as commands of this full-scale deflection [deg]")
     rpl.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     rpl.set_defaults(func=cmd_replay)
+
+    lv = sub.add_parser("live", help="estimate in real time from X-Plane's UDP DATA packets")
+    lv.add_argument("--xplane", action="store_true", help="the source: X-Plane 11/12 Data Output, 'Network via UDP'")
+    lv.add_argument("--port", type=int, default=49005, help="UDP port to listen on (default 49005)")
+    lv.add_argument("--address", default="127.0.0.1", help="address to listen on (default 127.0.0.1; 0.0.0.0: all)")
+    lv.add_argument("--xplane-version", type=int, choices=(11, 12), default=12,
+                    help="the sender's version (its angular velocities differ; default 12)")
+    lv.add_argument("--aircraft", default="navion-nelson", help="the digital twin: aircraft name or .toml")
+    lv.add_argument("--sensors", metavar="PRESET", help="add a sensor preset's noise and biases to the readings")
+    lv.add_argument("--seed", type=int, default=0, help="seed of that noise")
+    lv.add_argument("--surface-throw-deg", metavar="ELEV,AIL,RUD",
+                    help="full-scale deflections [deg] of row 11's commands: gives the twin its controls")
+    lv.add_argument("--json", default="-", metavar="-|HOST:PORT|none",
+                    help="where the JSON lines go: stdout (default), a UDP address, or none")
+    lv.add_argument("-o", "--output", default="airtwin-live", help="output folder written on exit")
+    lv.add_argument("--idle-exit", type=float, help="end after this many seconds without a packet")
+    lv.add_argument("--duration", type=float, help="end after this many seconds of simulation time")
+    lv.add_argument("--no-monitor", action="store_true", help="no fault monitor")
+    lv.add_argument("--config", help="estimator settings TOML")
+    lv.add_argument("--date", help="UTC date of the flight, ISO 8601 (the magnetic model's epoch; default: now)")
+    lv.add_argument("-q", "--quiet", action="store_true", help="no status line")
+    lv.set_defaults(func=cmd_live)
 
     e = sub.add_parser("estimate", help="estimate airspeed, alpha, beta and wind from a flight-log folder")
     e.add_argument("logdir", help="flight-log folder (docs/flight-log.md), or a PX4 .ulg / ArduPilot .bin file "

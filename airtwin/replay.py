@@ -19,8 +19,9 @@ NEEDED = ("t", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw", "p
           "tas", "alpha", "beta", "mach", "p_static")
 
 
-def truth_states(truth: dict, rate: float) -> list[XPlaneState]:
-    """XPlaneStates of the truth rows nearest every 1/rate [s]; IAS is the CAS of the true impact pressure."""
+def truth_states(truth: dict, rate: float, surface_throw=None) -> list[XPlaneState]:
+    """XPlaneStates of the truth rows nearest every 1/rate [s]; IAS is the CAS of the true impact pressure;
+    with surface_throw (elevator, aileron, rudder [rad]) row 11 carries the surfaces as normalised commands."""
     t = truth["t"]
     times = np.arange(t[0], t[-1] + 1e-9, 1.0 / rate)
     i = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
@@ -38,7 +39,10 @@ def truth_states(truth: dict, rate: float) -> list[XPlaneState]:
             lat=float(truth["lat"][k]), lon=float(truth["lon"][k]), alt=float(truth["alt"][k]),
             v_ned=(float(truth["vn"][k]), float(truth["ve"][k]), float(truth["vd"][k])),
             throttle=float(truth["throttle"][k]) if "throttle" in truth else None,
-            prop_speed=float(truth[props[0]][k]) if props else None))
+            prop_speed=float(truth[props[0]][k]) if props else None,
+            controls=None if surface_throw is None else (  # + = nose up, right roll, right yaw (sensors.xplane)
+                -float(truth["elevator"][k]) / surface_throw[0], -float(truth["aileron"][k]) / surface_throw[1],
+                -float(truth["rudder"][k]) / surface_throw[2])))
     return out
 
 
@@ -50,7 +54,7 @@ def parse_address(text: str) -> tuple[str, int]:
 
 
 def replay(folder, host: str, port: int, version: int = 12, rate: float = 50.0, speed: float = 1.0,
-           duration: float | None = None, progress=None) -> dict:
+           duration: float | None = None, progress=None, surface_throw=None, stop=None) -> dict:
     """Send the log's truth as DATA packets to host:port, paced at `speed` times real time; returns
     {"packets", "seconds", "late_max_ms"} (the worst lag behind the schedule)."""
     if not (math.isfinite(rate) and 0 < rate <= 1000):
@@ -67,13 +71,15 @@ def replay(folder, host: str, port: int, version: int = 12, rate: float = 50.0, 
         raise FlightLogError(f"{folder}/truth.csv: missing column(s) {', '.join(missing)}")
     if duration is not None:
         truth = {k: v[truth["t"] <= truth["t"][0] + duration] for k, v in truth.items()}
-    states = truth_states(truth, rate)
+    states = truth_states(truth, rate, surface_throw)
     packets = [build_data(encode(s, version)) for s in states]
     t0 = states[0].t
     late = 0.0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         start = time.perf_counter()
         for k, (s, pkt) in enumerate(zip(states, packets)):
+            if stop is not None and stop(k):
+                break
             due = start + (s.t - t0) / speed
             wait = due - time.perf_counter()
             if wait > 0:

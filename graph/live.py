@@ -26,7 +26,7 @@ from .keyframes import channel_lag_parts, gps_delay, keyframe_grid, keyframes_at
 from .monitor import Monitor
 from .smoother import Estimate, Estimator, EstimatorConfig
 
-START_SECONDS = 1.0   # data before the smoother starts: its IMU period and first fix come from these [s]
+START_SECONDS = 0.5   # data before the smoother starts: its IMU period and first fix come from these [s]
 
 
 class StreamBuffer:

@@ -122,7 +122,12 @@ def phantom_reason(src: Source) -> str | None:
     if not len(src.t_us):
         return "no samples"
     vals = np.column_stack(list(src.columns.values())) if src.columns else np.zeros((len(src.t_us), 0))
-    finite = np.isfinite(vals).all(axis=1)
+    marked = np.zeros(len(src.t_us), bool)
+    for mask in src.invalid.values():
+        marked |= mask
+    if marked.all():  # every row marked invalid by the log itself (a receiver that never had a fix)
+        return "no valid row (" + ", ".join(f"{r}: {int(m.sum())}" for r, m in src.invalid.items()) + ")"
+    finite = np.isfinite(vals).all(axis=1) & ~marked
     if not finite.any():
         return "no finite sample"
     # a real transducer's noise is never exactly 0 throughout; a stopped propeller or centred controls are
@@ -159,7 +164,10 @@ def clean(src: Source) -> Source:
     return src
 
 
-def utc_iso(us_since_epoch: float) -> str:
+def utc_iso(us_since_epoch: float) -> str | None:
+    """ISO 8601 UTC of a time [us since 1970]; None outside 1990..2100 (a receiver's garbage time)."""
+    if not (631152000e6 <= us_since_epoch <= 4102444800e6):
+        return None
     d = datetime(1970, 1, 1, tzinfo=timezone.utc) + timedelta(microseconds=float(us_since_epoch))
     return d.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
@@ -204,7 +212,11 @@ def assemble(raw: RawLog, options: ConvertOptions) -> tuple[dict[str, Source], l
         out[stream] = main
         if len(inst) >= 2:
             for s in inst:
-                out[_instance_name(stream, s.instance)] = s
+                name = _instance_name(stream, s.instance)
+                if name in out:  # two sources claim one instance number: keep the first, say so
+                    dropped.append({"origin": s.origin, "reason": f"{name} is already {out[name].origin}"})
+                    continue
+                out[name] = s
     return out, dropped
 
 
@@ -218,15 +230,20 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
     t0 = min(float(s.t_us[0]) for s in streams.values())
     t1 = max(float(s.t_us[-1]) for s in streams.values())
     notes = list(raw.notes)
-    if options.date:
-        date = options.date
-    elif raw.utc_minus_boot_us is not None:
-        date = utc_iso(t0 + raw.utc_minus_boot_us)
-    else:
+    suite = None
+    if options.sensors:  # checked before the folder is touched
+        from .suite import load_suite
+        suite = load_suite(options.sensors, source="--sensors")
+    date = options.date or (utc_iso(t0 + raw.utc_minus_boot_us) if raw.utc_minus_boot_us is not None else None)
+    date_from = "option" if options.date else ("gps" if date else "default")
+    if date is None:
         date = DEFAULT_DATE
-        notes.append(f"no GPS time in the log: origin.date set to {DEFAULT_DATE} (give --date for the "
+        notes.append(f"no usable GPS time in the log: origin.date set to {DEFAULT_DATE} (give --date for the "
                      "magnetic model's epoch)")
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FlightLogError(f"{folder}: cannot write the output folder ({exc.strerror or exc})") from None
     from .flightlog import STREAM_UNITS as _SU
     for old in folder.glob("*.csv"):  # an earlier conversion's streams must not mix with this one's
         base = old.stem.rsplit("_", 1)[0] if old.stem.rsplit("_", 1)[-1].isdigit() else old.stem
@@ -261,11 +278,9 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
         notes.append("no GPS fix in the log: no origin written (the estimator needs GPS)")
     if options.aircraft:
         meta["aircraft"] = {"name": options.aircraft}
-    if options.sensors:
+    if suite is not None:
         import dataclasses
 
-        from .suite import load_suite
-        suite = load_suite(options.sensors, source="--sensors")
         pitot = streams.get("pitot")
         meta["sensors"] = {"preset": suite.preset,
                            "lever_arms": {"imu": suite.imu.lever_arm, "gps": suite.gps.lever_arm,
@@ -274,13 +289,12 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
                            "config": dataclasses.asdict(suite)}
     meta["source"] = {"file": str(raw.path), "format": raw.format, "firmware": raw.firmware,
                       "sha256": _sha256(raw.path), "boot_time_t0_us": int(t0),
-                      "date_from": "option" if options.date else ("gps" if raw.utc_minus_boot_us is not None
-                                                                   else "default"),
+                      "date_from": date_from,
                       "streams": source_tab, "dropped": dropped, "notes": notes}
     meta["streams"] = index
     write_meta(folder, meta)
-    for n in notes:
-        log.warning("%s: %s", raw.path, n)
+    for n in notes:  # the report prints them; the log keeps them for library users
+        log.info("%s: %s", raw.path, n)
     return ConversionReport(folder, raw.format, summary, dropped, notes, (t1 - t0) * 1e-6)
 
 
@@ -305,8 +319,11 @@ def detect_format(path: str | Path) -> str:
     p = Path(path)
     if not p.is_file():
         raise FlightLogError(f"{p}: no such file")
-    with open(p, "rb") as f:
-        head = f.read(7)
+    try:
+        with open(p, "rb") as f:
+            head = f.read(7)
+    except OSError as exc:
+        raise FlightLogError(f"{p}: cannot read ({exc.strerror or exc})") from None
     if head[:7] == b"ULog\x01\x12\x35":
         return "px4-ulog"
     if head[:2] == b"\xa3\x95":

@@ -8,13 +8,16 @@ IMU2, BAR2, MAG2, GPS2 ... records). ArduPilot logs body FRD and NED already. Th
 docs/log-conversion.md.
 
 Time: TimeUS is the boot clock [us] when the record was written. A record's own sample time is used
-where it logs one: BARO SMS [ms], MAG S [us], GPA SMS [ms] (the GPS fix's time).
+where it logs one: BARO SMS [ms], MAG S [us], GPA SMS [ms] (when the driver received the fix). Logs
+from before TimeUS: TimeMS [ms], except GPS, whose TimeMS is the GPS time of week and T the boot time.
 
 Not mapped: AOA/SSA (ArduPilot's estimate from its velocity and wind, not a vane), ARSP Temp (the
 transducer's die, not a total-temperature probe).
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import re
 from pathlib import Path
@@ -51,6 +54,7 @@ class _Table:
     def __init__(self, fmt):
         self.fmt = fmt
         self.rows: dict[int, list] = {}
+        self.skipped_fmt = 0
 
 
 def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progress=None) -> RawLog:
@@ -58,57 +62,82 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
         from pymavlink import DFReader
     except ImportError:  # pragma: no cover - a dependency of the package
         raise FlightLogError("reading ArduPilot DataFlash files needs pymavlink (pip install pymavlink)") from None
+    garbage = io.StringIO()   # pymavlink prints "Skipped N bad bytes" (stdout, stderr): kept for the notes
     try:
-        df = DFReader.DFReader_binary(str(path), zero_time_base=False)
+        with contextlib.redirect_stdout(garbage), contextlib.redirect_stderr(garbage):
+            df = DFReader.DFReader_binary(str(path), zero_time_base=False)
     except Exception as exc:
         raise FlightLogError(f"{path}: not a readable DataFlash log ({type(exc).__name__}: {exc})") from None
     tables: dict[str, _Table] = {}
+    bad_records: dict[str, int] = {}
     params: dict[str, float] = {}
     firmware = "ArduPilot"
     n_msgs = 0
-    while True:
-        try:
-            m = df.recv_msg()
-        except Exception as exc:  # a record pymavlink cannot decode: stop there, keep what was read
-            raise FlightLogError(f"{path}: DataFlash record {n_msgs + 1} cannot be decoded ({exc})") from None
-        if m is None:
-            break
-        n_msgs += 1
-        if progress is not None and n_msgs % 5000 == 0:
-            progress(df.percent)
-        name = m.get_type()
-        if name == "PARM":
-            params[str(m.Name)] = float(m.Value)
-            continue
-        if name == "MSG":
-            text = str(m.Message)
-            if text.startswith(("ArduPlane", "ArduCopter", "ArduRover", "ArduSub", "Blimp", "AntennaTracker")):
-                firmware = text
-            continue
-        legacy = _LEGACY.match(name)
-        inst_from_name = None
-        if legacy:
-            name, inst_from_name = _LEGACY_NAME.get(legacy.group(1), legacy.group(1)), int(legacy.group(2)) - 1
-        elif name in ("BAR", "ASP"):
-            name = _LEGACY_NAME[name]
-        if name not in WANTED:
-            continue
-        tab = tables.setdefault(name, _Table(m.fmt))
-        ifield = m.fmt.instance_field or ("I" if "I" in m.fmt.colhash else
-                                          "Instance" if "Instance" in m.fmt.colhash else None)
-        inst = inst_from_name if inst_from_name is not None else (int(getattr(m, ifield)) if ifield else 0)
-        tab.rows.setdefault(inst, []).append(m)
+    with contextlib.redirect_stdout(garbage), contextlib.redirect_stderr(garbage):
+        while True:
+            try:
+                m = df.recv_msg()
+            except Exception as exc:  # a record pymavlink cannot decode: the log is damaged there
+                raise FlightLogError(f"{path}: DataFlash record {n_msgs + 1} cannot be decoded ({exc})") from None
+            if m is None:
+                break
+            n_msgs += 1
+            if progress is not None and n_msgs % 5000 == 0:
+                progress(df.percent)
+            name = m.get_type()
+            try:
+                if name == "PARM":
+                    params[str(m.Name)] = float(m.Value)
+                    continue
+                if name == "MSG":
+                    text = str(m.Message)
+                    if text.startswith(("ArduPlane", "ArduCopter", "ArduRover", "ArduSub", "Blimp", "AntennaTracker")):
+                        firmware = text
+                    continue
+                legacy = _LEGACY.match(name)
+                inst_from_name = None
+                if legacy:
+                    name, inst_from_name = _LEGACY_NAME.get(legacy.group(1), legacy.group(1)), int(legacy.group(2)) - 1
+                elif name in ("BAR", "ASP"):
+                    name = _LEGACY_NAME[name]
+                if name not in WANTED:
+                    continue
+                tab = tables.setdefault(name, _Table(m.fmt))
+                if m.fmt.columns != tab.fmt.columns:  # a second FMT for the name mid-log: not this table's rows
+                    tab.skipped_fmt += 1
+                    continue
+                ifield = m.fmt.instance_field or ("I" if "I" in m.fmt.colhash else
+                                                  "Instance" if "Instance" in m.fmt.colhash else None)
+                inst = inst_from_name if inst_from_name is not None else (int(getattr(m, ifield)) if ifield else 0)
+            except (AttributeError, TypeError, ValueError):  # a record whose FMT lacks the fields its name promises
+                bad_records[name] = bad_records.get(name, 0) + 1
+                continue
+            tab.rows.setdefault(inst, []).append(m)
     raw = RawLog("ardupilot-dataflash", path, firmware, [], None)
+    # the constructor's first pass and the reading pass both report: count each offset once
+    skipped_bytes = sum(int(n) for n, _ in set(re.findall(r"Skipped (\d+) bad bytes in log at offset (\d+)",
+                                                          garbage.getvalue())))
+    if skipped_bytes:
+        raw.notes.append(f"{skipped_bytes} bad byte(s) skipped in the file (pymavlink)")
+    for name, n in bad_records.items():
+        raw.notes.append(f"{n} {name} record(s) without the fields their format names: skipped")
+    for name, tab in tables.items():
+        if tab.skipped_fmt:
+            raw.notes.append(f"{tab.skipped_fmt} {name} record(s) under a second, different FMT: skipped")
     if progress is not None:
         progress(100.0)
 
     def col(msgs, field):
+        if field not in msgs[0].fmt.colhash:
+            raise KeyError(field)
         return np.array([float(getattr(x, field)) for x in msgs], dtype=float)
 
-    def time_us(msgs):
+    def time_us(msgs, rec=""):
         f = msgs[0].fmt
         if "TimeUS" in f.colhash:
             return col(msgs, "TimeUS")
+        if rec == "GPS" and "T" in f.colhash:  # TimeMS-era GPS: TimeMS is the GPS time of week, T the boot time
+            return col(msgs, "T") * 1e3
         if "TimeMS" in f.colhash:
             return col(msgs, "TimeMS") * 1e3
         raise KeyError("TimeUS")
@@ -120,23 +149,27 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
         if f.units is not None and field in f.colhash:
             unit = f.units[f.colhash[field]] or None
         if unit is None:
-            unit = DEFAULT_UNITS.get((rec, field)) or DEFAULT_UNITS.get((rec, field[:-1] + "X"))
+            unit = (DEFAULT_UNITS.get((rec, field)) or DEFAULT_UNITS.get((rec, field[:-1] + "X"))
+                    or ("rpm" if rec == "RPM" and re.fullmatch(r"rpm\d+", field) else None))
         if unit not in UNIT_FACTORS:
-            raise KeyError(f"{rec}.{field} in unit {unit!r}")
+            raise KeyError(f"{rec}.{field} is in unit {unit!r}, which this reader does not know")
         return UNIT_FACTORS[unit], unit
+
+    def guarded(origin, build):
+        try:
+            s = build()
+        except KeyError as exc:
+            raw.dropped.append({"origin": origin, "reason": f"field {exc.args[0]} not in this format"})
+            return
+        if s is not None:
+            raw.sources.append(s)
 
     def add(rec, build):
         tab = tables.get(rec)
         if tab is None:
             return
         for inst, msgs in sorted(tab.rows.items()):
-            try:
-                s = build(tab, inst, msgs)
-            except KeyError as exc:
-                raw.dropped.append({"origin": f"{rec} I={inst}", "reason": f"field {exc} not in this format"})
-                continue
-            if s is not None:
-                raw.sources.append(s)
+            guarded(f"{rec} I={inst}", lambda: build(tab, inst, msgs))
 
     def imu(tab, inst, msgs):
         kg, ug = factor(tab, "GyrX", "IMU")
@@ -151,8 +184,8 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
     gpa = tables.get("GPA")
 
     def gps(tab, inst, msgs):
-        t = time_us(msgs)
-        tk = "TimeUS"
+        t = time_us(msgs, "GPS")
+        tk = "TimeUS" if "TimeUS" in tab.fmt.colhash else "T (boot ms)"
         lat = col(msgs, "Lat") * factor(tab, "Lat", "GPS")[0]
         lon = col(msgs, "Lng") * factor(tab, "Lng", "GPS")[0]
         alt = col(msgs, "Alt") * factor(tab, "Alt", "GPS")[0]
@@ -160,31 +193,38 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
         crs = col(msgs, "GCrs") * factor(tab, "GCrs", "GPS")[0]
         vz = col(msgs, "VZ") * factor(tab, "VZ", "GPS")[0]
         status = col(msgs, "Status")
-        f_alt = "Alt above MSL (no GPA.Und in the log)"
+        f_alt = None
         pa = gpa.rows.get(inst) if gpa is not None else None
         if pa:
             tpa = time_us(pa)
-            j = np.searchsorted(tpa, t)
-            j = np.clip(j, 0, len(tpa) - 1)
+            j = np.clip(np.searchsorted(tpa, t), 0, len(tpa) - 1)
             same = tpa[j] == t  # GPA is written with its GPS record, same TimeUS
-            if "Und" in gpa.fmt.colhash:
+            if "AEl" in gpa.fmt.colhash and np.any(col(pa, "AEl") != 0):
+                ael = col(pa, "AEl") * factor(gpa, "AEl", "GPA")[0] if gpa.fmt.units else col(pa, "AEl")
+                alt = np.where(same, ael[j], np.nan)
+                f_alt = "GPA.AEl (ellipsoid height)"
+            elif "Und" in gpa.fmt.colhash and np.any(col(pa, "Und") != 0):  # 0: the receiver gives none
                 und = col(pa, "Und") * factor(gpa, "Und", "GPA")[0]
                 alt = np.where(same, alt - und[j], np.nan)  # Und = MSL - ellipsoid height
                 f_alt = "Alt - GPA.Und (ellipsoid height)"
             if "SMS" in gpa.fmt.colhash:
                 sms = col(pa, "SMS") * factor(gpa, "SMS", "GPA")[0]
                 t = np.where(same & (sms[j] > 0), sms[j], t)
-                tk = "GPA.SMS (the fix's time)"
-        else:
-            raw.notes.append(f"GPS I={inst}: no GPA record: gps alt is above MSL, t is the record's TimeUS")
+                tk = "GPA.SMS (when the driver received the fix)"
+        if f_alt is None:
+            f_alt = "Alt above MSL (no ellipsoid height or undulation in the log)"
+            raw.notes.append(f"GPS I={inst}: no ellipsoid height or undulation logged: gps alt is above MSL")
         bad = status < options.min_fix
         cols = {"lat": lat, "lon": lon, "alt": alt, "vn": spd * np.cos(crs), "ve": spd * np.sin(crs), "vd": vz}
-        if raw.utc_minus_boot_us is None and "GWk" in tab.fmt.colhash:
-            wk, gms = col(msgs, "GWk"), col(msgs, "GMS")
-            good = np.flatnonzero(~bad & (wk > 0))
-            if len(good):
-                k = good[0]
-                raw.utc_minus_boot_us = gps_time_to_utc_us(int(wk[k]), gms[k]) - float(t[k])
+        if raw.utc_minus_boot_us is None:
+            wk = col(msgs, "GWk") if "GWk" in tab.fmt.colhash else col(msgs, "Week") if "Week" in tab.fmt.colhash else None
+            gms = (col(msgs, "GMS") if "GMS" in tab.fmt.colhash else
+                   col(msgs, "TimeMS") if "TimeMS" in tab.fmt.colhash and "T" in tab.fmt.colhash else None)
+            if wk is not None and gms is not None:
+                good = np.flatnonzero(~bad & (wk > 0))
+                if len(good):
+                    k = good[0]
+                    raw.utc_minus_boot_us = gps_time_to_utc_us(int(wk[k]), gms[k]) - float(time_us(msgs, "GPS")[k])
         src = Source("gps", inst, f"GPS I={inst}", t, cols,
                      fields={"lat": "Lat", "lon": "Lng", "alt": f_alt, "vn": "Spd cos(GCrs)", "ve": "Spd sin(GCrs)",
                              "vd": "VZ", "t": tk})
@@ -236,58 +276,101 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
     # --- controls: servo outputs through the SERVOn_ parameters, with the surfaces' throw
     rcou = tables.get("RCOU")
     if rcou is not None:
-        funcs = {SERVO_FUNCTIONS[int(v)]: int(k[5:-9]) for k, v in params.items()
-                 if re.fullmatch(r"SERVO\d+_FUNCTION", k) and int(v) in SERVO_FUNCTIONS}
+        funcs: dict[str, int] = {}
+        for k, v in sorted(params.items()):
+            m = re.fullmatch(r"SERVO(\d+)_FUNCTION", k)
+            if m and int(v) in SERVO_FUNCTIONS:
+                what = SERVO_FUNCTIONS[int(v)]
+                if what in funcs:
+                    raw.notes.append(f"{what} on servo outputs {funcs[what]} and {m.group(1)}: output {funcs[what]} used")
+                    continue
+                funcs[what] = int(m.group(1))
+        missing = {w: ch for w, ch in funcs.items() if f"C{ch}" not in rcou.fmt.colhash}
         if options.surface_throw is None:
             raw.notes.append("RCOU present, but no controls stream written: the surfaces' throw is not in the "
                              "log (give --surface-throw-deg ELEV,AIL,RUD)")
         elif not {"aileron", "elevator", "rudder", "throttle"} <= funcs.keys():
             raw.notes.append("no controls stream: SERVOn_FUNCTION does not name an aileron (4), elevator (19), "
                              f"rudder (21) and throttle (70) output (found: {', '.join(sorted(funcs)) or 'none'})")
+        elif missing:
+            raw.notes.append("no controls stream: RCOU does not log output(s) "
+                             + ", ".join(f"{ch} ({w})" for w, ch in sorted(missing.items())))
         else:
-            msgs = rcou.rows[min(rcou.rows)]
-            norm = {}
-            for what, ch in funcs.items():
-                pwm = col(msgs, f"C{ch}")
-                lo, hi = params.get(f"SERVO{ch}_MIN", 1100.0), params.get(f"SERVO{ch}_MAX", 1900.0)
-                trim = params.get(f"SERVO{ch}_TRIM", 1500.0)
-                rev = params.get(f"SERVO{ch}_REVERSED", 0.0) != 0
-                if what == "throttle":
-                    x = (pwm - lo) / (hi - lo)
-                    norm[what] = 1.0 - x if rev else x
-                else:
-                    x = np.where(pwm >= trim, (pwm - trim) / max(hi - trim, 1.0), (pwm - trim) / max(trim - lo, 1.0))
-                    norm[what] = -x if rev else x
-            cols = controls_from_normalised(norm["elevator"], norm["aileron"], norm["rudder"], norm["throttle"],
-                                            options.surface_throw)
-            raw.sources.append(Source("controls", None, "RCOU", time_us(msgs), cols,
-                                      fields={k: f"RCOU C{funcs[k]} (SERVO{funcs[k]}_MIN/TRIM/MAX/REVERSED)"
-                                              for k in funcs} | {"flaps": "not logged: 0", "t": "TimeUS"}))
-            raw.notes.append("controls are servo outputs scaled by the given throw, not measured surface positions")
+            def controls():
+                msgs = rcou.rows[min(rcou.rows)]
+                norm = {}
+                for what, ch in funcs.items():
+                    pwm = col(msgs, f"C{ch}")
+                    lo, hi = params.get(f"SERVO{ch}_MIN", 1100.0), params.get(f"SERVO{ch}_MAX", 1900.0)
+                    trim = params.get(f"SERVO{ch}_TRIM", 1500.0)
+                    rev = params.get(f"SERVO{ch}_REVERSED", 0.0) != 0
+                    if what == "throttle":
+                        x = (pwm - lo) / max(hi - lo, 1.0)
+                        norm[what] = 1.0 - x if rev else x
+                    else:
+                        x = np.where(pwm >= trim, (pwm - trim) / max(hi - trim, 1.0), (pwm - trim) / max(trim - lo, 1.0))
+                        norm[what] = -x if rev else x
+                cols = controls_from_normalised(norm["elevator"], norm["aileron"], norm["rudder"], norm["throttle"],
+                                                options.surface_throw)
+                raw.notes.append("controls are servo outputs scaled by the given throw, not measured surface positions")
+                return Source("controls", None, "RCOU", time_us(msgs), cols,
+                              fields={k: f"RCOU C{funcs[k]} (SERVO{funcs[k]}_MIN/TRIM/MAX/REVERSED)"
+                                      for k in funcs} | {"flaps": "not logged: 0", "t": "TimeUS"})
+            guarded("RCOU", controls)
 
-    # --- propeller speed: RPM (rpm1, rpm2 ...; < 0 = no reading) else ESC telemetry per instance
+    # --- propeller speed: RPM (old: rpm1, rpm2 ...; now one record per instance, RPM with health H; < 0 = no
+    # reading), else ESC telemetry per instance; several instances onto the first one's times
+    n_before = len(raw.sources)
+
+    def speeds(tab, rec, field, origin):
+        insts = sorted(tab.rows)
+        t = time_us(tab.rows[insts[0]])
+        k = factor(tab, field, rec)[0]
+        out = []
+        for inst in insts:
+            msgs = tab.rows[inst]
+            ti, v = time_us(msgs), col(msgs, field) * k
+            v = np.where(v >= 0, v, np.nan)
+            if "H" in tab.fmt.colhash:
+                v = np.where(col(msgs, "H") != 0, v, np.nan)
+            ok = np.isfinite(v)
+            ti, v = ti[ok], v[ok]
+            if not np.any(v > 0):
+                continue
+            x = np.interp(t, ti, v, left=np.nan, right=np.nan)
+            # no reading across a gap of more than 3 of its sample periods
+            if len(ti) > 1:
+                step = float(np.median(np.diff(ti)))
+                j = np.clip(np.searchsorted(ti, t), 1, len(ti) - 1)
+                x[(ti[j] - ti[j - 1]) > 3 * step] = np.nan
+            out.append(x)
+        if not out:
+            return None
+        cols = {("prop_speed" if len(out) == 1 else f"prop_speed_{i + 1}"): x for i, x in enumerate(out)}
+        return Source("engine", None, origin, t, cols,
+                      fields={"prop_speed": f"{rec} {field} [rpm] per instance (onto the first one's times)",
+                              "t": "TimeUS"})
+
     rpm = tables.get("RPM")
     if rpm is not None:
-        msgs = rpm.rows[min(rpm.rows)]
-        names = [c for c in rpm.fmt.columns if re.fullmatch(r"rpm\d+", c)]
-        vals = {c: col(msgs, c) for c in names}
-        live = [c for c in names if np.any(vals[c] > 0)]
-        if live:
-            k = factor(rpm, live[0], "RPM")[0]
-            cols = {("prop_speed" if len(live) == 1 else f"prop_speed_{i + 1}"): np.where(vals[c] >= 0, vals[c] * k, np.nan)
-                    for i, c in enumerate(live)}
-            raw.sources.append(Source("engine", None, "RPM", time_us(msgs), cols,
-                                      fields={"prop_speed": ", ".join(live) + " [rpm]", "t": "TimeUS"}))
-    elif "ESC" in tables:
-        esc = tables["ESC"]
-        insts = sorted(esc.rows)
-        t = time_us(esc.rows[insts[0]])
-        k = factor(esc, "RPM", "ESC")[0]
-        cols = {}
-        for i, inst in enumerate(insts):
-            ti = time_us(esc.rows[inst])
-            cols["prop_speed" if len(insts) == 1 else f"prop_speed_{i + 1}"] = np.interp(t, ti, col(esc.rows[inst], "RPM") * k)
-        raw.sources.append(Source("engine", None, "ESC", t, cols,
-                                  fields={"prop_speed": "ESC RPM per instance (interpolated onto the first's times)",
-                                          "t": "TimeUS"}))
+        if "RPM" in rpm.fmt.colhash:
+            guarded("RPM", lambda: speeds(rpm, "RPM", "RPM", "RPM"))
+        else:
+            def old_rpm():
+                msgs = rpm.rows[min(rpm.rows)]
+                names = [c for c in rpm.fmt.columns if re.fullmatch(r"rpm\d+", c)]
+                vals = {c: col(msgs, c) for c in names}
+                live = [c for c in names if np.any(vals[c] > 0)]
+                if not live:
+                    return None
+                cols = {("prop_speed" if len(live) == 1 else f"prop_speed_{i + 1}"):
+                        np.where(vals[c] >= 0, vals[c] * factor(rpm, c, "RPM")[0], np.nan) for i, c in enumerate(live)}
+                return Source("engine", None, "RPM", time_us(msgs), cols,
+                              fields={"prop_speed": ", ".join(live) + " [rpm]", "t": "TimeUS"})
+            guarded("RPM", old_rpm)
+    if len(raw.sources) == n_before and "ESC" in tables:
+        guarded("ESC", lambda: speeds(tables["ESC"], "ESC", "RPM", "ESC"))
+        if len(raw.sources) > n_before:
+            raw.notes.append("propeller speeds from ESC telemetry: the motor's speed (a geared drive turns "
+                             "its propeller slower)")
     return raw

@@ -364,6 +364,9 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
     folder.mkdir(parents=True, exist_ok=True)
     for name in (*STREAM_UNITS, "faults"):  # a previous run's streams must not mix with this one's
         (folder / f"{name}.csv").unlink(missing_ok=True)
+    for old in folder.glob("*_*.csv"):        # nor a converted log's instance streams
+        if base_stream(old.stem) != old.stem:
+            old.unlink()
     from .tachometer import truth_prop_speeds
 
     cols = [*TRUTH_COLUMNS, *truth_prop_speeds(flight.truth)]  # the propellers' speeds where the model gives them

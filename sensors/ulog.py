@@ -11,6 +11,8 @@ sensor sampled) is used where the topic has one, its `timestamp` (when it was pu
 """
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +35,12 @@ def _vec(data: dict, stem: str) -> list[str] | None:
 
 
 def _time(data: dict) -> tuple[np.ndarray, str]:
-    key = "timestamp_sample" if "timestamp_sample" in data else "timestamp"
-    return data[key].astype(float), key
+    """The samples' times [us]: timestamp_sample where the topic has it (0, PX4's "not set", falls back to
+    the row's timestamp), else timestamp."""
+    if "timestamp_sample" not in data:
+        return data["timestamp"].astype(float), "timestamp"
+    ts = data["timestamp_sample"].astype(float)
+    return np.where(ts > 0, ts, data["timestamp"].astype(float)), "timestamp_sample"
 
 
 def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
@@ -42,8 +48,10 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         from pyulog import ULog
     except ImportError:  # pragma: no cover - a dependency of the package
         raise FlightLogError("reading PX4 ULog files needs pyulog (pip install pyulog)") from None
+    chatter = io.StringIO()   # pyulog prints what it skips ("bad header ...") on stdout: kept for the notes
     try:
-        ulog = ULog(str(path))
+        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+            ulog = ULog(str(path))
     except Exception as exc:  # pyulog raises bare Exceptions on corrupt files
         raise FlightLogError(f"{path}: not a readable ULog file ({type(exc).__name__}: {exc})") from None
     topics: dict[str, dict[int, dict]] = {}
@@ -52,8 +60,9 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
     info = ulog.msg_info_dict
     firmware = " ".join(str(info[k]) for k in ("sys_name", "ver_sw_branch", "ver_hw") if k in info) or "PX4"
     raw = RawLog("px4-ulog", path, firmware, [], None)
-    if ulog.file_corruption:
-        raw.notes.append("pyulog reports file corruption: messages after the damage may be missing")
+    if ulog.file_corruption or chatter.getvalue().strip():
+        n = len(chatter.getvalue().strip().splitlines())
+        raw.notes.append(f"pyulog reports file corruption ({n} message(s)): messages at the damage are missing")
     params = ulog.initial_parameters
 
     def sources(name, build):
@@ -108,8 +117,8 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
 
     sources("vehicle_imu", vehicle_imu)
 
-    # --- GPS: vehicle_gps_position (<= v1.13) or sensor_gps (v1.14+)
-    def gps(d, multi):
+    # --- GPS: vehicle_gps_position (the selected or blended fix) and sensor_gps per receiver (v1.13+)
+    def gps(d, multi, name_gps):
         t, tk = _time(d)
         if "latitude_deg" in d:
             lat, lon = d["latitude_deg"].astype(float), d["longitude_deg"].astype(float)
@@ -134,18 +143,19 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
             good = np.flatnonzero(~bad & (d["time_utc_usec"] > 0))
             if len(good):
                 k = good[0]
-                raw.utc_minus_boot_us = float(d["time_utc_usec"][k]) - float(d["timestamp"][k])
-        src = Source("gps", multi, f"{name_gps} {multi}", t, cols,
+                # time_utc_usec belongs to the fix, at timestamp + timestamp_time_relative
+                rel = float(d["timestamp_time_relative"][k]) if "timestamp_time_relative" in d else 0.0
+                raw.utc_minus_boot_us = float(d["time_utc_usec"][k]) - (float(d["timestamp"][k]) + rel)
+        selected = name_gps == "vehicle_gps_position"
+        src = Source("gps", None if selected and multi == 0 else multi, f"{name_gps} {multi}", t, cols,
                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
                      fields={"lat": f_lat, "alt": f_alt, "vn": "vel_n_m_s", "ve": "vel_e_m_s", "vd": "vel_d_m_s",
                              "t": tk})
         src.drop(f"no fix (fix_type < {options.min_fix}) or no velocity", bad)
         return src
 
-    name_gps = "sensor_gps" if "sensor_gps" in topics else "vehicle_gps_position"
-    sources(name_gps, gps)
-    if raw.sources and sum(s.stream == "gps" for s in raw.sources) > 1:
-        raw.primary["gps"] = 0
+    sources("vehicle_gps_position", lambda d, m: gps(d, m, "vehicle_gps_position") if m == 0 else None)
+    sources("sensor_gps", lambda d, m: gps(d, m, "sensor_gps"))
 
     # --- magnetometer: vehicle_magnetometer (selected, calibrated) and sensor_mag per instance (raw)
     def vmag(d, multi):
@@ -158,19 +168,28 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
                       device_id=int(d["device_id"][0]) if "device_id" in d else None,
                       fields={"mx": f"{v[0]} [gauss]", "t": tk})
 
-    sources("vehicle_magnetometer", vmag)
+    def vmag_instance(d, multi):  # multi-EKF PX4 publishes one calibrated topic per magnetometer
+        s = vmag(d, multi)
+        if multi == 0:
+            s.instance = None
+        return s
 
-    def smag(d, multi):
-        t, tk = _time(d)
-        return Source("mag", multi, f"sensor_mag {multi}", t,
-                      {c: d[c[1]].astype(float) * GAUSS_TO_NT for c in ("mx", "my", "mz")},
-                      device_id=int(d["device_id"][0]) if "device_id" in d else None,
-                      fields={"mx": "x [gauss], uncalibrated", "t": tk})
-
-    sources("sensor_mag", smag)
+    sources("vehicle_magnetometer", vmag_instance)
+    if topics.get("vehicle_magnetometer") and len(topics["vehicle_magnetometer"]) >= 2:
+        for s in raw.sources:  # every calibrated instance also as mag_<k>, instance 0 included
+            if s.stream == "mag" and s.instance is None:
+                raw.sources.append(Source("mag", 0, "vehicle_magnetometer 0", s.t_us, dict(s.columns),
+                                          device_id=s.device_id, fields=dict(s.fields)))
+                break
+    for multi in sorted(topics.get("sensor_mag", {})):  # raw: neither calibrated nor, if external, rotated
+        raw.dropped.append({"origin": f"sensor_mag {multi}",
+                            "reason": "uncalibrated raw magnetometer (vehicle_magnetometer is converted)"})
 
     # --- barometer: vehicle_air_data (selected) and sensor_baro per instance
     def air_data(d, multi):
+        if multi != 0:
+            raw.dropped.append({"origin": f"vehicle_air_data {multi}", "reason": "a second selected barometer topic"})
+            return None
         t, tk = _time(d)
         f = _first(d, ("baro_pressure_pa",))
         if f is None:
@@ -198,8 +217,15 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         f = _first(d, ("differential_pressure_pa", "differential_pressure_raw_pa", "differential_pressure_filtered_pa"))
         if f is None:
             raise KeyError("differential_pressure_pa")
-        return Source("pitot", multi, f"differential_pressure {multi}", t, {"qc": d[f].astype(float)},
-                      device_id=int(d["device_id"][0]) if "device_id" in d else None, fields={"qc": f, "t": tk})
+        q, label = d[f].astype(float), f
+        if f == "differential_pressure_pa":  # v1.13+: the driver's reading; the zero offset is removed later
+            off = float(params.get("SENS_DPRES_OFF", 0.0))
+            q, label = q - off, f"{f} - SENS_DPRES_OFF ({off:g} Pa)"
+        if len(t) > 1 and np.median(np.diff(t)) > 0.2e6:
+            raw.notes.append(f"differential_pressure {multi} is logged at {1e6 / np.median(np.diff(t)):.1f} Hz "
+                             "(PX4's default logger profile): the Pitot stream is that slow")
+        return Source("pitot", multi, f"differential_pressure {multi}", t, {"qc": q},
+                      device_id=int(d["device_id"][0]) if "device_id" in d else None, fields={"qc": label, "t": tk})
 
     sources("differential_pressure", dpres)
 
@@ -218,17 +244,20 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         raw.sources.append(src)
 
     # --- controls: actuator_controls_0 (normalised commands), with the surfaces' throw
-    ac = topics.get("actuator_controls_0", {}).get(0)
+    status = topics.get("vehicle_status", {}).get(0)
+    vtol = status is not None and "is_vtol" in status and bool(np.any(status["is_vtol"]))
+    group = "actuator_controls_1" if vtol else "actuator_controls_0"   # a VTOL's wing surfaces are group 1
+    ac = topics.get(group, {}).get(0)
     if ac is not None and all(f"control[{i}]" in ac for i in range(4)):
         if options.surface_throw is None:
-            raw.notes.append("actuator_controls_0 present, but no controls stream written: the surfaces' "
+            raw.notes.append(f"{group} present, but no controls stream written: the surfaces' "
                              "throw is not in the log (give --surface-throw-deg ELEV,AIL,RUD)")
         else:
             t, tk = _time(ac)
             # PX4: control[0] roll, [1] pitch, [2] yaw (+ = right roll, nose up, nose right), [3] throttle 0..1
             cols = controls_from_normalised(ac["control[1]"], ac["control[0]"], ac["control[2]"], ac["control[3]"],
                                             options.surface_throw)
-            raw.sources.append(Source("controls", None, "actuator_controls_0", t, cols,
+            raw.sources.append(Source("controls", None, group, t, cols,
                                       fields={"elevator": "-control[1] x throw", "aileron": "-control[0] x throw",
                                               "rudder": "-control[2] x throw", "throttle": "control[3]",
                                               "flaps": "not logged: 0", "t": tk}))
@@ -253,9 +282,4 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
                         for i, x in enumerate(names)}
                 raw.sources.append(Source("engine", None, "esc_status", t, cols,
                                           fields={"prop_speed": "esc[i].esc_rpm [rpm]", "t": tk}))
-    mag_prime = params.get("CAL_MAG_PRIME")
-    if mag_prime:
-        for s in raw.sources:
-            if s.stream == "mag" and s.device_id == mag_prime and s.instance is not None:
-                raw.primary["mag"] = s.instance
     return raw

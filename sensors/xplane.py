@@ -15,6 +15,7 @@ used (shared/reference/jsbsim-and-xplane.md):
 | 20 | [0] latitude, [1] longitude, [2] altitude MSL | deg, ft -> m |
 | 21 | [3..5] vx, vy, vz (OpenGL: east = x, up = y, south = z) | m/s -> NED (-vz, vx, -vy) |
 | 25 | [0] throttle command | 0..1 |
+| 11 | [0] elevator, [1] aileron, [2] rudder commands (as ArduPilot's X-Plane bridge writes them) | -1..1, + = nose up, right roll, right yaw |
 | 38 | [0] propeller speed | rpm -> rad/s |
 
 Parsing never sizes anything by a packet's content: a packet is at most MAX_PACKET bytes (what the
@@ -38,7 +39,7 @@ FOOT = 0.3048                         # m
 G0 = 9.80665                          # m/s^2
 XPLANE_PORT = 49000                   # X-Plane listens here (RREF requests)
 RREF = struct.Struct("<4sxii400s")    # "RREF\0", frequency [Hz], client index, dataref name (413 bytes)
-KNOWN_ROWS = frozenset({1, 3, 4, 16, 17, 18, 20, 21, 25, 37, 38})
+KNOWN_ROWS = frozenset({1, 3, 4, 11, 16, 17, 18, 20, 21, 25, 37, 38})
 
 
 class PacketError(ValueError):
@@ -112,6 +113,7 @@ class XPlaneState:
     alt: float | None = None                # MSL [m]
     v_ned: tuple | None = None              # ground velocity NED [m/s]
     throttle: float | None = None           # 0..1
+    controls: tuple | None = None           # row 11: elevator, aileron, rudder commands, -1..1 (+ nose up, right roll, right yaw)
     prop_speed: float | None = None         # [rad/s]
 
 
@@ -152,6 +154,9 @@ def decode(rows: dict[int, tuple[float, ...]], version: int) -> XPlaneState:
     r = rows.get(25)
     if r and _ok(r[0]):
         s.throttle = float(r[0])
+    r = rows.get(11)
+    if r and all(_ok(x) for x in r[:3]):
+        s.controls = (float(r[0]), float(r[1]), float(r[2]))
     r = rows.get(38)
     if r and _ok(r[0]):
         s.prop_speed = r[0] * 2.0 * math.pi / 60.0
@@ -187,6 +192,130 @@ def encode(state: XPlaneState, version: int) -> dict[int, tuple[float, ...]]:
         rows[21] = (N, N, N, ve, -vd, -vn, N, N)
     if state.throttle is not None:
         rows[25] = (state.throttle, N, N, N, N, N, N, N)
+    if state.controls is not None:
+        rows[11] = (*state.controls, N, N, N, N, N)
     if state.prop_speed is not None:
         rows[38] = (state.prop_speed * 60.0 / (2.0 * math.pi), N, N, N, N, N, N, N)
     return rows
+
+
+# ------------------------------------------------------------------ X-Plane's state as instrument readings
+
+#: each stream's columns (t first), as the live estimator buffers them (sensors.flightlog names)
+LIVE_COLUMNS = {"imu": ["t", "ax", "ay", "az", "gx", "gy", "gz"], "gps": ["t", "lat", "lon", "alt", "vn", "ve", "vd"],
+                "mag": ["t", "mx", "my", "mz"], "baro": ["t", "p"], "pitot": ["t", "qc"],
+                "vanes": ["t", "alpha", "beta"],
+                "controls": ["t", "elevator", "aileron", "rudder", "throttle", "flaps"],
+                "engine": ["t", "prop_speed"]}
+IDEAL_PERIODS = {"imu": 0.0, "gps": 0.2, "mag": 0.0, "baro": 0.0, "pitot": 0.0, "vanes": 0.0, "controls": 0.0,
+                 "engine": 0.0}   # [s]; 0: every packet
+
+
+class Instruments:
+    """X-Plane's true state turned into the flight-log streams' samples, at the CG (no lever arms):
+
+        imu      f_body, omega                           gps   lat, lon, alt, v_ned (X-Plane MSL = ellipsoid)
+        mag      R(euler)^T B_WMM(origin, date) + hard iron   baro  p_ISA(alt)
+        pitot    qc = p0 [(1 + 0.2 (IAS/a0)^2)^3.5 - 1]  (IAS as CAS)   vanes  alpha, beta
+        controls row 11's normalised commands x throw (if a throw is given), throttle     engine  row 38
+
+    suite (a sensors.suite.SensorSuite) adds each channel's white noise and turn-on bias per sample and
+    sets the sample times and the GPS delay; without it the readings are exact, GPS at 5 Hz and the
+    rest at every packet. A sample is taken at the first packet at or after its due time.
+    """
+
+    def __init__(self, field_ned, suite=None, seed: int = 0, surface_throw=None, engine: bool = False):
+        import numpy as np
+
+        from dynamics.atmosphere import Atmosphere
+
+        self.np = np
+        self._isa = Atmosphere()
+        self.field = np.asarray(field_ned, dtype=float)
+        self.suite, self.throw, self.engine = suite, surface_throw, engine
+        self.rng = np.random.default_rng(seed)
+        self.period = dict(IDEAL_PERIODS)
+        self.gps_delay = 0
+        self.noise: dict[str, tuple] = {}
+        if suite is not None:
+            ch = {"imu": (suite.imu.accel, suite.imu.gyro), "gps": (suite.gps.position, suite.gps.velocity),
+                  "mag": (suite.magnetometer.channel,), "baro": (suite.barometer.channel,),
+                  "pitot": (suite.pitot.channel,), "vanes": (suite.vanes.alpha, suite.vanes.beta),
+                  "controls": (suite.controls.channel,), "engine": (suite.tachometer.channel,)}
+            for name, chans in ch.items():
+                self.period[name] = chans[0].sample_time
+                self.noise[name] = tuple((np.asarray(c.noise_std, float), np.asarray(c.bias, float)) for c in chans)
+            self.gps_delay = suite.gps.position.delay_samples
+            self.hard_iron = np.asarray(suite.magnetometer.hard_iron, float)
+        else:
+            self.hard_iron = np.zeros(3)
+        self.next_due = {name: -math.inf for name in LIVE_COLUMNS}
+        self._gps_queue: list = []
+
+    def _due(self, name: str, t: float) -> bool:
+        """Is a sample of the stream due at t? Samples fall on a grid of its period (restarted after a gap)."""
+        p = self.period[name]
+        if p <= 0:
+            return True
+        nd = self.next_due[name]
+        if math.isfinite(nd) and t + 1e-9 < nd:
+            return False
+        nd = t + p if not math.isfinite(nd) else nd + p
+        self.next_due[name] = nd if nd > t else t + p
+        return True
+
+    def _noisy(self, name: str, parts):
+        """parts: per channel an array of values; adds that channel's bias and noise."""
+        np = self.np
+        out = []
+        for j, v in enumerate(parts):
+            v = np.asarray(v, dtype=float)
+            if name in self.noise:
+                std, bias = self.noise[name][j]
+                v = v + bias + std * self.rng.standard_normal(v.shape)
+            out.append(v)
+        return np.concatenate([np.atleast_1d(x) for x in out])
+
+    def readings(self, s: XPlaneState) -> dict[str, list[float]]:
+        """{stream: [t, values...]} for the streams due at this state (a state without time gives none)."""
+        np = self.np
+        out = {}
+        if s.t is None:
+            return out
+        t = s.t
+        if s.f_body is not None and s.omega is not None and self._due("imu", t):
+            out["imu"] = [t, *self._noisy("imu", (s.f_body, s.omega))]
+        if s.lat is not None and s.v_ned is not None and self._due("gps", t):
+            fix = [s.lat, s.lon, s.alt, *s.v_ned]
+            if "gps" in self.noise:  # metres of noise on lat, lon: through the local radii (small)
+                (sp, bp), (sv, bv) = self.noise["gps"]
+                dn, de, dd = bp + sp * self.rng.standard_normal(3)
+                r = 6378137.0
+                fix[0] += math.degrees(dn / r)
+                fix[1] += math.degrees(de / (r * math.cos(math.radians(s.lat))))
+                fix[2] -= dd
+                fix[3:] = list(np.asarray(fix[3:]) + bv + sv * self.rng.standard_normal(3))
+            self._gps_queue.append(fix)
+            if len(self._gps_queue) > self.gps_delay:
+                out["gps"] = [t, *self._gps_queue.pop(0)]
+        if s.euler is not None and self._due("mag", t):
+            from dynamics.rotations import euler_to_dcm_array
+            R = euler_to_dcm_array(np.array([s.euler[0]]), np.array([s.euler[1]]), np.array([s.euler[2]]))[0]
+            out["mag"] = [t, *self._noisy("mag", (R.T @ self.field + self.hard_iron,))]
+        if s.alt is not None and self._due("baro", t):
+            p = self._isa.at(s.alt)[1]
+            out["baro"] = [t, *self._noisy("baro", (p,))]
+        if s.ias is not None and self._due("pitot", t):
+            from .pitot import impact_pressure_from_cas
+            out["pitot"] = [t, *self._noisy("pitot", (float(impact_pressure_from_cas(s.ias)),))]
+        if s.alpha is not None and self._due("vanes", t):
+            out["vanes"] = [t, *self._noisy("vanes", (s.alpha, s.beta))]
+        if self.throw is not None and s.controls is not None and s.throttle is not None and self._due("controls", t):
+            e, a, r = s.controls
+            te, ta, tr = self.throw
+            vals = self._noisy("controls", (np.array([-te * e, -ta * a, -tr * r, s.throttle, 0.0]),))
+            vals[3] = min(max(vals[3], 0.0), 1.0)
+            out["controls"] = [t, *vals]
+        if self.engine and s.prop_speed is not None and self._due("engine", t):
+            out["engine"] = [t, max(0.0, float(self._noisy("engine", (s.prop_speed,))[0]))]
+        return out

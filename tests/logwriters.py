@@ -18,9 +18,10 @@ def _ulog_msg(kind: bytes, payload: bytes) -> bytes:
     return struct.pack("<HB", len(payload), kind[0]) + payload
 
 
-def write_ulog(path, topics, info=None, params=None, start_us=0):
+def write_ulog(path, topics, info=None, params=None, start_us=0, sort=True):
     """topics: list of (name, multi_id, fields, data): fields [(ulog type, field name, count)] after the
-    uint64 timestamp; data {field name: array (count columns for arrays)} plus "timestamp" [us]."""
+    uint64 timestamp; data {field name: array (count columns for arrays)} plus "timestamp" [us].
+    sort: data messages in time order (as PX4 writes them); False keeps each topic's rows as given."""
     out = bytearray(b"ULog\x01\x12\x35\x01" + struct.pack("<Q", start_us))
     out += _ulog_msg(b"B", bytes(16) + struct.pack("<3Q", 0, 0, 0))
     formats = {}
@@ -57,7 +58,8 @@ def write_ulog(path, topics, info=None, params=None, start_us=0):
                 row = c[k]
                 vals += [float(x) if t in ("float", "double") else bool(x) if t == "bool" else int(x) for x in row]
             records.append((int(ts[k]), msg_id, packer.pack(*vals)))
-    records.sort(key=lambda r: (r[0], r[1]))
+    if sort:
+        records.sort(key=lambda r: (r[0], r[1]))
     for _, msg_id, payload in records:
         out += _ulog_msg(b"D", struct.pack("<H", msg_id) + payload)
     with open(path, "wb") as f:

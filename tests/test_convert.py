@@ -361,3 +361,180 @@ def test_cli_convert_prints_the_streams_and_refuses_bad_options(tmp_path, capsys
     assert main(["convert", str(PX4_SAMPLE), "-o", str(tmp_path / "b"), "--date", "yesterday"]) == 2
     assert main(["convert", str(tmp_path / "nosuch.ulg"), "-o", str(tmp_path / "c")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ unusual but legal files
+
+def _topic(name, multi, fields, n, t0=1_000_000, dt=10_000, **data):
+    return (name, multi, fields, {"timestamp": t0 + dt * np.arange(n), **data})
+
+
+def _imu_topic(n=200, rel=None):
+    rel = np.zeros(n) if rel is None else rel
+    return _topic("sensor_combined", 0, [("float", "gyro_rad", 3), ("int32_t", "accelerometer_timestamp_relative", 1),
+                                         ("float", "accelerometer_m_s2", 3)], n,
+                  gyro_rad=np.zeros((n, 3)) + 0.01, accelerometer_timestamp_relative=rel,
+                  accelerometer_m_s2=np.column_stack([np.arange(n) * 0.01, np.zeros(n), np.full(n, -9.81)]))
+
+
+def _gps_topic(name, multi, n=10, lat=47.0, fix=3, dt=200_000):
+    return _topic(name, multi, [("int32_t", "lat", 1), ("int32_t", "lon", 1), ("int32_t", "alt", 1),
+                                ("int32_t", "alt_ellipsoid", 1), ("float", "vel_n_m_s", 1), ("float", "vel_e_m_s", 1),
+                                ("float", "vel_d_m_s", 1), ("uint8_t", "fix_type", 1)], n, dt=dt,
+                  lat=np.full(n, lat * 1e7), lon=np.full(n, 8e7), alt=np.full(n, 400e3), alt_ellipsoid=np.full(n, 450e3),
+                  vel_n_m_s=np.full(n, 30.0), vel_e_m_s=np.zeros(n), vel_d_m_s=np.zeros(n), fix_type=np.full(n, fix))
+
+
+def test_px4_selected_gps_and_receivers_kept_apart(tmp_path):
+    path = tmp_path / "g.ulg"
+    write_ulog(path, [_imu_topic(), _gps_topic("vehicle_gps_position", 0, lat=47.0),
+                      _gps_topic("sensor_gps", 0, lat=47.001), _gps_topic("sensor_gps", 1, lat=47.002)])
+    rep = convert(path, tmp_path / "o")
+    assert rep.streams["gps"]["origin"] == "vehicle_gps_position 0"
+    assert read_stream(tmp_path / "o", "gps_1")["lat"][0] == pytest.approx(47.001)
+    assert read_stream(tmp_path / "o", "gps_2")["lat"][0] == pytest.approx(47.002)
+    assert read_stream(tmp_path / "o", "gps")["alt"][0] == pytest.approx(450.0)   # the ellipsoid height
+
+
+def test_px4_gps_without_any_fix_is_dropped_with_its_reason(tmp_path):
+    path = tmp_path / "g.ulg"
+    write_ulog(path, [_imu_topic(), _gps_topic("vehicle_gps_position", 0, fix=1)])
+    rep = convert(path, tmp_path / "o")
+    assert "gps" not in rep.streams
+    assert any(d["origin"] == "vehicle_gps_position 0" and "no valid row" in d["reason"] for d in rep.dropped)
+
+
+def test_px4_magnetometer_instances_and_raw_mags(tmp_path):
+    n = 50
+    mags = [_topic("vehicle_magnetometer", m, [("float", "magnetometer_ga", 3)], n,
+                   magnetometer_ga=np.tile([0.2 + 0.01 * m, 0.0, 0.4], (n, 1))) for m in (0, 1)]
+    raw_mag = _topic("sensor_mag", 0, [("uint32_t", "device_id", 1), ("float", "x", 1), ("float", "y", 1),
+                                       ("float", "z", 1)], n, device_id=np.full(n, 9), x=np.ones(n), y=np.ones(n),
+                     z=np.ones(n))
+    path = tmp_path / "m.ulg"
+    write_ulog(path, [_imu_topic(), *mags, raw_mag])
+    rep = convert(path, tmp_path / "o")
+    assert {"mag", "mag_1", "mag_2"} <= set(rep.streams)
+    assert read_stream(tmp_path / "o", "mag_2")["mx"][0] == pytest.approx(0.21e5, rel=1e-6)   # gauss -> nT
+    assert any(d["origin"] == "sensor_mag 0" and "uncalibrated" in d["reason"] for d in rep.dropped)
+
+
+def test_px4_accelerometer_sampled_apart_from_the_gyro_is_interpolated(tmp_path):
+    # the accelerometer sampled 5 ms after the gyro: ax rises 0.01 per 10 ms, so at the gyro's time it is 0.005 less
+    n = 200
+    path = tmp_path / "a.ulg"
+    write_ulog(path, [_imu_topic(n, rel=np.full(n, 5000))])
+    convert(path, tmp_path / "o")
+    imu = read_stream(tmp_path / "o", "imu")
+    np.testing.assert_allclose(imu["ax"][1:-1], np.arange(1, n - 1) * 0.01 - 0.005, atol=1e-6)
+
+
+def test_px4_clock_stepping_back_and_unset_sample_times(tmp_path):
+    n = 30
+    t = 1_000_000 + 20_000 * np.arange(n)
+    t[20:] -= 150_000                        # the clock steps back 0.15 s: 7 rows until it passes t[19] again
+    ts = t.copy()
+    ts[5] = 0                                # timestamp_sample not set: the row's timestamp instead
+    baro = ("vehicle_air_data", 0, [("uint64_t", "timestamp_sample", 1), ("float", "baro_pressure_pa", 1)],
+            {"timestamp": t, "timestamp_sample": ts, "baro_pressure_pa": np.full(n, 95000.0)})
+    path = tmp_path / "c.ulg"
+    write_ulog(path, [_imu_topic(), baro], sort=False)
+    rep = convert(path, tmp_path / "o")
+    assert rep.streams["baro"]["skipped"] == {"time not increasing": 7}
+    b = read_stream(tmp_path / "o", "baro")
+    assert len(b["t"]) == n - 7 and b["t"][0] == 0.0     # t = 0 is the earliest sample, not the unset 0
+
+
+def test_px4_pitot_offset_removed_from_the_drivers_reading(tmp_path):
+    n = 20
+    dp = _topic("differential_pressure", 0, [("uint32_t", "device_id", 1), ("float", "differential_pressure_pa", 1)],
+                n, device_id=np.full(n, 3), differential_pressure_pa=np.full(n, 300.0))
+    path = tmp_path / "p.ulg"
+    write_ulog(path, [_imu_topic(), dp], params={"SENS_DPRES_OFF": 34.5})
+    convert(path, tmp_path / "o")
+    np.testing.assert_allclose(read_stream(tmp_path / "o", "pitot")["qc"], 265.5)
+
+
+def _df_imu(w, n=50):
+    w.define("IMU", "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ", "s#EEEooo", "F-000000")
+    for k in range(n):
+        w.write("IMU", 1_000_000 + 10_000 * k, 0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.81)
+
+
+def test_dataflash_timems_era_gps(tmp_path):
+    # ArduPilot 3.x: GPS TimeMS is the GPS time of week [ms], T the boot time [ms]; no TimeUS anywhere
+    w = DataFlashWriter()
+    w.define("IMU", "Iffffff", "TimeMS,GyrX,GyrY,GyrZ,AccX,AccY,AccZ")
+    w.define("GPS", "BIHBcLLeeEefI", "Status,TimeMS,Week,NSats,HDop,Lat,Lng,RelAlt,Alt,Spd,GCrs,VZ,T")
+    for k in range(100):
+        w.write("IMU", 1000 + 10 * k, 0.0, 0.0, 0.0, 0.0, 0.0, -9.81)
+        if k % 20 == 0:
+            w.write("GPS", 3, 300_000_000 + 10 * k, 1900, 9, 1.0, 47.0, 8.0, 0.0, 400.0, 20.0, 0.0, 0.0, 1000 + 10 * k)
+    path = tmp_path / "old.bin"
+    w.save(path)
+    rep = convert(path, tmp_path / "o")
+    gps = read_stream(tmp_path / "o", "gps")
+    np.testing.assert_allclose(gps["t"], [0.0, 0.2, 0.4, 0.6, 0.8])     # on the boot clock, with the IMU
+    assert rep.duration == pytest.approx(0.99)
+    # t = 0 is the first fix's instant (both at boot 1.0 s): week 1900 + 300000 s - 18 leap seconds
+    assert read_log(tmp_path / "o").meta["origin"]["date"] == "2016-06-08T11:19:42.000000Z"
+
+
+def test_dataflash_servo_output_not_logged_and_current_rpm_records(tmp_path):
+    w = DataFlashWriter()
+    _df_imu(w)
+    w.define("RCOU", "QHHHH", "TimeUS,C1,C2,C3,C4")
+    w.define("RPM", "QBffB", "TimeUS,I,RPM,Qual,H", "s#q--", "F-0--")
+    w.define("PARM", "QNf", "TimeUS,Name,Value")
+    for k, v in {"SERVO1_FUNCTION": 4, "SERVO2_FUNCTION": 19, "SERVO3_FUNCTION": 70, "SERVO15_FUNCTION": 21}.items():
+        w.write("PARM", 0, k.encode(), float(v))
+    for k in range(50):
+        t = 1_000_000 + 10_000 * k
+        w.write("RCOU", t, 1500, 1500, 1200, 1500)
+        w.write("RPM", t, 0, 2400.0, 1.0, 1)
+        w.write("RPM", t + 100, 1, 2500.0, 1.0, 0 if k in (10, 11) else 1)   # unhealthy twice
+    path = tmp_path / "r.bin"
+    w.save(path)
+    rep = convert(path, tmp_path / "o", ConvertOptions(surface_throw=THROW))
+    assert "controls" not in rep.streams
+    assert any("does not log output(s) 15 (rudder)" in n for n in rep.notes)
+    eng = read_stream(tmp_path / "o", "engine")
+    assert list(eng) == ["t", "prop_speed_1", "prop_speed_2"]
+    np.testing.assert_allclose(eng["prop_speed_2"], 2500 * 2 * math.pi / 60, rtol=1e-6)
+    # the two unhealthy readings are bridged (a 30 ms gap); the first row precedes instance 1's first reading
+    assert rep.streams["engine"]["skipped"] == {"rows with NaN or inf": 1}
+
+
+def test_dataflash_esc_instances_of_unequal_length_are_not_extrapolated(tmp_path):
+    w = DataFlashWriter()
+    _df_imu(w)
+    w.define("ESC", "QBee", "TimeUS,Instance,RPM,RawRPM", "s#qq", "F-00")
+    for k in range(50):
+        t = 1_000_000 + 10_000 * k
+        w.write("ESC", t, 0, 6000.0, 6000.0)
+        if 20 <= k < 30:                      # the second ESC reports for 0.1 s only
+            w.write("ESC", t + 50, 1, 6100.0, 6100.0)
+    path = tmp_path / "e.bin"
+    w.save(path)
+    rep = convert(path, tmp_path / "o")
+    eng = read_stream(tmp_path / "o", "engine")
+    assert len(eng["t"]) == 9          # only where both ESCs report (interpolated onto the first one's times)
+    assert rep.streams["engine"]["skipped"]["rows with NaN or inf"] == 41
+
+
+def test_dataflash_unknown_unit_and_missing_fields_are_reported_not_raised(tmp_path):
+    w = DataFlashWriter()
+    w.define("IMU", "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ", "s#dddooo", "F-000000")  # 'd' = deg: known
+    w.define("MAG", "QBhhh", "TimeUS,I,MagX,MagY,MagZ", "s#OOO", "F----")                          # degC: nonsense
+    w.define("GPS", "QBB", "TimeUS,I,Status")                                                        # no Lat ...
+    for k in range(50):
+        t = 1_000_000 + 10_000 * k
+        w.write("IMU", t, 0, 0.0, 0.0, 1.0, 0.0, 0.0, -9.81)
+        w.write("MAG", t, 0, 100, 0, 400)
+        w.write("GPS", t, 0, 3)
+    path = tmp_path / "u.bin"
+    w.save(path)
+    rep = convert(path, tmp_path / "o")
+    assert read_stream(tmp_path / "o", "imu")["gz"][0] == pytest.approx(math.radians(1.0))   # deg/s -> rad/s
+    reasons = {d["origin"]: d["reason"] for d in rep.dropped}
+    assert "degC" in reasons["MAG I=0"] and "Lat" in reasons["GPS I=0"]

@@ -1,0 +1,382 @@
+"""`airtwin live --xplane`: X-Plane's DATA packets in, the online smoother in real time, estimates out.
+
+Packets are read from a UDP socket (127.0.0.1 unless another address is given) into a fixed buffer of
+sensors.xplane.MAX_PACKET + 1 bytes; each is parsed (sensors.xplane.parse_data), turned into
+instrument readings (sensors.xplane.Instruments, optionally with a sensor preset's noise and biases),
+pushed into graph.live.LiveEstimator, which solves every keyframe whose data are complete. Each solved
+keyframe goes out as one JSON line (stdout or UDP); a status line on stderr shows airspeed, alpha,
+beta, wind and the fault monitor's view of each air-data sensor. On exit (Ctrl-C, SIGTERM, --duration,
+or a sender silent for --idle-exit seconds) the rest is solved and the output folder written: the
+received flight as a flight-log folder (log/), estimate.csv, metrics.json, live.json (counters,
+latencies), health.csv, events.csv and the plots.
+
+Latency is measured end to end: from the kernel's receive timestamp of the packet that completed a
+keyframe's data (SO_TIMESTAMPNS; the time recv returned where the platform lacks it) to the moment its
+estimate is written out.
+"""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from sensors.flightlog import FlightLogError, quantize, units, write_meta, write_stream
+from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
+
+REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
+
+
+@dataclass
+class LiveOptions:
+    """Settings of a live run (the CLI's options; units SI)."""
+
+    address: str = "127.0.0.1"
+    port: int = 49005
+    xplane_version: int = 12
+    aircraft: str = "navion-nelson"
+    sensors: str | None = None          # preset name or file: noise and biases; None: exact readings
+    seed: int = 0
+    surface_throw: tuple[float, float, float] | None = None   # [rad]: controls from row 11
+    json_to: str | None = "-"           # "-" stdout, HOST:PORT over UDP, None: no JSON
+    output: str = "airtwin-live"
+    idle_exit: float | None = None      # end after this long without a packet [s] (None: wait)
+    duration: float | None = None       # end after this much simulation time [s]
+    status: bool = True
+    monitor: bool = True
+    date: str | None = None             # ISO 8601 UTC of the flight (WMM epoch); default: now
+    config: dict = field(default_factory=dict)   # graph.smoother.EstimatorConfig fields
+
+
+@dataclass
+class Counters:
+    packets: int = 0
+    bytes: int = 0
+    rejected: dict = field(default_factory=dict)   # reason -> packets
+    unknown_rows: int = 0
+    lost: int = 0                                   # packets missing by the simulation time's steps
+    silences: int = 0                               # gaps of more than 1 s between packets
+    readings: dict = field(default_factory=dict)    # stream -> samples pushed
+
+    def reject(self, reason: str):
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
+
+class LiveRun:
+    def __init__(self, opts: LiveOptions):
+        from dynamics.aircraft import load_aircraft
+        from dynamics.config import build
+        from graph.smoother import EstimatorConfig
+
+        import graph.live  # noqa: F401  (gtsam and the smoother loaded now, not when the first packet waits)
+
+        self.opts = opts
+        self.aircraft = load_aircraft(opts.aircraft)
+        self.cfg = build(EstimatorConfig, {**opts.config, "mode": "online"}, "estimator settings")
+        self.suite = None
+        if opts.sensors:
+            from sensors.suite import load_suite
+            self.suite = load_suite(opts.sensors, source="--sensors")
+        self.counters = Counters()
+        self.live = None
+        self.instruments = None
+        self.latencies: list[float] = []
+        self.rows_out = 0
+        self.stop = False
+        self.last_t = None
+        self.dt_packets: list[float] = []
+        self.t_first = None
+        self.json_sock = None
+        self.json_addr = None
+        self.last_health: dict = {}
+
+    # ------------------------------------------------------------ set-up on the first complete packet
+
+    def _meta(self, s) -> dict:
+        date = self.opts.date or datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        sens = {"lever_arms": {k: [0.0, 0.0, 0.0] for k in ("imu", "gps", "pitot", "vanes")}, "pitot_count": 1}
+        if self.suite is not None:  # what the readings apply: noise, biases, sample times, the GPS delay
+            import dataclasses
+            cfg = dataclasses.asdict(self.suite)
+            for part in ("imu", "gps", "pitot", "vanes"):
+                cfg[part]["lever_arm"] = [0.0, 0.0, 0.0]
+            cfg["vanes"]["upwash"] = cfg["vanes"]["sidewash"] = 0.0
+            for path in (("imu", "accel"), ("imu", "gyro"), ("gps", "position"), ("gps", "velocity"),
+                         ("magnetometer", "channel"), ("barometer", "channel"), ("pitot", "channel"),
+                         ("vanes", "alpha"), ("vanes", "beta"), ("tat", "channel"), ("controls", "channel"),
+                         ("tachometer", "channel")):
+                ch = cfg[path[0]][path[1]]
+                ch["bandwidth"], ch["bias_rw"] = math.inf, 0.0
+                if path[0] != "gps":
+                    ch["delay_samples"] = 0
+            sens.update(preset=self.suite.preset, seed=self.opts.seed, config=cfg)
+        return {"created_by": "airtwin live",
+                "origin": {"lat_deg": s.lat, "lon_deg": s.lon, "alt": s.alt, "date": date},
+                "aircraft": {"name": self.aircraft.name}, "sensors": sens,
+                "source": {"kind": "x-plane", "version": self.opts.xplane_version,
+                           "address": f"{self.opts.address}:{self.opts.port}"}}
+
+    def _begin(self, s):
+        from graph.keyframes import reference_field
+        from graph.live import LiveEstimator
+        from graph.monitor import Monitor, MonitorConfig
+        from sensors.flightlog import FlightLog
+        from dynamics.earth import LocalFrame
+
+        meta = self._meta(s)
+        frame = LocalFrame(math.radians(s.lat), math.radians(s.lon), s.alt)
+        scale, direction = reference_field(FlightLog(Path(self.opts.output), meta, {}, [], {}), frame)
+        engine = self.aircraft.propulsion.needs_prop_speed
+        self.instruments = Instruments(scale * direction, self.suite, self.opts.seed, self.opts.surface_throw, engine)
+        cols = {k: v for k, v in LIVE_COLUMNS.items()
+                if (k != "controls" or self.opts.surface_throw is not None) and (k != "engine" or engine)}
+        mon = Monitor(MonitorConfig(), self.cfg.keyframe_rate) if self.opts.monitor else None
+        self.live = LiveEstimator(meta, self.aircraft, cols, self.cfg, monitor=mon, folder=self.opts.output)
+        self.meta = meta
+
+    # ------------------------------------------------------------ one packet
+
+    def handle(self, packet: bytes, received: float) -> None:
+        c = self.counters
+        c.packets += 1
+        c.bytes += len(packet)
+        try:
+            rows = parse_data(packet)
+        except PacketError as exc:
+            c.reject(exc.reason)
+            return
+        c.unknown_rows += sum(1 for r in rows if r not in KNOWN_ROWS)
+        s = decode(rows, self.opts.xplane_version)
+        if s.t is None:
+            c.reject("no time row (1)")
+            return
+        if self.last_t is not None and not s.t > self.last_t:
+            c.reject("time not increasing")
+            return
+        if self.last_t is not None:
+            dt = s.t - self.last_t
+            if len(self.dt_packets) >= 20:
+                med = float(np.median(self.dt_packets[-50:]))
+                if dt > 1.5 * med:
+                    c.lost += int(round(dt / med)) - 1
+            self.dt_packets.append(dt)
+            del self.dt_packets[:-200]
+        self.last_t = s.t
+        if self.live is None:
+            missing = [r for r in REQUIRED_ROWS if r not in rows]
+            if missing or s.lat is None or s.v_ned is None or s.f_body is None or s.omega is None or s.euler is None:
+                c.reject("missing rows " + ",".join(map(str, missing or REQUIRED_ROWS)))
+                return
+            self._begin(s)
+            self.t_first = s.t
+        for stream, row in self.instruments.readings(s).items():
+            if stream not in self.live.buffers:
+                continue
+            q = quantize(stream, dict(zip(LIVE_COLUMNS[stream], row)))
+            if self.live.push(stream, [float(v[()]) for v in q.values()]):
+                c.readings[stream] = c.readings.get(stream, 0) + 1
+        solved = self.live.poll()
+        if solved:
+            now = time.time()
+            for k in solved:
+                self.latencies.append(now - received)
+                self._emit(k, now - received)
+        if self.opts.duration is not None and s.t - self.t_first >= self.opts.duration:
+            self.stop = True
+
+    def _health(self) -> dict:
+        mon = self.live.est.monitor if self.live is not None and self.live.est is not None else None
+        if mon is None:
+            return {}
+        return {name: ("ok" if h.fused else "isolated") for name, h in mon.sensors.items()}
+
+    def _emit(self, k: int, latency: float):
+        row = self.live.row(k)
+        self.rows_out += 1
+        self.last_row = row
+        if self.opts.json_to is None:
+            return
+        out = {"t": round(row["t"], 4), "tas": _r(row["tas"]), "tas_sigma": _r(row["tas_sigma"]),
+               "alpha_deg": _r(math.degrees(row["alpha"])), "beta_deg": _r(math.degrees(row["beta"])),
+               "alpha_sigma_deg": _r(math.degrees(row["alpha_sigma"])), "beta_sigma_deg": _r(math.degrees(row["beta_sigma"])),
+               "wind_ned": [_r(row["wn"]), _r(row["we"]), _r(row["wd"])], "lat": row["lat"], "lon": row["lon"],
+               "alt": _r(row["alt"]), "health": self._health(), "latency_ms": round(latency * 1e3, 2)}
+        line = json.dumps(out, allow_nan=False)
+        if self.json_sock is not None:
+            self.json_sock.sendto(line.encode() + b"\n", self.json_addr)
+        else:
+            sys.stdout.write(line + "\n")
+            sys.stdout.flush()
+
+    def status_line(self) -> str:
+        c = self.counters
+        bad = sum(c.rejected.values())
+        head = f"packets {c.packets} (rejected {bad}, lost {c.lost})"
+        if self.live is None or not self.rows_out:
+            return f"airtwin live: listening on {self.opts.address}:{self.opts.port}, {head}"
+        r = self.last_row
+        w = math.hypot(r["wn"], r["we"])
+        wdir = (math.degrees(math.atan2(-r["we"], -r["wn"])) % 360.0) if w > 0.1 else 0.0
+        health = " ".join(f"{k}:{v}" for k, v in self._health().items()) or "no monitor"
+        p99 = np.percentile(self.latencies[-500:], 99) * 1e3 if self.latencies else float("nan")
+        return (f"t {r['t']:7.1f} s  TAS {r['tas']:5.1f}+-{r['tas_sigma']:.2f} m/s  alpha {math.degrees(r['alpha']):5.2f} "
+                f"beta {math.degrees(r['beta']):5.2f} deg  wind {w:4.1f} m/s from {wdir:03.0f}  {health}  {head}  "
+                f"p99 {p99:.0f} ms")
+
+    # ------------------------------------------------------------ the loop
+
+    def run(self, ready=None) -> dict:
+        o = self.opts
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((o.address, o.port))
+        except OSError as exc:
+            sock.close()
+            raise FlightLogError(f"cannot listen on {o.address}:{o.port} ({exc.strerror or exc})") from None
+        sock.settimeout(0.1)
+        kernel_ts = False
+        if SO_TIMESTAMPNS is not None:
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+                kernel_ts = True
+            except OSError:
+                pass
+        if o.json_to not in (None, "-"):
+            from airtwin.replay import parse_address
+            self.json_addr = parse_address(o.json_to)
+            self.json_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        old_term = signal.signal(signal.SIGTERM, self._on_term) if _main_thread() else None
+        if ready is not None:
+            ready(sock.getsockname()[1])
+        wall0 = time.perf_counter()
+        last_packet = None
+        last_status = 0.0
+        interrupted = False
+        try:
+            while not self.stop:
+                try:
+                    data, anc, flags, _ = sock.recvmsg(MAX_PACKET + 1, socket.CMSG_SPACE(16) if kernel_ts else 0)
+                except socket.timeout:
+                    now = time.perf_counter()
+                    if last_packet is not None and o.idle_exit is not None and now - last_packet > o.idle_exit:
+                        break
+                    self._status(now, force=False, last=last_status)
+                    continue
+                received = _kernel_time(anc) if kernel_ts else None
+                if received is None:
+                    received = time.time()
+                now = time.perf_counter()
+                if last_packet is not None and now - last_packet > 1.0:
+                    self.counters.silences += 1
+                last_packet = now
+                if flags & getattr(socket, "MSG_TRUNC", 0):
+                    self.counters.packets += 1
+                    self.counters.reject("oversized")
+                    continue
+                self.handle(data, received)
+                if o.status and now - last_status > 0.5:
+                    last_status = now
+                    self._status(now, force=True, last=last_status)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            sock.close()
+            if old_term is not None:
+                signal.signal(signal.SIGTERM, old_term)
+        if o.status:
+            sys.stderr.write("\n")
+        return self._finish(time.perf_counter() - wall0, interrupted)
+
+    def _status(self, now, force, last):
+        if self.opts.status and force:
+            sys.stderr.write("\r" + self.status_line()[:200].ljust(120))
+            sys.stderr.flush()
+
+    def _on_term(self, *_):
+        self.stop = True
+
+    def _finish(self, wall: float, interrupted: bool) -> dict:
+        out = Path(self.opts.output)
+        c = self.counters
+        summary = {"packets": c.packets, "bytes": c.bytes, "rejected": c.rejected, "unknown_rows": c.unknown_rows,
+                   "lost_packets": c.lost, "silences": c.silences, "readings": c.readings,
+                   "interrupted": interrupted, "wall_seconds": wall, "xplane_version": self.opts.xplane_version}
+        if self.live is None or self.live.est is None:
+            out.mkdir(parents=True, exist_ok=True)
+            summary["keyframes"] = 0
+            (out / "live.json").write_text(json.dumps(summary, indent=2) + "\n")
+            raise FlightLogError(f"no estimate: {c.packets} packet(s) received, the estimator never started "
+                                 "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + " and "
+                                 f"{1.0:.0f} s of them); counters in {out / 'live.json'}")
+        try:
+            est = self.live.finish()
+        except KeyboardInterrupt:  # a second Ctrl-C: write what was solved
+            est = self.live.est._finish(self.live.est._to_estimate(self.live.est.rows.array()))
+        logdir = out / "log"
+        self.write_log(logdir)
+        from airtwin.cli import _write_estimate
+        from sensors.flightlog import read_log
+        log = read_log(logdir)
+        lat = np.asarray(self.latencies) * 1e3
+        summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=self.rows_out,
+                       latency_ms={"p50": _pct(lat, 50), "p99": _pct(lat, 99), "max": float(lat.max()) if len(lat) else None},
+                       refused_samples=self.live.refused)
+        _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.opts.xplane_version})")
+        (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+        return summary
+
+    def write_log(self, folder: Path) -> None:
+        """The received flight as a flight-log folder (exactly the samples the estimator used)."""
+        folder.mkdir(parents=True, exist_ok=True)
+        index = {}
+        for name, buf in self.live.buffers.items():
+            (folder / f"{name}.csv").unlink(missing_ok=True)
+            if not buf.n:
+                continue
+            cols = buf.columns_view()
+            write_stream(folder, name, cols)
+            tt = cols["t"]
+            index[name] = {"file": f"{name}.csv", "rows": int(buf.n),
+                           "rate": round(float(1.0 / np.median(np.diff(tt))), 6) if buf.n > 1 else 0.0,
+                           "columns": list(cols), "units": [units(name, k) for k in cols]}
+        meta = dict(self.meta)
+        meta["streams"] = index
+        write_meta(folder, meta)
+
+
+def _r(x):
+    return None if x is None or not math.isfinite(x) else round(float(x), 5)
+
+
+def _pct(a, q):
+    return float(np.percentile(a, q)) if len(a) else None
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _kernel_time(anc) -> float | None:
+    for level, kind, data in anc:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= 16:
+            sec, nsec = struct.unpack("qq", data[:16])
+            return sec + nsec * 1e-9
+    return None
+
+
+def _main_thread() -> bool:
+    import threading
+    return threading.current_thread() is threading.main_thread()

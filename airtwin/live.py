@@ -33,6 +33,7 @@ from sensors.flightlog import FlightLogError, quantize, units, write_meta, write
 from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
 
 REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
+RECEIVE_BUFFER = 1 << 22                  # bytes of socket buffer asked for (the kernel may give less)
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
 
 
@@ -199,7 +200,8 @@ class LiveRun:
             return {}
         return {name: ("ok" if h.fused else "isolated") for name, h in mon.sensors.items()}
 
-    def _emit(self, k: int, latency: float):
+    def _emit(self, k: int, latency: float | None):
+        """One keyframe's estimate as a JSON line (latency None: solved after the stream ended)."""
         row = self.live.row(k)
         self.rows_out += 1
         self.last_row = row
@@ -209,7 +211,8 @@ class LiveRun:
                "alpha_deg": _r(math.degrees(row["alpha"])), "beta_deg": _r(math.degrees(row["beta"])),
                "alpha_sigma_deg": _r(math.degrees(row["alpha_sigma"])), "beta_sigma_deg": _r(math.degrees(row["beta_sigma"])),
                "wind_ned": [_r(row["wn"]), _r(row["we"]), _r(row["wd"])], "lat": row["lat"], "lon": row["lon"],
-               "alt": _r(row["alt"]), "health": self._health(), "latency_ms": round(latency * 1e3, 2)}
+               "alt": _r(row["alt"]), "health": self._health(),
+               "latency_ms": None if latency is None else round(latency * 1e3, 2)}
         line = json.dumps(out, allow_nan=False)
         if self.json_sock is not None:
             self.json_sock.sendto(line.encode() + b"\n", self.json_addr)
@@ -226,7 +229,8 @@ class LiveRun:
         r = self.last_row
         w = math.hypot(r["wn"], r["we"])
         wdir = (math.degrees(math.atan2(-r["we"], -r["wn"])) % 360.0) if w > 0.1 else 0.0
-        health = " ".join(f"{k}:{v}" for k, v in self._health().items()) or "no monitor"
+        health = " ".join(f"{k}:{v}" for k, v in self._health().items()) or (
+            "monitor settling" if self.opts.monitor else "no monitor")
         p99 = np.percentile(self.latencies[-500:], 99) * 1e3 if self.latencies else float("nan")
         return (f"t {r['t']:7.1f} s  TAS {r['tas']:5.1f}+-{r['tas_sigma']:.2f} m/s  alpha {math.degrees(r['alpha']):5.2f} "
                 f"beta {math.degrees(r['beta']):5.2f} deg  wind {w:4.1f} m/s from {wdir:03.0f}  {health}  {head}  "
@@ -243,6 +247,10 @@ class LiveRun:
             sock.close()
             raise FlightLogError(f"cannot listen on {o.address}:{o.port} ({exc.strerror or exc})") from None
         sock.settimeout(0.1)
+        try:  # room for 10 s of packets at 100 Hz while a slow keyframe is solved (a count, not a packet's say)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+        except OSError:
+            pass
         kernel_ts = False
         if SO_TIMESTAMPNS is not None:
             try:
@@ -317,17 +325,20 @@ class LiveRun:
             raise FlightLogError(f"no estimate: {c.packets} packet(s) received, the estimator never started "
                                  "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + " and "
                                  f"{1.0:.0f} s of them); counters in {out / 'live.json'}")
+        emitted_live = self.rows_out
         try:
             est = self.live.finish()
         except KeyboardInterrupt:  # a second Ctrl-C: write what was solved
             est = self.live.est._finish(self.live.est._to_estimate(self.live.est.rows.array()))
+        for k in range(self.rows_out, len(est.columns["t"])):  # the last keyframes, solved at the stream's end
+            self._emit(k, None)
         logdir = out / "log"
         self.write_log(logdir)
         from airtwin.cli import _write_estimate
         from sensors.flightlog import read_log
         log = read_log(logdir)
         lat = np.asarray(self.latencies) * 1e3
-        summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=self.rows_out,
+        summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=emitted_live,
                        latency_ms={"p50": _pct(lat, 50), "p99": _pct(lat, 99), "max": float(lat.max()) if len(lat) else None},
                        refused_samples=self.live.refused)
         _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.opts.xplane_version})")

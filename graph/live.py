@@ -7,8 +7,9 @@ runs the smoother over it. A keyframe k is built once the data reach
     t_k+1 + h/2 + max(GPS delay, air-data lag) + 2 dt_imu
 
 so that it is the keyframe an offline run (graph.keyframes.build_keyframes over the finished log) builds:
-the same snapping to IMU samples, window means, GPS assignment and IMU slope. Pieces of the grid are
-built with one keyframe of margin on each side, which is thrown away (it lacks a neighbour). The
+the same snapping to IMU samples (grid times that snap to one sample, across an IMU gap, make one
+keyframe), window means, GPS assignment and IMU slope. Pieces are built with one keyframe of margin on
+each side, which is thrown away (it lacks a neighbour). The
 offline run takes the IMU period as the whole log's median, the live one as the first second's: the
 keyframes agree while the IMU's rate holds.
 """
@@ -82,6 +83,8 @@ class LiveEstimator:
         self.est: Estimator | None = None
         self._steps = None
         self.done: list[int] = []                      # keyframes in the smoother, in order
+        self.kept_nominal: list[float] = []
+        self.kept_imu: list[int] = []
         lags = [channel_lag_parts(meta, s) for s in ("pitot", "vanes", "baro", "tat", "controls", "engine")]
         self._wait = max([gps_delay(meta)] + [tau + d for tau, d in lags]) + 1e-6
 
@@ -118,13 +121,34 @@ class LiveEstimator:
         self.dt_imu = float(np.median(np.diff(imu.t)))
         t_end = self.t0 + START_SECONDS
         self.est = est = Estimator(log, self.aircraft, self.cfg, t_end=t_end, monitor=self.monitor)
+        # the grid's keyframes as the offline run keeps them: one per IMU sample snapped to (a gap in the
+        # IMU makes several grid times snap to one sample); nominal time and IMU index of each
+        self.kept_nominal: list[float] = []
+        self.kept_imu: list[int] = []
+        self.grid_next = 0
+        n_grid = len(np.arange(self.t0, min(float(imu.t[-1]), t_end) + 1e-9, self.h))
+        self._register(n_grid)
+        if [kf.imu_index for kf in est.kfs] != self.kept_imu:  # the Estimator's own build must agree
+            raise RuntimeError("live keyframes disagree with the estimator's first build")
         # the last keyframe has no right neighbour yet: rebuilt with the next piece
         est.kfs.pop()
-        self.next_k = len(est.kfs)
-        if self.next_k < 1:
-            raise FlightLogError(f"{self.folder}: no keyframe in the first {START_SECONDS:.0f} s")
+        if not est.kfs:
+            raise FlightLogError(f"{self.folder}: no keyframe in the first {START_SECONDS:.1f} s")
         self._refresh_imu()
         self._steps = est.stream()
+
+    def _register(self, g_end: int) -> None:
+        """Grid times up to g_end (exclusive) snapped to IMU samples; a new sample makes a keyframe."""
+        if g_end <= self.grid_next:
+            return
+        nominal = self._nominal(self.grid_next, g_end)
+        ti = self.buffers["imu"].t
+        ii = np.clip(np.searchsorted(ti, nominal - 0.5 * self.dt_imu), 0, len(ti) - 1)
+        for t, i in zip(nominal, ii):
+            if not self.kept_imu or i != self.kept_imu[-1]:
+                self.kept_nominal.append(float(t))
+                self.kept_imu.append(int(i))
+        self.grid_next = g_end
 
     def _refresh_imu(self):
         imu = self.buffers["imu"]
@@ -141,18 +165,18 @@ class LiveEstimator:
         return keyframe_grid(self.t0, self.cfg.keyframe_rate, i0, i1)
 
     def _build(self, a: int, b: int, final: bool) -> list:
-        """Keyframes a .. b-1 (built with a margin keyframe each side; without the right one when final)."""
+        """Keyframes a .. b-1 of the kept list (built with a margin keyframe each side; none on the right
+        when final)."""
         lo = max(a - 1, 0)
         hi = b if final else b + 1
-        times = self._nominal(lo, hi)
+        times = np.asarray(self.kept_nominal[lo:hi])
         t_from = times[0] - self.h - self._wait - 1.0
         i0 = {name: int(np.searchsorted(buf.t, t_from)) for name, buf in self.buffers.items()}
         log = self.flight_log(i0)
         span = (times[0], float(self.buffers["imu"].t[-1])) if final else None
         kfs = keyframes_at(log, self.est.frame, times, self.dt_imu, self.h, imu_offset=i0["imu"], span=span)
-        if len(kfs) != len(times):
-            raise FlightLogError(f"{self.folder}: keyframes {lo}..{hi - 1} snap to fewer IMU samples "
-                                 f"({len(kfs)} of {len(times)}): the IMU stream has a gap")
+        if [kf.imu_index for kf in kfs] != self.kept_imu[lo:hi]:
+            raise RuntimeError(f"keyframes {lo}..{hi - 1}: snapped to other IMU samples than registered")
         return kfs[a - lo:b - lo]
 
     def poll(self, final: bool = False) -> list[int]:
@@ -164,20 +188,21 @@ class LiveEstimator:
             self._start()
         est = self.est
         imu_t = self.buffers["imu"].t
+        n_grid = len(np.arange(self.t0, float(imu_t[-1]) + 1e-9, self.h))   # the offline run's grid
         if final:
-            n_total = len(np.arange(self.t0, imu_t[-1] + 1e-9, self.h))
-            b = n_total
+            self._register(n_grid)
+            b = len(self.kept_imu)
         else:
-            # the largest b with nominal(b) + h/2 + wait + 2 dt_imu <= latest
+            # grid times whose snap and data are complete: nominal + h/2 + wait + 2 dt_imu <= latest
             limit = self.latest() - self.h / 2 - self._wait - 2 * self.dt_imu
-            b = int(math.floor((limit - self.t0) / self.h)) if limit > self.t0 else 0
-            while b > 0 and self._nominal(b, b + 1)[0] > limit:
-                b -= 1
-            b = min(b, len(np.arange(self.t0, imu_t[-1] + 1e-9, self.h)) - 1)
-        if b > self.next_k:
+            g = int(math.floor((limit - self.t0) / self.h)) + 1 if limit >= self.t0 else 0
+            while g > 0 and self._nominal(g - 1, g)[0] > limit:
+                g -= 1
+            self._register(min(g, n_grid))
+            b = len(self.kept_imu) - 1   # the last known keyframe is the right margin
+        if b > len(est.kfs):
             self._refresh_imu()
-            est.kfs.extend(self._build(self.next_k, b, final))
-            self.next_k = b
+            est.kfs.extend(self._build(len(est.kfs), b, final))
         elif final:
             self._refresh_imu()
         if final:

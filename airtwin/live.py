@@ -16,6 +16,7 @@ estimate is written out.
 """
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import signal
@@ -33,6 +34,7 @@ from sensors.flightlog import FlightLogError, quantize, units, write_meta, write
 from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
 
 REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
+LIVE_RELINEARIZE_SKIP = 3                 # graph.smoother.EstimatorConfig.relinearize_skip for live runs
 RECEIVE_BUFFER = 1 << 22                  # bytes of socket buffer asked for (the kernel may give less)
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
 
@@ -78,11 +80,14 @@ class LiveRun:
         from dynamics.config import build
         from graph.smoother import EstimatorConfig
 
-        import graph.live  # noqa: F401  (gtsam and the smoother loaded now, not when the first packet waits)
+        importlib.import_module("graph.live")  # gtsam and the smoother loaded now, not when the first packet waits
 
         self.opts = opts
         self.aircraft = load_aircraft(opts.aircraft)
-        self.cfg = build(EstimatorConfig, {**opts.config, "mode": "online"}, "estimator settings")
+        # live, latency counts more than throughput: relinearisation checks every 3rd update instead of every
+        # 10th spread the work (benchmarks/live.py: step p99 81 ms against 89 on paper-200s); a --config wins
+        self.settings = {"relinearize_skip": LIVE_RELINEARIZE_SKIP, **opts.config, "mode": "online"}
+        self.cfg = build(EstimatorConfig, self.settings, "estimator settings")
         self.suite = None
         if opts.sensors:
             from sensors.suite import load_suite
@@ -343,6 +348,8 @@ class LiveRun:
                        refused_samples=self.live.refused)
         _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.opts.xplane_version})")
         (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+        import tomli_w  # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
+        (out / "estimator.toml").write_text(tomli_w.dumps(self.settings))
         return summary
 
     def write_log(self, folder: Path) -> None:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .flightlog import FlightLogError, quantize, units, write_meta, write_stream, STREAM_UNITS
+from .flightlog import STREAM_UNITS, FlightLogError, base_stream, quantize, units, write_meta, write_stream
 
 log = logging.getLogger("airtwin.convert")
 
@@ -244,30 +244,34 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise FlightLogError(f"{folder}: cannot write the output folder ({exc.strerror or exc})") from None
-    from .flightlog import STREAM_UNITS as _SU
-    for old in folder.glob("*.csv"):  # an earlier conversion's streams must not mix with this one's
-        base = old.stem.rsplit("_", 1)[0] if old.stem.rsplit("_", 1)[-1].isdigit() else old.stem
-        if base in _SU or old.stem in ("truth", "faults"):
-            old.unlink()
-    index, summary = {}, {}
-    source_tab = {}
-    for name in sorted(streams, key=_stream_order):
-        s = streams[name]
-        cols = {"t": (s.t_us - t0) * 1e-6, **s.columns}
-        cols = quantize(name, cols)
-        keep = np.concatenate([[True], np.diff(cols["t"]) > 0])  # 1 us resolution: equal times after rounding
-        if (~keep).any():
-            s.skipped["repeated times"] = s.skipped.get("repeated times", 0) + int((~keep).sum())
-            cols = {k: v[keep] for k, v in cols.items()}
-        write_stream(folder, name, cols)
-        tt = cols["t"]
-        rate = float(1.0 / np.median(np.diff(tt))) if len(tt) > 1 else 0.0
-        index[name] = {"file": f"{name}.csv", "rows": len(tt), "rate": round(rate, 6), "columns": list(cols),
-                       "units": [units(name, c) for c in cols]}
-        source_tab[name] = {"origin": s.origin, **({"instance": s.instance} if s.instance is not None else {}),
-                            **({"device_id": int(s.device_id)} if s.device_id is not None else {}),
-                            "fields": dict(s.fields), "skipped": dict(s.skipped)}
-        summary[name] = {"origin": s.origin, "rows": len(tt), "rate": rate, "skipped": dict(s.skipped)}
+    try:
+        for old in folder.glob("*.csv"):  # an earlier conversion's streams must not mix with this one's
+            if base_stream(old.stem) in STREAM_UNITS or old.stem in ("truth", "faults"):
+                old.unlink()
+    except OSError as exc:
+        raise FlightLogError(f"{folder}: cannot write the output folder ({exc.strerror or exc})") from None
+    try:
+        index, summary = {}, {}
+        source_tab = {}
+        for name in sorted(streams, key=_stream_order):
+            s = streams[name]
+            cols = {"t": (s.t_us - t0) * 1e-6, **s.columns}
+            cols = quantize(name, cols)
+            keep = np.concatenate([[True], np.diff(cols["t"]) > 0])  # 1 us resolution: equal times after rounding
+            if (~keep).any():
+                s.skipped["repeated times"] = s.skipped.get("repeated times", 0) + int((~keep).sum())
+                cols = {k: v[keep] for k, v in cols.items()}
+            write_stream(folder, name, cols)
+            tt = cols["t"]
+            rate = float(1.0 / np.median(np.diff(tt))) if len(tt) > 1 else 0.0
+            index[name] = {"file": f"{name}.csv", "rows": len(tt), "rate": round(rate, 6), "columns": list(cols),
+                           "units": [units(name, c) for c in cols]}
+            source_tab[name] = {"origin": s.origin, **({"instance": s.instance} if s.instance is not None else {}),
+                                **({"device_id": int(s.device_id)} if s.device_id is not None else {}),
+                                "fields": dict(s.fields), "skipped": dict(s.skipped)}
+            summary[name] = {"origin": s.origin, "rows": len(tt), "rate": rate, "skipped": dict(s.skipped)}
+    except OSError as exc:
+        raise FlightLogError(f"{folder}: cannot write the output folder ({exc.strerror or exc})") from None
     meta = {"created_by": "airtwin convert"}
     gps = streams.get("gps")
     if gps is not None:
@@ -292,7 +296,10 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
                       "date_from": date_from,
                       "streams": source_tab, "dropped": dropped, "notes": notes}
     meta["streams"] = index
-    write_meta(folder, meta)
+    try:
+        write_meta(folder, meta)
+    except OSError as exc:
+        raise FlightLogError(f"{folder}: cannot write the output folder ({exc.strerror or exc})") from None
     for n in notes:  # the report prints them; the log keeps them for library users
         log.info("%s: %s", raw.path, n)
     return ConversionReport(folder, raw.format, summary, dropped, notes, (t1 - t0) * 1e-6)

@@ -48,6 +48,10 @@ _LEGACY_NAME = {"BAR": "BARO", "ASP": "ARSP"}
 SERVO_FUNCTIONS = {4: "aileron", 19: "elevator", 21: "rudder", 70: "throttle"}
 
 
+class _UnknownUnit(KeyError):
+    """A field in a unit the reader has no factor for (the source is dropped, with this reason)."""
+
+
 class _Table:
     """One record type's rows, split by instance."""
 
@@ -152,12 +156,15 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
             unit = (DEFAULT_UNITS.get((rec, field)) or DEFAULT_UNITS.get((rec, field[:-1] + "X"))
                     or ("rpm" if rec == "RPM" and re.fullmatch(r"rpm\d+", field) else None))
         if unit not in UNIT_FACTORS:
-            raise KeyError(f"{rec}.{field} is in unit {unit!r}, which this reader does not know")
+            raise _UnknownUnit(f"{rec}.{field} is in unit {unit!r}, which this reader does not know")
         return UNIT_FACTORS[unit], unit
 
     def guarded(origin, build):
         try:
             s = build()
+        except _UnknownUnit as exc:
+            raw.dropped.append({"origin": origin, "reason": str(exc.args[0])})
+            return
         except KeyError as exc:
             raw.dropped.append({"origin": origin, "reason": f"field {exc.args[0]} not in this format"})
             return
@@ -224,7 +231,8 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
                 good = np.flatnonzero(~bad & (wk > 0))
                 if len(good):
                     k = good[0]
-                    raw.utc_minus_boot_us = gps_time_to_utc_us(int(wk[k]), gms[k]) - float(time_us(msgs, "GPS")[k])
+                    # the fix's GPS time against the boot time the stream gives the fix (GPA.SMS where logged)
+                    raw.utc_minus_boot_us = gps_time_to_utc_us(int(wk[k]), gms[k]) - float(t[k])
         src = Source("gps", inst, f"GPS I={inst}", t, cols,
                      fields={"lat": "Lat", "lon": "Lng", "alt": f_alt, "vn": "Spd cos(GCrs)", "ve": "Spd sin(GCrs)",
                              "vd": "VZ", "t": tk})
@@ -277,7 +285,9 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
     rcou = tables.get("RCOU")
     if rcou is not None:
         funcs: dict[str, int] = {}
-        for k, v in sorted(params.items()):
+        servo_params = [(int(m.group(1)), k) for k in params if (m := re.fullmatch(r"SERVO(\d+)_FUNCTION", k))]
+        for _, k in sorted(servo_params):   # by output number: SERVO2 before SERVO10
+            v = params[k]
             m = re.fullmatch(r"SERVO(\d+)_FUNCTION", k)
             if m and int(v) in SERVO_FUNCTIONS:
                 what = SERVO_FUNCTIONS[int(v)]

@@ -60,9 +60,10 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
     info = ulog.msg_info_dict
     firmware = " ".join(str(info[k]) for k in ("sys_name", "ver_sw_branch", "ver_hw") if k in info) or "PX4"
     raw = RawLog("px4-ulog", path, firmware, [], None)
-    if ulog.file_corruption or chatter.getvalue().strip():
-        n = len(chatter.getvalue().strip().splitlines())
-        raw.notes.append(f"pyulog reports file corruption ({n} message(s)): messages at the damage are missing")
+    damage = [ln for ln in chatter.getvalue().splitlines() if any(w in ln.lower() for w in ("corrupt", "bad", "unknown"))]
+    if ulog.file_corruption or damage:
+        raw.notes.append("pyulog reports file corruption" + (f" ({len(damage)} message(s))" if damage else "")
+                         + ": messages at the damage are missing")
     params = ulog.initial_parameters
 
     def sources(name, build):
@@ -133,7 +134,7 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         else:
             alt = (d["altitude_msl_m"].astype(float) if "altitude_msl_m" in d else d["alt"].astype(float) * 1e-3)
             f_alt = "altitude above MSL (no ellipsoid height in the log)"
-            raw.notes.append(f"vehicle GPS {multi}: no ellipsoid height logged: gps alt is above MSL")
+            raw.notes.append(f"{name_gps} {multi}: no ellipsoid height logged: gps alt is above MSL")
         fix = d["fix_type"].astype(int)
         bad = fix < options.min_fix
         if "vel_ned_valid" in d:
@@ -154,7 +155,13 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         src.drop(f"no fix (fix_type < {options.min_fix}) or no velocity", bad)
         return src
 
-    sources("vehicle_gps_position", lambda d, m: gps(d, m, "vehicle_gps_position") if m == 0 else None)
+    def selected_gps(d, m):
+        if m != 0:
+            raw.dropped.append({"origin": f"vehicle_gps_position {m}", "reason": "a second selected GPS topic"})
+            return None
+        return gps(d, m, "vehicle_gps_position")
+
+    sources("vehicle_gps_position", selected_gps)
     sources("sensor_gps", lambda d, m: gps(d, m, "sensor_gps"))
 
     # --- magnetometer: vehicle_magnetometer (selected, calibrated) and sensor_mag per instance (raw)
@@ -221,7 +228,8 @@ def read_ulog(path: Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
         if f == "differential_pressure_pa":  # v1.13+: the driver's reading; the zero offset is removed later
             off = float(params.get("SENS_DPRES_OFF", 0.0))
             q, label = q - off, f"{f} - SENS_DPRES_OFF ({off:g} Pa)"
-        if len(t) > 1 and np.median(np.diff(t)) > 0.2e6:
+        real = "device_id" not in d or np.any(d["device_id"] != 0)
+        if real and len(t) > 1 and np.median(np.diff(t)) > 0.2e6:
             raw.notes.append(f"differential_pressure {multi} is logged at {1e6 / np.median(np.diff(t)):.1f} Hz "
                              "(PX4's default logger profile): the Pitot stream is that slow")
         return Source("pitot", multi, f"differential_pressure {multi}", t, {"qc": q},

@@ -76,7 +76,7 @@ def test_live_run_matches_the_offline_online_run(flight_log, tmp_path):
     assert s["packets"] == 1501 and not s["rejected"] and s["lost_packets"] == 0
     out = tmp_path / "out"
     live_est = read_stream(out, "estimate")
-    _, off, _ = run_estimator(out / "log", progress=False, monitor=True)
+    _, off, _ = run_estimator(out / "log", config=out / "estimator.toml", progress=False, monitor=True)
     # no keyframe dropped: every keyframe of the offline grid, each solved once
     assert s["keyframes"] == len(off.columns["t"]) == len(live_est["t"])
     np.testing.assert_array_equal(live_est["t"], off.columns["t"])

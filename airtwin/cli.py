@@ -335,9 +335,12 @@ def cmd_live(args) -> int:
                        aircraft=args.aircraft, sensors=args.sensors, seed=args.seed,
                        surface_throw=_convert_options(args).surface_throw, json_to=json_to, output=args.output,
                        idle_exit=args.idle_exit, duration=args.duration, status=not args.quiet,
-                       monitor=not args.no_monitor, date=args.date,
+                       monitor=not args.no_monitor, date=args.date, faults=tuple(args.fault or ()),
                        config=load_toml(args.config) if args.config else {})
-    run = LiveRun(opts)
+    try:
+        run = LiveRun(opts)
+    except ValueError as exc:
+        raise ConfigError("live", "", str(exc)) from None
     s = run.run()
     lat = s["latency_ms"]
     print(f"live: {s['packets']} packets ({sum(s['rejected'].values())} rejected, {s['lost_packets']} lost), "
@@ -662,6 +665,9 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("-o", "--output", default="airtwin-live", help="output folder written on exit")
     lv.add_argument("--idle-exit", type=float, help="end after this many seconds without a packet")
     lv.add_argument("--duration", type=float, help="end after this many seconds of simulation time")
+    lv.add_argument("--fault", action="append", metavar="SPEC",
+                    help="inject a fault into the readings, in simulation time: SENSOR:KIND@T0[-T1][:key=value,...] "
+                         "(repeatable; one Pitot probe; docs/faults.md)")
     lv.add_argument("--no-monitor", action="store_true", help="no fault monitor")
     lv.add_argument("--config", help="estimator settings TOML")
     lv.add_argument("--date", help="UTC date of the flight, ISO 8601 (the magnetic model's epoch; default: now)")

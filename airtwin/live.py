@@ -57,6 +57,7 @@ class LiveOptions:
     status: bool = True
     monitor: bool = True
     date: str | None = None             # ISO 8601 UTC of the flight (WMM epoch); default: now
+    faults: tuple[str, ...] = ()        # fault specs (docs/faults.md), simulation time [s]
     config: dict = field(default_factory=dict)   # graph.smoother.EstimatorConfig fields
 
 
@@ -92,6 +93,8 @@ class LiveRun:
         if opts.sensors:
             from sensors.suite import load_suite
             self.suite = load_suite(opts.sensors, source="--sensors")
+        from sensors.faults import parse_fault
+        self.faults = [parse_fault(f) for f in opts.faults]   # ValueError names a bad spec
         self.counters = Counters()
         self.live = None
         self.instruments = None
@@ -142,7 +145,8 @@ class LiveRun:
         frame = LocalFrame(math.radians(s.lat), math.radians(s.lon), s.alt)
         scale, direction = reference_field(FlightLog(Path(self.opts.output), meta, {}, [], {}), frame)
         engine = self.aircraft.propulsion.needs_prop_speed
-        self.instruments = Instruments(scale * direction, self.suite, self.opts.seed, self.opts.surface_throw, engine)
+        self.instruments = Instruments(scale * direction, self.suite, self.opts.seed, self.opts.surface_throw, engine,
+                                       faults=self.faults)
         cols = {k: v for k, v in LIVE_COLUMNS.items()
                 if (k != "controls" or self.opts.surface_throw is not None) and (k != "engine" or engine)}
         mon = Monitor(MonitorConfig(), self.cfg.keyframe_rate) if self.opts.monitor else None
@@ -368,6 +372,9 @@ class LiveRun:
                            "columns": list(cols), "units": [units(name, k) for k in cols]}
         meta = dict(self.meta)
         meta["streams"] = index
+        from sensors.flightlog import write_faults
+        write_faults(folder, self.faults)   # the injected faults' truth, as a simulation writes it
+        meta["faults"] = {"file": "faults.csv", "count": len(self.faults)}
         write_meta(folder, meta)
 
 

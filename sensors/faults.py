@@ -239,3 +239,78 @@ def apply_signal_faults(t: np.ndarray, y: np.ndarray, faults: list[Fault], rng,
         elif f.kind == "scale":
             y[on] *= np.maximum(0.0, 1.0 - f.value * (t[on] - f.t_start))
     return y
+
+
+# ------------------------------------------------------------------ the same, one sample at a time (airtwin live)
+
+def _step(p, target: float, tau: float, hold: bool, dt: float):
+    """One step of _relax: frozen while hold, the target where tau is NaN, else exact first order."""
+    if p is None:
+        return target
+    if hold:
+        return p
+    if math.isnan(tau):
+        return target
+    return p + (target - p) * (1.0 - math.exp(-dt / tau)) if tau > 0 else target
+
+
+class PneumaticLines:
+    """static_line and total_line (one probe) stepped sample by sample, for readings made as a
+    simulator streams its state (sensors.xplane.Instruments): the same faults, the same relaxation."""
+
+    def __init__(self, faults: list[Fault], probe: str = "pitot_1"):
+        self.static = [f for f in faults if f.sensor == "static"]
+        self.total = [f for f in faults if f.applies_to(probe) and f.kind in PNEUMATIC]
+        self.ps = self.pt = self.t = None
+
+    def step(self, t: float, p_static: float, qc_true: float) -> tuple[float, float]:
+        """(static line, total line) pressures [Pa] at t [s] from the true static and impact pressure."""
+        dt = 0.0 if self.t is None else t - self.t
+        self.t = t
+        hold, tau = False, math.nan
+        for f in self.static:
+            hold |= f.t_start <= t < (math.inf if f.t_end is None else f.t_end)
+            if f.t_end is not None and f.t_end <= t < f.t_end + 5 * RECOVERY_TAU:
+                tau = RECOVERY_TAU
+        self.ps = _step(self.ps, p_static, tau, hold, dt)
+        target, tau, hold = p_static + qc_true, math.nan, False
+        for f in self.total:
+            on = f.t_start <= t < (math.inf if f.t_end is None else f.t_end)
+            if on and f.kind in ("drain_open", "intermittent"):
+                target, tau = self.ps, f.time_constant
+            elif on and f.kind == "trapped":
+                hold = True
+            elif on and f.kind == "partial":
+                target, tau = self.ps + f.value * qc_true, f.time_constant
+            if f.t_end is not None and f.t_end <= t < f.t_end + 5 * RECOVERY_TAU:
+                tau = RECOVERY_TAU if math.isnan(tau) else max(tau, RECOVERY_TAU)
+        self.pt = _step(self.pt, target, tau, hold, dt)
+        return self.ps, self.pt
+
+
+class SignalFaults:
+    """apply_signal_faults one output sample at a time (stuck holds the last output before it began)."""
+
+    def __init__(self, faults: list[Fault], rng):
+        self.faults = [f for f in faults if f.kind not in PNEUMATIC]
+        self.rng = rng
+        self.prev = None
+        self.held: dict[int, float] = {}
+
+    def apply(self, t: float, y: float, bias_to_signal=None) -> float:
+        """bias_to_signal(b) -> the output change of a bias b in the fault's unit (None: the output's)."""
+        y = float(y)
+        for i, f in enumerate(self.faults):
+            if not (f.t_start <= t < (math.inf if f.t_end is None else f.t_end)):
+                continue
+            if f.kind in ("bias", "ramp"):
+                b = f.value if f.kind == "bias" else f.value * (t - f.t_start)
+                y += bias_to_signal(b) if bias_to_signal is not None else b
+            elif f.kind == "stuck":
+                y = self.held.setdefault(i, self.prev if self.prev is not None else y)
+            elif f.kind == "erratic":
+                y += float(self.rng.standard_normal()) * f.value
+            elif f.kind == "scale":
+                y *= max(0.0, 1.0 - f.value * (t - f.t_start))
+        self.prev = y
+        return y

@@ -221,10 +221,13 @@ class Instruments:
 
     suite (a sensors.suite.SensorSuite) adds each channel's white noise and turn-on bias per sample and
     sets the sample times and the GPS delay; without it the readings are exact, GPS at 5 Hz and the
-    rest at every packet. A sample is taken at the first packet at or after its due time.
+    rest at every packet. A sample is taken at the first packet at or after its due time. faults
+    (sensors.faults.Fault, one Pitot probe) act as in a simulation: the static and total lines stepped
+    at every packet (sensors.faults.PneumaticLines), signal faults on the output samples.
     """
 
-    def __init__(self, field_ned, suite=None, seed: int = 0, surface_throw=None, engine: bool = False):
+    def __init__(self, field_ned, suite=None, seed: int = 0, surface_throw=None, engine: bool = False,
+                 faults=()):
         import numpy as np
 
         from dynamics.atmosphere import Atmosphere
@@ -251,6 +254,17 @@ class Instruments:
             self.hard_iron = np.zeros(3)
         self.next_due = {name: -math.inf for name in LIVE_COLUMNS}
         self._gps_queue: list = []
+        from .faults import PneumaticLines, SignalFaults
+        faults = list(faults)
+        bad = [f"{f.sensor}:{f.kind}" for f in faults if f.sensor not in ("pitot", "pitot_1", "static", "alpha_vane",
+                                                                           "beta_vane", "gps", "mag")]
+        if bad:
+            raise ValueError(f"faults {', '.join(bad)}: the live readings have one Pitot probe (pitot, pitot_1)")
+        self.faults = faults
+        frng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(99,)))
+        self.lines = PneumaticLines(faults)
+        self.sig = {name: SignalFaults([f for f in faults if f.applies_to(sensor)], frng)
+                    for name, sensor in (("pitot", "pitot_1"), ("alpha", "alpha_vane"), ("beta", "beta_vane"))}
 
     def _due(self, name: str, t: float) -> bool:
         """Is a sample of the stream due at t? Samples fall on a grid of its period (restarted after a gap)."""
@@ -287,6 +301,7 @@ class Instruments:
             out["imu"] = [t, *self._noisy("imu", (s.f_body, s.omega))]
         if s.lat is not None and s.v_ned is not None and self._due("gps", t):
             fix = [s.lat, s.lon, s.alt, *s.v_ned]
+            outage = any(f.sensor == "gps" and f.kind == "outage" and f.active(np.array([t]))[0] for f in self.faults)
             if "gps" in self.noise:  # metres of noise on lat, lon: through the local radii (small)
                 (sp, bp), (sv, bv) = self.noise["gps"]
                 dn, de, dd = bp + sp * self.rng.standard_normal(3)
@@ -295,21 +310,35 @@ class Instruments:
                 fix[1] += math.degrees(de / (r * math.cos(math.radians(s.lat))))
                 fix[2] -= dd
                 fix[3:] = list(np.asarray(fix[3:]) + bv + sv * self.rng.standard_normal(3))
-            self._gps_queue.append(fix)
+            self._gps_queue.append(None if outage else fix)   # a fix measured in an outage is never reported
             if len(self._gps_queue) > self.gps_delay:
-                out["gps"] = [t, *self._gps_queue.pop(0)]
+                fix = self._gps_queue.pop(0)
+                if fix is not None:
+                    out["gps"] = [t, *fix]
         if s.euler is not None and self._due("mag", t):
             from dynamics.rotations import euler_to_dcm_array
             R = euler_to_dcm_array(np.array([s.euler[0]]), np.array([s.euler[1]]), np.array([s.euler[2]]))[0]
-            out["mag"] = [t, *self._noisy("mag", (R.T @ self.field + self.hard_iron,))]
-        if s.alt is not None and self._due("baro", t):
-            p = self._isa.at(s.alt)[1]
-            out["baro"] = [t, *self._noisy("baro", (p,))]
-        if s.ias is not None and self._due("pitot", t):
-            from .pitot import impact_pressure_from_cas
-            out["pitot"] = [t, *self._noisy("pitot", (float(impact_pressure_from_cas(s.ias)),))]
+            dist = sum((np.asarray(f.vector, float) for f in self.faults
+                        if f.sensor == "mag" and f.active(np.array([t]))[0]), np.zeros(3))
+            out["mag"] = [t, *self._noisy("mag", (R.T @ self.field + self.hard_iron + dist,))]
+        if s.alt is not None:
+            from .pitot import impact_pressure, impact_pressure_from_cas
+            _, p_true, _, a = self._isa.at(s.alt)
+            qc_true = float(impact_pressure_from_cas(s.ias)) if s.ias is not None else 0.0
+            ps, pt = self.lines.step(t, p_true, qc_true)   # the lines, stepped at every packet
+            if self._due("baro", t):
+                out["baro"] = [t, *self._noisy("baro", (ps,))]
+            if s.ias is not None and self._due("pitot", t):
+                qc = float(self._noisy("pitot", (pt - ps,))[0])
+                V = s.tas if s.tas is not None else s.ias
+
+                def bias_to_qc(b):  # b m/s of TAS too fast
+                    return float(impact_pressure(p_true, (V + b) / a) - impact_pressure(p_true, V / a))
+
+                out["pitot"] = [t, self.sig["pitot"].apply(t, qc, bias_to_qc)]
         if s.alpha is not None and self._due("vanes", t):
-            out["vanes"] = [t, *self._noisy("vanes", (s.alpha, s.beta))]
+            va, vb = self._noisy("vanes", (s.alpha, s.beta))
+            out["vanes"] = [t, self.sig["alpha"].apply(t, va), self.sig["beta"].apply(t, vb)]
         if self.throw is not None and s.controls is not None and s.throttle is not None and self._due("controls", t):
             e, a, r = s.controls
             te, ta, tr = self.throw

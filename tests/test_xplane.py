@@ -76,3 +76,73 @@ def test_rref_request_layout():
     assert parse_rref(b"RREF," + struct.pack("<if", 7, 120014.0)) == {7: 120014.0}
     with pytest.raises(PacketError):
         parse_rref(b"RREF," + bytes(3))
+
+
+# ------------------------------------------------------------------ instrument readings from X-Plane's state
+
+def _states(n=1500, dt=0.02, climb=2.0):
+    """A steady climb at 50 m/s IAS, 2 m/s up: the static pressure falls, the impact pressure holds."""
+    return [XPlaneState(t=k * dt, ias=50.0, tas=52.0, f_body=(0.0, 0.0, -9.80665), omega=(0.0, 0.0, 0.0),
+                        euler=(0.0, 0.05, 0.3), alpha=0.05, beta=0.0, lat=47.0, lon=8.0, alt=500.0 + climb * k * dt,
+                        v_ned=(50.0, 0.0, -climb)) for k in range(n)]
+
+
+def _read(faults=(), suite=None, states=None):
+    from sensors.faults import parse_fault
+    from sensors.xplane import Instruments
+    ins = Instruments(np.array([21000.0, 500.0, 43000.0]), suite, seed=1, faults=[parse_fault(f) for f in faults])
+    out = {}
+    for s in states or _states():
+        for k, row in ins.readings(s).items():
+            out.setdefault(k, []).append(row)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def test_exact_readings_are_the_state_in_flight_log_units():
+    from dynamics.atmosphere import Atmosphere
+    from sensors.pitot import impact_pressure_from_cas
+    r = _read()
+    assert len(r["imu"]) == 1500 and len(r["gps"]) == 150                 # every packet; GPS at 5 Hz
+    np.testing.assert_allclose(r["imu"][0, 1:4], (0.0, 0.0, -9.80665))
+    np.testing.assert_allclose(r["baro"][:, 1], [Atmosphere().at(500.0 + 2.0 * t)[1] for t in r["baro"][:, 0]])
+    np.testing.assert_allclose(r["pitot"][:, 1], float(impact_pressure_from_cas(50.0)))
+    # the magnetometer: the field rotated into the body (level, yawed 0.3 rad, pitched 0.05 rad): |B| kept
+    np.testing.assert_allclose(np.linalg.norm(r["mag"][:, 1:], axis=1), np.linalg.norm([21000.0, 500.0, 43000.0]))
+
+
+def test_faults_act_on_the_live_readings_as_in_a_simulation():
+    from sensors.pitot import impact_pressure_from_cas
+    qc0 = float(impact_pressure_from_cas(50.0))
+    # trapped: the total line holds from 10 s; as the aircraft climbs the static line falls, qc grows
+    r = _read(["pitot:trapped@10"])
+    t, qc, p = r["pitot"][:, 0], r["pitot"][:, 1], r["baro"][:, 1]
+    on = t >= 10.0
+    np.testing.assert_allclose((qc + p)[on], (qc + p)[on][0], rtol=1e-12)   # total pressure trapped
+    assert qc[-1] > qc0 + 100.0
+    # drain open (tau 3 s), level flight: the total line bleeds to static, qc falls by e in 3 s (in the climb
+    # the line would also lag the falling static pressure)
+    r = _read(["pitot:drain_open@10"], states=_states(climb=0.0))
+    t, qc = r["pitot"][:, 0], r["pitot"][:, 1]
+    assert qc[np.searchsorted(t, 13.0)] == pytest.approx(qc0 * math.exp(-1.0), rel=0.02)
+    # a static port blocked: the barometer holds its reading
+    r = _read(["static:blocked@5-20"])
+    b = r["baro"]
+    seg = b[(b[:, 0] >= 5.0) & (b[:, 0] < 20.0), 1]
+    assert np.ptp(seg) == 0.0 and b[-1, 1] < seg[0] - 50.0     # held, then the climb resumes
+    # a stuck vane, a bias in TAS, a GPS outage, a magnetometer disturbance
+    r = _read(["alpha_vane:stuck@10", "pitot:bias@5:magnitude=2", "gps:outage@8-12", "mag:disturbance@1-2:vector=1000/0/0"])
+    assert np.ptp(r["vanes"][r["vanes"][:, 0] >= 10.0, 1]) == 0.0
+    k = np.searchsorted(r["pitot"][:, 0], 6.0)
+    from sensors.pitot import tas_from_qc
+    from dynamics.atmosphere import Atmosphere
+    rho, p, T, a = Atmosphere().at(500.0 + 2.0 * r["pitot"][k, 0])
+    assert tas_from_qc(r["pitot"][k, 1], p, T) - tas_from_qc(qc0, p, T) == pytest.approx(2.0, abs=0.05)
+    tg = r["gps"][:, 0]
+    assert not np.any((tg >= 8.0) & (tg < 12.0)) and len(tg) == 150 - 20
+    m = r["mag"]
+    assert np.linalg.norm(m[np.searchsorted(m[:, 0], 1.5), 1:] - m[np.searchsorted(m[:, 0], 3.0), 1:]) > 900.0
+
+
+def test_a_fault_on_a_second_probe_is_refused():
+    with pytest.raises(ValueError, match="one Pitot probe"):
+        _read(["pitot_2:bias@5:magnitude=2"])

@@ -139,6 +139,13 @@ def log_frame(log: FlightLog) -> LocalFrame:
         raise FlightLogError(f"{log.folder}/meta.toml: origin.lat_deg, lon_deg and alt must be numbers") from None
 
 
+def imu_period(t: np.ndarray) -> float:
+    """The IMU's sample period [s]: the median step, to 10 us. Rounded so that a live run, which sees only
+    the first samples, takes the period the offline run takes from the whole log when the rate holds
+    (a simulator's float32 clock jitters by a few us)."""
+    return round(float(np.median(np.diff(t))), 5)
+
+
 def keyframe_grid(t0: float, rate: float, i0: int, i1: int) -> np.ndarray:
     """Nominal keyframe times i0 .. i1-1 of a grid starting at t0 [s], element for element what
     np.arange(t0, ..., 1/rate) gives (graph.live builds the grid piece by piece)."""
@@ -158,7 +165,7 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
     ti = imu["t"]
     if len(ti) < 10:
         raise FlightLogError(f"{log.folder}: the IMU stream has {len(ti)} samples: too short to estimate")
-    dt_imu = float(np.median(np.diff(ti)))
+    dt_imu = imu_period(ti)
     h = 1.0 / rate
     t0, t1 = ti[0], ti[-1] if t_end is None else min(ti[-1], t_end)
     times = np.arange(t0, t1 + 1e-9, h)

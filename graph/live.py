@@ -23,7 +23,7 @@ import numpy as np
 from dynamics.aircraft import Aircraft
 from sensors.flightlog import STREAM_UNITS, FlightLog, FlightLogError
 
-from .keyframes import channel_lag_parts, gps_delay, keyframe_grid, keyframes_at
+from .keyframes import channel_lag_parts, gps_delay, imu_period, keyframe_grid, keyframes_at
 from .monitor import Monitor
 from .smoother import Estimate, Estimator, EstimatorConfig
 
@@ -118,7 +118,7 @@ class LiveEstimator:
         imu = self.buffers["imu"]
         log = self.flight_log()
         self.t0 = float(imu.t[0])
-        self.dt_imu = float(np.median(np.diff(imu.t)))
+        self.dt_imu = imu_period(imu.t)
         t_end = self.t0 + START_SECONDS
         self.est = est = Estimator(log, self.aircraft, self.cfg, t_end=t_end, monitor=self.monitor)
         # the grid's keyframes as the offline run keeps them: one per IMU sample snapped to (a gap in the

@@ -49,7 +49,7 @@ from factors.twin import ImuSample, TwinModel
 from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
 
 from . import EstimatorError
-from .keyframes import Keyframe, build_keyframes, reference_field, start_fix, static_temperature
+from .keyframes import Keyframe, build_keyframes, imu_period, reference_field, start_fix, static_temperature
 from .marginals import chain_marginals
 from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velocity, vane_innovation
 
@@ -257,7 +257,7 @@ class Estimator:
         self.imu_t = imu["t"]
         self.imu_f = np.column_stack([imu["ax"], imu["ay"], imu["az"]])
         self.imu_g = np.column_stack([imu["gx"], imu["gy"], imu["gz"]])
-        dt = float(np.median(np.diff(self.imu_t)))
+        dt = imu_period(self.imu_t)
         p = gtsam.PreintegrationCombinedParams.MakeSharedD(G0)
         p.setAccelerometerCovariance(np.eye(3) * cfg.accel_noise ** 2 * dt)
         p.setGyroscopeCovariance(np.eye(3) * cfg.gyro_noise ** 2 * dt)

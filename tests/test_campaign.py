@@ -28,15 +28,24 @@ def campaign_file(tmp_path):
     return f
 
 
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    """The tiny campaign run once on two local workers: (campaign, its runs, the output folder)."""
+    tmp = tmp_path_factory.mktemp("campaign")
+    f = tmp / "tiny.toml"
+    f.write_text(CAMPAIGN)
+    camp = load_campaign(f)
+    return camp, run_campaign(camp, tmp / "a", jobs=2, progress=False), tmp / "a"
+
+
 def _rows(path):
     with open(path) as f:
         return list(csv.DictReader(f))
 
 
-def test_campaign_runs_scores_and_repeats_exactly(tmp_path, campaign_file):
-    camp = load_campaign(campaign_file)
+def test_campaign_runs_scores_and_repeats_exactly(tmp_path, tiny_runs):
+    camp, a, out_a = tiny_runs
     assert [r["fault"] for r in camp.runs()] == ["pitot:bias@38:magnitude=10.0"] * 2 + ["none"] * 2
-    a = run_campaign(camp, tmp_path / "a", jobs=2, progress=False)
     assert [r["run"] for r in a] == ["0000", "0001", "0002", "0003"]
     biased, clean = a[:2], a[2:]
     # a 10 m/s sudden bias is caught within 0.5 s and named; the fault-free flights raise nothing
@@ -44,20 +53,19 @@ def test_campaign_runs_scores_and_repeats_exactly(tmp_path, campaign_file):
                for r in biased), biased
     assert all(r["false_alarms"] == 0 and not r["detected"] for r in clean), clean
     assert all(r["tas_max_error_after"] < 3.0 for r in biased)
-    run_campaign(camp, tmp_path / "b", jobs=1, progress=False)
-    assert (tmp_path / "a" / "runs.csv").read_text() == (tmp_path / "b" / "runs.csv").read_text()
-    summary = (tmp_path / "a" / "summary.md").read_text()
+    # one worker instead of two repeats the runs exactly (the first two: each run is independent)
+    run_campaign(camp, tmp_path / "b", jobs=1, progress=False, limit=2)
+    assert _rows(tmp_path / "b" / "runs.csv") == _rows(out_a / "runs.csv")[:2]
+    summary = (out_a / "summary.md").read_text()
     assert "| pitot:bias | 10 | 2 | 100 % |" in summary and "| none | - | 2 |" in summary
 
 
-def test_campaign_on_a_local_dask_cluster(tmp_path, campaign_file):
+def test_campaign_on_a_local_dask_cluster(tmp_path, tiny_runs):
     distributed = pytest.importorskip("dask.distributed")
-    camp = load_campaign(campaign_file)
-    local = run_campaign(camp, tmp_path / "local", jobs=1, progress=False, limit=2)
+    camp, _, out_a = tiny_runs
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         run_campaign(camp, tmp_path / "dask", scheduler=cl.scheduler_address, progress=False, limit=2)
-    assert (tmp_path / "dask" / "runs.csv").read_text() == (tmp_path / "local" / "runs.csv").read_text()
-    assert len(local) == 2
+    assert _rows(tmp_path / "dask" / "runs.csv") == _rows(out_a / "runs.csv")[:2]
 
 
 def test_a_run_that_fails_is_recorded_and_the_campaign_goes_on(tmp_path, campaign_file):

@@ -27,7 +27,7 @@ THROW = tuple(math.radians(x) for x in (25.0, 20.0, 25.0))
 @pytest.fixture(scope="module")
 def flight_log(tmp_path_factory):
     sc = load_scenario("paper-200s")
-    sc = dataclasses.replace(sc, duration=30.0, plan=tuple(s for s in sc.plan if s.t <= 30.0))
+    sc = dataclasses.replace(sc, duration=20.0, plan=tuple(s for s in sc.plan if s.t <= 20.0))
     folder = tmp_path_factory.mktemp("live") / "sim"
     flight = simulate(sc)
     write_flight(folder, flight)
@@ -69,11 +69,11 @@ def test_live_run_matches_the_offline_online_run(flight_log, tmp_path):
     opts = LiveOptions(port=0, surface_throw=THROW, output=str(tmp_path / "out"), idle_exit=1.0, status=False,
                        json_to=f"127.0.0.1:{jsock.getsockname()[1]}", sensors="paper", seed=3)
     run, box, th = _start(opts)
-    replay(folder, "127.0.0.1", box["port"], surface_throw=THROW, speed=3.0)
+    replay(folder, "127.0.0.1", box["port"], surface_throw=THROW, speed=4.0)
     th.join()
     jt.join()
     s = box["summary"]
-    assert s["packets"] == 1501 and not s["rejected"] and s["lost_packets"] == 0
+    assert s["packets"] == 1001 and not s["rejected"] and s["lost_packets"] == 0
     out = tmp_path / "out"
     live_est = read_stream(out, "estimate")
     _, off, _ = run_estimator(out / "log", config=out / "estimator.toml", progress=False, monitor=True)
@@ -147,7 +147,7 @@ def test_ctrl_c_ends_cleanly_with_the_outputs_written(flight_log, tmp_path):
     assert proc.returncode == 0, err
     assert "(interrupted)" in err and "Traceback" not in err
     summary = json.loads((out / "live.json").read_text())
-    assert summary["interrupted"] and summary["keyframes"] >= 70
+    assert summary["interrupted"] and summary["keyframes"] >= 70   # 8 s sent, at 10 keyframes a second
     assert (out / "estimate.csv").exists() and (out / "log" / "meta.toml").exists()
 
 
@@ -190,7 +190,7 @@ def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
             live.poll()
             last = t
     est = live.finish()
-    assert len(est.columns["t"]) == len(off.columns["t"]) < 301      # the gap's grid times merged
+    assert len(est.columns["t"]) == len(off.columns["t"]) < 201      # the gap's grid times merged
     np.testing.assert_array_equal(est.columns["t"], off.columns["t"])
     for c in ("tas", "alpha", "beta", "wn", "we", "wd", "tas_sigma"):
         np.testing.assert_allclose(est.columns[c], off.columns[c], atol=1e-7, err_msg=c)

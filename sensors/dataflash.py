@@ -159,6 +159,19 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
             raise _UnknownUnit(f"{rec}.{field} is in unit {unit!r}, which this reader does not know")
         return UNIT_FACTORS[unit], unit
 
+    def sample_time(tab, msgs, field, rec):
+        """(t [us], label): the record's own sample time where it logs one (> 0), else its TimeUS."""
+        t = time_us(msgs)
+        if field not in tab.fmt.colhash:
+            return t, "TimeUS"
+        s = col(msgs, field) * factor(tab, field, rec)[0]
+        return np.where(s > 0, s, t), f"{field} (the sample's time)"
+
+    def unhealthy_dropped(tab, msgs, field, src):
+        if field in tab.fmt.colhash:
+            src.drop(f"unhealthy ({field} 0)", col(msgs, field) == 0)
+        return src
+
     def guarded(origin, build):
         try:
             s = build()
@@ -243,38 +256,27 @@ def read_dataflash(path: Path, options: ConvertOptions = ConvertOptions(), progr
 
     def mag(tab, inst, msgs):
         k, u = factor(tab, "MagX", "MAG")
-        t, tk = time_us(msgs), "TimeUS"
-        if "S" in tab.fmt.colhash:
-            s = col(msgs, "S") * factor(tab, "S", "MAG")[0]
-            t, tk = np.where(s > 0, s, t), "S (the sample's time)"
+        t, tk = sample_time(tab, msgs, "S", "MAG")
         cols = {c: col(msgs, f) * k for c, f in (("mx", "MagX"), ("my", "MagY"), ("mz", "MagZ"))}
-        src = Source("mag", inst, f"MAG I={inst}", t, cols, fields={"mx": f"MagX [{u}], offsets applied", "t": tk})
-        if "Health" in tab.fmt.colhash:
-            src.drop("unhealthy (Health 0)", col(msgs, "Health") == 0)
-        return src
+        return unhealthy_dropped(tab, msgs, "Health", Source("mag", inst, f"MAG I={inst}", t, cols,
+                                                             fields={"mx": f"MagX [{u}], offsets applied", "t": tk}))
 
     add("MAG", mag)
 
     def baro(tab, inst, msgs):
         k, u = factor(tab, "Press", "BARO")
-        t, tk = time_us(msgs), "TimeUS"
-        if "SMS" in tab.fmt.colhash:
-            s = col(msgs, "SMS") * factor(tab, "SMS", "BARO")[0]
-            t, tk = np.where(s > 0, s, t), "SMS (the sample's time)"
-        src = Source("baro", inst, f"BARO I={inst}", t, {"p": col(msgs, "Press") * k}, fields={"p": f"Press [{u}]", "t": tk})
-        if "Health" in tab.fmt.colhash:
-            src.drop("unhealthy (Health 0)", col(msgs, "Health") == 0)
-        return src
+        t, tk = sample_time(tab, msgs, "SMS", "BARO")
+        return unhealthy_dropped(tab, msgs, "Health", Source("baro", inst, f"BARO I={inst}", t,
+                                                             {"p": col(msgs, "Press") * k},
+                                                             fields={"p": f"Press [{u}]", "t": tk}))
 
     add("BARO", baro)
 
     def arsp(tab, inst, msgs):
         k, u = factor(tab, "DiffPress", "ARSP")
-        src = Source("pitot", inst, f"ARSP I={inst}", time_us(msgs), {"qc": col(msgs, "DiffPress") * k},
-                     fields={"qc": f"DiffPress [{u}] (offset removed, ARSPD_RATIO not applied)", "t": "TimeUS"})
-        if "H" in tab.fmt.colhash:
-            src.drop("unhealthy (H 0)", col(msgs, "H") == 0)
-        return src
+        return unhealthy_dropped(tab, msgs, "H", Source(
+            "pitot", inst, f"ARSP I={inst}", time_us(msgs), {"qc": col(msgs, "DiffPress") * k},
+            fields={"qc": f"DiffPress [{u}] (offset removed, ARSPD_RATIO not applied)", "t": "TimeUS"}))
 
     add("ARSP", arsp)
     for stream, param in (("pitot", "ARSPD_PRIMARY"), ("baro", "BARO_PRIMARY"), ("gps", "GPS_PRIMARY")):

@@ -31,3 +31,16 @@ def windy_flight():
         turbulence=TurbulenceConfig("moderate"),
         gusts=(GustConfig(40.0, 4.0, (0.0, 3.0, -2.0)),))
     return simulate(sc)
+
+
+@pytest.fixture(scope="session")
+def paper_20s_log(tmp_path_factory):
+    """The paper's flight, first 20 s, truth only, as a flight-log folder: (folder, flight)."""
+    from sensors.flightlog import write_flight
+
+    sc = load_scenario("paper-200s")
+    sc = dataclasses.replace(sc, duration=20.0, plan=tuple(s for s in sc.plan if s.t <= 20.0))
+    folder = tmp_path_factory.mktemp("paper20") / "sim"
+    flight = simulate(sc)
+    write_flight(folder, flight)
+    return folder, flight

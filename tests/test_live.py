@@ -16,22 +16,15 @@ import pytest
 
 from airtwin.live import LiveOptions, LiveRun
 from airtwin.replay import replay, truth_states
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.flightlog import read_log, read_stream, write_flight
+from sensors.flightlog import read_log, read_stream
 from sensors.xplane import build_data, encode
 
 THROW = tuple(math.radians(x) for x in (25.0, 20.0, 25.0))
 
 
 @pytest.fixture(scope="module")
-def flight_log(tmp_path_factory):
-    sc = load_scenario("paper-200s")
-    sc = dataclasses.replace(sc, duration=20.0, plan=tuple(s for s in sc.plan if s.t <= 20.0))
-    folder = tmp_path_factory.mktemp("live") / "sim"
-    flight = simulate(sc)
-    write_flight(folder, flight)
-    return folder, flight
+def flight_log(paper_20s_log):
+    return paper_20s_log
 
 
 def _start(opts):

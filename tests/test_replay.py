@@ -1,5 +1,4 @@
 """airtwin replay: a flight log sent as X-Plane DATA packets over loopback, at the requested pace."""
-import dataclasses
 import socket
 import threading
 import time
@@ -8,9 +7,7 @@ import numpy as np
 import pytest
 
 from airtwin.replay import parse_address, replay
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.flightlog import FlightLogError, write_flight
+from sensors.flightlog import FlightLogError
 from sensors.pitot import calibrated_airspeed, impact_pressure, impact_pressure_from_cas
 from sensors.xplane import decode, parse_data
 
@@ -30,13 +27,8 @@ def test_calibrated_airspeed_is_tas_at_sea_level():
 
 
 @pytest.fixture(scope="module")
-def short_log(tmp_path_factory):
-    sc = load_scenario("paper-200s")
-    sc = dataclasses.replace(sc, duration=20.0, plan=tuple(s for s in sc.plan if s.t <= 20.0))
-    folder = tmp_path_factory.mktemp("replay") / "log"
-    flight = simulate(sc)
-    write_flight(folder, flight)
-    return folder, flight
+def short_log(paper_20s_log):
+    return paper_20s_log
 
 
 @pytest.mark.parametrize("version", [11, 12])

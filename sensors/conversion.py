@@ -156,8 +156,11 @@ def clean(src: Source) -> Source:
     tk = t[keep]
     run_max = np.maximum.accumulate(np.concatenate([[-np.inf], tk[:-1]])) if len(tk) else tk
     mono = tk > run_max
-    if (~mono).any():
-        src.skipped["time not increasing"] = src.skipped.get("time not increasing", 0) + int((~mono).sum())
+    same = ~mono & (tk == run_max)      # a topic published twice for one sample
+    back = ~mono & ~same                # a clock that stepped back
+    for reason, m in (("repeated times", same), ("time not increasing", back)):
+        if m.any():
+            src.skipped[reason] = src.skipped.get(reason, 0) + int(m.sum())
     keep = keep[mono]
     src.t_us = t[keep]
     src.columns = {k: np.asarray(v, dtype=float)[keep] for k, v in src.columns.items()}

@@ -337,16 +337,17 @@ def test_bad_files_give_clear_errors(tmp_path, measured):
     cut.write_bytes(raw[: len(raw) // 2 + 5])
     rep = convert(cut, tmp_path / "b")
     assert 0 < rep.streams["imu"]["rows"] < len(data.streams["imu"]["t"])
-    # NaN samples and a clock that steps back are skipped and counted
+    # NaN samples, a sample logged twice and a clock that steps back are skipped and counted
     s = {k: dict(v) for k, v in data.streams.items()}
     s["baro"] = {k: v.copy() for k, v in s["baro"].items()}
     s["baro"]["p"][10:13] = np.nan
+    s["baro"]["t"][31] = s["baro"]["t"][30]
     s["baro"]["t"][50] = s["baro"]["t"][40]
     path = tmp_path / "nan.ulg"
-    write_ulog(path, _px4_topics(s))
+    write_ulog(path, _px4_topics(s), sort=False)   # each topic's rows in the order given
     rep = convert(path, tmp_path / "c")
     sk = rep.streams["baro"]["skipped"]
-    assert sk["rows with NaN or inf"] == 3 and sk["time not increasing"] == 1
+    assert sk == {"rows with NaN or inf": 3, "repeated times": 1, "time not increasing": 1}
 
 
 @needs_samples

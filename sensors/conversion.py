@@ -10,7 +10,9 @@ and frames (body FRD, NED). This module then, the same for both formats:
   origin.date = the UTC instant of t0 from the GPS's time (PX4 time_utc_usec, ArduPilot GWk/GMS);
 - keeps several instances apart: the stream `<s>` is what the autopilot itself used (its selected or
   voted topic, else its primary, else the lowest instance); when a log holds two or more instances,
-  each is written as `<s>_<k>` too, k = the autopilot's instance number + 1 (flight-log format 1.3);
+  each is written as `<s>_<k>` too, k = the autopilot's instance number + 1 (flight-log format 1.3).
+  Pitot probes are the exception: with two or more, `pitot` holds them all as qc_1 ... qc_n (each
+  probe's qc_k = its pitot_k), on the main probe's times, for the estimator's voting;
 - writes the folder (sensors.flightlog) with a [source] table saying where every stream came from.
 """
 from __future__ import annotations
@@ -220,7 +222,32 @@ def assemble(raw: RawLog, options: ConvertOptions) -> tuple[dict[str, Source], l
                     dropped.append({"origin": s.origin, "reason": f"{name} is already {out[name].origin}"})
                     continue
                 out[name] = s
+    pit = sorted((s for k, s in out.items() if k.startswith("pitot_")), key=lambda s: s.instance)
+    if len(pit) >= 2:
+        out["pitot"] = merged_probes(out["pitot"], pit)
     return out, dropped
+
+
+def merged_probes(main: Source, probes: list[Source]) -> Source:
+    """Several Pitot transducers as one stream qc_1 ... qc_n (k = instance + 1), on the main probe's times:
+    the estimator and its fault monitor then weigh each probe (voting, common mode). Each probe is
+    interpolated onto those times, never extrapolated, and not across a gap of more than 3 of its sample
+    periods (such rows are skipped, counted)."""
+    t = main.t_us
+    cols, fields = {}, {"t": f"{main.origin} {main.fields.get('t', '')}".strip()}
+    for p in probes:
+        ti, v = p.t_us, p.columns["qc"]
+        x = np.interp(t, ti, v, left=np.nan, right=np.nan)
+        if len(ti) > 1:
+            step = float(np.median(np.diff(ti)))
+            j = np.clip(np.searchsorted(ti, t), 1, len(ti) - 1)
+            x[(ti[j] - ti[j - 1]) > 3 * step] = np.nan
+        name = f"qc_{p.instance + 1}"
+        cols[name] = x
+        fields[name] = p.origin + ("" if p is main else " (interpolated onto the main probe's times)")
+    src = Source("pitot", main.instance, " + ".join(p.origin for p in probes), t.copy(), cols,
+                 device_id=None, fields=fields, skipped=dict(main.skipped))
+    return clean(src)
 
 
 def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> ConversionReport:

@@ -21,7 +21,8 @@ from sensors.flightlog import FlightLogError, read_log, read_stream
 from sensors.suite import load_suite, measure_flight
 from tests.logwriters import DataFlashWriter, write_ulog
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+# the real samples, kept with their licences in tests/data (copies of shared/data)
+SHARED = Path(__file__).resolve().parent / "data"
 PX4_SAMPLE = SHARED / "px4-ulog" / "sample_log_small.ulg"
 AP_SAMPLE = SHARED / "ardupilot-dataflash" / "center_0003.bin"
 needs_samples = pytest.mark.skipif(not (PX4_SAMPLE.exists() and AP_SAMPLE.exists()),
@@ -232,9 +233,10 @@ def _write_dataflash(streams, path, legacy_names=False, fmtu=True):
         t = us(baro["t"][k])
         for inst, dp in ((0, 0.0), (1, -25.0)):
             rec.append((t, "BARO", (t + 700, inst, baro["p"][k] + dp, t // 1000, 1)))
-    for k in range(len(pitot["t"])):
+    for k in range(len(pitot["t"])):   # two airspeed sensors; the second reads 5 Pa more, 200 us later
         t = us(pitot["t"][k])
         rec.append((t, "ARSP", (t, 0, 0.0, pitot["qc"][k], 1)))
+        rec.append((t + 200, "ARSP", (t + 200, 1, 0.0, pitot["qc"][k] + 5.0, 1)))
     for k in range(len(ctl["t"])):
         t = us(ctl["t"][k])
         a, e, r = -ctl["aileron"][k] / THROW[1], -ctl["elevator"][k] / THROW[0], -ctl["rudder"][k] / THROW[2]
@@ -279,6 +281,14 @@ def test_ardupilot_dataflash_written_from_a_flight_converts_back(measured, tmp_p
     # BARO: two instances, the SMS sample time [ms]
     b1, b2 = read_stream(out, "baro_1"), read_stream(out, "baro_2")
     np.testing.assert_allclose(b2["p"] - b1["p"], -25.0, atol=0.02)
+    # two Pitot probes: pitot_1, pitot_2 apart, and together in pitot as qc_1, qc_2 on the first one's times
+    pit = log.stream("pitot")
+    assert list(pit) == ["t", "qc_1", "qc_2"] and {"pitot_1", "pitot_2"} <= set(rep.streams)
+    np.testing.assert_allclose(pit["qc_1"], s["pitot"]["qc"][1:], atol=1e-3)   # the first: before probe 2's first
+    assert rep.streams["pitot"]["skipped"] == {"rows with NaN or inf": 1}
+    d = pit["qc_2"] - pit["qc_1"]   # probe 2 interpolated 200 us back: 2 % of a noisy sample step
+    assert abs(np.mean(d) - 5.0) < 0.05 and np.max(np.abs(d - 5.0)) < 1.0
+    np.testing.assert_allclose(read_stream(out, "pitot_2")["t"], s["pitot"]["t"] + 200e-6, atol=1.5e-6)
     # controls: servo PWM through SERVOn_ (elevator reversed) and the throw, back to the format's signs
     ctl = log.stream("controls")
     for c, th in (("elevator", THROW[0]), ("aileron", THROW[1]), ("rudder", THROW[2])):

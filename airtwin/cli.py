@@ -316,6 +316,10 @@ def cmd_replay(args) -> int:
     return 0
 
 
+def _ms(x) -> str:
+    return "n/a" if x is None else f"{x:.1f} ms"
+
+
 def cmd_live(args) -> int:
     from airtwin.live import LiveOptions, LiveRun
     from dynamics.config import load_toml
@@ -331,7 +335,8 @@ def cmd_live(args) -> int:
             parse_address(json_to)
         except ValueError as exc:
             raise ConfigError("--json", "", str(exc)) from None
-    opts = LiveOptions(address=args.address, port=args.port, xplane_version=args.xplane_version,
+    opts = LiveOptions(address=args.address, port=args.port,
+                       xplane_version=0 if args.xplane_version == "auto" else int(args.xplane_version),
                        aircraft=args.aircraft, sensors=args.sensors, seed=args.seed,
                        surface_throw=_convert_options(args).surface_throw, json_to=json_to, output=args.output,
                        idle_exit=args.idle_exit, duration=args.duration, status=not args.quiet,
@@ -344,8 +349,10 @@ def cmd_live(args) -> int:
     s = run.run()
     lat = s["latency_ms"]
     print(f"live: {s['packets']} packets ({sum(s['rejected'].values())} rejected, {s['lost_packets']} lost), "
-          f"{s['keyframes']} keyframes, latency p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms"
+          f"{s['keyframes']} keyframes, latency p50 {_ms(lat['p50'])}, p99 {_ms(lat['p99'])}"
           + (" (interrupted)" if s["interrupted"] else ""), file=sys.stderr)
+    for note in s["notes"]:
+        print(f"live: note: {note}", file=sys.stderr)
     return 0
 
 
@@ -653,8 +660,9 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("--xplane", action="store_true", help="the source: X-Plane 11/12 Data Output, 'Network via UDP'")
     lv.add_argument("--port", type=int, default=49005, help="UDP port to listen on (default 49005)")
     lv.add_argument("--address", default="127.0.0.1", help="address to listen on (default 127.0.0.1; 0.0.0.0: all)")
-    lv.add_argument("--xplane-version", type=int, choices=(11, 12), default=12,
-                    help="the sender's version (its angular velocities differ; default 12)")
+    lv.add_argument("--xplane-version", choices=("11", "12", "auto"), default="12",
+                    help="the sender's version (its angular velocities differ; default 12, checked against the "
+                         "attitude's rates); auto: told from the data once the aircraft turns")
     lv.add_argument("--aircraft", default="navion-nelson", help="the digital twin: aircraft name or .toml")
     lv.add_argument("--sensors", metavar="PRESET", help="add a sensor preset's noise and biases to the readings")
     lv.add_argument("--seed", type=int, default=0, help="seed of that noise")

@@ -34,6 +34,7 @@ from sensors.flightlog import FlightLogError, quantize, units, write_meta, write
 from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
 
 REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
+HOLD_PACKETS = 1500                       # --xplane-version auto: packets held until the data tell (30 s at 50 Hz)
 LIVE_RELINEARIZE_SKIP = 3                 # graph.smoother.EstimatorConfig.relinearize_skip for live runs
 RECEIVE_BUFFER = 1 << 22                  # bytes of socket buffer asked for (the kernel may give less)
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
@@ -45,7 +46,7 @@ class LiveOptions:
 
     address: str = "127.0.0.1"
     port: int = 49005
-    xplane_version: int = 12
+    xplane_version: int = 12            # 11, 12, or 0: told from the data (sensors.xplane.VersionCheck)
     aircraft: str = "navion-nelson"
     sensors: str | None = None          # preset name or file: noise and biases; None: exact readings
     seed: int = 0
@@ -95,7 +96,13 @@ class LiveRun:
             self.suite = load_suite(opts.sensors, source="--sensors")
         from sensors.faults import parse_fault
         self.faults = [parse_fault(f) for f in opts.faults]   # ValueError names a bad spec
+        from sensors.xplane import VersionCheck
         self.counters = Counters()
+        self.version = opts.xplane_version or None   # 0: auto, from the data
+        self.version_said = None
+        self.vcheck = VersionCheck()
+        self.held: list = []
+        self.notes: list[str] = []
         self.live = None
         self.instruments = None
         self.latencies: list[float] = []
@@ -131,7 +138,7 @@ class LiveRun:
         return {"created_by": "airtwin live",
                 "origin": {"lat_deg": s.lat, "lon_deg": s.lon, "alt": s.alt, "date": date},
                 "aircraft": {"name": self.aircraft.name}, "sensors": sens,
-                "source": {"kind": "x-plane", "version": self.opts.xplane_version,
+                "source": {"kind": "x-plane", "version": self.version,
                            "address": f"{self.opts.address}:{self.opts.port}"}}
 
     def _begin(self, s):
@@ -165,7 +172,40 @@ class LiveRun:
             c.reject(exc.reason)
             return
         c.unknown_rows += sum(1 for r in rows if r not in KNOWN_ROWS)
-        s = decode(rows, self.opts.xplane_version)
+        r1 = rows.get(1)
+        said = self.vcheck.add(rows, r1[2] if r1 else None)
+        if said is not None and self.version_said is None:
+            self._version_decided(said)
+        if self.version is None:  # --xplane-version auto: held until the data tell (at most HOLD_PACKETS)
+            self.held.append((rows, received))
+            if len(self.held) >= HOLD_PACKETS:
+                self.version = 12
+                self.notes.append(f"the data did not tell X-Plane 11 from 12 in {HOLD_PACKETS} packets "
+                                  "(no turn): 12 assumed")
+                self._release()
+            return
+        self._process(rows, received)
+
+    def _version_decided(self, v: int) -> None:
+        self.version_said = v
+        if self.version is None:
+            self.version = v
+            self._release()
+        elif v != self.version:
+            msg = (f"the packets look like X-Plane {v}'s, not {self.version}'s (row 16 against the attitude's "
+                   f"rates: rms {self.vcheck.residuals[self.version]:.3f} against {self.vcheck.residuals[v]:.3f} rad/s): "
+                   f"give --xplane-version {v}")
+            self.notes.append(msg)
+            sys.stderr.write(f"\nairtwin live: warning: {msg}\n")
+
+    def _release(self) -> None:
+        held, self.held = self.held, []
+        for rows, received in held:
+            self._process(rows, received)
+
+    def _process(self, rows: dict, received: float) -> None:
+        c = self.counters
+        s = decode(rows, self.version)
         if s.t is None:
             c.reject("no time row (1)")
             return
@@ -233,6 +273,10 @@ class LiveRun:
         c = self.counters
         bad = sum(c.rejected.values())
         head = f"packets {c.packets} (rejected {bad}, lost {c.lost})"
+        if self.version_said is not None and self.version is not None and self.version_said != self.version:
+            head += f"  VERSION? the data look like X-Plane {self.version_said}"
+        if self.version is None:
+            head += f"  (telling the X-Plane version: {len(self.held)} packets held)"
         if self.live is None or not self.rows_out:
             return f"airtwin live: listening on {self.opts.address}:{self.opts.port}, {head}"
         r = self.last_row
@@ -323,10 +367,17 @@ class LiveRun:
 
     def _finish(self, wall: float, interrupted: bool) -> dict:
         out = Path(self.opts.output)
+        if self.version is None:  # auto, and the stream ended before the data told
+            self.version = 12
+            self.notes.append("the data did not tell X-Plane 11 from 12 before the stream ended: 12 assumed")
+            self._release()
         c = self.counters
         summary = {"packets": c.packets, "bytes": c.bytes, "rejected": c.rejected, "unknown_rows": c.unknown_rows,
                    "lost_packets": c.lost, "silences": c.silences, "readings": c.readings,
-                   "interrupted": interrupted, "wall_seconds": wall, "xplane_version": self.opts.xplane_version}
+                   "interrupted": interrupted, "wall_seconds": wall, "xplane_version": self.version,
+                   "xplane_version_from_data": self.version_said,
+                   "xplane_version_residuals": {str(k): v for k, v in self.vcheck.residuals.items()},
+                   "notes": self.notes}
         if self.live is None or self.live.est is None:
             out.mkdir(parents=True, exist_ok=True)
             summary["keyframes"] = 0
@@ -350,7 +401,7 @@ class LiveRun:
         summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=emitted_live,
                        latency_ms={"p50": _pct(lat, 50), "p99": _pct(lat, 99), "max": float(lat.max()) if len(lat) else None},
                        refused_samples=self.live.refused)
-        _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.opts.xplane_version})")
+        _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
         (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
         import tomli_w  # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
         (out / "estimator.toml").write_text(tomli_w.dumps(self.settings))

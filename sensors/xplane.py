@@ -348,3 +348,55 @@ class Instruments:
         if self.engine and s.prop_speed is not None and self._due("engine", t):
             out["engine"] = [t, max(0.0, float(self._noisy("engine", (s.prop_speed,))[0]))]
         return out
+
+
+# ------------------------------------------------------------------ which version is talking (row 16)
+
+class VersionCheck:
+    """Tells X-Plane 11 from 12 by the physics of the packets: the body rates of row 16 read either way
+    (11: Q, P, R in rad/s; 12: P, Q, R in deg/s) against the rates the attitude of row 17 implies,
+
+        p = phi' - psi' sin(theta),  q = theta' cos(phi) + psi' cos(theta) sin(phi),
+        r = -theta' sin(phi) + psi' cos(theta) cos(phi)
+
+    (Euler rates by central differences). It decides once the aircraft has turned enough (an rms
+    rate above min_rate) and one reading fits three times better than the other."""
+
+    def __init__(self, min_rate: float = 0.03, min_samples: int = 50):
+        self.min_rate, self.min_samples = min_rate, min_samples
+        self.rows: list[tuple] = []
+        self.version: int | None = None
+        self.residuals: dict[int, float] = {}
+
+    def add(self, rows: dict[int, tuple[float, ...]], t: float | None) -> int | None:
+        """Feed one packet's rows; returns the version once decided (then ignores further packets)."""
+        if self.version is not None:
+            return self.version
+        r16, r17 = rows.get(16), rows.get(17)
+        if t is None or not r16 or not r17 or not all(_ok(x) for x in (*r16[:3], *r17[:3])):
+            return None
+        self.rows.append((t, math.radians(r17[1]), math.radians(r17[0]), math.radians(r17[2]), *r16[:3]))
+        del self.rows[:-400]
+        if len(self.rows) >= self.min_samples and len(self.rows) % 10 == 0:
+            self._decide()
+        return self.version
+
+    def _decide(self):
+        import numpy as np
+
+        a = np.array(self.rows)
+        t, phi, th, psi = a[:, 0], a[:, 1], a[:, 2], np.unwrap(a[:, 3])
+        d = lambda x: np.gradient(x, t)  # noqa: E731
+        dphi, dth, dpsi = d(phi), d(th), d(psi)
+        p = dphi - dpsi * np.sin(th)
+        q = dth * np.cos(phi) + dpsi * np.cos(th) * np.sin(phi)
+        r = -dth * np.sin(phi) + dpsi * np.cos(th) * np.cos(phi)
+        kin = np.column_stack([p, q, r])[1:-1]
+        if np.sqrt(np.mean(np.sum(kin ** 2, axis=1))) < self.min_rate:
+            return
+        x11 = np.column_stack([a[:, 5], a[:, 4], a[:, 6]])[1:-1]
+        x12 = np.radians(a[:, 4:7])[1:-1]
+        self.residuals = {v: float(np.sqrt(np.mean(np.sum((x - kin) ** 2, axis=1)))) for v, x in ((11, x11), (12, x12))}
+        best, other = sorted(self.residuals, key=self.residuals.get)
+        if self.residuals[best] * 3.0 < self.residuals[other]:
+            self.version = best

@@ -187,3 +187,35 @@ def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
     np.testing.assert_array_equal(est.columns["t"], off.columns["t"])
     for c in ("tas", "alpha", "beta", "wn", "we", "wd", "tas_sigma"):
         np.testing.assert_allclose(est.columns[c], off.columns[c], atol=1e-7, err_msg=c)
+
+
+@pytest.fixture(scope="module")
+def turning_states():
+    """X-Plane states of the paper's flight from 15 to 35 s (its 45 deg turn starts at 20 s), at 50 Hz."""
+    import dataclasses as dc
+
+    from dynamics.scenario import load_scenario
+    from dynamics.simulate import simulate
+    sc = load_scenario("paper-200s")
+    sc = dc.replace(sc, duration=35.0, plan=tuple(s for s in sc.plan if s.t <= 35.0))
+    tr = simulate(sc).truth
+    return [s for s in truth_states(tr, 50.0, THROW) if s.t >= 15.0]
+
+
+@pytest.mark.parametrize("declared,sent", [(0, 11), (12, 11)])
+def test_the_version_is_told_or_checked_from_the_data(turning_states, tmp_path, declared, sent):
+    run = LiveRun(LiveOptions(port=0, xplane_version=declared, surface_throw=THROW, output=str(tmp_path / "o"),
+                              status=False, json_to=None, monitor=False))
+    for s in turning_states:
+        run.handle(build_data(encode(s, sent)), time.time())
+    summary = run._finish(1.0, False)
+    assert summary["xplane_version_from_data"] == 11
+    if declared == 0:   # auto: held until the turn told, then every packet used with the right layout
+        assert summary["xplane_version"] == 11 and not summary["notes"]
+        est = read_stream(tmp_path / "o", "estimate")
+        assert est["t"][0] == pytest.approx(15.0, abs=0.05)
+        g = read_stream(tmp_path / "o" / "log", "imu")["gx"]
+        assert np.max(np.abs(g)) < 1.0        # rad/s: read as X-Plane 11's, not 57 times too large
+    else:               # declared 12 and sent 11: used as declared, and said so
+        assert summary["xplane_version"] == 12
+        assert any("look like X-Plane 11" in n for n in summary["notes"])

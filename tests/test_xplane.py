@@ -146,3 +146,28 @@ def test_faults_act_on_the_live_readings_as_in_a_simulation():
 def test_a_fault_on_a_second_probe_is_refused():
     with pytest.raises(ValueError, match="one Pitot probe"):
         _read(["pitot_2:bias@5:magnitude=2"])
+
+
+def test_the_version_is_told_by_the_attitudes_rates():
+    """A coordinated turn (bank 25 deg, 3 deg/s) sent in X-Plane 11's and 12's row 16: the check names each;
+    straight and level flight leaves it undecided."""
+    from sensors.xplane import VersionCheck
+
+    def states(turn):
+        out = []
+        for k in range(300):
+            t = 0.02 * k
+            phi, th, psir = (math.radians(25.0), math.radians(3.0), math.radians(3.0)) if turn else (0.0, 0.02, 0.0)
+            psi = psir * t
+            p = -psir * math.sin(th)
+            q = psir * math.cos(th) * math.sin(phi)
+            r = psir * math.cos(th) * math.cos(phi)
+            out.append(XPlaneState(t=t, omega=(p, q, r), euler=(phi, th, psi)))
+        return out
+
+    for v in (11, 12):
+        chk = VersionCheck()
+        got = [chk.add(parse_data(build_data(encode(s, v))), s.t) for s in states(True)]
+        assert got[-1] == v and chk.residuals[v] < 0.01 < chk.residuals[23 - v]
+        level = VersionCheck()
+        assert all(level.add(parse_data(build_data(encode(s, v))), s.t) is None for s in states(False))

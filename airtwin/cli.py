@@ -332,8 +332,10 @@ def cmd_live(args) -> int:
     if json_to not in (None, "-"):
         from airtwin.replay import parse_address
         try:
-            parse_address(json_to)
-        except ValueError as exc:
+            host, port = parse_address(json_to)
+            import socket
+            socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+        except (ValueError, OSError) as exc:
             raise ConfigError("--json", "", str(exc)) from None
     opts = LiveOptions(address=args.address, port=args.port,
                        xplane_version=0 if args.xplane_version == "auto" else int(args.xplane_version),

@@ -30,10 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from graph import EstimatorError
 from sensors.flightlog import FlightLogError, quantize, units, write_meta, write_stream
 from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
 
 REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
+MAX_TIME_JUMP = 2.0                       # a step of simulation time above this is refused [s]
+JUMP_PACKETS = 50                         # packets in a row on another timeline end the run
 HOLD_PACKETS = 1500                       # --xplane-version auto: packets held until the data tell (30 s at 50 Hz)
 LIVE_RELINEARIZE_SKIP = 3                 # graph.smoother.EstimatorConfig.relinearize_skip for live runs
 RECEIVE_BUFFER = 1 << 22                  # bytes of socket buffer asked for (the kernel may give less)
@@ -71,6 +74,7 @@ class Counters:
     lost: int = 0                                   # packets missing by the simulation time's steps
     silences: int = 0                               # gaps of more than 1 s between packets
     readings: dict = field(default_factory=dict)    # stream -> samples pushed
+    json_errors: int = 0                            # JSON lines that could not be sent
 
     def reject(self, reason: str):
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
@@ -103,6 +107,12 @@ class LiveRun:
         self.vcheck = VersionCheck()
         self.held: list = []
         self.notes: list[str] = []
+        self.other_t, self.other_run = None, 0   # a timeline the packets jumped to (_time_ok)
+        self.sender = None
+        self.interrupted = False
+        self.receive_buffer = None
+        if opts.monitor and not self.cfg.covariance:
+            raise ValueError("the fault monitor needs covariance = true (or give --no-monitor)")
         self.live = None
         self.instruments = None
         self.latencies: list[float] = []
@@ -173,11 +183,21 @@ class LiveRun:
             return
         c.unknown_rows += sum(1 for r in rows if r not in KNOWN_ROWS)
         r1 = rows.get(1)
-        said = self.vcheck.add(rows, r1[2] if r1 else None)
+        t = float(r1[2]) if r1 and math.isfinite(r1[2]) and r1[2] != -999.0 else None
+        if t is None:
+            c.reject("no time row (1)")
+            return
+        bad = implausible(rows)
+        if bad:
+            c.reject(f"implausible value (row {bad})")
+            return
+        if not self._time_ok(t):
+            return
+        said = self.vcheck.add(rows, t)
         if said is not None and self.version_said is None:
             self._version_decided(said)
         if self.version is None:  # --xplane-version auto: held until the data tell (at most HOLD_PACKETS)
-            self.held.append((rows, received))
+            self.held.append(rows)
             if len(self.held) >= HOLD_PACKETS:
                 self.version = 12
                 self.notes.append(f"the data did not tell X-Plane 11 from 12 in {HOLD_PACKETS} packets "
@@ -185,6 +205,35 @@ class LiveRun:
                 self._release()
             return
         self._process(rows, received)
+
+    def _time_ok(self, t: float) -> bool:
+        """The packet's simulation time against the last one's: lost packets counted; a time not after the
+        last one's, or a jump of more than MAX_TIME_JUMP, refused (counted). When JUMP_PACKETS packets in a
+        row agree on another timeline (X-Plane reloaded a flight, or its clock jumped), the run ends."""
+        c = self.counters
+        if self.last_t is not None:
+            dt = t - self.last_t
+            if not 0.0 < dt <= MAX_TIME_JUMP:
+                c.reject("time not increasing" if dt <= 0 else "time jump")
+                if self.other_t is not None and 0.0 < t - self.other_t <= MAX_TIME_JUMP:
+                    self.other_run += 1
+                else:
+                    self.other_run = 1
+                self.other_t = t
+                if self.other_run >= JUMP_PACKETS:
+                    self.notes.append(f"the simulation time went from {self.last_t:.2f} s to {t:.2f} s and "
+                                      f"stayed there for {JUMP_PACKETS} packets (a new flight?): the run ends")
+                    self.stop = True
+                return False
+            self.other_run, self.other_t = 0, None
+            if len(self.dt_packets) >= 20:
+                med = float(np.median(self.dt_packets[-50:]))
+                if dt > 1.5 * med:
+                    c.lost += int(round(dt / med)) - 1
+            self.dt_packets.append(dt)
+            del self.dt_packets[:-200]
+        self.last_t = t
+        return True
 
     def _version_decided(self, v: int) -> None:
         self.version_said = v
@@ -199,28 +248,14 @@ class LiveRun:
             sys.stderr.write(f"\nairtwin live: warning: {msg}\n")
 
     def _release(self) -> None:
+        """The packets held while the version was told, in order (their keyframes count no latency)."""
         held, self.held = self.held, []
-        for rows, received in held:
-            self._process(rows, received)
+        for rows in held:
+            self._process(rows, None)
 
-    def _process(self, rows: dict, received: float) -> None:
+    def _process(self, rows: dict, received: float | None) -> None:
         c = self.counters
         s = decode(rows, self.version)
-        if s.t is None:
-            c.reject("no time row (1)")
-            return
-        if self.last_t is not None and not s.t > self.last_t:
-            c.reject("time not increasing")
-            return
-        if self.last_t is not None:
-            dt = s.t - self.last_t
-            if len(self.dt_packets) >= 20:
-                med = float(np.median(self.dt_packets[-50:]))
-                if dt > 1.5 * med:
-                    c.lost += int(round(dt / med)) - 1
-            self.dt_packets.append(dt)
-            del self.dt_packets[:-200]
-        self.last_t = s.t
         if self.live is None:
             missing = [r for r in REQUIRED_ROWS if r not in rows]
             if missing or s.lat is None or s.v_ned is None or s.f_body is None or s.omega is None or s.euler is None:
@@ -238,8 +273,10 @@ class LiveRun:
         if solved:
             now = time.time()
             for k in solved:
-                self.latencies.append(now - received)
-                self._emit(k, now - received)
+                lat = None if received is None else now - received
+                if lat is not None:
+                    self.latencies.append(lat)
+                self._emit(k, lat)
         if self.opts.duration is not None and s.t - self.t_first >= self.opts.duration:
             self.stop = True
 
@@ -256,18 +293,22 @@ class LiveRun:
         self.last_row = row
         if self.opts.json_to is None:
             return
-        out = {"t": round(row["t"], 4), "tas": _r(row["tas"]), "tas_sigma": _r(row["tas_sigma"]),
+        out = {"t": _r(row["t"]), "tas": _r(row["tas"]), "tas_sigma": _r(row["tas_sigma"]),
                "alpha_deg": _r(math.degrees(row["alpha"])), "beta_deg": _r(math.degrees(row["beta"])),
                "alpha_sigma_deg": _r(math.degrees(row["alpha_sigma"])), "beta_sigma_deg": _r(math.degrees(row["beta_sigma"])),
-               "wind_ned": [_r(row["wn"]), _r(row["we"]), _r(row["wd"])], "lat": row["lat"], "lon": row["lon"],
+               "wind_ned": [_r(row["wn"]), _r(row["we"]), _r(row["wd"])], "lat": _r(row["lat"], 8),
+               "lon": _r(row["lon"], 8),
                "alt": _r(row["alt"]), "health": self._health(),
                "latency_ms": None if latency is None else round(latency * 1e3, 2)}
         line = json.dumps(out, allow_nan=False)
-        if self.json_sock is not None:
-            self.json_sock.sendto(line.encode() + b"\n", self.json_addr)
-        else:
-            sys.stdout.write(line + "\n")
-            sys.stdout.flush()
+        try:
+            if self.json_sock is not None:
+                self.json_sock.sendto(line.encode() + b"\n", self.json_addr)
+            else:
+                sys.stdout.write(line + "\n")
+                sys.stdout.flush()
+        except OSError:  # a reader that went away (a closed pipe, an unreachable host): counted, not fatal
+            self.counters.json_errors += 1
 
     def status_line(self) -> str:
         c = self.counters
@@ -300,10 +341,11 @@ class LiveRun:
             sock.close()
             raise FlightLogError(f"cannot listen on {o.address}:{o.port} ({exc.strerror or exc})") from None
         sock.settimeout(0.1)
-        try:  # room for 10 s of packets at 100 Hz while a slow keyframe is solved (a count, not a packet's say)
+        try:  # room for packets while a slow keyframe is solved (a byte count, not a packet's say)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
         except OSError:
             pass
+        self.receive_buffer = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)  # what the kernel granted
         kernel_ts = False
         if SO_TIMESTAMPNS is not None:
             try:
@@ -315,7 +357,11 @@ class LiveRun:
             from airtwin.replay import parse_address
             self.json_addr = parse_address(o.json_to)
             self.json_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        old_term = signal.signal(signal.SIGTERM, self._on_term) if _main_thread() else None
+        # SIGTERM and the first Ctrl-C end the loop between packets (never inside a solve); a second Ctrl-C
+        # interrupts at once
+        main = _main_thread()
+        old_term = signal.signal(signal.SIGTERM, self._on_term) if main else None
+        old_int = signal.signal(signal.SIGINT, self._on_int) if main else None
         if ready is not None:
             ready(sock.getsockname()[1])
         wall0 = time.perf_counter()
@@ -325,7 +371,7 @@ class LiveRun:
         try:
             while not self.stop:
                 try:
-                    data, anc, flags, _ = sock.recvmsg(MAX_PACKET + 1, socket.CMSG_SPACE(16) if kernel_ts else 0)
+                    data, anc, flags, addr = sock.recvmsg(MAX_PACKET + 1, socket.CMSG_SPACE(16) if kernel_ts else 0)
                 except socket.timeout:
                     now = time.perf_counter()
                     if last_packet is not None and o.idle_exit is not None and now - last_packet > o.idle_exit:
@@ -343,16 +389,30 @@ class LiveRun:
                     self.counters.packets += 1
                     self.counters.reject("oversized")
                     continue
-                self.handle(data, received)
+                if self.sender is None:
+                    self.sender = addr[0]
+                elif addr[0] != self.sender:  # one simulator per run: another host's packets are not ours
+                    self.counters.packets += 1
+                    self.counters.reject("another sender")
+                    continue
+                try:
+                    self.handle(data, received)
+                except (FlightLogError, EstimatorError, RuntimeError, ValueError, ArithmeticError, OSError) as exc:
+                    # the estimator cannot go on: stop with what it solved, say why
+                    self.notes.append(f"stopped at packet {self.counters.packets}: {type(exc).__name__}: {exc}")
+                    sys.stderr.write(f"\nairtwin live: {self.notes[-1]}\n")
+                    break
                 if o.status and now - last_status > 0.5:
                     last_status = now
                     self._status(now, force=True, last=last_status)
         except KeyboardInterrupt:
-            interrupted = True
+            self.interrupted = True
         finally:
             sock.close()
             if old_term is not None:
                 signal.signal(signal.SIGTERM, old_term)
+                signal.signal(signal.SIGINT, old_int)
+        interrupted = self.interrupted
         if o.status:
             sys.stderr.write("\n")
         return self._finish(time.perf_counter() - wall0, interrupted)
@@ -365,6 +425,10 @@ class LiveRun:
     def _on_term(self, *_):
         self.stop = True
 
+    def _on_int(self, *_):
+        self.stop = self.interrupted = True
+        signal.signal(signal.SIGINT, signal.default_int_handler)   # a second Ctrl-C: at once
+
     def _finish(self, wall: float, interrupted: bool) -> dict:
         out = Path(self.opts.output)
         if self.version is None:  # auto, and the stream ended before the data told
@@ -374,6 +438,7 @@ class LiveRun:
         c = self.counters
         summary = {"packets": c.packets, "bytes": c.bytes, "rejected": c.rejected, "unknown_rows": c.unknown_rows,
                    "lost_packets": c.lost, "silences": c.silences, "readings": c.readings,
+                   "json_errors": c.json_errors, "receive_buffer_bytes": self.receive_buffer,
                    "interrupted": interrupted, "wall_seconds": wall, "xplane_version": self.version,
                    "xplane_version_from_data": self.version_said,
                    "xplane_version_residuals": {str(k): v for k, v in self.vcheck.residuals.items()},
@@ -381,27 +446,33 @@ class LiveRun:
         if self.live is None or self.live.est is None:
             out.mkdir(parents=True, exist_ok=True)
             summary["keyframes"] = 0
-            (out / "live.json").write_text(json.dumps(summary, indent=2) + "\n")
+            (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
             raise FlightLogError(f"no estimate: {c.packets} packet(s) received, the estimator never started "
-                                 "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + " and "
-                                 f"{1.0:.0f} s of them); counters in {out / 'live.json'}")
+                                 "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + ", half a second of "
+                                 f"them and a GPS fix); counters in {out / 'live.json'}")
         emitted_live = self.rows_out
         try:
             est = self.live.finish()
-        except KeyboardInterrupt:  # a second Ctrl-C: write what was solved
-            est = self.live.est._finish(self.live.est._to_estimate(self.live.est.rows.array()))
+        except (KeyboardInterrupt, FlightLogError, EstimatorError, RuntimeError, ValueError, ArithmeticError) as exc:
+            # a second Ctrl-C, or the last keyframes cannot be solved: write what was
+            if not isinstance(exc, KeyboardInterrupt):
+                self.notes.append(f"the last keyframes were not solved: {type(exc).__name__}: {exc}")
+            est = self.live.est.finish()
         for k in range(self.rows_out, len(est.columns["t"])):  # the last keyframes, solved at the stream's end
             self._emit(k, None)
         logdir = out / "log"
         self.write_log(logdir)
         from airtwin.cli import _write_estimate
-        from sensors.flightlog import read_log
-        log = read_log(logdir)
+        from sensors.flightlog import FlightLog
+        log = FlightLog(logdir, self.meta, {}, [], {})   # no truth: the outputs need only the meta
         lat = np.asarray(self.latencies) * 1e3
         summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=emitted_live,
                        latency_ms={"p50": _pct(lat, 50), "p99": _pct(lat, 99), "max": float(lat.max()) if len(lat) else None},
                        refused_samples=self.live.refused)
-        _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
+        import contextlib
+        # the summary it prints goes to stderr: stdout may be the JSON lines' stream
+        with contextlib.redirect_stdout(sys.stderr):
+            _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
         (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
         import tomli_w  # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
         (out / "estimator.toml").write_text(tomli_w.dumps(self.settings))
@@ -429,8 +500,36 @@ class LiveRun:
         write_meta(folder, meta)
 
 
-def _r(x):
-    return None if x is None or not math.isfinite(x) else round(float(x), 5)
+# physical bounds of the DATA rows' values (in the packet's units): beyond them a packet is refused
+PLAUSIBLE = {3: ((0, 2), -10.0, 700.0),               # IAS, TAS [kt]
+             4: ((4, 5, 6), -20.0, 20.0),             # loads [g]
+             11: ((0, 1, 2), -1.5, 1.5),              # control commands
+             16: ((0, 1, 2), -2000.0, 2000.0),        # rates [rad/s or deg/s]
+             17: ((0, 1), -180.0, 180.0),             # pitch, roll [deg]
+             18: ((0, 1), -90.0, 90.0),               # alpha, beta [deg]
+             20: ((0,), -90.0, 90.0),                 # latitude [deg]
+             21: ((3, 4, 5), -700.0, 700.0),          # velocities [m/s]
+             25: ((0,), -0.5, 1.5),                   # throttle
+             38: ((0,), 0.0, 30000.0)}                # propeller [rpm]
+ALT_FT = (-1000.0, 150000.0)                          # row 20 [2] [ft]: the ISA model's range, -300 .. 45 700 m
+LON_DEG = (-180.0, 360.0)
+
+
+def implausible(rows: dict) -> int | None:
+    """The first DATA row with a value outside its physical bounds (-999, "no value", passes), or None."""
+    for idx, (pos, lo, hi) in PLAUSIBLE.items():
+        r = rows.get(idx)
+        if r is not None and any(r[i] != -999.0 and not (lo <= r[i] <= hi) for i in pos):
+            return idx
+    r = rows.get(20)
+    if r is not None and ((r[1] != -999.0 and not LON_DEG[0] <= r[1] <= LON_DEG[1])
+                          or (r[2] != -999.0 and not ALT_FT[0] <= r[2] <= ALT_FT[1])):
+        return 20
+    return None
+
+
+def _r(x, digits: int = 5):
+    return None if x is None or not math.isfinite(x) else round(float(x), digits)
 
 
 def _pct(a, q):

@@ -82,7 +82,8 @@ class LiveEstimator:
         self.h = 1.0 / cfg.keyframe_rate
         self.est: Estimator | None = None
         self._steps = None
-        self.done: list[int] = []                      # keyframes in the smoother, in order
+        self.n_solved = 0                              # keyframes in the smoother
+        self._forgotten = 0
         self.kept_nominal: list[float] = []
         self.kept_imu: list[int] = []
         lags = [channel_lag_parts(meta, s) for s in ("pitot", "vanes", "baro", "tat", "controls", "engine")]
@@ -112,22 +113,28 @@ class LiveEstimator:
         mag = self.buffers.get("mag")
         if imu is None or gps is None or mag is None or imu.n < 10 or not gps.n or not mag.n:
             return False
-        return self.latest() >= imu.t[0] + START_SECONDS + self._wait + self.h
+        return self.latest() >= self._start_end() + self._wait + self.h
+
+    def _start_end(self) -> float:
+        """Where the first build ends [s]: START_SECONDS after the first IMU sample, or later, past the first
+        GPS fix's validity time (a log that starts in a GPS outage), so that its keyframes hold a fix."""
+        imu, gps = self.buffers["imu"], self.buffers["gps"]
+        return max(float(imu.t[0]) + START_SECONDS, float(gps.t[0]) - gps_delay(self.meta) + 2 * self.h)
 
     def _start(self):
         imu = self.buffers["imu"]
         log = self.flight_log()
         self.t0 = float(imu.t[0])
         self.dt_imu = imu_period(imu.t)
-        t_end = self.t0 + START_SECONDS
+        self.hw = max(2, int(round(0.05 / self.dt_imu)))   # graph.keyframes: the IMU slope's half window
+        t_end = self._start_end()
         self.est = est = Estimator(log, self.aircraft, self.cfg, t_end=t_end, monitor=self.monitor)
         # the grid's keyframes as the offline run keeps them: one per IMU sample snapped to (a gap in the
         # IMU makes several grid times snap to one sample); nominal time and IMU index of each
         self.kept_nominal: list[float] = []
         self.kept_imu: list[int] = []
         self.grid_next = 0
-        n_grid = len(np.arange(self.t0, min(float(imu.t[-1]), t_end) + 1e-9, self.h))
-        self._register(n_grid)
+        self._register(self._grid_count(min(float(imu.t[-1]), t_end)))
         if [kf.imu_index for kf in est.kfs] != self.kept_imu:  # the Estimator's own build must agree
             raise RuntimeError("live keyframes disagree with the estimator's first build")
         # the last keyframe has no right neighbour yet: rebuilt with the next piece
@@ -161,6 +168,15 @@ class LiveEstimator:
             np.column_stack([cols["gx"], cols["gy"], cols["gz"]])
         est.log = self.flight_log()
 
+    def _grid_count(self, t_last: float) -> int:
+        """len(np.arange(t0, t_last + 1e-9, h)), without building it (a long session's grid is long)."""
+        n = max(0, math.ceil((t_last + 1e-9 - self.t0) / self.h))
+        while n > 0 and self._nominal(n - 1, n)[0] >= t_last + 1e-9:   # numpy's exact end rule
+            n -= 1
+        while self._nominal(n, n + 1)[0] < t_last + 1e-9:
+            n += 1
+        return n
+
     def _nominal(self, i0: int, i1: int) -> np.ndarray:
         return keyframe_grid(self.t0, self.cfg.keyframe_rate, i0, i1)
 
@@ -188,7 +204,7 @@ class LiveEstimator:
             self._start()
         est = self.est
         imu_t = self.buffers["imu"].t
-        n_grid = len(np.arange(self.t0, float(imu_t[-1]) + 1e-9, self.h))   # the offline run's grid
+        n_grid = self._grid_count(float(imu_t[-1]))   # the offline run's grid
         if final:
             self._register(n_grid)
             b = len(self.kept_imu)
@@ -200,6 +216,9 @@ class LiveEstimator:
                 g -= 1
             self._register(min(g, n_grid))
             b = len(self.kept_imu) - 1   # the last known keyframe is the right margin
+            # ... and the keyframes built need their IMU slope's samples after them (after a gap, a few more)
+            while b > len(est.kfs) and self.kept_imu[b - 1] + self.hw >= len(imu_t):
+                b -= 1
         if b > len(est.kfs):
             self._refresh_imu()
             est.kfs.extend(self._build(len(est.kfs), b, final))
@@ -212,7 +231,11 @@ class LiveEstimator:
             if k is None:
                 break
             solved.append(k)
-        self.done += solved
+        if solved:  # the smoother needs keyframes k-1 and k only (a restart): older ones are let go (1.6 kB each)
+            for i in range(self._forgotten, max(solved[-1] - 2, 0)):
+                est.kfs[i] = None
+            self._forgotten = max(self._forgotten, solved[-1] - 2)
+        self.n_solved += len(solved)
         return solved
 
     def _can_start_at_all(self) -> bool:
@@ -229,7 +252,11 @@ class LiveEstimator:
         if self.est is None:
             raise FlightLogError(f"{self.folder}: the stream ended before the estimator could start (it needs "
                                  f"{START_SECONDS:.0f} s of IMU with a GPS fix and a magnetometer sample)")
-        self.poll(final=True)
-        for _ in self._steps:
-            pass
+        try:
+            self.poll(final=True)
+            for _ in self._steps:
+                pass
+        finally:
+            if not hasattr(self.est, "_online_result"):  # the pass died (an interrupt, an error): what it solved
+                self.est._online_result = (self.est._to_estimate(self.est.rows.array()), [])
         return self.est.finish()

@@ -254,6 +254,8 @@ class Instruments:
             self.hard_iron = np.zeros(3)
         self.next_due = {name: -math.inf for name in LIVE_COLUMNS}
         self._gps_queue: list = []
+        self.gps_dropped = 0          # fixes overtaken by a later one across lost packets
+        self._t_last, self._dt_packet = None, math.inf
         from .faults import PneumaticLines, SignalFaults
         faults = list(faults)
         bad = [f"{f.sensor}:{f.kind}" for f in faults if f.sensor not in ("pitot", "pitot_1", "static", "alpha_vane",
@@ -272,7 +274,9 @@ class Instruments:
         if p <= 0:
             return True
         nd = self.next_due[name]
-        if math.isfinite(nd) and t + 1e-9 < nd:
+        # the packet nearest the grid time takes the sample (from half a packet interval before it): X-Plane's
+        # float32 clock and its frame pacing put packets off the grid (a 1e-9 tolerance lost 3-5 % of 50 Hz samples)
+        if math.isfinite(nd) and t < nd - 0.5 * min(self._dt_packet, p):
             return False
         nd = t + p if not math.isfinite(nd) else nd + p
         self.next_due[name] = nd if nd > t else t + p
@@ -297,6 +301,10 @@ class Instruments:
         if s.t is None:
             return out
         t = s.t
+        if self._t_last is not None and t > self._t_last:   # the packet interval, smoothed
+            self._dt_packet = min(self._dt_packet, t - self._t_last) if self._dt_packet == math.inf else \
+                0.9 * self._dt_packet + 0.1 * (t - self._t_last)
+        self._t_last = t
         if s.f_body is not None and s.omega is not None and self._due("imu", t):
             out["imu"] = [t, *self._noisy("imu", (s.f_body, s.omega))]
         if s.lat is not None and s.v_ned is not None and self._due("gps", t):
@@ -310,11 +318,19 @@ class Instruments:
                 fix[1] += math.degrees(de / (r * math.cos(math.radians(s.lat))))
                 fix[2] -= dd
                 fix[3:] = list(np.asarray(fix[3:]) + bv + sv * self.rng.standard_normal(3))
-            self._gps_queue.append(None if outage else fix)   # a fix measured in an outage is never reported
-            if len(self._gps_queue) > self.gps_delay:
-                fix = self._gps_queue.pop(0)
-                if fix is not None:
-                    out["gps"] = [t, *fix]
+            if not outage:   # a fix measured in an outage is never reported
+                self._gps_queue.append((t, fix))
+        # a fix is reported its delay after it was measured, stamped then (its validity time is the stamp
+        # minus the delay, what the estimator takes); across lost packets it is reported late, never with
+        # another fix's time
+        delay = self.gps_delay * self.period["gps"]
+        due = []
+        while self._gps_queue and self._gps_queue[0][0] + delay <= t + 1e-9:
+            due.append(self._gps_queue.pop(0))
+        if due:   # several due at once (after lost packets): the newest is reported, the others counted
+            t_meas, fix = due[-1]
+            out["gps"] = [t_meas + delay, *fix]
+            self.gps_dropped += len(due) - 1
         if s.euler is not None and self._due("mag", t):
             from dynamics.rotations import euler_to_dcm_array
             R = euler_to_dcm_array(np.array([s.euler[0]]), np.array([s.euler[1]]), np.array([s.euler[2]]))[0]

@@ -219,3 +219,60 @@ def test_the_version_is_told_or_checked_from_the_data(turning_states, tmp_path, 
     else:               # declared 12 and sent 11: used as declared, and said so
         assert summary["xplane_version"] == 12
         assert any("look like X-Plane 11" in n for n in summary["notes"])
+
+
+def _feed(run, states, version=12, every=None):
+    for k, s in enumerate(states):
+        run.handle(build_data(encode(s, version)), time.time())
+        if every is not None:
+            every(k)
+
+
+def test_time_jumps_and_impossible_values_are_refused_not_fatal(flight_log, tmp_path):
+    folder, _ = flight_log
+    states = truth_states(read_log(folder, streams=("truth",)).stream("truth"), 50.0, THROW)
+    run = LiveRun(LiveOptions(port=0, surface_throw=THROW, output=str(tmp_path / "o"), status=False, json_to=None,
+                              monitor=False))
+    _feed(run, states[:300])
+    bad = [dataclasses.replace(states[300], t=states[300].t + 1e6),            # one packet far ahead
+           dataclasses.replace(states[300], alt=60000.0),                       # above the atmosphere model
+           dataclasses.replace(states[300], lat=95.0),
+           dataclasses.replace(states[300], tas=float("nan")),
+           dataclasses.replace(states[300], f_body=(1e30, 0.0, 0.0))]
+    _feed(run, bad)
+    _feed(run, states[300:600])
+    c = run.counters.rejected
+    assert c["time jump"] == 1 and c["implausible value (row 20)"] == 2
+    assert c["implausible value (row 3)"] == 1 and c["implausible value (row 4)"] == 1
+    # a new timeline (X-Plane reloaded its flight): refused, then after 50 packets the run ends, with outputs
+    _feed(run, [dataclasses.replace(s, t=s.t - 11.0) for s in states[600:660]])
+    assert run.stop and any("a new flight" in n for n in run.notes)
+    summary = run._finish(1.0, False)
+    est = read_stream(tmp_path / "o", "estimate")
+    assert summary["keyframes"] == len(est["t"]) and est["t"][-1] == pytest.approx(states[599].t, abs=0.15)
+    assert np.all(np.isfinite(est["tas"]))
+
+
+def test_a_gps_outage_at_the_start_and_lost_packets_with_a_delayed_gps(flight_log, tmp_path):
+    """The estimator waits for the first fix; across 1 s of lost packets no fix gets another's time (paper
+    preset: the fix is reported one sample, 0.25 s, after it was measured)."""
+    folder, flight = flight_log
+    states = truth_states(read_log(folder, streams=("truth",)).stream("truth"), 50.0, THROW)
+    run = LiveRun(LiveOptions(port=0, surface_throw=THROW, output=str(tmp_path / "o"), status=False, json_to=None,
+                              monitor=False, sensors="paper", faults=("gps:outage@0-3",)))
+    _feed(run, [s for s in states if not 10.0 < s.t < 11.0])
+    run._finish(1.0, False)
+    gps = read_stream(tmp_path / "o" / "log", "gps")
+    assert gps["t"][0] > 3.0
+    t_valid = gps["t"] - 0.25
+    tr = flight.truth
+    north = (gps["lat"] - tr["lat"][0]) * 111_000.0
+    north_true = np.interp(t_valid, tr["t"], (tr["lat"] - tr["lat"][0]) * 111_000.0)
+    assert np.max(np.abs(north - north_true)) < 12.0           # the paper's GPS noise, not a 40 m stale fix
+    # the estimator started once the fix came (its first keyframes reach back to the first IMU sample, as
+    # offline), and the live run is the offline one on the same folder
+    from airtwin.cli import run_estimator
+    est = read_stream(tmp_path / "o", "estimate")
+    _, off, _ = run_estimator(tmp_path / "o" / "log", config=tmp_path / "o" / "estimator.toml", progress=False)
+    np.testing.assert_array_equal(est["t"], off.columns["t"])
+    np.testing.assert_allclose(est["tas"], off.columns["tas"], atol=1e-6)

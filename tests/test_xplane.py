@@ -44,6 +44,13 @@ def test_units_of_the_packet():
     assert s12.omega == pytest.approx(tuple(math.radians(x) for x in (0.1, 0.2, 0.3)))  # XP12: P, Q, R deg/s
 
 
+def test_row_positions_of_attitude_and_loads():
+    # row 17: [0] pitch, [1] roll, [2] true heading; row 4: [5] axial, [6] side (ArduPilot's bridge)
+    s = decode({17: (10.0, -20.0, 270.0), 4: (None, None, None, None, 1.0, 0.1, -0.2)}, 12)
+    assert s.euler == pytest.approx((math.radians(-20.0), math.radians(10.0), math.radians(-90.0)))
+    assert s.f_body == pytest.approx((0.1 * 9.80665, -0.2 * 9.80665, -9.80665))
+
+
 def test_opengl_velocity_to_ned():
     # flying north-east and climbing: OpenGL x east, y up, z south
     s = decode({21: (None, None, None, 5.0, 2.0, -10.0)}, 11)

@@ -475,7 +475,8 @@ class LiveRun:
             _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
         (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
         import tomli_w  # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
-        (out / "estimator.toml").write_text(tomli_w.dumps(self.settings))
+        settings = dict(self.settings, imu_period=self.live.dt_imu)   # the IMU period it snapped to
+        (out / "estimator.toml").write_text(tomli_w.dumps(settings))
         return summary
 
     def write_log(self, folder: Path) -> None:

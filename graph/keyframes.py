@@ -158,14 +158,16 @@ def keyframe_grid(t0: float, rate: float, i0: int, i1: int) -> np.ndarray:
     return out
 
 
-def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None) -> tuple[list[Keyframe], LocalFrame]:
-    """Keyframes over the IMU's time span (or up to t_end) and the log's local frame."""
+def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None,
+                    dt_imu: float | None = None) -> tuple[list[Keyframe], LocalFrame]:
+    """Keyframes over the IMU's time span (or up to t_end) and the log's local frame; dt_imu [s]: the IMU
+    period to snap to (default imu_period of the log's IMU)."""
     imu = log.stream("imu")
     frame = log_frame(log)
     ti = imu["t"]
     if len(ti) < 10:
         raise FlightLogError(f"{log.folder}: the IMU stream has {len(ti)} samples: too short to estimate")
-    dt_imu = imu_period(ti)
+    dt_imu = dt_imu or imu_period(ti)
     h = 1.0 / rate
     t0, t1 = ti[0], ti[-1] if t_end is None else min(ti[-1], t_end)
     times = np.arange(t0, t1 + 1e-9, h)

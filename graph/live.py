@@ -125,7 +125,7 @@ class LiveEstimator:
         imu = self.buffers["imu"]
         log = self.flight_log()
         self.t0 = float(imu.t[0])
-        self.dt_imu = imu_period(imu.t)
+        self.dt_imu = self.cfg.imu_period or imu_period(imu.t)
         self.hw = max(2, int(round(0.05 / self.dt_imu)))   # graph.keyframes: the IMU slope's half window
         t_end = self._start_end()
         self.est = est = Estimator(log, self.aircraft, self.cfg, t_end=t_end, monitor=self.monitor)

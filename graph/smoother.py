@@ -157,6 +157,8 @@ class EstimatorConfig:
     batch_init_lag: float = 0.5          # lag of the batch mode's first pass [s] (its initial values)
     covariance: bool = True              # compute 1-sigma outputs (costs time)
     covariance_every: int = 2            # online: the joint marginal every n-th keyframe, reused in between
+    imu_period: float = 0.0              # the IMU period keyframes snap to [s]; 0: the log's median (a live
+                                         # run writes the one it used, so that the offline run repeats it)
 
     def __post_init__(self):
         if self.factorization not in ("CHOLESKY", "QR"):
@@ -178,7 +180,7 @@ class EstimatorConfig:
             raise ValueError("every sigma, noise and prior must be positive")
         rws = [self.baro_bias_rw, self.gps_height_bias_rw, self.wind_rw_h, self.wind_rw_v, self.accel_bias_rw, self.gyro_bias_rw,
                self.hard_iron_rw, self.twin_correction_rw, self.twin_correction_hold, self.pitot_sigma_floor,
-               self.vane_sigma_floor, self.marginalize_every, self.min_airspeed]
+               self.vane_sigma_floor, self.marginalize_every, self.min_airspeed, self.imu_period]
         if self.batch_init_lag <= 0 or self.batch_tolerance < 0:
             raise ValueError("batch_init_lag must be positive and batch_tolerance >= 0")
         if not all(s >= 0 for s in rws) or self.batch_iterations < 0 or self.relinearize_skip < 1 \
@@ -233,7 +235,7 @@ class Estimator:
         self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
         self.n_corr = self.twin.n_corr
         self._twin_samples: dict[int, ImuSample] = {}  # keyframe -> the twin's inputs (for the outputs)
-        self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end)
+        self.kfs, self.frame = build_keyframes(flight_log, cfg.keyframe_rate, t_end, cfg.imu_period or None)
         self._needs_prop = aircraft.propulsion.needs_prop_speed
         if cfg.use_twin and self._needs_prop:
             check_prop_speeds(flight_log, aircraft)
@@ -257,7 +259,7 @@ class Estimator:
         self.imu_t = imu["t"]
         self.imu_f = np.column_stack([imu["ax"], imu["ay"], imu["az"]])
         self.imu_g = np.column_stack([imu["gx"], imu["gy"], imu["gz"]])
-        dt = imu_period(self.imu_t)
+        dt = cfg.imu_period or imu_period(self.imu_t)
         p = gtsam.PreintegrationCombinedParams.MakeSharedD(G0)
         p.setAccelerometerCovariance(np.eye(3) * cfg.accel_noise ** 2 * dt)
         p.setGyroscopeCovariance(np.eye(3) * cfg.gyro_noise ** 2 * dt)

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from airtwin.cli import _json_safe
 from graph import EstimatorError
 from sensors.flightlog import FlightLogError, quantize, units, write_meta, write_stream
 from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
@@ -376,7 +377,6 @@ class LiveRun:
                     now = time.perf_counter()
                     if last_packet is not None and o.idle_exit is not None and now - last_packet > o.idle_exit:
                         break
-                    self._status(now, force=False, last=last_status)
                     continue
                 received = _kernel_time(anc) if kernel_ts else None
                 if received is None:
@@ -404,7 +404,7 @@ class LiveRun:
                     break
                 if o.status and now - last_status > 0.5:
                     last_status = now
-                    self._status(now, force=True, last=last_status)
+                    self._status()
         except KeyboardInterrupt:
             self.interrupted = True
         finally:
@@ -417,8 +417,8 @@ class LiveRun:
             sys.stderr.write("\n")
         return self._finish(time.perf_counter() - wall0, interrupted)
 
-    def _status(self, now, force, last):
-        if self.opts.status and force:
+    def _status(self):
+        if self.opts.status:
             sys.stderr.write("\r" + self.status_line()[:200].ljust(120))
             sys.stderr.flush()
 
@@ -446,7 +446,7 @@ class LiveRun:
         if self.live is None or self.live.est is None:
             out.mkdir(parents=True, exist_ok=True)
             summary["keyframes"] = 0
-            (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+            (out / "live.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
             raise FlightLogError(f"no estimate: {c.packets} packet(s) received, the estimator never started "
                                  "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + ", half a second of "
                                  f"them and a GPS fix); counters in {out / 'live.json'}")
@@ -473,7 +473,7 @@ class LiveRun:
         # the summary it prints goes to stderr: stdout may be the JSON lines' stream
         with contextlib.redirect_stdout(sys.stderr):
             _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
-        (out / "live.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+        (out / "live.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
         import tomli_w  # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
         settings = dict(self.settings, imu_period=self.live.dt_imu)   # the IMU period it snapped to
         (out / "estimator.toml").write_text(tomli_w.dumps(settings))
@@ -535,14 +535,6 @@ def _r(x, digits: int = 5):
 
 def _pct(a, q):
     return float(np.percentile(a, q)) if len(a) else None
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _kernel_time(anc) -> float | None:

@@ -71,6 +71,10 @@ def replay(folder, host: str, port: int, version: int = 12, rate: float = 50.0, 
         raise FlightLogError(f"{folder}/truth.csv: missing column(s) {', '.join(missing)}")
     if duration is not None:
         truth = {k: v[truth["t"] <= truth["t"][0] + duration] for k, v in truth.items()}
+    try:  # an address that does not resolve is an error before the first packet, not a traceback at it
+        addr = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4]
+    except OSError as exc:
+        raise ValueError(f"cannot send to {host}:{port} ({exc.strerror or exc})") from None
     states = truth_states(truth, rate, surface_throw)
     packets = [build_data(encode(s, version)) for s in states]
     t0 = states[0].t
@@ -85,7 +89,10 @@ def replay(folder, host: str, port: int, version: int = 12, rate: float = 50.0, 
             if wait > 0:
                 time.sleep(wait)
             late = max(late, time.perf_counter() - due)
-            sock.sendto(pkt, (host, port))
+            try:
+                sock.sendto(pkt, addr)
+            except OSError as exc:  # e.g. no route: the receiver is told by its silence, the sender says why
+                raise ValueError(f"sending to {host}:{port} failed at packet {k} ({exc.strerror or exc})") from None
             if progress is not None and k % 50 == 0:
                 progress(k, len(packets))
     return {"packets": len(packets), "seconds": time.perf_counter() - start, "late_max_ms": late * 1e3}

@@ -29,6 +29,14 @@ import math
 import struct
 from dataclasses import dataclass
 
+import numpy as np
+
+from dynamics.atmosphere import Atmosphere
+from dynamics.rotations import euler_to_dcm_array
+
+from .faults import PneumaticLines, SignalFaults
+from .pitot import impact_pressure, impact_pressure_from_cas
+
 HEADER = b"DATA"
 RECORD = struct.Struct("<i8f")        # 36 bytes
 NO_VALUE = -999.0
@@ -228,11 +236,6 @@ class Instruments:
 
     def __init__(self, field_ned, suite=None, seed: int = 0, surface_throw=None, engine: bool = False,
                  faults=()):
-        import numpy as np
-
-        from dynamics.atmosphere import Atmosphere
-
-        self.np = np
         self._isa = Atmosphere()
         self.field = np.asarray(field_ned, dtype=float)
         self.suite, self.throw, self.engine = suite, surface_throw, engine
@@ -256,7 +259,6 @@ class Instruments:
         self._gps_queue: list = []
         self.gps_dropped = 0          # fixes overtaken by a later one across lost packets
         self._t_last, self._dt_packet = None, math.inf
-        from .faults import PneumaticLines, SignalFaults
         faults = list(faults)
         bad = [f"{f.sensor}:{f.kind}" for f in faults if f.sensor not in ("pitot", "pitot_1", "static", "alpha_vane",
                                                                            "beta_vane", "gps", "mag")]
@@ -284,7 +286,6 @@ class Instruments:
 
     def _noisy(self, name: str, parts):
         """parts: per channel an array of values; adds that channel's bias and noise."""
-        np = self.np
         out = []
         for j, v in enumerate(parts):
             v = np.asarray(v, dtype=float)
@@ -296,7 +297,6 @@ class Instruments:
 
     def readings(self, s: XPlaneState) -> dict[str, list[float]]:
         """{stream: [t, values...]} for the streams due at this state (a state without time gives none)."""
-        np = self.np
         out = {}
         if s.t is None:
             return out
@@ -332,13 +332,11 @@ class Instruments:
             out["gps"] = [t_meas + delay, *fix]
             self.gps_dropped += len(due) - 1
         if s.euler is not None and self._due("mag", t):
-            from dynamics.rotations import euler_to_dcm_array
             R = euler_to_dcm_array(np.array([s.euler[0]]), np.array([s.euler[1]]), np.array([s.euler[2]]))[0]
             dist = sum((np.asarray(f.vector, float) for f in self.faults
                         if f.sensor == "mag" and f.active(np.array([t]))[0]), np.zeros(3))
             out["mag"] = [t, *self._noisy("mag", (R.T @ self.field + self.hard_iron + dist,))]
         if s.alt is not None:
-            from .pitot import impact_pressure, impact_pressure_from_cas
             _, p_true, _, a = self._isa.at(s.alt)
             qc_true = float(impact_pressure_from_cas(s.ias)) if s.ias is not None else 0.0
             ps, pt = self.lines.step(t, p_true, qc_true)   # the lines, stepped at every packet
@@ -398,8 +396,6 @@ class VersionCheck:
         return self.version
 
     def _decide(self):
-        import numpy as np
-
         a = np.array(self.rows)
         t, phi, th, psi = a[:, 0], a[:, 1], a[:, 2], np.unwrap(a[:, 3])
         d = lambda x: np.gradient(x, t)  # noqa: E731

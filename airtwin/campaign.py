@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.config import ConfigError, build, load_toml
+from airtwin.dynamics.config import ConfigError, build, load_toml
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 
@@ -124,7 +124,7 @@ class Campaign:
 
 def load_campaign(path: str | Path) -> Campaign:
     """A campaign file, checked: unknown keys, wrong types and malformed fault specs name the field."""
-    from sensors.faults import parse_fault
+    from airtwin.sensors.faults import parse_fault
 
     data = load_toml(path)
     if not data.get("faults"):
@@ -175,14 +175,14 @@ def run_safe(spec: dict) -> dict:
 
 def run_one(spec: dict) -> dict:
     """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result)."""
-    from dynamics.scenario import load_scenario
-    from dynamics.simulate import simulate
-    from graph.monitor import Monitor, MonitorConfig, pitot_sensor_name
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.faults import parse_fault
-    from sensors.flightlog import read_log, write_flight
-    from sensors.pitot import tas_from_qc
-    from sensors.suite import load_suite, measure_flight
+    from airtwin.dynamics.scenario import load_scenario
+    from airtwin.dynamics.simulate import simulate
+    from airtwin.graph.monitor import Monitor, MonitorConfig, pitot_sensor_name
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.faults import parse_fault
+    from airtwin.sensors.formats.flightlog import read_log, write_flight
+    from airtwin.sensors.pitot import tas_from_qc
+    from airtwin.sensors.suite import load_suite, measure_flight
 
     t_wall = time.perf_counter()
     sc = load_scenario(spec["scenario"])
@@ -291,7 +291,7 @@ def run_one(spec: dict) -> dict:
         res.update(_outage_scores({"airtwin": c}, tr, outage))
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
-            from graph.ekf import NavEkf
+            from airtwin.baselines.ekf import NavEkf
             nav = NavEkf(log).run().columns
             res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time, nav))
             if outage is not None:
@@ -348,8 +348,8 @@ def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
 def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float, nav: dict) -> dict:
     """The same outage flown by --no-twin and by the synthetic airspeeds (on the EKF's navigation nav;
     groundspeed minus airtwin's own wind at the loss)."""
-    from graph.smoother import Estimator, EstimatorConfig
-    from graph.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 
     no_twin = Estimator(log, twin, EstimatorConfig(use_twin=False)).run().columns
     wind = np.column_stack([np.interp(nav["t"], airtwin_est["t"], airtwin_est[w]) for w in ("wn", "we")])
@@ -373,7 +373,7 @@ def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
 def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, settle, nav) -> dict:
     """On the paper's EKF's navigation (nav), the PX4- and ArduPilot-style checks on every Pitot, scored
     as the monitor is; both navigation solutions against truth from the settle time on."""
-    from graph.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
+    from airtwin.baselines.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
 
     t0 = float(nav["t"][0]) + settle
     inp = airspeed_inputs(log, nav)

@@ -12,12 +12,12 @@ import os
 import sys
 from pathlib import Path
 
-from airtwin.identify import IdentifyError
-from dynamics.config import ConfigError
-from dynamics.simulate import SimulationError
-from dynamics.trim import TrimError
-from graph import EstimatorError
-from sensors.flightlog import FlightLogError
+from airtwin.identification import IdentifyError
+from airtwin.dynamics.config import ConfigError
+from airtwin.dynamics.simulate import SimulationError
+from airtwin.dynamics.trim import TrimError
+from airtwin.graph import EstimatorError
+from airtwin.sensors.formats.flightlog import FlightLogError
 
 
 SCENARIO_SECTIONS = ("sensors", "faults")  # scenario tables the sensors layer owns
@@ -25,7 +25,7 @@ SCENARIO_SECTIONS = ("sensors", "faults")  # scenario tables the sensors layer o
 
 def _measure(flight, preset, suite, faults):
     """Sensor streams for a flight (None when preset is 'none')."""
-    from sensors.suite import measure_flight
+    from airtwin.sensors.suite import measure_flight
 
     if preset == "none":
         return None
@@ -51,9 +51,9 @@ def _progress_bar(desc: str, enabled: bool):
 def _run_simulation(scenario_name, seed=None, duration=None, progress=True, preset=None, fault_specs=(),
                     engine="airtwin", jsbsim_model=None):
     """(flight, suite, faults): the sensor tables and faults are checked before the flight is flown."""
-    from dynamics.scenario import load_scenario
-    from dynamics.simulate import simulate
-    from sensors.suite import scenario_sensors
+    from airtwin.dynamics.scenario import load_scenario
+    from airtwin.dynamics.simulate import simulate
+    from airtwin.sensors.suite import scenario_sensors
 
     sc = load_scenario(scenario_name, extra_sections=SCENARIO_SECTIONS)
     if seed is not None:
@@ -71,7 +71,7 @@ def _run_simulation(scenario_name, seed=None, duration=None, progress=True, pres
     update, close = _progress_bar(f"simulating {sc.name}", progress)
     try:
         if engine == "jsbsim":
-            from dynamics.jsbsim_engine import JSBSimError, simulate_jsbsim
+            from airtwin.dynamics.jsbsim_engine import JSBSimError, simulate_jsbsim
             try:
                 return simulate_jsbsim(sc, jsbsim_model or "c172p", progress=update), suite, faults
             except JSBSimError as exc:
@@ -104,7 +104,7 @@ def _summary_lines(flight) -> list[str]:
 
 def cmd_simulate(args) -> int:
     from airtwin.plots import plot_flight, plot_sensors
-    from sensors.flightlog import write_flight
+    from airtwin.sensors.formats.flightlog import write_flight
 
     if args.aircraft and args.engine != "jsbsim":
         raise ConfigError("--aircraft", "", "names a JSBSim model and needs --engine jsbsim (the airtwin engine flies "
@@ -140,10 +140,10 @@ def cmd_demo(args) -> int:
     import numpy as np
 
     from airtwin.plots import plot_flight, plot_sensors
-    from graph.monitor import Monitor, MonitorConfig
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.flightlog import read_log, write_flight
-    from sensors.pitot import tas_from_qc
+    from airtwin.graph.monitor import Monitor, MonitorConfig
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.formats.flightlog import read_log, write_flight
+    from airtwin.sensors.pitot import tas_from_qc
 
     print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, a Pitot that ices over (ram port")
     print("and drain blocked) at the start of the climb, and airtwin's estimate through it: the fault monitor")
@@ -203,11 +203,11 @@ def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=Fal
                   progress=True, t_end=None, monitor=False, monitor_config=None):
     """Read a flight-log folder and run the estimator (with the fault monitor when monitor is True, its
     settings from the TOML file monitor_config); returns (log, estimate, config)."""
-    from dynamics.aircraft import load_aircraft
-    from dynamics.config import build, load_toml
-    from graph.monitor import Monitor, MonitorConfig
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.flightlog import read_log
+    from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.dynamics.config import build, load_toml
+    from airtwin.graph.monitor import Monitor, MonitorConfig
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.formats.flightlog import read_log
 
     log = read_log(logdir)
     if not any(k in log.streams for k in ("imu",)):
@@ -257,7 +257,7 @@ def _json_safe(obj):
 
 
 def _convert_options(args, aircraft=None):
-    from sensors.conversion import ConvertOptions
+    from airtwin.sensors.formats.conversion import ConvertOptions
 
     throw = None
     if getattr(args, "surface_throw_deg", None):
@@ -270,7 +270,7 @@ def _convert_options(args, aircraft=None):
                               f"each in (0, 90), got {args.surface_throw_deg!r}")
     date = getattr(args, "date", None)
     if date:
-        from sensors.magnetometer import decimal_year
+        from airtwin.sensors.magnetometer import decimal_year
         try:
             decimal_year(date)
         except ValueError:
@@ -280,7 +280,7 @@ def _convert_options(args, aircraft=None):
 
 
 def _convert(path, folder, options, quiet=False):
-    from sensors.conversion import convert
+    from airtwin.sensors.formats.conversion import convert
 
     rep = convert(path, folder, options)
     if not quiet:
@@ -322,7 +322,7 @@ def _ms(x) -> str:
 
 def cmd_live(args) -> int:
     from airtwin.live import LiveOptions, LiveRun
-    from dynamics.config import load_toml
+    from airtwin.dynamics.config import load_toml
 
     if not args.xplane:
         raise ConfigError("live", "", "give the source: --xplane (X-Plane 11/12 DATA packets over UDP)")
@@ -382,7 +382,7 @@ def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bo
     Returns the summary."""
     from airtwin.metrics import estimate_metrics
     from airtwin.plots import plot_estimate
-    from sensors.flightlog import write_stream
+    from airtwin.sensors.formats.flightlog import write_stream
 
     out.mkdir(parents=True, exist_ok=True)
     write_stream(out, "estimate", est.columns, allow_nan=True)
@@ -498,9 +498,9 @@ def _window(text: str) -> tuple[float, float]:
 
 
 def cmd_identify(args) -> int:
-    from airtwin.identify import IdentifyConfig, concat, fit_report, identify, samples_from_log, write_aircraft
-    from dynamics.aircraft import load_aircraft
-    from sensors.flightlog import read_log
+    from airtwin.identification import IdentifyConfig, concat, fit_report, identify, samples_from_log, write_aircraft
+    from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.sensors.formats.flightlog import read_log
 
     logs = [read_log(d) for d in args.logdirs]
     name = args.aircraft or logs[0].meta.get("aircraft", {}).get("name")
@@ -535,9 +535,9 @@ def cmd_identify(args) -> int:
 
 
 def cmd_trim(args) -> int:
-    from dynamics.aircraft import load_aircraft
-    from dynamics.atmosphere import Atmosphere
-    from dynamics.trim import TrimCondition, linearize, modes, trim
+    from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.dynamics.atmosphere import Atmosphere
+    from airtwin.dynamics.trim import TrimCondition, linearize, modes, trim
 
     ac = load_aircraft(args.aircraft)
     ref = ac.reference_condition
@@ -577,8 +577,8 @@ def cmd_trim(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from dynamics.aircraft import available_aircraft, load_aircraft
-    from dynamics.scenario import available_scenarios, load_scenario
+    from airtwin.dynamics.aircraft import available_aircraft, load_aircraft
+    from airtwin.dynamics.scenario import available_scenarios, load_scenario
 
     print("aircraft:")
     for n in available_aircraft():

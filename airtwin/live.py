@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from airtwin.cli import _json_safe
-from graph import EstimatorError
-from sensors.flightlog import FlightLogError, quantize, units, write_meta, write_stream
-from sensors.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
+from airtwin.graph import EstimatorError
+from airtwin.sensors.formats.flightlog import FlightLogError, quantize, units, write_meta, write_stream
+from airtwin.sensors.formats.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
 
 REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
 MAX_TIME_JUMP = 2.0                       # a step of simulation time above this is refused [s]
@@ -83,11 +83,11 @@ class Counters:
 
 class LiveRun:
     def __init__(self, opts: LiveOptions):
-        from dynamics.aircraft import load_aircraft
-        from dynamics.config import build
-        from graph.smoother import EstimatorConfig
+        from airtwin.dynamics.aircraft import load_aircraft
+        from airtwin.dynamics.config import build
+        from airtwin.graph.smoother import EstimatorConfig
 
-        importlib.import_module("graph.live")  # gtsam and the smoother loaded now, not when the first packet waits
+        importlib.import_module("airtwin.graph.live")  # gtsam and the smoother loaded now, not when the first packet waits
 
         self.opts = opts
         self.aircraft = load_aircraft(opts.aircraft)
@@ -97,11 +97,11 @@ class LiveRun:
         self.cfg = build(EstimatorConfig, self.settings, "estimator settings")
         self.suite = None
         if opts.sensors:
-            from sensors.suite import load_suite
+            from airtwin.sensors.suite import load_suite
             self.suite = load_suite(opts.sensors, source="--sensors")
-        from sensors.faults import parse_fault
+        from airtwin.sensors.faults import parse_fault
         self.faults = [parse_fault(f) for f in opts.faults]   # ValueError names a bad spec
-        from sensors.xplane import VersionCheck
+        from airtwin.sensors.formats.xplane import VersionCheck
         self.counters = Counters()
         self.version = opts.xplane_version or None   # 0: auto, from the data
         self.version_said = None
@@ -153,11 +153,11 @@ class LiveRun:
                            "address": f"{self.opts.address}:{self.opts.port}"}}
 
     def _begin(self, s):
-        from graph.keyframes import reference_field
-        from graph.live import LiveEstimator
-        from graph.monitor import Monitor, MonitorConfig
-        from sensors.flightlog import FlightLog
-        from dynamics.earth import LocalFrame
+        from airtwin.graph.keyframes import reference_field
+        from airtwin.graph.live import LiveEstimator
+        from airtwin.graph.monitor import Monitor, MonitorConfig
+        from airtwin.sensors.formats.flightlog import FlightLog
+        from airtwin.dynamics.earth import LocalFrame
 
         meta = self._meta(s)
         frame = LocalFrame(math.radians(s.lat), math.radians(s.lon), s.alt)
@@ -463,7 +463,7 @@ class LiveRun:
         logdir = out / "log"
         self.write_log(logdir)
         from airtwin.cli import _write_estimate
-        from sensors.flightlog import FlightLog
+        from airtwin.sensors.formats.flightlog import FlightLog
         log = FlightLog(logdir, self.meta, {}, [], {})   # no truth: the outputs need only the meta
         lat = np.asarray(self.latencies) * 1e3
         summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=emitted_live,
@@ -495,7 +495,7 @@ class LiveRun:
                            "columns": list(cols), "units": [units(name, k) for k in cols]}
         meta = dict(self.meta)
         meta["streams"] = index
-        from sensors.flightlog import write_faults
+        from airtwin.sensors.formats.flightlog import write_faults
         write_faults(folder, self.faults)   # the injected faults' truth, as a simulation writes it
         meta["faults"] = {"file": "faults.csv", "count": len(self.faults)}
         write_meta(folder, meta)

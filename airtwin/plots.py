@@ -66,8 +66,8 @@ def plot_flight(flight, path: str | Path, title: str | None = None) -> Path:
 def plot_sensors(flight, data, path: str | Path, title: str | None = None) -> Path:
     """Measured against truth: airspeed from each Pitot, flow angles, barometric and GPS altitude, IMU,
     magnetometer; injected faults shaded."""
-    from dynamics.atmosphere import pressure_altitude
-    from sensors.pitot import tas_from_qc
+    from airtwin.dynamics.atmosphere import pressure_altitude
+    from airtwin.sensors.pitot import tas_from_qc
 
     tr, st = flight.truth, data.streams
     t = tr["t"]

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sensors.flightlog import FlightLogError, read_log
-from sensors.pitot import calibrated_airspeed, impact_pressure
-from sensors.tachometer import truth_prop_speeds
-from sensors.xplane import XPlaneState, build_data, encode
+from airtwin.sensors.formats.flightlog import FlightLogError, read_log
+from airtwin.sensors.pitot import calibrated_airspeed, impact_pressure
+from airtwin.sensors.tachometer import truth_prop_speeds
+from airtwin.sensors.formats.xplane import XPlaneState, build_data, encode
 
 NEEDED = ("t", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw", "p", "q", "r", "fx", "fy", "fz",
           "tas", "alpha", "beta", "mach", "p_static")

@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from airtwin.campaign import OUTAGE_KIND, OUTAGE_LABELS, autopilots_check  # noqa: E402
-from dynamics.config import ConfigError  # noqa: E402
+from airtwin.dynamics.config import ConfigError  # noqa: E402
 
 CHECKERS = (("airtwin", "delay_s", "detected", "tab:blue"), ("PX4-style", "px4_delay_s", "px4_detected", "tab:orange"),
             ("ArduPilot-style", "ardupilot_delay_s", "ardupilot_detected", "tab:green"))

@@ -3,9 +3,9 @@
 aerodynamic coefficient off by a seeded random 10-20 % and the mass by 3 % (Aircraft.perturbed)."""
 import dataclasses
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.sensors.suite import load_suite, measure_flight
 
 
 def survey(duration: float, twin_seed: int = 7, faults=()):

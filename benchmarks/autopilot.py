@@ -12,8 +12,8 @@ import numpy as np
 from _machine import machine
 
 from airtwin.metrics import autopilot_tracking
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
 
 
 def main():

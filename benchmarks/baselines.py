@@ -23,10 +23,10 @@ from _flights import describe, survey
 from _machine import machine
 
 from airtwin.metrics import estimate_errors
-from graph.ekf import NavEkf
-from graph.smoother import Estimator, EstimatorConfig
-from graph.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
-from sensors.flightlog import read_log, write_flight
+from airtwin.baselines.ekf import NavEkf
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
+from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 T_FROM = 60.0
 

@@ -17,8 +17,8 @@ from _flights import describe, survey
 from _machine import machine
 
 from airtwin.metrics import estimate_metrics
-from graph.smoother import Estimator, EstimatorConfig
-from sensors.flightlog import read_log, write_flight
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 T_FROM = 60.0
 

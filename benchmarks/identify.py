@@ -17,12 +17,12 @@ import numpy as np
 
 from _machine import machine
 
-from airtwin.identify import IdentifyConfig, identify, samples_from_log
-from dynamics.aircraft import load_aircraft
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.identification import IdentifyConfig, identify, samples_from_log
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 
 KEY = ("CL.1", "CL.alpha", "Cm.alpha", "Cm.de", "CY.beta", "Cl.beta", "Cn.beta")
 

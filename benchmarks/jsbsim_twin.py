@@ -20,14 +20,14 @@ import time
 from _machine import machine
 
 from airtwin.campaign import cut_air_data
-from airtwin.identify import IdentifyConfig, identify, samples_from_log
+from airtwin.identification import IdentifyConfig, identify, samples_from_log
 from airtwin.metrics import estimate_metrics
-from dynamics.aircraft import load_aircraft
-from dynamics.jsbsim_engine import simulate_jsbsim
-from dynamics.scenario import load_scenario
-from graph.smoother import Estimator, EstimatorConfig
-from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.jsbsim_engine import simulate_jsbsim
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 
 T_LOSS = 60.0
 

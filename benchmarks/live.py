@@ -80,7 +80,7 @@ def main():
     summary = json.loads((tmp / "live" / "live.json").read_text())
     sys.path.insert(0, str(ROOT))
     from airtwin.cli import run_estimator
-    from sensors.flightlog import read_stream
+    from airtwin.sensors.formats.flightlog import read_stream
     _, off, _ = run_estimator(tmp / "live" / "log", config=tmp / "live" / "estimator.toml", progress=False,
                               monitor=True)
     est = read_stream(tmp / "live", "estimate")

@@ -13,12 +13,12 @@ import time
 
 from _machine import machine
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from graph.monitor import Monitor, MonitorConfig
-from graph.smoother import Estimator, EstimatorConfig
-from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.graph.monitor import Monitor, MonitorConfig
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 
 
 def rss_mb() -> float:
@@ -69,7 +69,7 @@ def main():
 
 
 def log_aircraft(log):
-    from dynamics.aircraft import load_aircraft
+    from airtwin.dynamics.aircraft import load_aircraft
     return load_aircraft(log.meta.get("aircraft", {}).get("name", "navion-nelson")).perturbed(7)
 
 

@@ -8,8 +8,8 @@ Nelson's simplifications (thrust independent of speed, Zq = 0) and the full 6-DO
 """
 from _machine import machine
 
-from dynamics.aircraft import load_aircraft
-from dynamics.trim import TrimCondition, linearize, modes, trim
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.trim import TrimCondition, linearize, modes, trim
 
 PUBLISHED = {"short period": (3.60, 0.69), "phugoid": (0.214, 0.080), "dutch roll": (2.39, 0.20),
              "roll": (None, 0.119), "spiral": (None, 114.0)}

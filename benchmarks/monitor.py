@@ -24,12 +24,12 @@ import time
 import numpy as np
 from _machine import machine
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from graph.monitor import Monitor, MonitorConfig, SensorHealth, sensor_kind
-from graph.smoother import Estimator, EstimatorConfig
-from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.graph.monitor import Monitor, MonitorConfig, SensorHealth, sensor_kind
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 
 
 def fit_ar1(r: np.ndarray) -> tuple[float, float]:

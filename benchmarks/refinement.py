@@ -20,8 +20,8 @@ from _machine import machine
 
 from airtwin.campaign import cut_air_data
 from airtwin.metrics import estimate_metrics
-from graph.smoother import Estimator, EstimatorConfig
-from sensors.flightlog import read_log, write_flight
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 
 def main():

@@ -12,9 +12,9 @@ import dataclasses
 import numpy as np
 from _machine import machine
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.sensors.suite import load_suite, measure_flight
 
 CHANNELS = {"imu": {"accel": ("ax", "ay", "az"), "gyro": ("gx", "gy", "gz")},
             "gps": {"position": None, "velocity": ("vn", "ve", "vd")},

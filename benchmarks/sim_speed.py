@@ -11,9 +11,9 @@ import time
 
 from _machine import machine
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.flightlog import write_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.sensors.formats.flightlog import write_flight
 
 
 def main():

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import angle, build, load_toml, resolve_file
+from airtwin.dynamics.config import angle, build, load_toml, resolve_file
 
 REGRESSORS = ("1", "alpha", "alpha2", "beta", "phat", "qhat", "rhat", "alphadot_hat", "de", "da", "dr", "df")
 COEFFICIENTS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")

@@ -21,9 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .aircraft import Aircraft
-from .earth import G0
-from .rotations import wrap_pi
+from airtwin.dynamics.aircraft import Aircraft
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.rotations import wrap_pi
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .atmosphere import G0  # standard gravity [m/s^2], the one constant g of the flat Earth
+from airtwin.dynamics.atmosphere import G0  # standard gravity [m/s^2], the one constant g of the flat Earth
 
 WGS84_A = 6378137.0                 # semi-major axis [m]
 WGS84_F = 1.0 / 298.257223563       # flattening

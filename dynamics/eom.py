@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .aircraft import COEFFICIENTS, REGRESSORS, Aircraft
-from .atmosphere import Atmosphere
-from .config import ConfigError
-from .earth import G0
+from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft
+from airtwin.dynamics.atmosphere import Atmosphere
+from airtwin.dynamics.config import ConfigError
+from airtwin.dynamics.earth import G0
 
 STATE = ("pn", "pe", "pd", "u", "v", "w", "qw", "qx", "qy", "qz", "p", "q", "r",
          "elevator", "aileron", "rudder", "throttle")

@@ -32,10 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .aircraft import Aircraft, Geometry, MassProperties, Propulsion
-from .earth import G0, LocalFrame
-from .rotations import quat_from_euler
-from .scenario import FlightPlan, Scenario
+from airtwin.dynamics.aircraft import Aircraft, Geometry, MassProperties, Propulsion
+from airtwin.dynamics.earth import G0, LocalFrame
+from airtwin.dynamics.rotations import quat_from_euler
+from airtwin.dynamics.scenario import FlightPlan, Scenario
 
 log = logging.getLogger("airtwin.jsbsim")
 
@@ -137,7 +137,7 @@ def _rated_power(model: str) -> float:
 def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float | None = None, progress=None,
                     throttle_gains: AutothrottleGains = AutothrottleGains()):
     """Fly the scenario with a JSBSim aircraft; returns a dynamics.simulate.Flight (truth in SI)."""
-    from .simulate import TRUTH_COLUMNS, Flight
+    from airtwin.dynamics.simulate import TRUTH_COLUMNS, Flight
 
     dt = scenario.dt
     T = scenario.duration if duration is None else duration
@@ -248,7 +248,7 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     tr["pn"], tr["pe"], tr["pd"] = np.asarray(pn), np.asarray(pe), np.asarray(pd)
     q = np.array([quat_from_euler(a, b, c) for a, b, c in zip(tr["roll"], tr["pitch"], tr["yaw"])])
     tr["qw"], tr["qx"], tr["qy"], tr["qz"] = q.T
-    from .rotations import quat_to_dcm_array
+    from airtwin.dynamics.rotations import quat_to_dcm_array
     R = quat_to_dcm_array(q)
     vb = np.einsum("nji,nj->ni", R, np.column_stack([tr["vn"], tr["ve"], tr["vd"]]))
     tr["u"], tr["v"], tr["w"] = vb.T
@@ -343,7 +343,7 @@ class _OurAutopilot:
     def __init__(self, fdm, aircraft, scenario, gains):
         from types import SimpleNamespace
 
-        from .autopilot import Autopilot
+        from airtwin.dynamics.autopilot import Autopilot
         right, left = fdm["fcs/right-aileron-pos-rad"], fdm["fcs/left-aileron-pos-rad"]
         self.pos0 = (fdm["fcs/elevator-pos-rad"], 0.5 * (right - left), fdm["fcs/rudder-pos-rad"])
         self.cmd0 = (fdm["fcs/elevator-cmd-norm"], fdm["fcs/aileron-cmd-norm"], fdm["fcs/rudder-cmd-norm"])

@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .autopilot import AutopilotGains, Targets
-from .config import ConfigError, angle, build, load_toml, resolve_file
-from .wind import DrydenTurbulence, Gust, MeanWind, WindField
+from airtwin.dynamics.autopilot import AutopilotGains, Targets
+from airtwin.dynamics.config import ConfigError, angle, build, load_toml, resolve_file
+from airtwin.dynamics.wind import DrydenTurbulence, Gust, MeanWind, WindField
 
 DATA_DIR = Path(__file__).parent / "data" / "scenarios"
 EXCITATIONS = {"doublet": (1, -1), "3211": (3, -2, 1, -1)}  # pulse lengths (in units of `pulse`) and signs

@@ -14,15 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .aircraft import Aircraft, load_aircraft
-from .atmosphere import Atmosphere
-from .autopilot import Autopilot
-from .config import ConfigError
-from .earth import LocalFrame
-from .eom import Airframe, DepartureError
-from .rotations import dcm_from_quat, euler_from_quat, quat_to_dcm_array
-from .scenario import FlightPlan, Scenario
-from .trim import TrimCondition, TrimError, trim
+from airtwin.dynamics.aircraft import Aircraft, load_aircraft
+from airtwin.dynamics.atmosphere import Atmosphere
+from airtwin.dynamics.autopilot import Autopilot
+from airtwin.dynamics.config import ConfigError
+from airtwin.dynamics.earth import LocalFrame
+from airtwin.dynamics.eom import Airframe, DepartureError
+from airtwin.dynamics.rotations import dcm_from_quat, euler_from_quat, quat_to_dcm_array
+from airtwin.dynamics.scenario import FlightPlan, Scenario
+from airtwin.dynamics.trim import TrimCondition, TrimError, trim
 
 # name: (unit, description); the order is the column order of truth.csv
 TRUTH_COLUMNS: dict[str, tuple[str, str]] = {

@@ -20,11 +20,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from .aircraft import Aircraft
-from .atmosphere import Atmosphere
-from .earth import G0
-from .eom import Airframe
-from .rotations import quat_from_euler
+from airtwin.dynamics.aircraft import Aircraft
+from airtwin.dynamics.atmosphere import Atmosphere
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.eom import Airframe
+from airtwin.dynamics.rotations import quat_from_euler
 
 
 class TrimError(ValueError):

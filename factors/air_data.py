@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from dynamics.atmosphere import GAMMA_AIR, R_AIR
+from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
 
-from .custom import checked_factor
+from airtwin.factors.custom import checked_factor
 
 
 def cross(a, b) -> np.ndarray:

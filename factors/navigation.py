@@ -21,9 +21,9 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
-from dynamics.atmosphere import pressure_altitude
+from airtwin.dynamics.atmosphere import pressure_altitude
 
-from .custom import checked_factor
+from airtwin.factors.custom import checked_factor
 
 
 def baro_error(pose: gtsam.Pose3, bias: float, h_meas: float, alt0: float):
@@ -54,7 +54,7 @@ def gps_error(pose: gtsam.Pose3, g: float, z_ned: np.ndarray, arm: np.ndarray):
     Rr = R @ arm
     e = pose.translation() + Rr - z_ned
     e[2] -= g
-    from .air_data import skew
+    from airtwin.factors.air_data import skew
     Jx = np.hstack([-R @ skew(arm), R])
     return e, Jx, np.array([0.0, 0.0, -1.0])
 
@@ -74,5 +74,5 @@ def mag_error(R: np.ndarray, hard_iron: np.ndarray, m_meas: np.ndarray, m_ned: n
 
     With the hard-iron bias h a state, the magnetometer no longer pins roll and pitch to a biased field."""
     u = R.T @ m_ned
-    from .air_data import skew
+    from airtwin.factors.air_data import skew
     return u + hard_iron - m_meas, skew(u), np.eye(3)

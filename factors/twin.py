@@ -24,10 +24,10 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressor_jacobian, regressors
+from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressor_jacobian, regressors
 
-from .air_data import _states, air_velocity, airspeed_angles, cross, skew
-from .custom import checked_factor
+from airtwin.factors.air_data import _states, air_velocity, airspeed_angles, cross, skew
+from airtwin.factors.custom import checked_factor
 
 _CL, _CD, _CY, _Cl, _Cm, _Cn = (COEFFICIENTS.index(c) for c in ("CL", "CD", "CY", "Cl", "Cm", "Cn"))
 

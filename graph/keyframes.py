@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dynamics.atmosphere import GAMMA_AIR, R_AIR
-from dynamics.earth import LocalFrame
-from sensors.flightlog import FlightLog, FlightLogError
-from sensors.magnetometer import decimal_year, wmm_field_ned
-from sensors.pitot import static_temperature_from_tat
-from sensors.tachometer import engine_columns
+from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
+from airtwin.dynamics.earth import LocalFrame
+from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
+from airtwin.sensors.magnetometer import decimal_year, wmm_field_ned
+from airtwin.sensors.pitot import static_temperature_from_tat
+from airtwin.sensors.tachometer import engine_columns
 
 
 @dataclass

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.aircraft import Aircraft
-from sensors.flightlog import STREAM_UNITS, FlightLog, FlightLogError
+from airtwin.dynamics.aircraft import Aircraft
+from airtwin.sensors.formats.flightlog import STREAM_UNITS, FlightLog, FlightLogError
 
-from .keyframes import channel_lag_parts, gps_delay, imu_period, keyframe_grid, keyframes_at
-from .monitor import Monitor
-from .smoother import Estimate, Estimator, EstimatorConfig
+from airtwin.graph.keyframes import channel_lag_parts, gps_delay, imu_period, keyframe_grid, keyframes_at
+from airtwin.graph.monitor import Monitor
+from airtwin.graph.smoother import Estimate, Estimator, EstimatorConfig
 
 START_SECONDS = 0.5   # data before the smoother starts: its IMU period and first fix come from these [s]
 
@@ -244,7 +244,7 @@ class LiveEstimator:
                     and imu.t[-1] - imu.t[0] > START_SECONDS + self.h)
 
     def row(self, k: int) -> dict[str, float]:
-        from .smoother import OUTPUT_COLUMNS
+        from airtwin.graph.smoother import OUTPUT_COLUMNS
         return dict(zip(OUTPUT_COLUMNS, self.est.rows.data[k]))
 
     def finish(self) -> Estimate:

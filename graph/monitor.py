@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from factors.air_data import airspeed_angles, cross, impact_pressure_and_slope
+from airtwin.factors.air_data import airspeed_angles, cross, impact_pressure_and_slope
 
 HEALTHY, SUSPECT, ISOLATED = "healthy", "suspect", "isolated"
 

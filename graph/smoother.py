@@ -36,22 +36,22 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 
-from dynamics.aircraft import Aircraft
-from dynamics.atmosphere import R_AIR
-from dynamics.earth import G0
-from dynamics.rotations import triad
-from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, cross,
+from airtwin.dynamics.aircraft import Aircraft
+from airtwin.dynamics.atmosphere import R_AIR
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.rotations import triad
+from airtwin.factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, cross,
                               impact_pressure_and_slope, skew)
-from factors.custom import checked_factor
-from dynamics.atmosphere import pressure_altitude
-from factors.navigation import baro_error, gps_error, mag_error
-from factors.twin import ImuSample, TwinModel
-from sensors.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
+from airtwin.factors.custom import checked_factor
+from airtwin.dynamics.atmosphere import pressure_altitude
+from airtwin.factors.navigation import baro_error, gps_error, mag_error
+from airtwin.factors.twin import ImuSample, TwinModel
+from airtwin.sensors.formats.flightlog import OUTPUT_UNITS, FlightLog, FlightLogError
 
-from . import EstimatorError
-from .keyframes import Keyframe, build_keyframes, imu_period, reference_field, start_fix, static_temperature
-from .marginals import chain_marginals
-from .monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velocity, vane_innovation
+from airtwin.graph import EstimatorError
+from airtwin.graph.keyframes import Keyframe, build_keyframes, imu_period, reference_field, start_fix, static_temperature
+from airtwin.graph.marginals import chain_marginals
+from airtwin.graph.monitor import Monitor, pitot_innovation, pitot_sensor_name, twin_air_velocity, vane_innovation
 
 log = logging.getLogger("airtwin.graph")
 
@@ -60,7 +60,7 @@ def check_prop_speeds(flight_log: FlightLog, aircraft: Aircraft) -> None:
     """The engine stream against an aircraft whose thrust comes from the propellers' speeds: there is one,
     with one speed column per engine, and speeds a propeller can turn (tip below Mach 1.2: rpm written as
     rad/s is 9.5 times that). FlightLogError if not."""
-    from sensors.tachometer import engine_columns
+    from airtwin.sensors.tachometer import engine_columns
 
     prop = aircraft.propulsion
     if "engine" not in flight_log.streams:
@@ -169,7 +169,7 @@ class EstimatorConfig:
             raise ValueError("keyframe_rate must be within 1..50 Hz")
         if self.lag <= 0:
             raise ValueError("lag must be positive")
-        from factors.air_data import ROBUST
+        from airtwin.factors.air_data import ROBUST
         if self.robust_kernel != "none" and self.robust_kernel not in ROBUST:
             raise ValueError(f"robust_kernel must be none or one of {', '.join(ROBUST)}, got {self.robust_kernel!r}")
         sigmas = [self.pitot_sigma, self.vane_sigma, self.mag_sigma, self.baro_sigma, self.accel_noise,
@@ -269,7 +269,7 @@ class Estimator:
         self.pim_params = p
         self.mag_scale, self.mag_dir = reference_field(flight_log, self.frame)
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": len(self.kfs)}
-        from dynamics.atmosphere import Atmosphere
+        from airtwin.dynamics.atmosphere import Atmosphere
         self._isa = Atmosphere()
         self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane); default True
         self._held: set[str] = set()      # sensors the monitor holds out now (apart from set_fused)
@@ -432,7 +432,7 @@ class Estimator:
         robust_rows = np.array(rows, dtype=int)
         kernel = None
         if self.cfg.robust_kernel != "none" and len(robust_rows):
-            from factors.air_data import ROBUST
+            from airtwin.factors.air_data import ROBUST
             kernel = ROBUST[self.cfg.robust_kernel].Create(self.cfg.robust_k)
         kc = C(k)
         twin = self.twin

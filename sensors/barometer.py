@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .channel import ChannelConfig
+from airtwin.sensors.channel import ChannelConfig
 
 
 def _baro_default():

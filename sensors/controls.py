@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .channel import ChannelConfig
+from airtwin.sensors.channel import ChannelConfig
 
 CONTROL_COLUMNS = ("elevator", "aileron", "rudder", "throttle", "flaps")
 

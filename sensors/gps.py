@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dynamics.rotations import quat_to_dcm_array
+from airtwin.dynamics.rotations import quat_to_dcm_array
 
-from .channel import ChannelConfig, decimation, measure
+from airtwin.sensors.channel import ChannelConfig, decimation, measure
 
 
 def _gps_pos_default():

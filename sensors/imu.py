@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .channel import ChannelConfig, Measured, measure
+from airtwin.sensors.channel import ChannelConfig, Measured, measure
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from dynamics.rotations import quat_to_dcm_array
+from airtwin.dynamics.rotations import quat_to_dcm_array
 
-from .channel import ChannelConfig, measure
+from airtwin.sensors.channel import ChannelConfig, measure
 
 
 def _mag_default():

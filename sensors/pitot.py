@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dynamics.atmosphere import GAMMA_AIR, R_AIR
+from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
 
-from .channel import ChannelConfig
+from airtwin.sensors.channel import ChannelConfig
 
 
 def impact_pressure(p: np.ndarray, mach: np.ndarray) -> np.ndarray:

@@ -15,21 +15,21 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.atmosphere import GAMMA_AIR, R_AIR
-from dynamics.config import ConfigError, build, load_toml, resolve_file
+from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
+from airtwin.dynamics.config import ConfigError, build, load_toml, resolve_file
 
-from .barometer import BarometerConfig
-from .channel import decimation, measure
-from .controls import CONTROL_COLUMNS, ControlsConfig
-from .faults import Fault, apply_signal_faults, family, static_line, total_line
-from .flightlog import quantize
-from .gps import GpsConfig, measure_gps
-from .imu import ImuConfig, measure_imu
-from .magnetometer import MagnetometerConfig, measure_magnetometer
-from .pitot import PitotConfig, impact_pressure, probe_airspeed, true_impact_pressure
-from .tachometer import TachometerConfig, stream_columns, truth_prop_speeds
-from .tat import TatConfig, total_air_temperature
-from .vanes import VanesConfig, vane_angles
+from airtwin.sensors.barometer import BarometerConfig
+from airtwin.sensors.channel import decimation, measure
+from airtwin.sensors.controls import CONTROL_COLUMNS, ControlsConfig
+from airtwin.sensors.faults import Fault, apply_signal_faults, family, static_line, total_line
+from airtwin.sensors.formats.flightlog import quantize
+from airtwin.sensors.gps import GpsConfig, measure_gps
+from airtwin.sensors.imu import ImuConfig, measure_imu
+from airtwin.sensors.magnetometer import MagnetometerConfig, measure_magnetometer
+from airtwin.sensors.pitot import PitotConfig, impact_pressure, probe_airspeed, true_impact_pressure
+from airtwin.sensors.tachometer import TachometerConfig, stream_columns, truth_prop_speeds
+from airtwin.sensors.tat import TatConfig, total_air_temperature
+from airtwin.sensors.vanes import VanesConfig, vane_angles
 
 PRESET_DIR = Path(__file__).parent / "data" / "presets"
 STREAMS = ("imu", "gps", "mag", "baro", "pitot", "vanes", "tat", "controls", "engine")
@@ -90,7 +90,7 @@ def load_suite(preset: str = "realistic", overrides: dict | None = None, source:
 def scenario_sensors(scenario, preset: str | None = None, fault_specs: tuple[str, ...] = ()):
     """(SensorSuite, faults) for a scenario: its `[sensors]` table over the preset (`preset` overrides the
     table's own), its `[[faults]]` tables plus faults given as command-line specs."""
-    from .faults import parse_fault
+    from airtwin.sensors.faults import parse_fault
 
     src = Path(scenario.source).name if scenario.source else scenario.name
     raw = scenario.extra.get("sensors", {})

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .channel import ChannelConfig
+from airtwin.sensors.channel import ChannelConfig
 
 #: truth columns of the propellers' speeds [rad/s]: prop_speed_1 ... prop_speed_n (dynamics.jsbsim_engine)
 TRUTH_PREFIX = "prop_speed_"

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .channel import ChannelConfig
+from airtwin.sensors.channel import ChannelConfig
 
 
 def _vane_default():

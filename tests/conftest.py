@@ -2,9 +2,9 @@ import dataclasses
 
 import pytest
 
-from dynamics.aircraft import load_aircraft
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
 
 
 @pytest.fixture(scope="session")
@@ -21,7 +21,7 @@ def paper_flight():
 @pytest.fixture(scope="session")
 def windy_flight():
     """60 s of the paper's flight with moderate turbulence, a gust and a tabulated wind shear."""
-    from dynamics.scenario import GustConfig, TurbulenceConfig, WindConfig
+    from airtwin.dynamics.scenario import GustConfig, TurbulenceConfig, WindConfig
 
     sc = load_scenario("paper-200s")
     sc = dataclasses.replace(
@@ -36,7 +36,7 @@ def windy_flight():
 @pytest.fixture(scope="session")
 def paper_20s_log(tmp_path_factory):
     """The paper's flight, first 20 s, truth only, as a flight-log folder: (folder, flight)."""
-    from sensors.flightlog import write_flight
+    from airtwin.sensors.formats.flightlog import write_flight
 
     sc = load_scenario("paper-200s")
     sc = dataclasses.replace(sc, duration=20.0, plan=tuple(s for s in sc.plan if s.t <= 20.0))

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from dynamics.aircraft import available_aircraft, load_aircraft
+from airtwin.dynamics.aircraft import available_aircraft, load_aircraft
 
 LB, SLUGFT2, FT = 0.45359237, 1.35581795, 0.3048
 

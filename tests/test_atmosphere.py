@@ -6,7 +6,7 @@ import pytest
 
 ambiance = pytest.importorskip("ambiance")
 
-from dynamics.atmosphere import (  # noqa: E402
+from airtwin.dynamics.atmosphere import (  # noqa: E402
     GAMMA_AIR,
     R_AIR,
     Atmosphere,

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.rotations import euler_to_dcm_array
-from graph.autopilot_checks import AirspeedInputs, WindFilter, ardupilot_check, px4_validator
+from airtwin.dynamics.rotations import euler_to_dcm_array
+from airtwin.baselines.autopilot_checks import AirspeedInputs, WindFilter, ardupilot_check, px4_validator
 
 WIND = np.array([3.0, -4.0])
 

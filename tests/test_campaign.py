@@ -6,7 +6,7 @@ import pytest
 
 from airtwin.campaign import load_campaign, run_campaign
 from airtwin.cli import main
-from dynamics.config import ConfigError
+from airtwin.dynamics.config import ConfigError
 
 CAMPAIGN = """
 name = "tiny"

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from airtwin.cli import main
-from dynamics.config import ConfigError
-from sensors.flightlog import read_meta, read_stream
-from dynamics.simulate import TRUTH_COLUMNS
+from airtwin.dynamics.config import ConfigError
+from airtwin.sensors.formats.flightlog import read_meta, read_stream
+from airtwin.dynamics.simulate import TRUTH_COLUMNS
 
 
 def test_trim_json(capsys):
@@ -53,9 +53,9 @@ def test_simulate_writes_a_flight_log(tmp_path, capsys):
 
 
 def test_simulate_write_read_is_exact_at_the_file_resolution(tmp_path):
-    from dynamics.scenario import load_scenario
-    from dynamics.simulate import simulate
-    from sensors.flightlog import decimals, quantize, write_flight
+    from airtwin.dynamics.scenario import load_scenario
+    from airtwin.dynamics.simulate import simulate
+    from airtwin.sensors.formats.flightlog import decimals, quantize, write_flight
     fl = simulate(load_scenario("paper-200s"), duration=5.0)
     write_flight(tmp_path, fl)
     back = read_stream(tmp_path, "truth")
@@ -121,11 +121,11 @@ def test_list(capsys):
 def test_simulate_with_sensors_and_faults_round_trip_and_determinism(tmp_path, capsys):
     """Issue 3, acceptance 5: simulate -> write -> read gives identical arrays; same seed, same files."""
     import filecmp
-    from dynamics.scenario import load_scenario
-    from dynamics.simulate import simulate
-    from sensors.flightlog import read_log
-    from sensors.suite import load_suite, measure_flight
-    from sensors.faults import parse_fault
+    from airtwin.dynamics.scenario import load_scenario
+    from airtwin.dynamics.simulate import simulate
+    from airtwin.sensors.formats.flightlog import read_log
+    from airtwin.sensors.suite import load_suite, measure_flight
+    from airtwin.sensors.faults import parse_fault
 
     args = ["simulate", "--scenario", "paper-200s", "--duration", "20", "--sensors", "realistic",
             "--fault", "pitot:bias@5-10:magnitude=3", "--fault", "gps:outage@12-14", "--no-plots", "-q"]
@@ -174,7 +174,7 @@ def test_bad_fault_spec_is_a_clear_error(tmp_path, capsys, spec, expect):
 
 
 def test_scenario_sensors_and_faults_tables(tmp_path):
-    from sensors.flightlog import read_log
+    from airtwin.sensors.formats.flightlog import read_log
     p = tmp_path / "s.toml"
     p.write_text('name = "s"\nduration = 10.0\n[initial]\nalt = 500.0\n'
                  '[sensors]\npreset = "paper"\n[sensors.pitot]\ncount = 3\n'
@@ -256,8 +256,8 @@ def test_a_folder_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monke
 
 
 def test_estimator_settings_are_checked(tmp_path):
-    from dynamics.config import build
-    from graph.smoother import EstimatorConfig
+    from airtwin.dynamics.config import build
+    from airtwin.graph.smoother import EstimatorConfig
     with pytest.raises(ConfigError, match="robust_kernel"):
         build(EstimatorConfig, {"robust_kernel": "bisquare"}, "est.toml")
     with pytest.raises(ConfigError, match="must be positive"):

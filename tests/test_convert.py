@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.conversion import ConvertOptions, convert, detect_format
-from sensors.flightlog import FlightLogError, read_log, read_stream
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.sensors.formats.conversion import ConvertOptions, convert, detect_format
+from airtwin.sensors.formats.flightlog import FlightLogError, read_log, read_stream
+from airtwin.sensors.suite import load_suite, measure_flight
 from tests.logwriters import DataFlashWriter, write_ulog
 
 # the real samples, kept with their licences in tests/data (copies of shared/data)
@@ -315,7 +315,7 @@ def test_estimate_from_a_converted_ulog_matches_the_folder(measured, tmp_path):
     """The same flight, estimated from its simulated folder and from the ULog written from it: the same
     air data (they differ only by the file's float32 and 1e-7 deg resolution and the origin)."""
     from airtwin.cli import run_estimator
-    from sensors.flightlog import write_flight
+    from airtwin.sensors.formats.flightlog import write_flight
 
     flight, data = measured
     write_flight(tmp_path / "sim", flight, data)

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from airtwin.metrics import estimate_metrics
-from dynamics.rotations import quat_to_dcm_array
-from graph.ekf import NavEkf, _exp
-from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.baselines.ekf import NavEkf, _exp
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +72,7 @@ def test_residuals_vanish_at_truth(ekf_log, windy_flight):
         kf = SimpleNamespace(gps={"ned": p + R @ r_gps, "vel": v + R @ np.cross(w, r_gps)}, omega=w,
                              mag=R.T @ ekf.mag_dir * 5.0e4, n_mag=1, p=tr["p_static"][i], n_baro=1)
         ekf.p, ekf.v, ekf.R, ekf.ba, ekf.bg = p, v, R, np.zeros(3), np.zeros(3)
-        from dynamics.atmosphere import pressure_altitude
+        from airtwin.dynamics.atmosphere import pressure_altitude
         ekf.z0 = float(pressure_altitude(tr["p_static"][i])) - (ekf.frame.alt0 - p[2])
         r = np.array([x for x, _, _ in ekf._rows(kf)])
         assert np.allclose(r, 0.0, atol=1e-9), r
@@ -91,7 +91,7 @@ def test_accuracy_on_a_turbulent_flight_beats_the_papers_figures(ekf_log, windy_
 
 
 def test_no_gps_fix_is_a_clear_error(ekf_log):
-    from sensors.flightlog import FlightLogError
+    from airtwin.sensors.formats.flightlog import FlightLogError
     bad = dataclasses.replace(ekf_log, streams={**ekf_log.streams,
                                                 "gps": {k: v[:0] for k, v in ekf_log.streams["gps"].items()}})
     with pytest.raises(FlightLogError, match="GPS"):

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.earth import G0
-from dynamics.eom import Airframe
-from dynamics.rotations import quat_to_dcm_array
-from dynamics.trim import TrimCondition, linearize, modes, trim
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.eom import Airframe
+from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.dynamics.trim import TrimCondition, linearize, modes, trim
 
 
 def _specific_force_residual(tr, sl=slice(None)):
@@ -36,8 +36,8 @@ def test_specific_force_is_kinematically_consistent_in_still_air(paper_flight):
 
 @pytest.fixture(scope="module")
 def smooth_wind_flight(windy_flight):
-    from dynamics.scenario import TurbulenceConfig
-    from dynamics.simulate import simulate
+    from airtwin.dynamics.scenario import TurbulenceConfig
+    from airtwin.dynamics.simulate import simulate
     return simulate(dataclasses.replace(windy_flight.scenario, turbulence=TurbulenceConfig("none")))
 
 

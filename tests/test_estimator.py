@@ -14,14 +14,14 @@ import pytest
 
 from airtwin.cli import main, run_estimator
 from airtwin.metrics import estimate_errors, estimate_metrics
-from dynamics.config import ConfigError
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from graph.keyframes import build_keyframes, gps_delay
-from graph.smoother import OUTPUT_COLUMNS, Estimator, EstimatorConfig
-from sensors.faults import parse_fault
-from sensors.flightlog import FlightLogError, read_log, read_stream, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.config import ConfigError
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.graph.keyframes import build_keyframes, gps_delay
+from airtwin.graph.smoother import OUTPUT_COLUMNS, Estimator, EstimatorConfig
+from airtwin.sensors.faults import parse_fault
+from airtwin.sensors.formats.flightlog import FlightLogError, read_log, read_stream, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 
 T_CAUSAL = 25.0      # the cut of the t_end causality test [s]
 T_TRUNC = 15.0       # the cut of the truncated-log causality test [s]

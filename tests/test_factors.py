@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 from gtsam.symbol_shorthand import B, C, V, W, X, Z
 
-from dynamics.aircraft import load_aircraft
-from dynamics.atmosphere import pressure_altitude
-from dynamics.rotations import quat_to_dcm_array
-from factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_factor,
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.atmosphere import pressure_altitude
+from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_factor,
                               robust, vane_factor)
-from factors.custom import checked_factor
-from factors.navigation import baro_factor, gps_factor
-from factors.twin import ImuSample, TwinModel, twin_force_factor, twin_moment_factor
-from sensors.pitot import true_impact_pressure
-from sensors.vanes import VanesConfig, vane_angles
+from airtwin.factors.custom import checked_factor
+from airtwin.factors.navigation import baro_factor, gps_factor
+from airtwin.factors.twin import ImuSample, TwinModel, twin_force_factor, twin_moment_factor
+from airtwin.sensors.pitot import true_impact_pressure
+from airtwin.sensors.vanes import VanesConfig, vane_angles
 
 UNIT1, UNIT3 = gtsam.noiseModel.Unit.Create(1), gtsam.noiseModel.Unit.Create(3)
 N_STATES = 25
@@ -179,8 +179,8 @@ def test_air_data_factors_are_zero_at_truth(windy_flight):
 def test_gps_factor_is_zero_at_truth(windy_flight):
     """The simulator's GPS without noise, delay or drift, at a lever arm: the factor's antenna position at
     the true pose (height bias 0) is the receiver's; a height bias g reads as g metres higher."""
-    from sensors.channel import ChannelConfig
-    from sensors.gps import GpsConfig, measure_gps
+    from airtwin.sensors.channel import ChannelConfig
+    from airtwin.sensors.gps import GpsConfig, measure_gps
     arm = (1.2, -0.4, -0.8)
     cfg = GpsConfig(position=ChannelConfig(noise_std=(0.0, 0.0, 0.0), sample_time=0.25),
                     velocity=ChannelConfig(noise_std=(0.0, 0.0, 0.0), sample_time=0.25), lever_arm=arm)
@@ -290,7 +290,7 @@ def test_robust_kernels():
 @pytest.mark.parametrize("seed", range(5))
 def test_stacked_twin_errors_equal_the_separate_factors(seed, twin):
     """twin_errors (the smoother's one-call path) is force_error and moment_error stacked, Jacobians too."""
-    from factors.twin import force_error, moment_error, twin_errors
+    from airtwin.factors.twin import force_error, moment_error, twin_errors
     rng = _rng(300 + seed)
     vals = random_values(rng)
     s = _sample(rng)
@@ -311,7 +311,7 @@ def test_stacked_twin_errors_equal_the_separate_factors(seed, twin):
 def _propeller_twin():
     import dataclasses
 
-    from dynamics.aircraft import Propulsion
+    from airtwin.dynamics.aircraft import Propulsion
     ac = load_aircraft("jsbsim-c172p")
     return TwinModel(dataclasses.replace(ac, propulsion=Propulsion(kind="propeller", diameter=1.9, ct0=0.12,
                                                                   ct1=-0.095)))
@@ -334,7 +334,7 @@ def test_twin_jacobians_with_the_propeller_thrust_model(seed):
 def test_propeller_thrust_is_the_propeller_equation_and_zero_error_at_truth():
     """T = sum_i rho n_i^2 D^4 C_T(J_i) (n in rev/s, J = V / (n D)), checked by hand for two engines; the force
     factor's error is zero when the IMU sees the force the aircraft file's model makes."""
-    from dynamics.aircraft import Propulsion
+    from airtwin.dynamics.aircraft import Propulsion
     pr = Propulsion(kind="propeller", diameter=1.9, ct0=0.12, ct1=-0.095)
     rho, tas, w = 1.1, 55.0, (240.0, 230.0)
     want = sum(rho * (x / (2 * math.pi)) ** 2 * 1.9 ** 4 * (0.12 - 0.095 * tas / (x / (2 * math.pi) * 1.9)) for x in w)

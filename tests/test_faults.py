@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.atmosphere import G0, pressure_altitude
-from dynamics.config import ConfigError
-from sensors.faults import Fault, parse_fault
-from sensors.pitot import tas_from_qc
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.atmosphere import G0, pressure_altitude
+from airtwin.dynamics.config import ConfigError
+from airtwin.sensors.faults import Fault, parse_fault
+from airtwin.sensors.pitot import tas_from_qc
+from airtwin.sensors.suite import load_suite, measure_flight
 
 DT = 0.01   # the paper flight's simulation step
 

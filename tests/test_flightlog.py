@@ -4,8 +4,8 @@ import logging
 import numpy as np
 import pytest
 
-from sensors.faults import Fault
-from sensors.flightlog import (FORMAT_VERSION, FlightLogError, StreamReport, read_faults, read_log, read_meta,
+from airtwin.sensors.faults import Fault
+from airtwin.sensors.formats.flightlog import (FORMAT_VERSION, FlightLogError, StreamReport, read_faults, read_log, read_meta,
                                read_stream, write_faults, write_meta, write_stream)
 
 
@@ -157,7 +157,7 @@ def test_engine_stream_round_trip_and_its_errors(tmp_path):
     write_stream(tmp_path, "engine", {"t": t, "prop_speed_1": 250.0 + t, "prop_speed_2": 248.0 - t})
     lg = read_log(tmp_path)
     assert np.allclose(lg.streams["engine"]["prop_speed_2"], 248.0 - t)
-    from sensors.flightlog import units
+    from airtwin.sensors.formats.flightlog import units
     assert units("engine", "prop_speed_2") == "rad/s" == units("engine", "prop_speed")
     (tmp_path / "engine.csv").write_text("t,prop_speed\n0.00,2400\n0.02,2600\n0.04,2610\n")  # rpm
     with pytest.raises(FlightLogError, match="column prop_speed: 2600 is outside .* rad/s"):

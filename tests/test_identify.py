@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from airtwin.cli import main
-from airtwin.identify import IdentifyConfig, Samples, _box, _second_difference_noise, identify, structure, window_data
-from dynamics.aircraft import COEFFICIENTS, REGRESSORS, load_aircraft
+from airtwin.identification import IdentifyConfig, Samples, _box, _second_difference_noise, identify, structure, window_data
+from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, load_aircraft
 
 NAVION = load_aircraft("navion-nelson")
 
@@ -60,7 +60,7 @@ def test_least_squares_recovers_the_model_that_made_the_data():
 def test_the_propeller_thrust_model_is_identified_with_the_aerodynamics():
     """With the propeller kind, the X row's thrust is ct0 rho D^4 n^2 + ct1 rho D^3 V n: both terms come back
     exactly from data the model makes, with CD's intercept beside them (the thrust's J^2 term is the drag's)."""
-    from dynamics.aircraft import Propulsion
+    from airtwin.dynamics.aircraft import Propulsion
     ac = dataclasses.replace(NAVION, propulsion=Propulsion(kind="propeller", diameter=2.0, ct0=0.11, ct1=-0.09))
     ident, fits = identify(_samples(ac, 600, np.random.default_rng(2)), ac)
     assert ident.propulsion.kind == "propeller"
@@ -205,7 +205,7 @@ def test_window_data_undoes_a_first_order_channel_not_only_its_delay():
     """A vane behind a 10 Hz first-order lag in a 1.6 Hz sideslip oscillation (gust content): reading the
     samples back by 1/bandwidth fixes the phase but leaves the gain 1.3 % low; window_data inverts the lag
     (x = y + tau y'), and its window means are the true ones to the sampling's own resolution."""
-    from sensors.channel import first_order_lag
+    from airtwin.sensors.channel import first_order_lag
 
     bw, w_ = 62.83, 10.0
     fine = np.arange(0.0, 20.0, 0.001)
@@ -233,7 +233,7 @@ def test_window_data_undoes_the_vanes_lever_arm_upwash_and_lag():
     """Vanes on a 2.5 m nose boom with 5 % upwash, behind a 16 ms lag, in a pitching and yawing flight:
     window_data moves each sample to the CG and back by the lag, so the window means of alpha and beta are
     the true ones; the rate's derivative is the window mean of the true omega_dot."""
-    from sensors.vanes import VanesConfig, vane_angles
+    from airtwin.sensors.vanes import VanesConfig, vane_angles
 
     t = np.arange(0.0, 20.0, 0.01)
     lag = 1.0 / 62.83

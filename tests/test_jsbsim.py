@@ -12,13 +12,13 @@ pytest.importorskip("jsbsim")
 from airtwin.campaign import cut_air_data  # noqa: E402
 from airtwin.cli import main  # noqa: E402
 from airtwin.metrics import estimate_metrics  # noqa: E402
-from dynamics.aircraft import load_aircraft  # noqa: E402
-from dynamics.earth import G0  # noqa: E402
-from dynamics.jsbsim_engine import simulate_jsbsim  # noqa: E402
-from dynamics.scenario import load_scenario  # noqa: E402
-from graph.smoother import Estimator, EstimatorConfig  # noqa: E402
-from sensors.flightlog import read_log, write_flight  # noqa: E402
-from sensors.suite import load_suite, measure_flight  # noqa: E402
+from airtwin.dynamics.aircraft import load_aircraft  # noqa: E402
+from airtwin.dynamics.earth import G0  # noqa: E402
+from airtwin.dynamics.jsbsim_engine import simulate_jsbsim  # noqa: E402
+from airtwin.dynamics.scenario import load_scenario  # noqa: E402
+from airtwin.graph.smoother import Estimator, EstimatorConfig  # noqa: E402
+from airtwin.sensors.formats.flightlog import read_log, write_flight  # noqa: E402
+from airtwin.sensors.suite import load_suite, measure_flight  # noqa: E402
 
 
 def _scenario(name, duration, **kw):
@@ -41,7 +41,7 @@ def test_truth_is_consistent(excitation):
     assert np.max(np.abs(np.linalg.norm(va, axis=1) - tr["tas"])) < 1e-6
     assert np.max(np.abs(np.diff(tr["pd"]) - 0.5 * (tr["vd"][1:] + tr["vd"][:-1]) * dt)) < 2e-3
     # specific force = dv/dt - g (flat earth: Earth rate and transport rate are below 0.01 m/s^2 here)
-    from dynamics.rotations import quat_to_dcm_array
+    from airtwin.dynamics.rotations import quat_to_dcm_array
     R = quat_to_dcm_array(np.column_stack([tr["qw"], tr["qx"], tr["qy"], tr["qz"]]))
     a_ned = np.column_stack([np.gradient(tr[c], dt) for c in ("vn", "ve", "vd")]) - np.array([0.0, 0.0, G0])
     f_body = np.einsum("nji,nj->ni", R, a_ned)[5:-5]

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from factors.air_data import pitot_error, vane_error
-from factors.navigation import baro_error, gps_error, mag_error
-from factors.twin import force_error, moment_error
-from graph.smoother import Estimator, EstimatorConfig
-from sensors.flightlog import read_log, write_flight
-from sensors.suite import load_suite, measure_flight
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.factors.air_data import pitot_error, vane_error
+from airtwin.factors.navigation import baro_error, gps_error, mag_error
+from airtwin.factors.twin import force_error, moment_error
+from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
 from test_factors import assert_jacobians, random_values
 
 N_STATES = 20

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from graph.keyframes import Keyframe, start_fix
-from sensors.flightlog import FlightLogError
+from airtwin.graph.keyframes import Keyframe, start_fix
+from airtwin.sensors.formats.flightlog import FlightLogError
 
 
 def test_start_fix_needs_a_gps_fix_and_a_magnetometer():
@@ -28,12 +28,12 @@ def test_air_data_are_moved_back_by_their_channels_lag(tmp_path):
     import copy
     import dataclasses
 
-    from dynamics.scenario import load_scenario
-    from dynamics.simulate import simulate
-    from graph.keyframes import build_keyframes, channel_lag
-    from sensors.flightlog import read_log, write_flight
-    from sensors.suite import load_suite, measure_flight
-    from sensors.vanes import vane_angles
+    from airtwin.dynamics.scenario import load_scenario
+    from airtwin.dynamics.simulate import simulate
+    from airtwin.graph.keyframes import build_keyframes, channel_lag
+    from airtwin.sensors.formats.flightlog import read_log, write_flight
+    from airtwin.sensors.suite import load_suite, measure_flight
+    from airtwin.sensors.vanes import vane_angles
 
     suite = load_suite("realistic")  # its vanes without noise, so that the lag shows
     quiet = dataclasses.replace(suite.vanes.alpha, noise_std=0.0)
@@ -67,12 +67,12 @@ def test_propeller_speeds_reach_the_keyframes_and_a_propeller_twin_needs_them(tm
     estimator and in identify, and fine without the twin."""
     import dataclasses
 
-    from airtwin.identify import IdentifyConfig, IdentifyError, samples_from_log
-    from dynamics.aircraft import Propulsion, load_aircraft
-    from graph.keyframes import build_keyframes
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.flightlog import read_log, write_flight, write_stream
-    from sensors.suite import load_suite, measure_flight
+    from airtwin.identification import IdentifyConfig, IdentifyError, samples_from_log
+    from airtwin.dynamics.aircraft import Propulsion, load_aircraft
+    from airtwin.graph.keyframes import build_keyframes
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.formats.flightlog import read_log, write_flight, write_stream
+    from airtwin.sensors.suite import load_suite, measure_flight
 
     fl = dataclasses.replace(paper_flight, truth={k: v[:2001] for k, v in paper_flight.truth.items()})
     write_flight(tmp_path, fl, measure_flight(fl, load_suite("realistic"), seed=1))
@@ -102,9 +102,9 @@ def test_propeller_speeds_reach_the_keyframes_and_a_propeller_twin_needs_them(tm
 
 
 def test_the_simulator_refuses_a_propeller_aircraft_clearly():
-    from dynamics.aircraft import load_aircraft
-    from dynamics.config import ConfigError
-    from dynamics.eom import Airframe
+    from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.dynamics.config import ConfigError
+    from airtwin.dynamics.eom import Airframe
     with pytest.raises(ConfigError, match="propulsion.kind: 'propeller' .* JSBSim engine"):
         Airframe(load_aircraft("jsbsim-c172p"))
     Airframe(load_aircraft("jsbsim-c172p-power"))

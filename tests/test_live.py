@@ -16,8 +16,8 @@ import pytest
 
 from airtwin.live import LiveOptions, LiveRun
 from airtwin.replay import replay, truth_states
-from sensors.flightlog import read_log, read_stream
-from sensors.xplane import build_data, encode
+from airtwin.sensors.formats.flightlog import read_log, read_stream
+from airtwin.sensors.formats.xplane import build_data, encode
 
 THROW = tuple(math.radians(x) for x in (25.0, 20.0, 25.0))
 
@@ -155,11 +155,11 @@ def _free_port():
 def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
     """graph.live fed sample by sample (realistic sensors: GPS delay, lags) against Estimator.run on the
     same data, with 0.3 s of IMU missing (grid times that snap to one sample make one keyframe)."""
-    from dynamics.aircraft import load_aircraft
-    from graph.live import LiveEstimator
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.flightlog import FlightLog
-    from sensors.suite import load_suite, measure_flight
+    from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.graph.live import LiveEstimator
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.formats.flightlog import FlightLog
+    from airtwin.sensors.suite import load_suite, measure_flight
 
     _, flight = flight_log
     data = measure_flight(flight, load_suite("realistic"), [], seed=1)
@@ -194,8 +194,8 @@ def turning_states():
     """X-Plane states of the paper's flight from 15 to 35 s (its 45 deg turn starts at 20 s), at 50 Hz."""
     import dataclasses as dc
 
-    from dynamics.scenario import load_scenario
-    from dynamics.simulate import simulate
+    from airtwin.dynamics.scenario import load_scenario
+    from airtwin.dynamics.simulate import simulate
     sc = load_scenario("paper-200s")
     sc = dc.replace(sc, duration=35.0, plan=tuple(s for s in sc.plan if s.t <= 35.0))
     tr = simulate(sc).truth

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from gtsam.symbol_shorthand import V, W, X
 
-from graph.marginals import NotAChain, chain_marginals
+from airtwin.graph.marginals import NotAChain, chain_marginals
 
 
 def _chain(rng, n):

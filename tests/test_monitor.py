@@ -3,9 +3,9 @@ state machine, and the twin's air velocity against truth (issue 5)."""
 import numpy as np
 import pytest
 
-from dynamics.rotations import quat_to_dcm_array
-from factors.twin import ImuSample, TwinModel
-from graph.monitor import (ISOLATED, HEALTHY, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, MonitorConfig,
+from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.factors.twin import ImuSample, TwinModel
+from airtwin.graph.monitor import (ISOLATED, HEALTHY, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, MonitorConfig,
                            SensorHealth, WindowSum, pitot_innovation, twin_air_velocity)
 
 
@@ -179,7 +179,7 @@ def test_the_twin_air_velocity_is_the_truth_with_the_true_aircraft(windy_flight)
                                  (0.03, 0.03, 0.2), (0.1, 0.06, 0.04), iterations=10)
         assert np.allclose(u, u_air, atol=1e-6), (u, u_air)
         assert np.all(np.linalg.eigvalsh(P) > 0)
-        from factors.air_data import impact_pressure_and_slope
+        from airtwin.factors.air_data import impact_pressure_and_slope
         qc, _ = impact_pressure_and_slope(float(np.linalg.norm(u_air)), tr["p_static"][k], tr["temperature"][k])
         nu, S = pitot_innovation(u, P, qc, tr["p_static"][k], tr["temperature"][k], np.zeros(3), 5.0)
         assert abs(nu) < 1e-6 * qc and S > 25.0
@@ -189,10 +189,10 @@ def test_the_estimator_isolates_a_biased_pitot_and_a_second_run_repeats_the_firs
     """The monitor inside the estimator: a 10 m/s Pitot bias at 40 s is isolated at once, the airspeed
     stays with the truth, and running the same Estimator again gives the same events (the monitor and
     the sensors it held out start afresh)."""
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.faults import parse_fault
-    from sensors.flightlog import read_log, write_flight
-    from sensors.suite import load_suite, measure_flight
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.faults import parse_fault
+    from airtwin.sensors.formats.flightlog import read_log, write_flight
+    from airtwin.sensors.suite import load_suite, measure_flight
 
     data = measure_flight(windy_flight, load_suite("realistic"), [parse_fault("pitot:bias@40:magnitude=10")], seed=3)
     log = read_log(write_flight(tmp_path / "log", windy_flight, data))
@@ -217,9 +217,9 @@ def test_keyframes_the_monitor_cannot_judge_are_counted(windy_flight, tmp_path):
     is counted as untested, by reason, and nothing is declared (no event is not "healthy")."""
     import dataclasses as dc
 
-    from graph.smoother import Estimator, EstimatorConfig
-    from sensors.flightlog import read_log, write_flight
-    from sensors.suite import load_suite, measure_flight
+    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.sensors.formats.flightlog import read_log, write_flight
+    from airtwin.sensors.suite import load_suite, measure_flight
 
     data = measure_flight(windy_flight, load_suite("realistic"), [], seed=3)
     log = read_log(write_flight(tmp_path / "log", windy_flight, data))

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from airtwin.replay import parse_address, replay
-from sensors.flightlog import FlightLogError
-from sensors.pitot import calibrated_airspeed, impact_pressure, impact_pressure_from_cas
-from sensors.xplane import decode, parse_data
+from airtwin.sensors.formats.flightlog import FlightLogError
+from airtwin.sensors.pitot import calibrated_airspeed, impact_pressure, impact_pressure_from_cas
+from airtwin.sensors.formats.xplane import decode, parse_data
 
 
 def test_calibrated_airspeed_is_tas_at_sea_level():
@@ -22,7 +22,7 @@ def test_calibrated_airspeed_is_tas_at_sea_level():
     # higher up the same CAS needs more TAS: at 3000 m ISA (p = 70121 Pa, a = 328.6 m/s, density ratio
     # 0.7423) 50 m/s CAS is about CAS / sqrt(sigma) = 58.0 m/s TAS (compressibility adds 0.1 %)
     qc = impact_pressure_from_cas(50.0)
-    from sensors.pitot import mach_from_qc
+    from airtwin.sensors.pitot import mach_from_qc
     assert mach_from_qc(qc, 70121.0) * 328.58 == pytest.approx(58.0, abs=0.1)
 
 

@@ -10,21 +10,21 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.atmosphere import GAMMA_AIR, R_AIR
-from dynamics.rotations import quat_to_dcm_array
-from dynamics.scenario import load_scenario
-from dynamics.simulate import simulate
-from sensors.channel import ChannelConfig, first_order_lag, measure
-from sensors.gps import GpsConfig, measure_gps
-from sensors.magnetometer import (
+from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
+from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.sensors.channel import ChannelConfig, first_order_lag, measure
+from airtwin.sensors.gps import GpsConfig, measure_gps
+from airtwin.sensors.magnetometer import (
     MagnetometerConfig,
     decimal_year,
     field_along_track,
     measure_magnetometer,
     wmm_field_ned,
 )
-from sensors.pitot import impact_pressure, mach_from_qc, static_temperature_from_tat, tas_from_qc
-from sensors.suite import STREAMS, load_suite, measure_flight
+from airtwin.sensors.pitot import impact_pressure, mach_from_qc, static_temperature_from_tat, tas_from_qc
+from airtwin.sensors.suite import STREAMS, load_suite, measure_flight
 
 PRESETS = ("paper", "realistic")
 

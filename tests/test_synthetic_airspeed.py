@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from dynamics.aircraft import load_aircraft
-from dynamics.atmosphere import Atmosphere
-from dynamics.trim import TrimCondition, trim
-from graph.synthetic_airspeed import TrimTables, groundspeed_minus_wind
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.atmosphere import Atmosphere
+from airtwin.dynamics.trim import TrimCondition, trim
+from airtwin.baselines.synthetic_airspeed import TrimTables, groundspeed_minus_wind
 
 
 def test_groundspeed_minus_the_wind_frozen_at_the_loss():

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.atmosphere import Atmosphere
-from dynamics.earth import G0
-from dynamics.eom import Airframe
-from dynamics.trim import TrimCondition, TrimError, linearize, modes, trim
+from airtwin.dynamics.atmosphere import Atmosphere
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.eom import Airframe
+from airtwin.dynamics.trim import TrimCondition, TrimError, linearize, modes, trim
 
 FT = 0.3048
 U0 = 53.64
@@ -122,7 +122,7 @@ def test_modes_at_other_conditions_are_named(navion):
 
 
 def test_seckel_set_trims_at_its_reference():
-    from dynamics.aircraft import load_aircraft
+    from airtwin.dynamics.aircraft import load_aircraft
     ac = load_aircraft("navion-seckel")
     ref = ac.reference_condition
     tr = trim(ac, TrimCondition(ref["tas"], ref["alt"]))

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.wind import (
+from airtwin.dynamics.wind import (
     DrydenTurbulence,
     Gust,
     MeanWind,

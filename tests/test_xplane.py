@@ -5,7 +5,7 @@ import struct
 import numpy as np
 import pytest
 
-from sensors.xplane import (MAX_PACKET, PacketError, XPlaneState, build_data, decode, encode, parse_data,
+from airtwin.sensors.formats.xplane import (MAX_PACKET, PacketError, XPlaneState, build_data, decode, encode, parse_data,
                             parse_rref, rref_request)
 
 
@@ -95,8 +95,8 @@ def _states(n=1500, dt=0.02, climb=2.0):
 
 
 def _read(faults=(), suite=None, states=None):
-    from sensors.faults import parse_fault
-    from sensors.xplane import Instruments
+    from airtwin.sensors.faults import parse_fault
+    from airtwin.sensors.formats.xplane import Instruments
     ins = Instruments(np.array([21000.0, 500.0, 43000.0]), suite, seed=1, faults=[parse_fault(f) for f in faults])
     out = {}
     for s in states or _states():
@@ -106,8 +106,8 @@ def _read(faults=(), suite=None, states=None):
 
 
 def test_exact_readings_are_the_state_in_flight_log_units():
-    from dynamics.atmosphere import Atmosphere
-    from sensors.pitot import impact_pressure_from_cas
+    from airtwin.dynamics.atmosphere import Atmosphere
+    from airtwin.sensors.pitot import impact_pressure_from_cas
     r = _read()
     assert len(r["imu"]) == 1500 and len(r["gps"]) == 150                 # every packet; GPS at 5 Hz
     np.testing.assert_allclose(r["imu"][0, 1:4], (0.0, 0.0, -9.80665))
@@ -118,7 +118,7 @@ def test_exact_readings_are_the_state_in_flight_log_units():
 
 
 def test_faults_act_on_the_live_readings_as_in_a_simulation():
-    from sensors.pitot import impact_pressure_from_cas
+    from airtwin.sensors.pitot import impact_pressure_from_cas
     qc0 = float(impact_pressure_from_cas(50.0))
     # trapped: the total line holds from 10 s; as the aircraft climbs the static line falls, qc grows
     r = _read(["pitot:trapped@10"])
@@ -140,8 +140,8 @@ def test_faults_act_on_the_live_readings_as_in_a_simulation():
     r = _read(["alpha_vane:stuck@10", "pitot:bias@5:magnitude=2", "gps:outage@8-12", "mag:disturbance@1-2:vector=1000/0/0"])
     assert np.ptp(r["vanes"][r["vanes"][:, 0] >= 10.0, 1]) == 0.0
     k = np.searchsorted(r["pitot"][:, 0], 6.0)
-    from sensors.pitot import tas_from_qc
-    from dynamics.atmosphere import Atmosphere
+    from airtwin.sensors.pitot import tas_from_qc
+    from airtwin.dynamics.atmosphere import Atmosphere
     rho, p, T, a = Atmosphere().at(500.0 + 2.0 * r["pitot"][k, 0])
     assert tas_from_qc(r["pitot"][k, 1], p, T) - tas_from_qc(qc0, p, T) == pytest.approx(2.0, abs=0.05)
     tg = r["gps"][:, 0]
@@ -158,7 +158,7 @@ def test_a_fault_on_a_second_probe_is_refused():
 def test_the_version_is_told_by_the_attitudes_rates():
     """A coordinated turn (bank 25 deg, 3 deg/s) sent in X-Plane 11's and 12's row 16: the check names each;
     straight and level flight leaves it undecided."""
-    from sensors.xplane import VersionCheck
+    from airtwin.sensors.formats.xplane import VersionCheck
 
     def states(turn):
         out = []

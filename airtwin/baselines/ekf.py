@@ -31,13 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics.atmosphere import pressure_altitude
-from dynamics.earth import G0
-from dynamics.rotations import triad
-from sensors.flightlog import FlightLog, FlightLogError
+from airtwin.dynamics.atmosphere import pressure_altitude
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.rotations import triad
+from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
 
-from .keyframes import build_keyframes, reference_field, start_fix
-from .smoother import OUTPUT_COLUMNS, Estimate
+from airtwin.graph.keyframes import build_keyframes, reference_field, start_fix
+from airtwin.graph.smoother import OUTPUT_COLUMNS, Estimate
 
 
 @dataclass(frozen=True)

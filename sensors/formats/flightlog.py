@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from dynamics.config import load_toml
+from airtwin.dynamics.config import load_toml
 
-from .tachometer import engine_columns
+from airtwin.sensors.tachometer import engine_columns
 
 FORMAT_VERSION = "1.3"  # 1.2: the engine stream and truth's prop_speed_<i>; 1.3: instance streams <s>_<k>, [source]
 log = logging.getLogger("airtwin.flightlog")
@@ -41,7 +41,7 @@ class FlightLogError(ValueError):
 
 
 def _truth_units():
-    from dynamics.simulate import TRUTH_COLUMNS
+    from airtwin.dynamics.simulate import TRUTH_COLUMNS
     return {k: u for k, (u, _) in TRUTH_COLUMNS.items()}
 
 
@@ -325,7 +325,7 @@ def write_faults(folder: str | Path, faults) -> Path:
 
 def read_faults(folder: str | Path) -> list:
     """The faults of faults.csv as sensors.faults.Fault objects ([] when the file is absent)."""
-    from .faults import Fault
+    from airtwin.sensors.faults import Fault
 
     path = Path(folder) / "faults.csv"
     if not path.exists():
@@ -358,7 +358,7 @@ def read_faults(folder: str | Path) -> list:
 def write_flight(folder: str | Path, flight, sensors=None, command: str = "simulate") -> Path:
     """Write a simulated flight (dynamics.simulate.Flight) and optionally its sensor streams
     (sensors.suite.SensorData) as a flight-log folder."""
-    from dynamics.simulate import TRUTH_COLUMNS  # lower layer; imported here to keep readers light
+    from airtwin.dynamics.simulate import TRUTH_COLUMNS  # lower layer; imported here to keep readers light
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -367,7 +367,7 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
     for old in folder.glob("*_*.csv"):        # nor a converted log's instance streams
         if base_stream(old.stem) != old.stem:
             old.unlink()
-    from .tachometer import truth_prop_speeds
+    from airtwin.sensors.tachometer import truth_prop_speeds
 
     cols = [*TRUTH_COLUMNS, *truth_prop_speeds(flight.truth)]  # the propellers' speeds where the model gives them
     truth = quantize("truth", {k: flight.truth[k] for k in cols})

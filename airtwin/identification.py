@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
-from dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
-from dynamics.earth import G0
+from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
+from airtwin.dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
+from airtwin.dynamics.earth import G0
 
 log = logging.getLogger("airtwin.identify")
 
@@ -111,8 +111,8 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     keyframe, every signal averaged over the same window [t - w/2, t + w/2] (see window_data); plus
     `cfg.noise_draws` copies of the rows with the raw sensors' white noise drawn once more (sensor_noise),
     from which identify() takes the regressors' noise covariance (errors in variables)."""
-    from graph.smoother import Estimator, EstimatorConfig, check_prop_speeds
-    from sensors.flightlog import FlightLogError
+    from airtwin.graph.smoother import Estimator, EstimatorConfig, check_prop_speeds
+    from airtwin.sensors.formats.flightlog import FlightLogError
 
     if "controls" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no controls.csv: the control derivatives need the surfaces' deflections")
@@ -190,8 +190,8 @@ def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
     [the column's unit]: meta.toml's sensor configuration (noise_std, one value or one per axis), else
     estimated from the data as the scatter of second differences, sigma^2 = median-based var(x_k+1 - 2 x_k
     + x_k-1) / 6 (white noise over a signal smooth at the sample rate)."""
-    from graph.keyframes import channel_config
-    from sensors.tachometer import engine_columns
+    from airtwin.graph.keyframes import channel_config
+    from airtwin.sensors.tachometer import engine_columns
 
     out: dict[str, dict[str, float]] = {}
     for name, groups in _NOISE_PATHS.items():
@@ -225,7 +225,7 @@ def _rows(streams: dict, meta: dict, est, c: dict, aircraft: Aircraft, cfg: Iden
     """The regression data at every keyframe (arrays over all keyframes; rows not `usable` left zero) from
     the raw streams and the smoother's columns c: airspeed, rho and attitude from the smoother, everything
     else from window_data. 'finite' flags the rows without a NaN."""
-    from graph.keyframes import static_temperature
+    from airtwin.graph.keyframes import static_temperature
 
     kfs = est.kfs
     n = len(kfs)
@@ -318,8 +318,8 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes),
     prop_speed (n, engines) [rad/s] (None without an engine stream).
     """
-    from graph.keyframes import channel_lag, channel_lag_parts
-    from sensors.tachometer import engine_columns
+    from airtwin.graph.keyframes import channel_lag, channel_lag_parts
+    from airtwin.sensors.tachometer import engine_columns
 
     h = 0.5 * width
     lo, hi = t - h, t + h

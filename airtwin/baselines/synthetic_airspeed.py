@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from dynamics.aircraft import Aircraft
-from dynamics.atmosphere import Atmosphere, pressure_altitude
-from dynamics.earth import G0
-from dynamics.trim import TrimCondition, TrimError, trim
-from sensors.flightlog import FlightLog, FlightLogError
+from airtwin.dynamics.aircraft import Aircraft
+from airtwin.dynamics.atmosphere import Atmosphere, pressure_altitude
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.trim import TrimCondition, TrimError, trim
+from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
 
 SMOOTHING = 5.0                             # [s] time constant of the table inputs' low-pass (as BUSS displays)
 TAS_GRID = np.arange(32.0, 75.01, 1.0)      # [m/s]

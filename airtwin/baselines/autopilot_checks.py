@@ -31,12 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics.atmosphere import Atmosphere, pressure_altitude
-from dynamics.rotations import euler_to_dcm_array
-from sensors.flightlog import FlightLog, FlightLogError
-from sensors.pitot import mach_from_qc, static_temperature_from_tat, tas_from_qc
+from airtwin.dynamics.atmosphere import Atmosphere, pressure_altitude
+from airtwin.dynamics.rotations import euler_to_dcm_array
+from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
+from airtwin.sensors.pitot import mach_from_qc, static_temperature_from_tat, tas_from_qc
 
-from .monitor import Event, pitot_sensor_name
+from airtwin.graph.monitor import Event, pitot_sensor_name
 
 
 # ------------------------------------------------------------------ inputs

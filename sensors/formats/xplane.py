@@ -31,11 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics.atmosphere import Atmosphere
-from dynamics.rotations import euler_to_dcm_array
+from airtwin.dynamics.atmosphere import Atmosphere
+from airtwin.dynamics.rotations import euler_to_dcm_array
 
-from .faults import PneumaticLines, SignalFaults
-from .pitot import impact_pressure, impact_pressure_from_cas
+from airtwin.sensors.faults import PneumaticLines, SignalFaults
+from airtwin.sensors.pitot import impact_pressure, impact_pressure_from_cas
 
 HEADER = b"DATA"
 RECORD = struct.Struct("<i8f")        # 36 bytes

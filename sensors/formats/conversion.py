@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .flightlog import STREAM_UNITS, FlightLogError, base_stream, quantize, units, write_meta, write_stream
+from airtwin.sensors.formats.flightlog import STREAM_UNITS, FlightLogError, base_stream, quantize, units, write_meta, write_stream
 
 log = logging.getLogger("airtwin.convert")
 
@@ -262,7 +262,7 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
     notes = list(raw.notes)
     suite = None
     if options.sensors:  # checked before the folder is touched
-        from .suite import load_suite
+        from airtwin.sensors.suite import load_suite
         suite = load_suite(options.sensors, source="--sensors")
     date = options.date or (utc_iso(t0 + raw.utc_minus_boot_us) if raw.utc_minus_boot_us is not None else None)
     date_from = "option" if options.date else ("gps" if date else "default")
@@ -372,9 +372,9 @@ def detect_format(path: str | Path) -> str:
 def read_autopilot_log(path: str | Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
     fmt = detect_format(path)
     if fmt == "px4-ulog":
-        from .ulog import read_ulog
+        from airtwin.sensors.formats.ulog import read_ulog
         return read_ulog(Path(path), options)
-    from .dataflash import read_dataflash
+    from airtwin.sensors.formats.dataflash import read_dataflash
     return read_dataflash(Path(path), options)
 
 

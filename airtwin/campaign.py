@@ -177,8 +177,10 @@ def run_one(spec: dict) -> dict:
     """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result)."""
     from airtwin.dynamics.scenario import load_scenario
     from airtwin.dynamics.simulate import simulate
-    from airtwin.graph.monitor import Monitor, MonitorConfig, pitot_sensor_name
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.config import MonitorConfig
+    from airtwin.graph.monitor import Monitor, pitot_sensor_name
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
     from airtwin.sensors.faults import parse_fault
     from airtwin.sensors.formats.flightlog import read_log, write_flight
     from airtwin.sensors.pitot import tas_from_qc
@@ -348,7 +350,8 @@ def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
 def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float, nav: dict) -> dict:
     """The same outage flown by --no-twin and by the synthetic airspeeds (on the EKF's navigation nav;
     groundspeed minus airtwin's own wind at the loss)."""
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
     from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 
     no_twin = Estimator(log, twin, EstimatorConfig(use_twin=False)).run().columns

@@ -140,8 +140,10 @@ def cmd_demo(args) -> int:
     import numpy as np
 
     from airtwin.plots import plot_flight, plot_sensors
-    from airtwin.graph.monitor import Monitor, MonitorConfig
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.config import MonitorConfig
+    from airtwin.graph.monitor import Monitor
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
     from airtwin.sensors.formats.flightlog import read_log, write_flight
     from airtwin.sensors.pitot import tas_from_qc
 
@@ -205,8 +207,10 @@ def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=Fal
     settings from the TOML file monitor_config); returns (log, estimate, config)."""
     from airtwin.dynamics.aircraft import load_aircraft
     from airtwin.dynamics.config import build, load_toml
-    from airtwin.graph.monitor import Monitor, MonitorConfig
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.config import MonitorConfig
+    from airtwin.graph.monitor import Monitor
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
     from airtwin.sensors.formats.flightlog import read_log
 
     log = read_log(logdir)
@@ -235,10 +239,10 @@ def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=Fal
         mdata = load_toml(monitor_config) if monitor_config else {}
         mon = Monitor(build(MonitorConfig, mdata, Path(monitor_config).name if monitor_config else "monitor settings"),
                       cfg.keyframe_rate)
-    est = Estimator(log, ac, cfg, t_end=t_end, monitor=mon)
+    est = Estimator(log, ac, cfg, monitor=mon)
     update, close = _progress_bar(f"estimating ({cfg.mode})", progress)
     try:
-        out = est.run(progress=update)
+        out = est.run(progress=update, t_end=t_end)
     finally:
         close()
     return log, out, cfg

@@ -42,6 +42,7 @@ import numpy as np
 from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
 from airtwin.dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
 from airtwin.dynamics.earth import G0
+from airtwin.errors import IdentifyError
 
 log = logging.getLogger("airtwin.identify")
 
@@ -102,16 +103,14 @@ class Samples:
     draws: list = dataclasses.field(default_factory=list)  # the same rows with the sensors' noise drawn again
 
 
-class IdentifyError(ValueError):
-    """Data that cannot give a fit (too few keyframes, no air data, no controls)."""
-
-
 def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int = 0) -> Samples:
     """Run the estimator without the twin (batch) on the log and collect the regression data: one row per
     keyframe, every signal averaged over the same window [t - w/2, t + w/2] (see window_data); plus
     `cfg.noise_draws` copies of the rows with the raw sensors' white noise drawn once more (sensor_noise),
     from which identify() takes the regressors' noise covariance (errors in variables)."""
-    from airtwin.graph.smoother import Estimator, EstimatorConfig, check_prop_speeds
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
+    from airtwin.graph.keyframes import check_prop_speeds
     from airtwin.sensors.formats.flightlog import FlightLogError
 
     if "controls" not in log_.streams:
@@ -127,7 +126,9 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         log.warning("%s: no vanes: alpha and beta come from the kinematics and the wind estimate alone, "
                     "so the coefficients' slopes in alpha and beta are weakly determined", log_.folder)
     est = Estimator(log_, aircraft, EstimatorConfig(use_twin=False, mode="batch", covariance=False))
-    c = est.run().columns
+    kfs = est.keyframes()
+    est.push(kfs)
+    c = est.close().columns
     t = np.asarray(c["t"])
     n = len(t)
     dt = float(np.median(np.diff(t))) if n > 1 else 0.1
@@ -135,7 +136,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
     ti = log_.stream("imu")["t"]
     inside = (t - 0.5 * cfg.window >= ti[0]) & (t + 0.5 * cfg.window <= ti[-1])  # the log's two ends: no window
     excluded = 0
-    for i, kf in enumerate(est.kfs):
+    for i, kf in enumerate(kfs):
         if kf.p is None or not inside[i] or not (c["tas"][i] >= cfg.min_airspeed):
             continue
         if not (kf.pitot or kf.alpha is not None):  # no air data at this keyframe (an outage)
@@ -145,7 +146,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
             continue
         usable[i] = True
     streams = {k: log_.streams[k] for k in ("imu", "vanes", "controls", "engine") if k in log_.streams}
-    rows = _rows(streams, log_.meta, est, c, aircraft, cfg, usable)
+    rows = _rows(streams, log_.meta, kfs, est.installation, c, aircraft, cfg, usable)
     keep = usable & rows.pop("finite")
     nonfinite = int((usable & ~keep).sum())
     if keep.sum() * dt < cfg.min_duration:
@@ -168,7 +169,7 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
                        for col, v in st.items()} for name, st in streams.items()}
         if "throttle" in pert.get("controls", {}):  # the channel itself is clipped to 0..1
             pert["controls"]["throttle"] = np.clip(pert["controls"]["throttle"], 0.0, 1.0)
-        r = _rows(pert, log_.meta, est, c, aircraft, cfg, usable)
+        r = _rows(pert, log_.meta, kfs, est.installation, c, aircraft, cfg, usable)
         r.pop("finite")
         draws.append(Samples(tk, *(r[k][keep] for k in _ROW_FIELDS), seg))
     return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, draws=draws)
@@ -220,22 +221,21 @@ def _second_difference_noise(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
 
 
-def _rows(streams: dict, meta: dict, est, c: dict, aircraft: Aircraft, cfg: IdentifyConfig,
+def _rows(streams: dict, meta: dict, kfs: list, inst, c: dict, aircraft: Aircraft, cfg: IdentifyConfig,
           usable: np.ndarray) -> dict[str, np.ndarray]:
     """The regression data at every keyframe (arrays over all keyframes; rows not `usable` left zero) from
     the raw streams and the smoother's columns c: airspeed, rho and attitude from the smoother, everything
     else from window_data. 'finite' flags the rows without a NaN."""
     from airtwin.graph.keyframes import static_temperature
 
-    kfs = est.kfs
     n = len(kfs)
     m, g = aircraft.mass, aircraft.geometry
     I = np.array([[m.Ixx, 0.0, -m.Ixz], [0.0, m.Iyy, 0.0], [-m.Ixz, 0.0, m.Izz]])
-    r_imu = est.arm["imu"]
+    r_imu = inst.arm["imu"]
     V = np.asarray(c["tas"], dtype=float)
     t = np.asarray(c["t"])
     w = window_data(streams, meta, t, cfg.window, V, np.column_stack([c["ba_x"], c["ba_y"], c["ba_z"]]),
-                    np.column_stack([c["bg_x"], c["bg_y"], c["bg_z"]]), est.arm["vanes"], est.upwash, est.sidewash)
+                    np.column_stack([c["bg_x"], c["bg_y"], c["bg_z"]]), inst.arm["vanes"], inst.upwash, inst.sidewash)
     a = w["alpha"] if w["alpha"] is not None else np.asarray(c["alpha"], dtype=float)
     b = w["beta"] if w["beta"] is not None else np.asarray(c["beta"], dtype=float)
     out = {"V": V, "alpha": a, "beta": b, "qbar": np.zeros(n), "phi": np.zeros((n, len(REGRESSORS))),
@@ -247,7 +247,7 @@ def _rows(streams: dict, meta: dict, est, c: dict, aircraft: Aircraft, cfg: Iden
     p = aircraft.propulsion
     for i in np.flatnonzero(usable):
         kf = kfs[i]
-        T = static_temperature(kf, est.recovery, float(V[i]))
+        T = static_temperature(kf, inst.recovery, float(V[i]))
         if T is None:
             T = isa.at(float(pressure_altitude(kf.p)))[2]
         rho = kf.p / (R_AIR * T)

@@ -85,9 +85,9 @@ class LiveRun:
     def __init__(self, opts: LiveOptions):
         from airtwin.dynamics.aircraft import load_aircraft
         from airtwin.dynamics.config import build
-        from airtwin.graph.smoother import EstimatorConfig
+        from airtwin.graph.config import EstimatorConfig
 
-        importlib.import_module("airtwin.graph.live")  # gtsam and the smoother loaded now, not when the first packet waits
+        importlib.import_module("airtwin.graph.streaming")  # gtsam and the smoother loaded now, not when the first packet waits
 
         self.opts = opts
         self.aircraft = load_aircraft(opts.aircraft)
@@ -154,8 +154,9 @@ class LiveRun:
 
     def _begin(self, s):
         from airtwin.graph.keyframes import reference_field
-        from airtwin.graph.live import LiveEstimator
-        from airtwin.graph.monitor import Monitor, MonitorConfig
+        from airtwin.graph.streaming import StreamingEstimator
+        from airtwin.graph.config import MonitorConfig
+        from airtwin.graph.monitor import Monitor
         from airtwin.sensors.formats.flightlog import FlightLog
         from airtwin.dynamics.earth import LocalFrame
 
@@ -168,7 +169,7 @@ class LiveRun:
         cols = {k: v for k, v in LIVE_COLUMNS.items()
                 if (k != "controls" or self.opts.surface_throw is not None) and (k != "engine" or engine)}
         mon = Monitor(MonitorConfig(), self.cfg.keyframe_rate) if self.opts.monitor else None
-        self.live = LiveEstimator(meta, self.aircraft, cols, self.cfg, monitor=mon, folder=self.opts.output)
+        self.live = StreamingEstimator(meta, self.aircraft, cols, self.cfg, monitor=mon, folder=self.opts.output)
         self.meta = meta
 
     # ------------------------------------------------------------ one packet
@@ -451,13 +452,9 @@ class LiveRun:
                                  "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + ", half a second of "
                                  f"them and a GPS fix); counters in {out / 'live.json'}")
         emitted_live = self.rows_out
-        try:
-            est = self.live.finish()
-        except (KeyboardInterrupt, FlightLogError, EstimatorError, RuntimeError, ValueError, ArithmeticError) as exc:
-            # a second Ctrl-C, or the last keyframes cannot be solved: write what was
-            if not isinstance(exc, KeyboardInterrupt):
-                self.notes.append(f"the last keyframes were not solved: {type(exc).__name__}: {exc}")
-            est = self.live.est.finish()
+        est, exc = self.live.close()   # a second Ctrl-C, or the last keyframes cannot be solved: what was
+        if exc is not None and not isinstance(exc, KeyboardInterrupt):
+            self.notes.append(f"the last keyframes were not solved: {type(exc).__name__}: {exc}")
         for k in range(self.rows_out, len(est.columns["t"])):  # the last keyframes, solved at the stream's end
             self._emit(k, None)
         logdir = out / "log"

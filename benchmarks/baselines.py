@@ -24,7 +24,8 @@ from _machine import machine
 
 from airtwin.metrics import estimate_errors
 from airtwin.baselines.ekf import NavEkf
-from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
 from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 

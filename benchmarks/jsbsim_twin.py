@@ -25,7 +25,8 @@ from airtwin.metrics import estimate_metrics
 from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.jsbsim_engine import simulate_jsbsim
 from airtwin.dynamics.scenario import load_scenario
-from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 

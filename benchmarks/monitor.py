@@ -26,8 +26,10 @@ from _machine import machine
 
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
-from airtwin.graph.monitor import Monitor, MonitorConfig, SensorHealth, sensor_kind
-from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.graph.config import MonitorConfig
+from airtwin.graph.monitor import Monitor, SensorHealth, sensor_kind
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 

@@ -20,7 +20,8 @@ from _machine import machine
 
 from airtwin.campaign import cut_air_data
 from airtwin.metrics import estimate_metrics
-from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 

@@ -17,13 +17,13 @@ import typing
 from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
+from airtwin.errors import ConfigError, FieldValueError
 
-class ConfigError(ValueError):
-    """A configuration problem, located by file and field."""
 
-    def __init__(self, source: str, field: str, message: str):
-        self.source, self.field = str(source), field
-        super().__init__(f"{source}: {field}: {message}" if field else f"{source}: {message}")
+def require(ok: bool, field: str, value: Any, what: str) -> None:
+    """A dataclass's range check: FieldValueError "field: must be <what>, got <value>" unless ok."""
+    if not ok:
+        raise FieldValueError(field, f"must be {what}, got {value!r}")
 
 
 def angle(default: Any = dataclasses.MISSING, **kw) -> Any:
@@ -137,7 +137,8 @@ def build(cls: type, data: dict, source: str | Path = "<config>", prefix: str = 
     """Build dataclass `cls` from a TOML table, rejecting unknown keys and wrong types.
 
     Raises ConfigError(source, dotted field, what is wrong). The dataclass's __post_init__ may raise
-    ValueError; it is re-raised as a ConfigError located at `prefix`.
+    FieldValueError (see require), re-raised as a ConfigError at its field, or ValueError, re-raised as a
+    ConfigError located at `prefix`.
     """
     source = str(source)
     hints = get_type_hints(cls)
@@ -170,5 +171,7 @@ def build(cls: type, data: dict, source: str | Path = "<config>", prefix: str = 
         return cls(**kwargs)
     except ConfigError:
         raise
+    except FieldValueError as exc:
+        raise ConfigError(source, f"{prefix}.{exc.field}" if prefix else exc.field, exc.message) from None
     except ValueError as exc:
         raise ConfigError(source, prefix or cls.__name__, str(exc)) from None

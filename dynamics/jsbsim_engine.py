@@ -36,6 +36,7 @@ from airtwin.dynamics.aircraft import Aircraft, Geometry, MassProperties, Propul
 from airtwin.dynamics.earth import G0, LocalFrame
 from airtwin.dynamics.rotations import quat_from_euler
 from airtwin.dynamics.scenario import FlightPlan, Scenario
+from airtwin.errors import JSBSimError
 
 log = logging.getLogger("airtwin.jsbsim")
 
@@ -76,10 +77,6 @@ RATED_POWER = {"c172p": 119300.0, "c172x": 119300.0, "DHC6": 2 * 680.0 * 745.7}
 # the governor's rpm), ct_factor 4, J 0.8-1.35.
 PROPELLERS = {"c172p": (75 * 0.0254, 0.113, -0.087, 1), "c172x": (75 * 0.0254, 0.113, -0.087, 1),
               "DHC6": (94 * 0.0254, 0.592, -0.354, 2)}
-
-
-class JSBSimError(RuntimeError):
-    """JSBSim missing, a model that does not load or trim, or a flight that leaves the envelope."""
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from airtwin.dynamics.eom import Airframe, DepartureError
 from airtwin.dynamics.rotations import dcm_from_quat, euler_from_quat, quat_to_dcm_array
 from airtwin.dynamics.scenario import FlightPlan, Scenario
 from airtwin.dynamics.trim import TrimCondition, TrimError, trim
+from airtwin.errors import SimulationError
 
 # name: (unit, description); the order is the column order of truth.csv
 TRUTH_COLUMNS: dict[str, tuple[str, str]] = {
@@ -74,10 +75,6 @@ TRUTH_COLUMNS: dict[str, tuple[str, str]] = {
     "throttle": ("-", "throttle position 0..1"),
     "flaps": ("rad", "flap position, > 0 down"),
 }
-
-
-class SimulationError(RuntimeError):
-    """The flight could not be simulated (left controlled flight); the message says when and why."""
 
 
 @dataclass

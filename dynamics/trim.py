@@ -25,10 +25,7 @@ from airtwin.dynamics.atmosphere import Atmosphere
 from airtwin.dynamics.earth import G0
 from airtwin.dynamics.eom import Airframe
 from airtwin.dynamics.rotations import quat_from_euler
-
-
-class TrimError(ValueError):
-    """The requested condition cannot be trimmed (names the condition and the limit it breaks)."""
+from airtwin.errors import TrimError
 
 
 @dataclass(frozen=True)

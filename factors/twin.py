@@ -1,4 +1,4 @@
-"""Digital-twin factors: the aircraft's aerodynamic model as a virtual sensor.
+"""Digital-twin rows and factors: the aircraft's aerodynamic model as a virtual sensor.
 
 Force (keys X pose, V velocity, W wind, B IMU bias):
 
@@ -15,6 +15,8 @@ Moment (keys X, V, W):
 and wind to the IMU: they keep airspeed observable when the Pitot is gone. The model's parameters are the
 aircraft file's Theta (dynamics.aircraft: linear in its parameters) plus optional learned corrections c of
 its main terms (TwinModel, CORRECTIONS), a state the smoother estimates while the air data are healthy.
+twin_rows gives both rows from one coefficient evaluation; the two factors and the smoother's stacked
+keyframe factor (factors.keyframe) are built from it.
 """
 from __future__ import annotations
 
@@ -25,8 +27,7 @@ import gtsam
 import numpy as np
 
 from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressor_jacobian, regressors
-
-from airtwin.factors.air_data import _states, air_velocity, airspeed_angles, cross, skew
+from airtwin.factors.kinematics import air_velocity, air_velocity_jacobians, airspeed_angles, cross
 from airtwin.factors.custom import checked_factor
 
 _CL, _CD, _CY, _Cl, _Cm, _Cn = (COEFFICIENTS.index(c) for c in ("CL", "CD", "CY", "Cl", "Cm", "Cn"))
@@ -178,70 +179,61 @@ class ImuSample:
     prop_speed: tuple = ()
 
 
-def force_error(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
-    """e_F (3,) and its Jacobians wrt dtheta, v, w (3x3 each), the accelerometer bias (3x3) and the
-    corrections c (3 x n_corr)."""
-    vr, Jt, Jv, Jw = air_velocity(R, v, w)
-    V, alpha, beta, Ja = airspeed_angles(vr)
-    f, Jf, Jc = model.specific_force(V, alpha, beta, s.omega, s.controls, s.rho, corr, s.alphadot, s.prop_speed)
-    om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
-    f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
-    A = Jf @ Ja
-    return f - f_cg, A @ Jt, A @ Jv, A @ Jw, np.eye(3), Jc
+@dataclass(frozen=True)
+class TwinRows:
+    """The twin's six rows at one air-relative velocity: e = [e_F (m/s^2), e_M (rad/s^2)], D = de/du (6x3),
+    Jc = de/dc (6 x n_corr); de/d(accelerometer bias) is [-(-I); 0] = [I; 0] (constant). tas [m/s]."""
+
+    e: np.ndarray
+    D: np.ndarray
+    Jc: np.ndarray
+    tas: float
 
 
-def _keys_dims(keys, dims, kc, model):
-    return (list(keys) + [kc], list(dims) + [model.n_corr]) if kc is not None else (list(keys), list(dims))
+def twin_rows(model: TwinModel, u: np.ndarray, s: ImuSample, corr=None, acc_bias=None) -> TwinRows:
+    """The force and moment rows at the air-relative velocity u (body, CG) [m/s]:
+
+        e_F = f_twin(V, alpha, beta, ...) - (f_imu - b_a - omega' x r - omega x (omega x r))    [m/s^2]
+        e_M = omega'_twin(V, alpha, beta, ...) - omega'_meas                                     [rad/s^2]
+
+    from one coefficient evaluation; corr: the coefficient corrections c (None: the file's model), acc_bias:
+    the accelerometer bias b_a [m/s^2] (None: s.f_imu is already corrected)."""
+    Va, alpha, beta, Ja = airspeed_angles(u)
+    f, Jf, Jcf, wd, Jm, Jcm = model.evaluate(Va, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr,
+                                             s.prop_speed)
+    om, omd, r = np.asarray(s.omega), np.asarray(s.omega_dot), np.asarray(s.lever_arm)
+    f_imu = np.asarray(s.f_imu) if acc_bias is None else np.asarray(s.f_imu) - acc_bias
+    f_cg = f_imu - cross(omd, r) - cross(om, cross(om, r))
+    return TwinRows(np.concatenate([f - f_cg, wd - omd]), np.vstack([Jf @ Ja, Jm @ Ja]), np.vstack([Jcf, Jcm]), Va)
+
+
+def _twin_factor(kx, kv, kw, kb, model: TwinModel, s: ImuSample, noise, kc, rows: slice) -> gtsam.CustomFactor:
+    """A factor of the twin's rows[rows] (the force rows 0:3, the moment rows 3:6), with the accelerometer
+    bias key kb (force) and the corrections' key kc when given."""
+    n = rows.stop - rows.start
+
+    def fn(values, jac):
+        R, v, w = values.atPose3(kx).rotation().matrix(), values.atVector(kv), values.atVector(kw)
+        u = air_velocity(R, v, w)
+        ba = values.atConstantBias(kb).accelerometer() if kb is not None else None
+        tw = twin_rows(model, u, s, values.atVector(kc) if kc is not None else None, ba)
+        if not jac:
+            return tw.e[rows], []
+        Ht, Hv, Hw = air_velocity_jacobians(tw.D[rows], u, R)
+        H = [np.hstack([Ht, np.zeros((n, 3))]), Hv, Hw]
+        if kb is not None:  # e_F = ... + b_a: d e_F / d b_a = I (the gyro bias does not enter)
+            H.append(np.hstack([np.eye(3), np.zeros((3, 3))]))
+        return tw.e[rows], H + ([tw.Jc[rows]] if kc is not None else [])
+    keys = [kx, kv, kw] + ([kb] if kb is not None else []) + ([kc] if kc is not None else [])
+    dims = [6, 3, 3] + ([6] if kb is not None else []) + ([model.n_corr] if kc is not None else [])
+    return checked_factor(noise, keys, dims, fn)
 
 
 def twin_force_factor(kx, kv, kw, kb, model: TwinModel, s: ImuSample, noise, kc=None) -> gtsam.CustomFactor:
-    """Force factor; with kc, the key of the corrections c (a Vector of model.n_corr)."""
-    def fn(values, jac):
-        R, v, w = _states(values, kx, kv, kw)
-        bias = values.atConstantBias(kb)
-        corr = values.atVector(kc) if kc is not None else None
-        e, Jt, Jv, Jw, Jb, Jc = force_error(model, R, v, w, bias.accelerometer(), s, corr)
-        if not jac:
-            return e, []
-        H = [np.hstack([Jt, np.zeros((3, 3))]), Jv, Jw, np.hstack([Jb, np.zeros((3, 3))])]
-        return e, H + ([Jc] if kc is not None else [])
-    keys, dims = _keys_dims([kx, kv, kw, kb], [6, 3, 3, 6], kc, model)
-    return checked_factor(noise, keys, dims, fn)
-
-
-def moment_error(model: TwinModel, R, v, w, s: ImuSample, corr=None):
-    """e_M (3,) and its Jacobians wrt dtheta, v, w (3x3 each) and the corrections c (3 x n_corr)."""
-    vr, Jt, Jv, Jw = air_velocity(R, v, w)
-    V, alpha, beta, Ja = airspeed_angles(vr)
-    wd, Jm, Jc = model.angular_acceleration(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr,
-                                            s.prop_speed)
-    A = Jm @ Ja
-    return wd - np.asarray(s.omega_dot), A @ Jt, A @ Jv, A @ Jw, Jc
+    """Force factor (twin_rows' e_F); with kc, the key of the corrections c (a Vector of model.n_corr)."""
+    return _twin_factor(kx, kv, kw, kb, model, s, noise, kc, slice(0, 3))
 
 
 def twin_moment_factor(kx, kv, kw, model: TwinModel, s: ImuSample, noise, kc=None) -> gtsam.CustomFactor:
-    def fn(values, jac):
-        R, v, w = _states(values, kx, kv, kw)
-        corr = values.atVector(kc) if kc is not None else None
-        e, Jt, Jv, Jw, Jc = moment_error(model, R, v, w, s, corr)
-        if not jac:
-            return e, []
-        return e, [np.hstack([Jt, np.zeros((3, 3))]), Jv, Jw] + ([Jc] if kc is not None else [])
-    keys, dims = _keys_dims([kx, kv, kw], [6, 3, 3], kc, model)
-    return checked_factor(noise, keys, dims, fn)
-
-
-def twin_errors(model: TwinModel, R, v, w, acc_bias, s: ImuSample, corr=None):
-    """force_error and moment_error stacked (6 rows), from one coefficient evaluation: e (6,), and the
-    Jacobians wrt dtheta, v, w (6x3 each), the accelerometer bias (6x3) and the corrections (6 x n_corr)."""
-    Rt = R.T
-    u = Rt @ (v - w)
-    V, alpha, beta, Ja = airspeed_angles(u)
-    f, Jf, Jcf, wd, Jm, Jcm = model.evaluate(V, alpha, beta, s.omega, s.controls, s.rho, s.alphadot, corr,
-                                             s.prop_speed)
-    om, omd, r = (np.asarray(x, dtype=float) for x in (s.omega, s.omega_dot, s.lever_arm))
-    f_cg = np.asarray(s.f_imu) - np.asarray(acc_bias) - cross(omd, r) - cross(om, cross(om, r))
-    A = np.vstack([Jf @ Ja, Jm @ Ja])          # d e / d v_r
-    Jb = np.zeros((6, 3))
-    Jb[:3] = np.eye(3)
-    return (np.concatenate([f - f_cg, wd - omd]), A @ skew(u), A @ Rt, -(A @ Rt), Jb, np.vstack([Jcf, Jcm]))
+    """Moment factor (twin_rows' e_M); with kc, the key of the corrections c."""
+    return _twin_factor(kx, kv, kw, None, model, s, noise, kc, slice(3, 6))

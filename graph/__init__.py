@@ -1,6 +1,5 @@
-"""airtwin estimator: keyframes from a flight log, the iSAM2 fixed-lag / batch smoother (graph.smoother);
-the fault monitor comes with issue 5. Importing this package does not import GTSAM."""
+"""airtwin estimator: keyframes from a flight log, the iSAM2 fixed-lag / batch smoother and the fault
+monitor (docs/architecture.md lists the modules). Importing this package does not import GTSAM."""
+from airtwin.errors import EstimatorError
 
-
-class EstimatorError(RuntimeError):
-    """The estimator cannot go on (the message says where and why)."""
+__all__ = ["EstimatorError"]

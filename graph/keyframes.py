@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from airtwin.dynamics.aircraft import Aircraft
 from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
 from airtwin.dynamics.earth import LocalFrame
 from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
@@ -45,6 +46,9 @@ class Keyframe:
     omega_dot: np.ndarray | None = None  # gyro slope at t [rad/s^2] (fit over +-0.05 s)
     controls: tuple | None = None       # (de, da, dr, throttle, flaps)
     prop_speed: tuple | None = None     # each propeller's speed [rad/s] (the engine stream)
+    # the IMU samples since the previous keyframe, for preintegration: (t (n+1,) [s], specific force (n, 3)
+    # [m/s^2], rate (n, 3) [rad/s]), sample i held over t[i] .. t[i+1]; None on a build's first keyframe
+    imu: tuple | None = None
 
 
 def _window_means(t_s, cols, edges):
@@ -158,15 +162,20 @@ def keyframe_grid(t0: float, rate: float, i0: int, i1: int) -> np.ndarray:
     return out
 
 
+def imu_stream(log: FlightLog) -> dict:
+    """The log's IMU stream; FlightLogError if it has fewer than 10 samples."""
+    imu = log.stream("imu")
+    if len(imu["t"]) < 10:
+        raise FlightLogError(f"{log.folder}: the IMU stream has {len(imu['t'])} samples: too short to estimate")
+    return imu
+
+
 def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = None,
                     dt_imu: float | None = None) -> tuple[list[Keyframe], LocalFrame]:
     """Keyframes over the IMU's time span (or up to t_end) and the log's local frame; dt_imu [s]: the IMU
     period to snap to (default imu_period of the log's IMU)."""
-    imu = log.stream("imu")
     frame = log_frame(log)
-    ti = imu["t"]
-    if len(ti) < 10:
-        raise FlightLogError(f"{log.folder}: the IMU stream has {len(ti)} samples: too short to estimate")
+    ti = imu_stream(log)["t"]
     dt_imu = dt_imu or imu_period(ti)
     h = 1.0 / rate
     t0, t1 = ti[0], ti[-1] if t_end is None else min(ti[-1], t_end)
@@ -239,6 +248,9 @@ def keyframes_at(log: FlightLog, frame: LocalFrame, times: np.ndarray, dt_imu: f
         tt = ti[a2:b2] - ti[a2:b2].mean()
         den = float(tt @ tt)
         kf.omega_dot = (tt @ (g[a2:b2] - g[a2:b2].mean(axis=0))) / den if den > 0 else np.zeros(3)
+    for prev, kf in zip(kfs, kfs[1:]):  # views of the build's arrays, not copies
+        i0, i1 = prev.imu_index, kf.imu_index
+        kf.imu = (ti[i0:i1 + 1], f[i0:i1], g[i0:i1])
     # GPS at its validity time
     ned = frame.to_ned(np.radians(gps["lat"]), np.radians(gps["lon"]), gps["alt"])
     pos = np.column_stack(ned)
@@ -253,6 +265,31 @@ def keyframes_at(log: FlightLog, frame: LocalFrame, times: np.ndarray, dt_imu: f
         for kf in kfs:
             kf.imu_index += imu_offset
     return kfs
+
+
+def check_prop_speeds(flight_log: FlightLog, aircraft: Aircraft) -> None:
+    """The engine stream against an aircraft whose thrust comes from the propellers' speeds: there is one,
+    with one speed column per engine, and speeds a propeller can turn (tip below Mach 1.2: rpm written as
+    rad/s is 9.5 times that). FlightLogError if not."""
+    prop = aircraft.propulsion
+    if "engine" not in flight_log.streams:
+        raise FlightLogError(f"{flight_log.folder}: the aircraft {aircraft.name!r} takes its thrust from the "
+                             "propellers' measured speeds (propulsion kind 'propeller'), and the log has no "
+                             "engine.csv (a flight-log format before 1.2, or a logger without a tachometer): "
+                             "give an aircraft file with a 'power' or 'thrust' propulsion (for JSBSim's "
+                             "models: --aircraft jsbsim-<model>-power), or run without the twin")
+    eng = flight_log.streams["engine"]
+    cols = engine_columns(eng)
+    if len(cols) != prop.engines:
+        raise FlightLogError(f"{flight_log.folder}/engine.csv: {len(cols)} propeller speed column(s), the aircraft "
+                             f"has {prop.engines} engine(s) (propulsion.engines)")
+    limit = 1.2 * 340.3 / (0.5 * prop.diameter)  # [rad/s]
+    for c in cols:
+        top = float(np.max(eng[c])) if len(eng[c]) else 0.0
+        if top > limit:
+            raise FlightLogError(f"{flight_log.folder}/engine.csv: column {c}: {top:g} rad/s puts the tip of a "
+                                 f"{prop.diameter:g} m propeller beyond Mach 1.2 (wrong unit? this column is in "
+                                 "rad/s: rpm x 2 pi / 60)")
 
 
 def start_fix(kfs: list[Keyframe], folder, who: str) -> tuple[Keyframe, np.ndarray]:

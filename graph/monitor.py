@@ -37,49 +37,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from airtwin.factors.air_data import airspeed_angles, cross, impact_pressure_and_slope
+from airtwin.factors.air_data import pitot_row, vane_row
+from airtwin.factors.kinematics import airspeed_angles
+from airtwin.factors.twin import ImuSample, TwinModel, twin_rows
+from airtwin.graph.config import MonitorConfig
 
 HEALTHY, SUSPECT, ISOLATED = "healthy", "suspect", "isolated"
-
-
-@dataclass(frozen=True)
-class MonitorConfig:
-    """Every threshold of the monitor, with its unit; false-alarm probabilities are per sensor."""
-
-    false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of a healthy sensor, shared by its 5 tests [1/h]
-    settle_time: float = 30.0            # no test before the estimator has run this long (start-up) [s]
-    hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
-    confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
-    hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
-    readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
-    readmit_sigma: float = 3.0           # isolated: a keyframe with |z| beyond this restarts the tests and the hold [sigma]
-    window: float = 3.0                  # window of the window-sum and GLRT tests [s]
-    cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
-    ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
-    # whitening (AR(1) coefficient and scale of the normalised innovation): phi fitted on healthy flights
-    # (benchmarks/monitor.py: survey-20min, moderate turbulence, twin 10-20 % off), the scales wider than
-    # that fit, set on the false-alarm campaign (docs/monitor.md)
-    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
-    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25})
-    # the twin's rows as measurements of the air-relative velocity for the prediction [m/s^2, rad/s^2]
-    twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)
-    twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)
-    static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
-    held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
-                                         # out), the whitening scales grow to this multiple [-] ...
-    held_ramp: float = 30.0              # ... linearly over this time from the hold's start [s]
-
-    def __post_init__(self):
-        if not 0 < self.false_alarms_per_hour < 3600:
-            raise ValueError("false_alarms_per_hour must be in (0, 3600)")
-        if not (self.hard_sigma > 0 and self.confirm_time >= 0 and self.hold_time >= 0 and self.window > 0
-                and 0 < self.readmit_fraction <= 1 and self.readmit_sigma > 0 and self.held_scale >= 1 and self.held_ramp > 0
-                and self.cusum_shift > 0 and 0 < self.ewma_lambda < 1):
-            raise ValueError("monitor thresholds must be positive (readmit_fraction in (0, 1], ewma_lambda in (0, 1), "
-                             "held_scale >= 1)")
-        if any(not -1 < float(v) < 1 for v in self.whiten_phi.values()) or any(
-                not float(v) > 0 for v in self.whiten_scale.values()):
-            raise ValueError("whiten_phi values must be in (-1, 1) and whiten_scale values positive")
 
 
 @dataclass(frozen=True)
@@ -101,27 +64,24 @@ def sensor_kind(sensor: str) -> str:
 
 # ------------------------------------------------------------------ the twin's air data
 
-def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, iterations: int = 3,
-                      corr_cov=None):
-    """The body air-relative velocity u [m/s] that best explains the keyframe's IMU through the twin, and
-    its covariance (3x3): Gauss-Newton on the 6 force and moment rows from u0. With corr_cov, the covariance
-    of the twin's corrections, their uncertainty is carried into u's (du/dc = -H^-1 D^T W dE/dc): wide while
-    the twin is still learning, tight once it has. None when degenerate."""
-    om, omd, r = np.asarray(sample.omega), np.asarray(sample.omega_dot), np.asarray(sample.lever_arm)
-    f_cg = np.asarray(sample.f_imu) - cross(omd, r) - cross(om, cross(om, r))
+def twin_air_velocity(twin: TwinModel, u0, sample: ImuSample, corr, force_sigma, moment_sigma,
+                      iterations: int = 3, corr_cov=None):
+    """The body air-relative velocity u [m/s] that best explains the keyframe's IMU through the twin
+    (sample.f_imu bias-corrected), and its covariance (3x3): Gauss-Newton on the twin's 6 rows
+    (factors.twin.twin_rows, sigmas force_sigma [m/s^2], moment_sigma [rad/s^2]) from u0. With corr_cov,
+    the covariance of the twin's corrections, their uncertainty is carried into u's
+    (du/dc = -H^-1 D^T W dE/dc): wide while the twin is still learning, tight once it has. None when
+    degenerate (slower than 5 m/s, a singular system)."""
     w = 1.0 / np.concatenate([force_sigma, moment_sigma]) ** 2
     u = np.asarray(u0, dtype=float).copy()
     for _ in range(iterations):
-        V, alpha, beta, Ja = airspeed_angles(u)
-        if not V > 5.0:
+        if not airspeed_angles(u)[0] > 5.0:
             return None
-        f, Jf, Jcf, wd, Jm, Jcm = twin.evaluate(V, alpha, beta, sample.omega, sample.controls, sample.rho,
-                                                sample.alphadot, corr, sample.prop_speed)
-        e = np.concatenate([f - f_cg, wd - omd])
-        D = np.vstack([Jf @ Ja, Jm @ Ja])
+        tw = twin_rows(twin, u, sample, corr)
+        D = tw.D
         H = D.T @ (w[:, None] * D)
         try:
-            du = -np.linalg.solve(H, D.T @ (w * e))
+            du = -np.linalg.solve(H, D.T @ (w * tw.e))
         except np.linalg.LinAlgError:
             return None
         u = u + du
@@ -132,26 +92,22 @@ def twin_air_velocity(twin, R, v, u0, sample, corr, force_sigma, moment_sigma, i
     except np.linalg.LinAlgError:
         return None
     if corr_cov is not None:
-        G = -P @ (D.T @ (w[:, None] * np.vstack([Jcf, Jcm])))
+        G = -P @ (D.T @ (w[:, None] * tw.Jc))
         P = P + G @ corr_cov @ G.T
     return u, P
 
 
 def pitot_innovation(u, P, qc, p, T, wr, sigma):
-    """(nu [Pa], S [Pa^2]) of one Pitot against the twin's air velocity u (body) with covariance P."""
-    vr = u + wr
-    V = math.sqrt(vr @ vr)
-    q_pred, slope = impact_pressure_and_slope(V, p, T)
-    h = (slope / V) * vr
-    return qc - q_pred, float(h @ P @ h) + sigma * sigma
+    """(nu [Pa], S [Pa^2]) of one Pitot against the twin's air velocity u (body) with covariance P:
+    nu = -pitot_row's error, S = h P h^T + sigma^2 (h: its de/du)."""
+    e, h = pitot_row(u, wr, qc, p, T)
+    return -e, float(h @ P @ h) + sigma * sigma
 
 
 def vane_innovation(u, P, angle, gain, wr, sigma, which: str):
-    """(nu [rad], S [rad^2]) of the alpha or beta vane against the twin's air velocity."""
-    V, alpha, beta, J = airspeed_angles(u + wr)
-    i = 1 if which == "alpha" else 2
-    h = (1.0 + gain) * J[i]
-    return angle - (1.0 + gain) * (alpha if i == 1 else beta), float(h @ P @ h) + sigma * sigma
+    """(nu [rad], S [rad^2]) of the alpha or beta vane against the twin's air velocity (vane_row)."""
+    e, h = vane_row(u, wr, angle, 1.0 + gain, which)
+    return -e, float(h @ P @ h) + sigma * sigma
 
 
 # ------------------------------------------------------------------ tests

@@ -257,7 +257,7 @@ def test_a_folder_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monke
 
 def test_estimator_settings_are_checked(tmp_path):
     from airtwin.dynamics.config import build
-    from airtwin.graph.smoother import EstimatorConfig
+    from airtwin.graph.config import EstimatorConfig
     with pytest.raises(ConfigError, match="robust_kernel"):
         build(EstimatorConfig, {"robust_kernel": "bisquare"}, "est.toml")
     with pytest.raises(ConfigError, match="must be positive"):

@@ -9,6 +9,7 @@ import dataclasses
 import json
 import shutil
 
+import gtsam
 import numpy as np
 import pytest
 
@@ -18,7 +19,9 @@ from airtwin.dynamics.config import ConfigError
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
 from airtwin.graph.keyframes import build_keyframes, gps_delay
-from airtwin.graph.smoother import OUTPUT_COLUMNS, Estimator, EstimatorConfig
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
+from airtwin.graph.outputs import OUTPUT_COLUMNS
 from airtwin.sensors.faults import parse_fault
 from airtwin.sensors.formats.flightlog import FlightLogError, read_log, read_stream, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
@@ -147,7 +150,7 @@ def test_whole_chain_on_a_short_flight(log40, truth40, online40):
 def test_online_estimate_does_not_change_when_the_log_is_cut_at_t_end(log40, flight40, online40):
     """Acceptance 5: what online reports for time t is final at t: the run to t_end = 25 s gives the
     same numbers, bit for bit, at every keyframe up to 25 s."""
-    short = Estimator(log40, flight40.aircraft, EstimatorConfig(), t_end=T_CAUSAL).run()
+    short = Estimator(log40, flight40.aircraft, EstimatorConfig()).run(t_end=T_CAUSAL)
     ts = short.columns["t"]
     assert ts[-1] == pytest.approx(T_CAUSAL) and len(ts) == 251
     n = len(ts)
@@ -255,12 +258,12 @@ def test_unfusing_a_biased_pitot(tmp_path_factory, flight40):
     # (with the default correction prior the x-force, the only airspeed information left, is free)
     still_air = EstimatorConfig(wind_rw_h=0.15, wind_rw_v=0.05, twin_uncertainty=1e-3)
     for fused in (True, False):
-        est = Estimator(log, flight40.aircraft, still_air, t_end=t_end)
+        est = Estimator(log, flight40.aircraft, still_air)
         est.set_fused("pitot_1", fused)
         assert est.is_fused("pitot_1") is fused and est.is_fused("alpha_vane")
-        kinds = [kind for kf in est.kfs[::25] for kind, _, _ in est._air_rows(kf, 53.0)]
-        assert ("pitot" in kinds) is fused and "alpha" in kinds and "force" in kinds
-        errs[fused] = _tas_error(est.run(), truth, T_FROM, t_end)
+        kinds = [type(r).__name__ for kf in est.keyframes(t_end)[::25] for r in est.rows.air_rows(kf, 53.0, est.is_fused)]
+        assert ("PitotRow" in kinds) is fused and "VaneRow" in kinds and "TwinRow" in kinds
+        errs[fused] = _tas_error(est.run(t_end=t_end), truth, T_FROM, t_end)
     msg = (f"max |TAS error| over {T_FROM:g}..{t_end:g} s: fused {errs[True].max():.3f} m/s "
            f"(mean {errs[True].mean():.3f}), unfused {errs[False].max():.3f} m/s")
     assert errs[False].max() < 0.5, msg
@@ -352,12 +355,13 @@ class _FailingSmoother:
 
 
 def _failing_run(monkeypatch, log, aircraft, fail_on, t_end):
+    """A run whose iSAM2 smoothers (the first and every restart's) fail at the updates numbered fail_on."""
     calls = []
-    original = Estimator._new_smoother
-    monkeypatch.setattr(Estimator, "_new_smoother",
-                        lambda self, *a: _FailingSmoother(original(self, *a), calls, fail_on))
-    est = Estimator(log, aircraft, EstimatorConfig(), t_end=t_end)
-    return est.run(), calls
+    original = gtsam.IncrementalFixedLagSmoother
+    monkeypatch.setattr(gtsam, "IncrementalFixedLagSmoother",
+                        lambda *a: _FailingSmoother(original(*a), calls, fail_on))
+    est = Estimator(log, aircraft, EstimatorConfig())
+    return est.run(t_end=t_end), calls
 
 
 def test_a_numerical_failure_restarts_the_smoother_and_the_run_goes_on(monkeypatch, log40, flight40, truth40,

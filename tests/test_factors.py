@@ -5,15 +5,15 @@ import math
 import gtsam
 import numpy as np
 import pytest
-from gtsam.symbol_shorthand import B, C, V, W, X, Z
+from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 
 from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.atmosphere import pressure_altitude
 from airtwin.dynamics.rotations import quat_to_dcm_array
-from airtwin.factors.air_data import (PitotMeasurement, VaneMeasurement, air_velocity, airspeed_angles, pitot_factor,
-                              robust, vane_factor)
+from airtwin.factors.air_data import PitotMeasurement, VaneMeasurement, pitot_factor, robust, vane_factor
 from airtwin.factors.custom import checked_factor
-from airtwin.factors.navigation import baro_factor, gps_factor
+from airtwin.factors.kinematics import air_velocity, airspeed_angles
+from airtwin.factors.navigation import baro_factor, gps_factor, mag_factor
 from airtwin.factors.twin import ImuSample, TwinModel, twin_force_factor, twin_moment_factor
 from airtwin.sensors.pitot import true_impact_pressure
 from airtwin.sensors.vanes import VanesConfig, vane_angles
@@ -134,10 +134,19 @@ def test_gps_jacobians(seed):
     assert_jacobians(gps_factor(X(0), Z(0), rng.normal(0, 100, 3), arm, UNIT3), vals)
 
 
+@pytest.mark.parametrize("seed", range(N_STATES))
+def test_mag_jacobians(seed):
+    rng = _rng(400 + seed)
+    vals = random_values(rng)
+    vals.insert(M(0), rng.normal(0, 300, 3) / 5.0e4)
+    m_ned = rng.normal([2.0e4, 1.0e3, 4.5e4], 2.0e3)
+    assert_jacobians(mag_factor(X(0), M(0), rng.normal(0, 3.0e4, 3), m_ned, 5.0e4, UNIT3), vals)
+
+
 def test_airspeed_angles_of_a_known_vector():
     V_, a, b, _ = airspeed_angles(np.array([50.0 * math.cos(0.1), 0.0, 50.0 * math.sin(0.1)]))
     assert (V_, a, b) == pytest.approx((50.0, 0.1, 0.0))
-    vr, *_ = air_velocity(np.eye(3), np.array([10.0, 0, 0]), np.array([-5.0, 0, 0]))
+    vr = air_velocity(np.eye(3), np.array([10.0, 0, 0]), np.array([-5.0, 0, 0]))
     assert vr == pytest.approx([15.0, 0, 0])  # a 5 m/s headwind adds to the airspeed
 
 
@@ -195,6 +204,28 @@ def test_gps_factor_is_zero_at_truth(windy_flight):
         assert np.abs(f.unwhitenedError(vals)).max() < 1e-6
         vals.update(Z(0), 1.5)
         assert f.unwhitenedError(vals) == pytest.approx([0.0, 0.0, -1.5], abs=1e-6)
+
+
+def test_mag_factor_is_zero_at_truth(windy_flight):
+    """The simulator's magnetometer without noise, with a hard-iron bias: the factor's field at the true
+    attitude and the true hard iron is the instrument's reading."""
+    from airtwin.sensors.channel import ChannelConfig
+    from airtwin.sensors.magnetometer import MagnetometerConfig, field_along_track, measure_magnetometer
+    tr = windy_flight.truth
+    date, scale, hard = "2026-06-01T00:00:00Z", 5.0e4, (250.0, -120.0, 80.0)
+    cfg = MagnetometerConfig(channel=ChannelConfig(noise_std=(0.0, 0.0, 0.0), sample_time=0.02), hard_iron=hard)
+    cols, _ = measure_magnetometer(tr, date, cfg, np.random.default_rng(0))
+    m_ned = field_along_track(tr, date)
+    for j in range(0, len(cols["t"]), 499):
+        k = int(np.argmin(np.abs(tr["t"] - cols["t"][j])))
+        assert tr["t"][k] == pytest.approx(cols["t"][j])
+        vals = _truth_values(tr, k, windy_flight.frame.alt0)
+        vals.insert(M(0), np.asarray(hard) / scale)
+        m = np.array([cols["mx"][j], cols["my"][j], cols["mz"][j]])
+        f = mag_factor(X(0), M(0), m, m_ned[k], scale, UNIT3)
+        assert np.abs(f.unwhitenedError(vals)).max() < 1e-6
+        vals.update(M(0), np.zeros(3))
+        assert f.unwhitenedError(vals) == pytest.approx(-np.asarray(hard), abs=1e-6)
 
 
 def test_twin_factors_are_zero_at_truth_with_the_true_aircraft(windy_flight):
@@ -285,25 +316,6 @@ def test_robust_kernels():
     nm = robust([1.0], "huber", 1.345)
     assert float(nm.weight(nm.unweightedWhiten(np.array([0.5])))) == pytest.approx(1.0)
     assert float(nm.weight(nm.unweightedWhiten(np.array([10.0])))) == pytest.approx(0.1345, rel=1e-3)
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_stacked_twin_errors_equal_the_separate_factors(seed, twin):
-    """twin_errors (the smoother's one-call path) is force_error and moment_error stacked, Jacobians too."""
-    from airtwin.factors.twin import force_error, moment_error, twin_errors
-    rng = _rng(300 + seed)
-    vals = random_values(rng)
-    s = _sample(rng)
-    R, v, w = vals.atPose3(X(0)).rotation().matrix(), vals.atVector(V(0)), vals.atVector(W(0))
-    ba = vals.atConstantBias(B(0)).accelerometer()
-    c = rng.normal(0, 1, twin.n_corr)
-    e, Jt, Jv, Jw, Jb, Jc = twin_errors(twin, R, v, w, ba, s, c)
-    ef, *Hf = force_error(twin, R, v, w, ba, s, c)
-    em, Jtm, Jvm, Jwm, Jcm = moment_error(twin, R, v, w, s, c)
-    assert np.allclose(e, np.concatenate([ef, em]), rtol=1e-12, atol=1e-12)
-    for got, want in ((Jt, (Hf[0], Jtm)), (Jv, (Hf[1], Jvm)), (Jw, (Hf[2], Jwm)), (Jc, (Hf[4], Jcm))):
-        assert np.allclose(got, np.vstack(want), rtol=1e-12, atol=1e-12)
-    assert np.allclose(Jb[:3], Hf[3]) and not Jb[3:].any()
 
 
 # ------------------------------------------------------------------ the propeller thrust model

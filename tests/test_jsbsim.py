@@ -16,7 +16,8 @@ from airtwin.dynamics.aircraft import load_aircraft  # noqa: E402
 from airtwin.dynamics.earth import G0  # noqa: E402
 from airtwin.dynamics.jsbsim_engine import simulate_jsbsim  # noqa: E402
 from airtwin.dynamics.scenario import load_scenario  # noqa: E402
-from airtwin.graph.smoother import Estimator, EstimatorConfig  # noqa: E402
+from airtwin.graph.config import EstimatorConfig  # noqa: E402
+from airtwin.graph.estimator import Estimator  # noqa: E402
 from airtwin.sensors.formats.flightlog import read_log, write_flight  # noqa: E402
 from airtwin.sensors.suite import load_suite, measure_flight  # noqa: E402
 

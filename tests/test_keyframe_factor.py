@@ -1,6 +1,7 @@
-"""The smoother's stacked keyframe factor (one Python callback per keyframe: Pitot, vanes, twin force and
-moment, magnetometer, barometer, GPS position): Jacobians against central differences at random states, and its rows
-equal to the separately tested factors' errors (so their zero-at-truth tests carry over)."""
+"""The smoother's stacked keyframe factor (factors.keyframe: Pitot, vanes, twin force and moment,
+magnetometer, barometer, GPS position in one Python callback), built from the rows the estimator gives a
+real keyframe (graph.rows): Jacobians against central differences at random states, and its rows equal to
+the standalone factors' errors (so their zero-at-truth tests carry over)."""
 import dataclasses
 
 import gtsam
@@ -10,10 +11,13 @@ from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
-from airtwin.factors.air_data import pitot_error, vane_error
-from airtwin.factors.navigation import baro_error, gps_error, mag_error
-from airtwin.factors.twin import force_error, moment_error
-from airtwin.graph.smoother import Estimator, EstimatorConfig
+from airtwin.factors.air_data import PitotMeasurement, VaneMeasurement, m_estimator, pitot_factor, vane_factor
+from airtwin.factors.keyframe import (BaroRow, GpsRow, MagRow, PitotRow, TwinRow, VaneRow, keyframe_factor,
+                                      keyframe_keys)
+from airtwin.factors.navigation import baro_row, gps_factor, mag_factor
+from airtwin.factors.twin import twin_force_factor, twin_moment_factor
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 from test_factors import assert_jacobians, random_values
@@ -31,6 +35,11 @@ def estimator(tmp_path_factory):
     return Estimator(log, fl.aircraft.perturbed(2), EstimatorConfig(robust_kernel="none"))
 
 
+@pytest.fixture(scope="module")
+def keyframes(estimator):
+    return estimator.keyframes()
+
+
 def _values(rng, est, k):
     vals = random_values(rng, k)
     vals.insert(M(k), rng.normal(0, 300, 3) / est.mag_scale)
@@ -40,62 +49,80 @@ def _values(rng, est, k):
     return vals
 
 
-def _parts(est, k, unit=False):
-    """The keyframe's rows; unit=True gives every row sigma 1 (the numeric Jacobian is of the unwhitened
-    error, linearize() whitens)."""
-    kf = est.kfs[k]
-    parts = est._air_rows(kf, 53.0)
-    parts.append(("mag", kf.mag, [200.0] * 3))
-    parts.append(("baro", 480.0, [0.3]))
-    parts.append(("gps", (np.array([30.0, -20.0, -480.0]), np.array([0.5, 0.1, -0.8])), [1.5, 1.5, 3.0]))
-    return [(kind, m, [1.0] * len(sg)) for kind, m, sg in parts] if unit else parts
+def _rows(est, kf, unit=False):
+    """The keyframe's rows as the estimator builds them, plus a GPS fix with a lever arm; unit=True gives
+    every row sigma 1 (the numeric Jacobian is of the unwhitened error, linearize() whitens)."""
+    rows = est.rows.air_rows(kf, 53.0, est.is_fused)
+    rows += [MagRow(kf.mag, (200.0,) * 3), BaroRow(480.0, 0.3),
+             GpsRow(np.array([30.0, -20.0, -480.0]), np.array([0.5, 0.1, -0.8]), (1.5, 1.5, 3.0))]
+    if not unit:
+        return rows
+    one = {PitotRow: {"sigma": 1.0}, VaneRow: {"sigma": 1.0}, MagRow: {"sigma": (1.0,) * 3},
+           BaroRow: {"sigma": 1.0}, GpsRow: {"sigma": (1.0,) * 3},
+           TwinRow: {"sigma_force": (1.0,) * 3, "sigma_moment": (1.0,) * 3}}
+    return [dataclasses.replace(r, **one[type(r)]) for r in rows]
+
+
+def _factor(est, k, rows, kernel=None):
+    return keyframe_factor(keyframe_keys(k), rows, est.twin, est.frame.alt0, est.mag_scale * est.mag_dir,
+                           est.mag_scale, kernel)
 
 
 @pytest.mark.parametrize("seed", range(N_STATES))
-def test_keyframe_factor_jacobians(estimator, seed):
+def test_keyframe_factor_jacobians(estimator, keyframes, seed):
     rng = np.random.default_rng(seed)
     k = 10 + seed
-    parts = _parts(estimator, k, unit=True)
-    assert [p[0] for p in parts] == ["pitot", "alpha", "beta", "force", "moment", "mag", "baro", "gps"]
-    assert_jacobians(estimator._air_factor(k, parts), _values(rng, estimator, k), rtol=1e-5, atol=1e-6)
+    rows = _rows(estimator, keyframes[k], unit=True)
+    assert [type(r).__name__ for r in rows] == ["PitotRow", "VaneRow", "VaneRow", "TwinRow", "MagRow", "BaroRow",
+                                                "GpsRow"]
+    assert_jacobians(_factor(estimator, k, rows), _values(rng, estimator, k), rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_keyframe_factor_rows_equal_the_separate_factors(estimator, seed):
+def test_keyframe_factor_rows_equal_the_standalone_factors(estimator, keyframes, seed):
     rng = np.random.default_rng(100 + seed)
     k = 12
-    parts = _parts(estimator, k)
+    kf = keyframes[k]
+    rows = _rows(estimator, kf)
     vals = _values(rng, estimator, k)
-    e = estimator._air_factor(k, parts).unwhitenedError(vals)
-    pose = vals.atPose3(X(k))
-    R, v, w = pose.rotation().matrix(), vals.atVector(V(k)), vals.atVector(W(k))
-    ba, c = vals.atConstantBias(B(k)).accelerometer(), vals.atVector(C(k))
-    m_ned = estimator.mag_scale * estimator.mag_dir
+    e = _factor(estimator, k, rows).unwhitenedError(vals)
+    # the standalone factors on the same states (their bias keys take doubles: separate Values)
+    single = gtsam.Values()
+    for key in (X(k), V(k), W(k), B(k), M(k), C(k)):
+        single.insert(key, vals.atPose3(key) if key == X(k) else vals.atConstantBias(key) if key == B(k)
+                      else vals.atVector(key))
+    z = vals.atVector(Z(k))
+    pitot, alpha, beta, twin, mag, baro, gps = rows
+    unit1, unit3 = gtsam.noiseModel.Unit.Create(1), gtsam.noiseModel.Unit.Create(3)
+    arm = estimator.installation.arm
+    pm = PitotMeasurement(pitot.qc, pitot.p, pitot.T, tuple(kf.omega), tuple(arm["pitot"]))
+    am = VaneMeasurement(alpha.angle, tuple(kf.omega), tuple(arm["vanes"]), alpha.k - 1.0)
+    bm = VaneMeasurement(beta.angle, tuple(kf.omega), tuple(arm["vanes"]), beta.k - 1.0)
+    g = gtsam.Values(single)
+    g.insert(Z(k), float(z[1]))
     want = np.concatenate([
-        pitot_error(R, v, w, parts[0][1])[0], vane_error(R, v, w, parts[1][1], "alpha")[0],
-        vane_error(R, v, w, parts[2][1], "beta")[0], force_error(estimator.twin, R, v, w, ba, parts[3][1], c)[0],
-        moment_error(estimator.twin, R, v, w, parts[4][1], c)[0],
-        mag_error(R, estimator.mag_scale * vals.atVector(M(k)), parts[5][1], m_ned)[0],
-        baro_error(pose, vals.atVector(Z(k))[0], 480.0, estimator.frame.alt0)[0],
-        gps_error(pose, vals.atVector(Z(k))[1], *parts[7][1])[0]])
+        pitot_factor(X(k), V(k), W(k), pm, unit1).unwhitenedError(single),
+        vane_factor(X(k), V(k), W(k), am, "alpha", unit1).unwhitenedError(single),
+        vane_factor(X(k), V(k), W(k), bm, "beta", unit1).unwhitenedError(single),
+        twin_force_factor(X(k), V(k), W(k), B(k), estimator.twin, twin.sample, unit3, kc=C(k)).unwhitenedError(single),
+        twin_moment_factor(X(k), V(k), W(k), estimator.twin, twin.sample, unit3, kc=C(k)).unwhitenedError(single),
+        mag_factor(X(k), M(k), mag.field, estimator.mag_scale * estimator.mag_dir, estimator.mag_scale,
+                   unit3).unwhitenedError(single),
+        baro_row(vals.atPose3(X(k)), z[0], baro.h, estimator.frame.alt0)[0],
+        gps_factor(X(k), Z(k), gps.ned, gps.arm, unit3).unwhitenedError(g)])
     assert np.allclose(e, want, rtol=1e-10, atol=1e-9)
 
 
-def test_the_robust_kernel_scales_only_the_air_data_rows(estimator):
+def test_the_robust_kernel_scales_only_the_air_data_rows(estimator, keyframes):
     """Huber IRLS inside the callback: a Pitot row far out is down-weighted by sqrt(w), the twin rows
     keep their Gaussian weight."""
     rng = np.random.default_rng(7)
     k = 15
-    parts = _parts(estimator, k)
+    rows = _rows(estimator, keyframes[k])
     vals = _values(rng, estimator, k)
-    plain = estimator._air_factor(k, parts).unwhitenedError(vals)
-    robust_est = dataclasses.replace(estimator.cfg, robust_kernel="huber", robust_k=1.345)
-    object.__setattr__(estimator, "cfg", robust_est)
-    try:
-        e = estimator._air_factor(k, parts).unwhitenedError(vals)
-    finally:
-        object.__setattr__(estimator, "cfg", dataclasses.replace(robust_est, robust_kernel="none"))
-    sig = np.concatenate([s for _, _, s in parts])
+    plain = _factor(estimator, k, rows).unwhitenedError(vals)
+    e = _factor(estimator, k, rows, m_estimator("huber", 1.345)).unwhitenedError(vals)
+    sig = np.concatenate([r.sigmas for r in rows])
     r = plain[:3] / sig[:3]
     w = np.where(np.abs(r) <= 1.345, 1.0, 1.345 / np.abs(r))
     assert np.allclose(e[:3], plain[:3] * np.sqrt(w), rtol=1e-9)

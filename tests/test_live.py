@@ -153,11 +153,12 @@ def _free_port():
 
 
 def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
-    """graph.live fed sample by sample (realistic sensors: GPS delay, lags) against Estimator.run on the
+    """graph.streaming fed sample by sample (realistic sensors: GPS delay, lags) against Estimator.run on the
     same data, with 0.3 s of IMU missing (grid times that snap to one sample make one keyframe)."""
     from airtwin.dynamics.aircraft import load_aircraft
-    from airtwin.graph.live import LiveEstimator
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.streaming import StreamingEstimator
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
     from airtwin.sensors.formats.flightlog import FlightLog
     from airtwin.sensors.suite import load_suite, measure_flight
 
@@ -173,7 +174,7 @@ def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
                         "lever_arms": {k: getattr(data.suite, k).lever_arm for k in ("imu", "gps", "pitot", "vanes")}}}
     ac = load_aircraft("navion-nelson")
     off = Estimator(FlightLog(Path("off"), meta, streams, [], {}), ac, EstimatorConfig()).run()
-    live = LiveEstimator(meta, ac, {k: list(v) for k, v in streams.items()}, EstimatorConfig())
+    live = StreamingEstimator(meta, ac, {k: list(v) for k, v in streams.items()}, EstimatorConfig())
     events = sorted(((float(t), n, k) for n, s in streams.items() for k, t in enumerate(s["t"])))
     cols = {n: np.column_stack(list(s.values())) for n, s in streams.items()}
     last = -1.0
@@ -182,7 +183,8 @@ def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
         if t - last >= 0.05:
             live.poll()
             last = t
-    est = live.finish()
+    est, error = live.close()
+    assert error is None
     assert len(est.columns["t"]) == len(off.columns["t"]) < 201      # the gap's grid times merged
     np.testing.assert_array_equal(est.columns["t"], off.columns["t"])
     for c in ("tas", "alpha", "beta", "wn", "we", "wd", "tas_sigma"):

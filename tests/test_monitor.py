@@ -5,8 +5,9 @@ import pytest
 
 from airtwin.dynamics.rotations import quat_to_dcm_array
 from airtwin.factors.twin import ImuSample, TwinModel
-from airtwin.graph.monitor import (ISOLATED, HEALTHY, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, MonitorConfig,
-                           SensorHealth, WindowSum, pitot_innovation, twin_air_velocity)
+from airtwin.graph.config import MonitorConfig
+from airtwin.graph.monitor import (HEALTHY, ISOLATED, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, SensorHealth,
+                                   WindowSum, pitot_innovation, twin_air_velocity)
 
 
 @pytest.mark.parametrize("make", [lambda p: InstantChiSquare(p), lambda p: WindowSum(p, 30), lambda p: Glrt(p, 30)])
@@ -175,11 +176,11 @@ def test_the_twin_air_velocity_is_the_truth_with_the_true_aircraft(windy_flight)
                       (tr["pdot"][k], tr["qdot"][k], tr["rdot"][k]),
                       (tr["elevator"][k], tr["aileron"][k], tr["rudder"][k], tr["throttle"][k], tr["flaps"][k]),
                       tr["rho"][k], (0.0, 0.0, 0.0), tr["alphadot"][k])
-        u, P = twin_air_velocity(twin, R, v, u_air + np.array([2.0, 1.0, -1.0]), s, None,
+        u, P = twin_air_velocity(twin, u_air + np.array([2.0, 1.0, -1.0]), s, None,
                                  (0.03, 0.03, 0.2), (0.1, 0.06, 0.04), iterations=10)
         assert np.allclose(u, u_air, atol=1e-6), (u, u_air)
         assert np.all(np.linalg.eigvalsh(P) > 0)
-        from airtwin.factors.air_data import impact_pressure_and_slope
+        from airtwin.factors.kinematics import impact_pressure_and_slope
         qc, _ = impact_pressure_and_slope(float(np.linalg.norm(u_air)), tr["p_static"][k], tr["temperature"][k])
         nu, S = pitot_innovation(u, P, qc, tr["p_static"][k], tr["temperature"][k], np.zeros(3), 5.0)
         assert abs(nu) < 1e-6 * qc and S > 25.0
@@ -189,7 +190,8 @@ def test_the_estimator_isolates_a_biased_pitot_and_a_second_run_repeats_the_firs
     """The monitor inside the estimator: a 10 m/s Pitot bias at 40 s is isolated at once, the airspeed
     stays with the truth, and running the same Estimator again gives the same events (the monitor and
     the sensors it held out start afresh)."""
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
     from airtwin.sensors.faults import parse_fault
     from airtwin.sensors.formats.flightlog import read_log, write_flight
     from airtwin.sensors.suite import load_suite, measure_flight
@@ -217,7 +219,9 @@ def test_keyframes_the_monitor_cannot_judge_are_counted(windy_flight, tmp_path):
     is counted as untested, by reason, and nothing is declared (no event is not "healthy")."""
     import dataclasses as dc
 
-    from airtwin.graph.smoother import Estimator, EstimatorConfig
+    from airtwin.graph.config import EstimatorConfig
+
+    from airtwin.graph.estimator import Estimator
     from airtwin.sensors.formats.flightlog import read_log, write_flight
     from airtwin.sensors.suite import load_suite, measure_flight
 

@@ -37,7 +37,7 @@ from airtwin.dynamics.rotations import triad
 from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
 
 from airtwin.graph.keyframes import build_keyframes, reference_field, start_fix
-from airtwin.graph.smoother import OUTPUT_COLUMNS, Estimate
+from airtwin.graph.outputs import OUTPUT_COLUMNS, Estimate
 
 
 @dataclass(frozen=True)

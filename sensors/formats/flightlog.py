@@ -31,13 +31,10 @@ import tomli_w
 from airtwin.dynamics.config import load_toml
 
 from airtwin.sensors.tachometer import engine_columns
+from airtwin.errors import FlightLogError
 
 FORMAT_VERSION = "1.3"  # 1.2: the engine stream and truth's prop_speed_<i>; 1.3: instance streams <s>_<k>, [source]
 log = logging.getLogger("airtwin.flightlog")
-
-
-class FlightLogError(ValueError):
-    """A problem with a flight-log folder; the message names the file, and the row and column if any."""
 
 
 def _truth_units():

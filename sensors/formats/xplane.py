@@ -36,6 +36,7 @@ from airtwin.dynamics.rotations import euler_to_dcm_array
 
 from airtwin.sensors.faults import PneumaticLines, SignalFaults
 from airtwin.sensors.pitot import impact_pressure, impact_pressure_from_cas
+from airtwin.errors import PacketError
 
 HEADER = b"DATA"
 RECORD = struct.Struct("<i8f")        # 36 bytes
@@ -48,14 +49,6 @@ G0 = 9.80665                          # m/s^2
 XPLANE_PORT = 49000                   # X-Plane listens here (RREF requests)
 RREF = struct.Struct("<4sxii400s")    # "RREF\0", frequency [Hz], client index, dataref name (413 bytes)
 KNOWN_ROWS = frozenset({1, 3, 4, 11, 16, 17, 18, 20, 21, 25, 37, 38})
-
-
-class PacketError(ValueError):
-    """A datagram that is not a usable DATA packet; .reason is its counter's name."""
-
-    def __init__(self, reason: str, detail: str = ""):
-        super().__init__(f"{reason}: {detail}" if detail else reason)
-        self.reason = reason
 
 
 def parse_data(packet: bytes) -> dict[int, tuple[float, ...]]:

@@ -1,8 +1,8 @@
-"""The online smoother on measurements that arrive while it runs (airtwin live).
+"""The online estimator on measurements that arrive while it runs (airtwin live).
 
 Measurements are pushed one sample at a time into growing stream buffers (their size follows the
 number of samples, never a packet's content). poll() builds every keyframe whose data are complete and
-runs the smoother over it. A keyframe k is built once the data reach
+pushes it into the estimator (graph.estimator.Estimator.push); close() ends the stream. A keyframe k is built once the data reach
 
     t_k+1 + h/2 + max(GPS delay, air-data lag) + 2 dt_imu
 
@@ -21,11 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from airtwin.dynamics.aircraft import Aircraft
-from airtwin.sensors.formats.flightlog import STREAM_UNITS, FlightLog, FlightLogError
-
-from airtwin.graph.keyframes import channel_lag_parts, gps_delay, imu_period, keyframe_grid, keyframes_at
+from airtwin.errors import AirtwinError, FlightLogError
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
+from airtwin.graph.keyframes import (build_keyframes, channel_lag_parts, gps_delay, imu_period, keyframe_grid,
+                                     keyframes_at)
 from airtwin.graph.monitor import Monitor
-from airtwin.graph.smoother import Estimate, Estimator, EstimatorConfig
+from airtwin.graph.outputs import Estimate
+from airtwin.sensors.formats.flightlog import STREAM_UNITS, FlightLog
 
 START_SECONDS = 0.5   # data before the smoother starts: its IMU period and first fix come from these [s]
 
@@ -61,11 +64,11 @@ class StreamBuffer:
         return self.data[:self.n, 0]
 
 
-class LiveEstimator:
-    """graph.smoother.Estimator fed sample by sample.
+class StreamingEstimator:
+    """graph.estimator.Estimator fed sample by sample.
 
     meta: the flight-log meta.toml content the run describes (origin, aircraft, sensors); columns: each
-    stream's columns, t first (sensors.flightlog.STREAM_UNITS names).
+    stream's columns, t first (sensors.formats.flightlog.STREAM_UNITS names).
     """
 
     def __init__(self, meta: dict, aircraft: Aircraft, columns: dict[str, list[str]],
@@ -81,9 +84,8 @@ class LiveEstimator:
         self.refused = {name: 0 for name in columns}   # samples whose time did not increase
         self.h = 1.0 / cfg.keyframe_rate
         self.est: Estimator | None = None
-        self._steps = None
-        self.n_solved = 0                              # keyframes in the smoother
-        self._forgotten = 0
+        self.n_built = 0                               # keyframes pushed into the estimator
+        self.n_solved = 0                              # keyframes it has solved
         self.kept_nominal: list[float] = []
         self.kept_imu: list[int] = []
         lags = [channel_lag_parts(meta, s) for s in ("pitot", "vanes", "baro", "tat", "controls", "engine")]
@@ -92,6 +94,8 @@ class LiveEstimator:
     # ------------------------------------------------------------ data in
 
     def push(self, stream: str, row) -> bool:
+        """One sample of a stream (t first, its columns' order); a sample whose t does not increase is
+        refused (False, counted in refused)."""
         ok = self.buffers[stream].append(row)
         if not ok:
             self.refused[stream] += 1
@@ -121,28 +125,32 @@ class LiveEstimator:
         imu, gps = self.buffers["imu"], self.buffers["gps"]
         return max(float(imu.t[0]) + START_SECONDS, float(gps.t[0]) - gps_delay(self.meta) + 2 * self.h)
 
-    def _start(self):
+    def _start(self) -> list[int]:
         imu = self.buffers["imu"]
         log = self.flight_log()
         self.t0 = float(imu.t[0])
         self.dt_imu = self.cfg.imu_period or imu_period(imu.t)
         self.hw = max(2, int(round(0.05 / self.dt_imu)))   # graph.keyframes: the IMU slope's half window
         t_end = self._start_end()
-        self.est = est = Estimator(log, self.aircraft, self.cfg, t_end=t_end, monitor=self.monitor)
+        self.est = Estimator(log, self.aircraft, self.cfg, monitor=self.monitor)
+        kfs = build_keyframes(log, self.cfg.keyframe_rate, t_end, self.dt_imu)[0]
         # the grid's keyframes as the offline run keeps them: one per IMU sample snapped to (a gap in the
         # IMU makes several grid times snap to one sample); nominal time and IMU index of each
-        self.kept_nominal: list[float] = []
-        self.kept_imu: list[int] = []
+        self.kept_nominal, self.kept_imu = [], []
         self.grid_next = 0
         self._register(self._grid_count(min(float(imu.t[-1]), t_end)))
-        if [kf.imu_index for kf in est.kfs] != self.kept_imu:  # the Estimator's own build must agree
+        if [kf.imu_index for kf in kfs] != self.kept_imu:  # the offline build must agree
             raise RuntimeError("live keyframes disagree with the estimator's first build")
-        # the last keyframe has no right neighbour yet: rebuilt with the next piece
-        est.kfs.pop()
-        if not est.kfs:
+        kfs.pop()   # the last keyframe has no right neighbour yet: rebuilt with the next piece
+        if not kfs:
             raise FlightLogError(f"{self.folder}: no keyframe in the first {START_SECONDS:.1f} s")
-        self._refresh_imu()
-        self._steps = est.stream()
+        return self._push(kfs)
+
+    def _push(self, kfs) -> list[int]:
+        # a stream that starts after the others counts from its first sample on, as in the offline log
+        self.est.streams |= {name for name, b in self.buffers.items() if b.n}
+        self.n_built += len(kfs)
+        return self.est.push(kfs)
 
     def _register(self, g_end: int) -> None:
         """Grid times up to g_end (exclusive) snapped to IMU samples; a new sample makes a keyframe."""
@@ -156,17 +164,6 @@ class LiveEstimator:
                 self.kept_nominal.append(float(t))
                 self.kept_imu.append(int(i))
         self.grid_next = g_end
-
-    def _refresh_imu(self):
-        imu = self.buffers["imu"]
-        cols = imu.columns_view()
-        est = self.est
-        est.imu_t = cols["t"]
-        est.imu_f = imu.data[:imu.n, 1:4] if imu.columns[1:4] == ["ax", "ay", "az"] else \
-            np.column_stack([cols["ax"], cols["ay"], cols["az"]])
-        est.imu_g = imu.data[:imu.n, 4:7] if imu.columns[4:7] == ["gx", "gy", "gz"] else \
-            np.column_stack([cols["gx"], cols["gy"], cols["gz"]])
-        est.log = self.flight_log()
 
     def _grid_count(self, t_last: float) -> int:
         """len(np.arange(t0, t_last + 1e-9, h)), without building it (a long session's grid is long)."""
@@ -196,13 +193,13 @@ class LiveEstimator:
         return kfs[a - lo:b - lo]
 
     def poll(self, final: bool = False) -> list[int]:
-        """Build and solve every keyframe whose data are complete (all remaining ones when final);
-        returns the keyframe indices solved now."""
+        """Build every keyframe whose data are complete (all remaining ones when final) and push them into
+        the estimator; returns the keyframe indices solved now."""
+        solved = []
         if self.est is None:
             if not self._ready_to_start() and not (final and self._can_start_at_all()):
                 return []
-            self._start()
-        est = self.est
+            solved += self._start()
         imu_t = self.buffers["imu"].t
         n_grid = self._grid_count(float(imu_t[-1]))   # the offline run's grid
         if final:
@@ -217,24 +214,10 @@ class LiveEstimator:
             self._register(min(g, n_grid))
             b = len(self.kept_imu) - 1   # the last known keyframe is the right margin
             # ... and the keyframes built need their IMU slope's samples after them (after a gap, a few more)
-            while b > len(est.kfs) and self.kept_imu[b - 1] + self.hw >= len(imu_t):
+            while b > self.n_built and self.kept_imu[b - 1] + self.hw >= len(imu_t):
                 b -= 1
-        if b > len(est.kfs):
-            self._refresh_imu()
-            est.kfs.extend(self._build(len(est.kfs), b, final))
-        elif final:
-            self._refresh_imu()
-        if final:
-            est.end_of_stream = True
-        solved = []
-        for k in self._steps:
-            if k is None:
-                break
-            solved.append(k)
-        if solved:  # the smoother needs keyframes k-1 and k only (a restart): older ones are let go (1.6 kB each)
-            for i in range(self._forgotten, max(solved[-1] - 2, 0)):
-                est.kfs[i] = None
-            self._forgotten = max(self._forgotten, solved[-1] - 2)
+        if b > self.n_built:
+            solved += self._push(self._build(self.n_built, b, final))
         self.n_solved += len(solved)
         return solved
 
@@ -244,19 +227,18 @@ class LiveEstimator:
                     and imu.t[-1] - imu.t[0] > START_SECONDS + self.h)
 
     def row(self, k: int) -> dict[str, float]:
-        from airtwin.graph.smoother import OUTPUT_COLUMNS
-        return dict(zip(OUTPUT_COLUMNS, self.est.rows.data[k]))
+        """Keyframe k's output (OUTPUT_COLUMNS -> value)."""
+        return self.est.row(k)
 
-    def finish(self) -> Estimate:
-        """End the stream: solve what is left and return the Estimate (call once)."""
+    def close(self) -> tuple[Estimate, BaseException | None]:
+        """End the stream: solve what is left; (the Estimate, None), or, when that fails or is interrupted
+        (an error, a second Ctrl-C), (the Estimate of the keyframes solved before, the exception)."""
         if self.est is None:
             raise FlightLogError(f"{self.folder}: the stream ended before the estimator could start (it needs "
                                  f"{START_SECONDS:.0f} s of IMU with a GPS fix and a magnetometer sample)")
+        error = None
         try:
             self.poll(final=True)
-            for _ in self._steps:
-                pass
-        finally:
-            if not hasattr(self.est, "_online_result"):  # the pass died (an interrupt, an error): what it solved
-                self.est._online_result = (self.est._to_estimate(self.est.rows.array()), [])
-        return self.est.finish()
+        except (KeyboardInterrupt, AirtwinError, RuntimeError, ValueError, ArithmeticError) as exc:
+            error = exc   # GTSAM's numerical failures are RuntimeErrors; bad numbers, Value/ArithmeticErrors
+        return self.est.close(), error

@@ -1,0 +1,158 @@
+"""The estimator's and the fault monitor's settings: every threshold with its default and unit, in one
+place. Plain dataclasses (no GTSAM): `airtwin estimate --config FILE` and `--monitor-config FILE` read TOML
+files of these fields (dynamics.config.build: unknown keys and wrong types name the file and the field,
+and each range check below names its field).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from airtwin.dynamics.config import require
+from airtwin.factors import ROBUST_KERNELS
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Estimator settings; sigmas are 1-sigma, per sample for averaged sensors. SI units, rad."""
+
+    mode: str = "online"                 # online | batch
+    keyframe_rate: float = 10.0          # [Hz]
+    lag: float = 5.0                     # fixed-lag window [s]
+    use_pitot: bool = True
+    use_vanes: bool = True
+    use_twin: bool = True
+    use_moment: bool = True
+    pitot_sigma: float = 15.0            # [Pa] per sample
+    vane_sigma: float = 0.004            # [rad] per sample
+    # a keyframe's air data are window means, the states are instants: in turbulence they differ by
+    # more than the averaged noise, so each keyframe's sigma is sqrt(sigma^2 / n + floor^2)
+    # (moderate turbulence: instant minus 0.1 s mean is 0.11 m/s of TAS (7 Pa), 0.15 deg of alpha and beta;
+    # the vanes' floor is held higher: their error and the twin's rows share that cause, see below)
+    pitot_sigma_floor: float = 8.0       # [Pa]
+    vane_sigma_floor: float = 0.0035     # [rad]
+    robust_kernel: str = "huber"         # on the Pitot and vane rows
+    robust_k: float = 1.345              # kernel threshold [sigmas]
+    # the twin's residual per keyframe with its coefficients corrected: with the simulator's own aircraft
+    # at the true states, the instant's IMU sample leaves 0.006 / 0.016 / 0.10 m/s^2 (sensor lag and noise)
+    # and, through the rate's slope, 0.038 / 0.018 / 0.013 rad/s^2; the terms the twin does not correct add
+    # to that. The sigmas sit 2-3 times above those residuals because the rows' errors are correlated (the
+    # same gust moves the side force, both lateral moments and the sideslip vane within a keyframe): at the
+    # residuals' own values the fused beta sigma came out half the true error (72 % inside 2 sigma), at
+    # these 94 %, with the same accuracy (survey-20min, benchmarks/estimator.py)
+    twin_force_sigma: tuple[float, float, float] = (0.03, 0.03, 0.2)    # [m/s^2]
+    twin_moment_sigma: tuple[float, float, float] = (0.1, 0.06, 0.04)   # [rad/s^2]
+    twin_uncertainty: float = 0.2        # the twin's coefficients' relative 1-sigma (prior of the corrections)
+    twin_correction_rw: float = 0.003    # corrections' random walk [1/sqrt(s)], in units of twin_uncertainty
+    twin_correction_hold: float = 0.3    # random-walk scale at keyframes without air data (held)
+    gps_pos_sigma: tuple[float, float, float] = (1.5, 1.5, 3.0)      # [m]
+    gps_vel_sigma: tuple[float, float, float] = (0.08, 0.08, 0.15)   # [m/s]
+    mag_sigma: float = 200.0             # [nT] per sample
+    hard_iron_prior: float = 300.0       # [nT] residual after calibration (the hard-iron bias is estimated)
+    hard_iron_rw: float = 1.0            # [nT/sqrt(s)]
+    baro_sigma: float = 0.3              # [m] per sample
+    baro_bias_rw: float = 0.01           # [m/sqrt(s)]
+    baro_bias_prior: float = 10.0        # [m] pressure altitude - GPS height at the start (QNH, geoid)
+    # the GPS height error: a receiver's drifts by metres over tens of minutes (the realistic preset: an
+    # integrated random walk, 1-5 m in 20 min). Taken as white noise, the smoother's altitude followed it
+    # (0.82 m RMSE over survey-20min, the paper's EKF 0.40; with this state 0.22: benchmarks/baselines.py).
+    # Neither GPS nor barometer knows the true height, so GPS height at the start is the altitude's datum
+    # (as the EKF's barometer zeroing): the prior is tight. A loose one (2 m) leaves the common shift of
+    # altitude and both biases held by priors alone, and iSAM2's Cholesky called that system indeterminate.
+    gps_height_bias_prior: float = 0.1   # [m] at the start
+    gps_height_bias_rw: float = 0.05     # [m/sqrt(s)]
+    # wind random walk [m/s/sqrt(s)]: the wind state carries the turbulence too, so it must follow gusts:
+    # moderate Dryden turbulence moves the air mass like a random walk of 1.3-1.5 m/s/sqrt(s) on every
+    # scale from 0.01 to 1 s, vertically as much as horizontally. Twice that lets the twin's rows (at the
+    # keyframe's instant) set the air velocity of each keyframe rather than the previous keyframe's wind:
+    # measured on survey-20min, alpha and beta errors fall by a third and the sigmas come out honest.
+    wind_rw_h: float = 3.0
+    wind_rw_v: float = 3.0
+    wind_prior_sigma: float = 10.0       # [m/s]
+    accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
+    gyro_noise: float = 0.002            # [rad/s] per sample
+    accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
+    gyro_bias_rw: float = 2e-5           # [rad/s/sqrt(s)]
+    integration_sigma: float = 1e-3      # preintegration's position integration noise [m/sqrt(s)]
+    factorization: str = "CHOLESKY"      # iSAM2: CHOLESKY (fast) or QR (more robust)
+    relinearize_threshold: float = 0.05  # iSAM2: relinearize a variable when its update exceeds this
+    # iSAM2 checks for relinearization every n-th update: each check that fires re-linearises the Python
+    # factors of the affected part of the window, the bulk of an update's cost
+    relinearize_skip: int = 10
+    marginalize_every: float = 0.0       # marginalise old keyframes in blocks of this many seconds (0: each update) [s]
+    min_airspeed: float = 15.0           # below it a keyframe gets no air-data or twin rows [m/s]
+    batch_iterations: int = 2            # Gauss-Newton iterations at most (batch mode; 2 converge: benchmarks)
+    batch_tolerance: float = 1e-3        # stop when an iteration lowers the cost by less than this fraction
+    batch_init_lag: float = 0.5          # lag of the batch mode's first pass [s] (its initial values)
+    covariance: bool = True              # compute 1-sigma outputs (costs time)
+    covariance_every: int = 2            # online: the joint marginal every n-th keyframe, reused in between
+    imu_period: float = 0.0              # the IMU period keyframes snap to [s]; 0: the log's median (a live
+                                         # run writes the one it used, so that the offline run repeats it)
+
+    def __post_init__(self):
+        require(self.mode in ("online", "batch"), "mode", self.mode, "online or batch")
+        require(self.factorization in ("CHOLESKY", "QR"), "factorization", self.factorization, "CHOLESKY or QR")
+        require(self.robust_kernel == "none" or self.robust_kernel in ROBUST_KERNELS, "robust_kernel",
+                self.robust_kernel, f"none or one of {', '.join(ROBUST_KERNELS)}")
+        require(1.0 <= self.keyframe_rate <= 50.0, "keyframe_rate", self.keyframe_rate, "within 1..50 Hz")
+        for name in ("lag", "pitot_sigma", "vane_sigma", "mag_sigma", "baro_sigma", "accel_noise", "gyro_noise",
+                     "robust_k", "wind_prior_sigma", "hard_iron_prior", "twin_force_sigma", "twin_moment_sigma",
+                     "gps_pos_sigma", "gps_vel_sigma", "twin_uncertainty", "integration_sigma", "baro_bias_prior",
+                     "gps_height_bias_prior", "batch_init_lag"):
+            v = getattr(self, name)
+            require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
+        for name in ("baro_bias_rw", "gps_height_bias_rw", "wind_rw_h", "wind_rw_v", "accel_bias_rw",
+                     "gyro_bias_rw", "hard_iron_rw", "twin_correction_rw", "twin_correction_hold",
+                     "pitot_sigma_floor", "vane_sigma_floor", "marginalize_every", "min_airspeed", "imu_period",
+                     "batch_tolerance", "batch_iterations"):
+            require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
+        for name in ("relinearize_skip", "covariance_every"):
+            require(getattr(self, name) >= 1, name, getattr(self, name), ">= 1")
+        require(self.relinearize_threshold > 0, "relinearize_threshold", self.relinearize_threshold, "> 0")
+
+
+#: what a live run changes of the defaults (airtwin live; a --config file overrides them): latency counts
+#: more than throughput there, and iSAM2's relinearisation check every 3rd update instead of every 10th
+#: spreads the work (benchmarks/live.py: step p99 81 ms against 89 ms on paper-200s)
+LIVE_SETTINGS = {"relinearize_skip": 3}
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Every threshold of the monitor, with its unit; false-alarm probabilities are per sensor. The twin's
+    prediction of the air data takes the estimator's twin sigmas (EstimatorConfig.twin_force_sigma,
+    twin_moment_sigma): one model error, one number."""
+
+    false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of a healthy sensor, shared by its 5 tests [1/h]
+    settle_time: float = 30.0            # no test before the estimator has run this long (start-up) [s]
+    hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
+    confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
+    hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
+    readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
+    readmit_sigma: float = 3.0           # isolated: a keyframe with |z| beyond this restarts the tests and the hold [sigma]
+    window: float = 3.0                  # window of the window-sum and GLRT tests [s]
+    cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
+    ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
+    # whitening (AR(1) coefficient and scale of the normalised innovation): phi fitted on healthy flights
+    # (benchmarks/monitor.py: survey-20min, moderate turbulence, twin 10-20 % off), the scales wider than
+    # that fit, set on the false-alarm campaign (docs/monitor.md)
+    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
+    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25})
+    static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
+    held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
+                                         # out), the whitening scales grow to this multiple [-] ...
+    held_ramp: float = 30.0              # ... linearly over this time from the hold's start [s]
+
+    def __post_init__(self):
+        require(0 < self.false_alarms_per_hour < 3600, "false_alarms_per_hour", self.false_alarms_per_hour,
+                "in (0, 3600)")
+        for name in ("hard_sigma", "window", "readmit_sigma", "held_ramp", "cusum_shift"):
+            require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
+        for name in ("confirm_time", "hold_time", "settle_time", "static_sigma_floor"):
+            require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
+        require(0 < self.readmit_fraction <= 1, "readmit_fraction", self.readmit_fraction, "in (0, 1]")
+        require(0 < self.ewma_lambda < 1, "ewma_lambda", self.ewma_lambda, "in (0, 1)")
+        require(self.held_scale >= 1, "held_scale", self.held_scale, ">= 1")
+        for kind, v in self.whiten_phi.items():
+            require(-1 < float(v) < 1, f"whiten_phi.{kind}", v, "in (-1, 1)")
+        for kind, v in self.whiten_scale.items():
+            require(float(v) > 0, f"whiten_scale.{kind}", v, "> 0")

@@ -1,0 +1,422 @@
+"""The airtwin estimator: an iSAM2 fixed-lag smoother (online) or a whole-log smoother (batch) over IMU
+preintegration, GPS, magnetometer, barometer, Pitot and vanes, and the digital-twin factors.
+
+    est = Estimator(flight_log, aircraft, EstimatorConfig(), monitor=None)
+    estimate = est.run()                       # every keyframe of the log, then close()
+
+or, streaming (graph.streaming feeds it live):
+
+    solved = est.push(keyframes)               # keyframe indices solved now; est.row(k) their outputs
+    estimate = est.close()
+
+States per keyframe (graph.smoother): pose, velocity, IMU bias, wind, the two height biases [barometer,
+GPS] (GPS heights drift by metres over minutes while a barometer drifts by decimetres, so the barometer
+carries the altitude and the GPS only its datum, as ArduPilot's EKF3 and PX4's EKF2 do), magnetometer
+hard iron (as a fraction of the field strength, so that iSAM2's relinearisation threshold means the same
+for it as for the other states; reported in nT), and the twin's coefficient corrections
+(factors.twin.CORRECTIONS: intercepts and main slopes of the six coefficients and the thrust, in units of
+the twin's stated uncertainty, prior N(0, I)): a slow random walk learned while the air data are healthy
+and held through an outage (a twin 10-20 % off is biased, and by how much depends on the flight condition:
+a correction of its coefficients carries over to other speeds, angles and controls).
+
+Factors per keyframe: CombinedImuFactor (k-1 -> k); random walks of wind, the height biases, hard iron and
+the twin's correction; a velocity prior (lever-arm corrected) at GPS fixes; and one stacked factor
+(factors.keyframe) with the rows graph.rows gives it: Pitot probes, vanes, the twin's force and moment,
+GPS position, barometer and magnetometer, the Pitot and vane rows behind a robust kernel.
+
+With a fault monitor (graph.monitor), each keyframe's air-data sensors are tested before its rows are
+built (graph.innovations), and a sensor the monitor holds out is not fused from that keyframe on.
+
+Online mode reports each keyframe's estimate right after the update that added it, so what it reports
+for time t uses only data up to t. Batch mode refines the whole log by Gauss-Newton from Python
+(graph.batch), starting from a short-lag online pass.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import deque
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
+
+from airtwin.dynamics.aircraft import Aircraft
+from airtwin.dynamics.atmosphere import pressure_altitude
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.rotations import triad
+from airtwin.factors.air_data import m_estimator
+from airtwin.factors.keyframe import TwinRow, keyframe_factor, keyframe_keys
+from airtwin.factors.twin import TwinModel
+from airtwin.graph.batch import NAN_COV, gauss_newton, keyframe_marginals
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.innovations import Innovations
+from airtwin.graph.keyframes import (Keyframe, build_keyframes, check_prop_speeds, imu_period, imu_stream,
+                                     log_frame, reference_field, start_fix)
+from airtwin.graph.monitor import Monitor, pitot_sensor_name
+from airtwin.graph.outputs import Estimate, OutputRows, air_data_sigmas, estimate_of, output_row
+from airtwin.graph.rows import Installation, KeyframeRows
+from airtwin.graph.smoother import Smoother, keys, state_from
+from airtwin.sensors.formats.flightlog import FlightLog
+
+log = logging.getLogger("airtwin.graph")
+
+
+class Estimator:
+    """The estimator over one flight log (its meta.toml, frame, IMU rate and streams; the keyframes are
+    pushed, or built from the log by run()).
+
+    monitor: a graph.monitor.Monitor that tests every air-data sensor at each keyframe and switches the
+    faulty ones off (online mode with covariances; None: every sensor fused unless set_fused says
+    otherwise)."""
+
+    def __init__(self, flight_log: FlightLog, aircraft: Aircraft, cfg: EstimatorConfig = EstimatorConfig(),
+                 monitor: Monitor | None = None):
+        self.log, self.cfg, self.monitor = flight_log, cfg, monitor
+        if monitor is not None and (cfg.mode != "online" or not cfg.covariance):
+            raise ValueError("the fault monitor needs the online mode with covariances (its predictions carry "
+                             "the smoother's marginals)")
+        self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
+        self.n_corr = self.twin.n_corr
+        self.frame = log_frame(flight_log)
+        imu = imu_stream(flight_log)
+        self._needs_prop = aircraft.propulsion.needs_prop_speed
+        if cfg.use_twin and self._needs_prop:
+            check_prop_speeds(flight_log, aircraft)
+        self.installation = Installation.from_meta(flight_log.meta, flight_log.folder)
+        self.imu_period = cfg.imu_period or imu_period(imu["t"])
+        p = gtsam.PreintegrationCombinedParams.MakeSharedD(G0)
+        p.setAccelerometerCovariance(np.eye(3) * cfg.accel_noise ** 2 * self.imu_period)
+        p.setGyroscopeCovariance(np.eye(3) * cfg.gyro_noise ** 2 * self.imu_period)
+        p.setIntegrationCovariance(np.eye(3) * cfg.integration_sigma ** 2)
+        p.setBiasAccCovariance(np.eye(3) * cfg.accel_bias_rw ** 2)
+        p.setBiasOmegaCovariance(np.eye(3) * cfg.gyro_bias_rw ** 2)
+        self._pim_params = p
+        self.mag_scale, self.mag_dir = reference_field(flight_log, self.frame)
+        self._m_ned = self.mag_scale * self.mag_dir
+        self._kernel = m_estimator(cfg.robust_kernel, cfg.robust_k) if cfg.robust_kernel != "none" else None
+        self.streams = set(flight_log.streams)    # the streams the log has (a streaming run adds late ones)
+        self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane, static); default True
+        self._reset()
+
+    def _reset(self):
+        """A new pass: counters, outputs, the monitor's state and the sensors it held out start afresh."""
+        self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": 0}
+        self.rows = KeyframeRows(self.cfg, self.installation, self._needs_prop, self.frame.alt0, self.counters)
+        self._innovations = (Innovations(self.rows, self.twin, self.frame.alt0, self.monitor.cfg, self.counters)
+                             if self.monitor is not None else None)
+        if self.monitor is not None:
+            self.monitor.reset()
+        self._held: set[str] = set()             # sensors the monitor holds out now (apart from set_fused)
+        self._held_since: float | None = None   # since when the twin's learning is held by the monitor [s]
+        self._last_cov = self._last_corr_cov = None
+        # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
+        # values and the keyframes' factors; Gauss-Newton then smooths the whole log
+        self._batch = self.cfg.mode == "batch"
+        self._lag = self.cfg.batch_init_lag if self._batch else self.cfg.lag
+        self._want_cov = self.cfg.covariance and not self._batch
+        self._smoother: Smoother | None = None
+        self._pending: deque[Keyframe] = deque()
+        self._seen_gps = self._seen_mag = False
+        self._prev: Keyframe | None = None     # the last keyframe solved
+        self._state = None                      # and its state estimate
+        self._k = 0                             # the next keyframe's index
+        self.outputs = OutputRows()
+        self._twin_samples: dict = {}           # keyframe -> the twin's inputs (for the outputs)
+        self._factors: list = []                # batch: each keyframe's factors ...
+        self._states: list = []                 # ... its first-pass state
+        self._times: list[float] = []           # ... and time [s]
+        self.latencies: list[float] = []        # per keyframe [s]
+        self._ended = self._failed = False
+
+    # ------------------------------------------------------------ the sensor switch
+
+    def set_fused(self, sensor: str, fused: bool) -> None:
+        """Fuse a sensor's measurements from the next keyframe on, or stop (the fault monitor's switch)."""
+        self.fused[sensor] = bool(fused)
+
+    def is_fused(self, sensor: str) -> bool:
+        return self.fused.get(sensor, True) and sensor not in self._held
+
+    def _air_data_present(self, kf: Keyframe) -> bool:
+        """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the
+        vanes fused (when the log has vanes) and the static port trusted. With part of it gone the
+        corrections would learn to fit what is left (lift against alpha alone trades with airspeed), so they
+        are held, as in an outage."""
+        cfg = self.cfg
+        has_pitot = cfg.use_pitot and "pitot" in self.streams
+        has_vanes = cfg.use_vanes and "vanes" in self.streams
+        if not (has_pitot or has_vanes):
+            return False
+        pitot = (not has_pitot) or any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot)
+        vanes = (not has_vanes) or (kf.alpha is not None and self.is_fused("alpha_vane") and self.is_fused("beta_vane"))
+        return bool(pitot and vanes and self.is_fused("static"))
+
+    # ------------------------------------------------------------ running
+
+    def keyframes(self, t_end: float | None = None) -> list[Keyframe]:
+        """The log's keyframes up to t_end [s] (all: None), at this estimator's rate and IMU period."""
+        return build_keyframes(self.log, self.cfg.keyframe_rate, t_end, self.imu_period)[0]
+
+    def run(self, progress=None, t_end: float | None = None) -> Estimate:
+        """The whole log (up to t_end [s]) in one pass, then close(); progress(k, n) now and then."""
+        self._reset()
+        kfs = self.keyframes(t_end)
+        t0 = time.perf_counter()
+        n = len(kfs)
+        every = max(1, n // 100)
+        for kf in kfs:
+            for k in self.push([kf]):
+                if progress is not None and k % every == 0:
+                    progress(k, n)
+        if progress is not None:
+            progress(n, n)
+        self._end_pass()
+        self.counters["online_seconds"] = time.perf_counter() - t0
+        return self.close()
+
+    def push(self, keyframes) -> list[int]:
+        """Add keyframes (in time order, after the last one pushed) and solve them: the indices solved
+        now (online mode: est.row(k) holds each one's output). The pass starts once a GPS fix and a
+        magnetometer reading have come (its initial pose); keyframes before that wait."""
+        for kf in keyframes:
+            self._pending.append(kf)
+            self._seen_gps = self._seen_gps or kf.gps is not None
+            self._seen_mag = self._seen_mag or kf.mag is not None
+        solved = []
+        try:
+            if self._smoother is None:
+                if not (self._seen_gps and self._seen_mag):
+                    return solved
+                solved.append(self._start())
+            while self._pending:
+                solved.append(self._step(self._pending.popleft()))
+        except BaseException:
+            self._failed = True
+            raise
+        return solved
+
+    def row(self, k: int) -> dict[str, float]:
+        """Keyframe k's output (OUTPUT_COLUMNS -> value)."""
+        return self.outputs.row(k)
+
+    def close(self) -> Estimate:
+        """End the pass: batch mode solves the whole log now; the Estimate. After a push that raised,
+        the Estimate of the keyframes solved before it."""
+        if self._smoother is None and not self._failed:
+            start_fix(list(self._pending), self.log.folder, "estimator")   # says which is missing
+        self._end_pass()
+        if self._batch and not self._failed:
+            t1 = time.perf_counter()
+            est = self._batch_estimate()
+            self.counters["batch_seconds"] = time.perf_counter() - t1
+        else:
+            est = self.outputs.estimate()
+        est.info.update(self.counters)
+        if self.monitor is not None:
+            est.monitor = self.monitor
+            est.info["monitor_events"] = len(self.monitor.events)
+            est.info["sensors_isolated_at_end"] = sorted(s for s, h in self.monitor.sensors.items() if not h.fused)
+        return est
+
+    def _end_pass(self):
+        if self._ended:
+            return
+        self._ended = True
+        if self.latencies:
+            self.counters["latency_p50_ms"] = float(np.percentile(self.latencies, 50) * 1e3)
+            self.counters["latency_p99_ms"] = float(np.percentile(self.latencies, 99) * 1e3)
+        self.counters["keyframes"] = self._k
+
+    # ------------------------------------------------------------ one keyframe
+
+    def _start(self) -> int:
+        """Keyframe 0: its state from the first GPS fix, the accelerometer (down) and the magnetometer
+        (TRIAD), wind 0, with priors; then in the smoother."""
+        kf0 = self._pending[0]
+        first_gps, mag = start_fix(list(self._pending), self.log.folder, "estimator")
+        R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
+        pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
+        vel = first_gps.gps["vel"]
+        z0 = np.zeros(2)  # [barometer bias, GPS height bias]
+        if kf0.p is not None:
+            z0[0] = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
+        pose, bias, wind, h0, c0 = (gtsam.Pose3(gtsam.Rot3(R), pos), gtsam.imuBias.ConstantBias(), np.zeros(3),
+                                    np.zeros(3), np.zeros(self.n_corr))
+        self._pending.popleft()
+        self._smoother = Smoother(self.cfg, self._lag, self.n_corr, self.mag_scale, self.counters)
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        self._priors(pose, vel, bias, wind, z0, h0, c0, graph)
+        self._sensor_factors(0, kf0, graph, float(np.linalg.norm(vel)), pose.rotation().matrix())
+        for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind), (M(0), h0), (C(0), c0)):
+            values.insert(key, val)
+        values.insert(Z(0), z0)
+        state = (pose, vel, bias, wind, z0, h0, c0)
+        self._smoother.update(graph, values, 0, kf0.t, state)
+        state = self._smoother.estimate(0)
+        self._record(0, kf0, graph, state)
+        return 0
+
+    def _step(self, kf: Keyframe) -> int:
+        tic = time.perf_counter()
+        k, prev = self._k, self._prev
+        pose, vel, bias, wind, z, h, c = self._state
+        pim = self._preintegrate(kf, bias)
+        nav = pim.predict(gtsam.NavState(pose, vel), bias)
+        R_nav, pd_nav = nav.pose().rotation().matrix(), float(nav.pose().translation()[2])
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        speed = float(np.linalg.norm(nav.velocity() - wind))
+        kf_raw, static_out = kf, kf.p is not None and not self.is_fused("static")
+        if static_out:
+            kf = self.rows.static_substitute(kf_raw, pd_nav, float(z[0]))
+        if self.monitor is not None:
+            # before this keyframe's factors: what it decides (a sensor held out, the twin's learning held)
+            # applies to this keyframe already; the static port is judged on its own reading, the other
+            # sensors with the pressure the graph uses
+            self._monitor_step(kf, kf_raw, R_nav, nav.velocity(), wind, bias, c, speed, pd_nav, float(z[0]))
+            if (kf_raw.p is not None and not self.is_fused("static")) != static_out:  # decided just now
+                kf = kf_raw if static_out else self.rows.static_substitute(kf_raw, pd_nav, float(z[0]))
+        self._between_factors(k, kf_raw, kf.t - prev.t, graph, pim)
+        n_between = graph.size()
+        self._sensor_factors(k, kf, graph, speed, R_nav)
+        values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
+        values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
+        values.insert(C(k), c)
+        self._smoother.update(graph, values, k, kf.t, self._state, prev.t, n_between)
+        state = self._smoother.estimate(k)
+        self._record(k, kf_raw, graph, state)
+        self.latencies.append(time.perf_counter() - tic)
+        return k
+
+    def _record(self, k: int, kf: Keyframe, graph, state) -> None:
+        """Keyframe k solved: its output (online) or its factors and state (batch's first pass)."""
+        t = kf.t
+        if self._batch:   # the batch solve needs every keyframe's factors; online, they leave with the window
+            self._factors.append(graph)
+            self._states.append(state)
+            self._times.append(t)
+        else:
+            self.outputs.set(k, self._output(k, t, state))
+            if k > 0:
+                self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
+        self._state, self._prev, self._k = state, kf, k + 1
+
+    def _preintegrate(self, kf: Keyframe, bias) -> gtsam.PreintegratedCombinedMeasurements:
+        """The IMU samples from the previous keyframe to kf, preintegrated with the bias estimate."""
+        pim = gtsam.PreintegratedCombinedMeasurements(self._pim_params, bias)
+        t, f, g = kf.imu
+        for i in range(len(f)):
+            pim.integrateMeasurement(f[i], g[i], t[i + 1] - t[i])
+        return pim
+
+    def _monitor_step(self, kf, kf_raw, R, v, wind, bias, corr, speed_hint, pd_pred, z_bias):
+        """Innovations, tests and decisions for the keyframe, before its rows are built: a sensor the
+        monitor holds out is not fused from this keyframe on. kf: the keyframe as the graph will use it
+        (the static substitute when the static port is out), kf_raw: as logged (the static port's test)."""
+        innov = self._innovations.air_data(kf, R, v, wind, bias, corr, speed_hint, self._last_corr_cov)
+        st = self._innovations.static(kf_raw, pd_pred, z_bias, R, self._last_cov)
+        if st is not None:
+            innov["static"] = st
+        # the twin's corrections stop learning while part of its reference is held out: it predicts less well
+        if self._held and not self._air_data_present(kf):
+            self._held_since = kf.t if self._held_since is None else self._held_since
+        else:
+            self._held_since = None
+        held_for = 0.0 if self._held_since is None else kf.t - self._held_since
+        for e in self.monitor.update(kf.t, innov, held_for):
+            log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
+        for sensor in innov:
+            if self.monitor.is_fused(sensor):
+                self._held.discard(sensor)
+            else:
+                self._held.add(sensor)
+
+    def _sensor_factors(self, k: int, kf: Keyframe, graph, speed_hint: float, R_pred: np.ndarray) -> None:
+        """The GPS velocity prior and the stacked keyframe factor of keyframe k."""
+        rows = self.rows.air_rows(kf, speed_hint, self.is_fused)
+        for r in rows:
+            if isinstance(r, TwinRow):
+                self._twin_samples[k] = r.sample
+        if kf.gps is not None:
+            graph.add(gtsam.PriorFactorVector(V(k), self.rows.gps_velocity(kf, R_pred),
+                                              gtsam.noiseModel.Diagonal.Sigmas(np.asarray(self.cfg.gps_vel_sigma))))
+        rows += self.rows.navigation_rows(kf, self.is_fused("static"))
+        if rows:
+            graph.add(keyframe_factor(keyframe_keys(k), rows, self.twin, self.frame.alt0, self._m_ned,
+                                      self.mag_scale, self._kernel))
+
+    def _between_factors(self, k: int, kf: Keyframe, dt: float, graph, pim) -> None:
+        cfg = self.cfg
+        graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
+        s = math.sqrt(max(dt, 1e-3))
+        graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
+        graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))
+        # the twin's correction is learned while air data are fused and held (nearly frozen) without them
+        hold = 1.0 if self._air_data_present(kf) else cfg.twin_correction_hold
+        graph.add(gtsam.BetweenFactorVector(C(k - 1), C(k), np.zeros(self.n_corr), gtsam.noiseModel.Isotropic.Sigma(
+            self.n_corr, cfg.twin_correction_rw * s * hold)))
+        graph.add(gtsam.BetweenFactorVector(M(k - 1), M(k), np.zeros(3),
+                                            gtsam.noiseModel.Isotropic.Sigma(3, cfg.hard_iron_rw * s / self.mag_scale)))
+
+    def _priors(self, pose, vel, bias, wind, z0, h0, c0, graph) -> None:
+        """Priors on keyframe 0's states (c0: the twin's correction, zero = the twin as its file says)."""
+        cfg = self.cfg
+        graph.add(gtsam.PriorFactorPose3(X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([0.05, 0.05, 0.1, 3.0, 3.0, 5.0]))))
+        graph.add(gtsam.PriorFactorVector(V(0), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.5)))
+        graph.add(gtsam.PriorFactorConstantBias(B(0), bias, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([0.1, 0.1, 0.1, 0.005, 0.005, 0.005]))))
+        graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([1.0, 1.0, 0.1]) * cfg.wind_prior_sigma)))
+        graph.add(gtsam.PriorFactorVector(Z(0), z0, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([cfg.baro_bias_prior, cfg.gps_height_bias_prior]))))
+        graph.add(gtsam.PriorFactorVector(C(0), c0, gtsam.noiseModel.Isotropic.Sigma(self.n_corr, 1.0)))
+        graph.add(gtsam.PriorFactorVector(M(0), h0, gtsam.noiseModel.Isotropic.Sigma(
+            3, cfg.hard_iron_prior / self.mag_scale)))
+
+    # ------------------------------------------------------------ outputs
+
+    def _output(self, k: int, t: float, state) -> tuple:
+        """Keyframe k's output row, with 1-sigma from the smoother's joint marginal of pose, velocity and
+        wind (and, for the monitor, the twin's corrections)."""
+        sig = np.full(6, np.nan)
+        if self._want_cov:
+            try:
+                # the first marginal after an update costs about as much as the update itself: with
+                # covariance_every = n, keyframes in between reuse the last one (at most (n-1)/rate s old)
+                if k % self.cfg.covariance_every == 0 or self._last_cov is None:
+                    key_list = [X(k), V(k), W(k)] + ([C(k)] if self.monitor is not None else [])
+                    full = self._smoother.joint_marginal(key_list)
+                    self._last_cov = full[:12, :12]
+                    self._last_corr_cov = full[12:, 12:] if self.monitor is not None else None
+                sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3], self._last_cov)
+            except (RuntimeError, IndexError, ValueError):
+                pass
+        return output_row(t, state, sig, self.frame, self.mag_scale, self.twin, self._twin_samples.get(k))
+
+    def _batch_estimate(self) -> Estimate:
+        """Gauss-Newton over the whole log from the first pass's states; marginals by the chain recursion."""
+        graph = gtsam.NonlinearFactorGraph()
+        for g in self._factors:
+            graph.push_back(g)
+        vals = gtsam.Values()
+        for k, st in enumerate(self._states):
+            for key, val in zip(keys(k), st):
+                vals.insert(key, val)
+        vals, lin, lin_at = gauss_newton(graph, vals, self.cfg, self.counters)
+        covs = None
+        if self.cfg.covariance:
+            covs = keyframe_marginals(lin, graph, vals, len(self._times), self.n_corr, self.counters)
+        t1 = time.perf_counter()
+        rows = []
+        for k, t in enumerate(self._times):
+            cov = covs[k] if covs is not None else NAN_COV
+            state = state_from(vals, k)
+            sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3], cov)
+            rows.append(output_row(t, state, sig, self.frame, self.mag_scale, self.twin, self._twin_samples.get(k)))
+        self.counters["batch_output_seconds"] = time.perf_counter() - t1
+        self.counters["batch_linearized_at"] = lin_at
+        return estimate_of(rows)

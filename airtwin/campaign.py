@@ -50,12 +50,28 @@ import math
 import os
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed as done
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
+from airtwin.baselines.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
+from airtwin.baselines.ekf import NavEkf
+from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 from airtwin.dynamics.config import ConfigError, build, load_toml
+from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.graph.config import EstimatorConfig, MonitorConfig
+from airtwin.graph.estimator import Estimator
+from airtwin.graph.monitor import Monitor, pitot_sensor_name
+from airtwin.metrics import estimate_errors
+from airtwin.sensors.faults import parse_fault
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.pitot import tas_from_qc
+from airtwin.sensors.suite import load_suite, measure_flight
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 
@@ -124,8 +140,6 @@ class Campaign:
 
 def load_campaign(path: str | Path) -> Campaign:
     """A campaign file, checked: unknown keys, wrong types and malformed fault specs name the field."""
-    from airtwin.sensors.faults import parse_fault
-
     data = load_toml(path)
     if not data.get("faults"):
         raise ConfigError(str(path), "faults", "a campaign needs at least one [[faults]] table (spec = \"none\" "
@@ -175,17 +189,6 @@ def run_safe(spec: dict) -> dict:
 
 def run_one(spec: dict) -> dict:
     """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result)."""
-    from airtwin.dynamics.scenario import load_scenario
-    from airtwin.dynamics.simulate import simulate
-    from airtwin.graph.config import MonitorConfig
-    from airtwin.graph.monitor import Monitor, pitot_sensor_name
-    from airtwin.graph.config import EstimatorConfig
-    from airtwin.graph.estimator import Estimator
-    from airtwin.sensors.faults import parse_fault
-    from airtwin.sensors.formats.flightlog import read_log, write_flight
-    from airtwin.sensors.pitot import tas_from_qc
-    from airtwin.sensors.suite import load_suite, measure_flight
-
     t_wall = time.perf_counter()
     sc = load_scenario(spec["scenario"])
     sc = dataclasses.replace(sc, seed=spec["seed"])
@@ -293,7 +296,6 @@ def run_one(spec: dict) -> dict:
         res.update(_outage_scores({"airtwin": c}, tr, outage))
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
-            from airtwin.baselines.ekf import NavEkf
             nav = NavEkf(log).run().columns
             res.update(_baselines(log, flight.truth, c, pitots, affected, t_fault, t_clear, mon.cfg.settle_time, nav))
             if outage is not None:
@@ -350,10 +352,6 @@ def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
 def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float, nav: dict) -> dict:
     """The same outage flown by --no-twin and by the synthetic airspeeds (on the EKF's navigation nav;
     groundspeed minus airtwin's own wind at the loss)."""
-    from airtwin.graph.config import EstimatorConfig
-    from airtwin.graph.estimator import Estimator
-    from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
-
     no_twin = Estimator(log, twin, EstimatorConfig(use_twin=False)).run().columns
     wind = np.column_stack([np.interp(nav["t"], airtwin_est["t"], airtwin_est[w]) for w in ("wn", "we")])
     sources = {"no_twin": no_twin, "gs_minus_wind": {"t": nav["t"], "tas": groundspeed_minus_wind(nav, wind, t_loss)}}
@@ -363,8 +361,6 @@ def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float, 
 
 
 def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
-    from airtwin.metrics import estimate_errors
-
     err = estimate_errors(est, truth)
     sel = est["t"] >= t_from
     rms = lambda x: float(np.sqrt(np.mean(x[sel] ** 2)))  # noqa: E731
@@ -376,8 +372,6 @@ def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
 def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, settle, nav) -> dict:
     """On the paper's EKF's navigation (nav), the PX4- and ArduPilot-style checks on every Pitot, scored
     as the monitor is; both navigation solutions against truth from the settle time on."""
-    from airtwin.baselines.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
-
     t0 = float(nav["t"][0]) + settle
     inp = airspeed_inputs(log, nav)
     out = {}
@@ -402,15 +396,13 @@ def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, sched
                  progress: bool = True, limit: int | None = None) -> list[dict]:
     """Run every run of the campaign (locally on `jobs` processes, or on the Dask scheduler at `scheduler`),
     write runs.csv, runs/<id>.json, summary.csv and summary.md under out; return the results by run id."""
-    from tqdm import tqdm
-
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     specs = camp.runs()[:limit] if limit else camp.runs()
     results = []
     bar = tqdm(total=len(specs), desc=f"campaign {camp.name}", unit="run", disable=not progress)
     if scheduler:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client, as_completed  # the cluster extra: only when asked for
         with Client(scheduler) as client:
             futures = client.map(run_safe, specs, pure=False)
             for fut in as_completed(futures):
@@ -421,7 +413,6 @@ def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, sched
             results.append(_done(run_safe(s), out))
             bar.update(1)
     else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed as done
         with ProcessPoolExecutor(max_workers=jobs or os.cpu_count()) as pool:
             futs = [pool.submit(run_safe, s) for s in specs]
             for fut in done(futs):

@@ -1,4 +1,6 @@
-"""airtwin command line: demo, simulate, convert, estimate, trim, list.
+"""airtwin command line: demo, simulate, convert, estimate, live, replay, campaign, report, identify, trim,
+list. A thin layer over the library: each command parses its options, calls the library and prints what it
+returns; every module it needs is imported when the command runs, so `airtwin --version` starts at once.
 
 Every command turns bad input into one clear line on stderr and exit status 2, never a traceback.
 """
@@ -10,29 +12,14 @@ import json
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
-from airtwin.identification import IdentifyError
-from airtwin.dynamics.config import ConfigError
-from airtwin.dynamics.simulate import SimulationError
-from airtwin.dynamics.trim import TrimError
-from airtwin.graph import EstimatorError
-from airtwin.sensors.formats.flightlog import FlightLogError
-
-
-SCENARIO_SECTIONS = ("sensors", "faults")  # scenario tables the sensors layer owns
-
-
-def _measure(flight, preset, suite, faults):
-    """Sensor streams for a flight (None when preset is 'none')."""
-    from airtwin.sensors.suite import measure_flight
-
-    if preset == "none":
-        return None
-    return measure_flight(flight, suite, faults, seed=flight.scenario.seed)
+from airtwin.errors import AirtwinError, ConfigError
 
 
 def _progress_bar(desc: str, enabled: bool):
+    """(update(k, n), close) of a tqdm bar on stderr; no-ops when not enabled."""
     if not enabled:
         return None, lambda: None
     from tqdm import tqdm
@@ -48,84 +35,32 @@ def _progress_bar(desc: str, enabled: bool):
     return update, bar.close
 
 
-def _run_simulation(scenario_name, seed=None, duration=None, progress=True, preset=None, fault_specs=(),
-                    engine="airtwin", jsbsim_model=None):
-    """(flight, suite, faults): the sensor tables and faults are checked before the flight is flown."""
-    from airtwin.dynamics.scenario import load_scenario
-    from airtwin.dynamics.simulate import simulate
-    from airtwin.sensors.suite import scenario_sensors
-
-    sc = load_scenario(scenario_name, extra_sections=SCENARIO_SECTIONS)
-    if seed is not None:
-        if seed < 0:
-            raise ConfigError("--seed", "", f"must be >= 0, got {seed}")
-        sc = dataclasses.replace(sc, seed=seed)
-    if duration is not None:
-        if not (math.isfinite(duration) and duration > 0):
-            raise ConfigError("--duration", "", f"must be a positive number of seconds, got {duration}")
-        sc = dataclasses.replace(sc, duration=duration,
-                                 plan=tuple(s for s in sc.plan if s.t <= duration))
-    suite, faults = scenario_sensors(sc, None if preset == "none" else preset, tuple(fault_specs or ()))
-    if preset == "none" and faults:
-        raise ConfigError("--sensors none", "", f"{len(faults)} fault(s) given, but no sensors are simulated")
-    update, close = _progress_bar(f"simulating {sc.name}", progress)
+def _with_progress(desc: str, enabled: bool, job):
+    """job(progress) under a progress bar."""
+    update, close = _progress_bar(desc, enabled)
     try:
-        if engine == "jsbsim":
-            from airtwin.dynamics.jsbsim_engine import JSBSimError, simulate_jsbsim
-            try:
-                return simulate_jsbsim(sc, jsbsim_model or "c172p", progress=update), suite, faults
-            except JSBSimError as exc:
-                raise ConfigError(f"--engine jsbsim --aircraft {jsbsim_model or 'c172p'}", "", str(exc)) from None
-        return simulate(sc, progress=update), suite, faults
+        return job(update)
     finally:
         close()
 
 
-def _summary_lines(flight) -> list[str]:
-    from airtwin.metrics import autopilot_tracking
-
-    T = flight.truth["t"][-1]
-    lines = [f"simulated {T:.0f} s of {flight.scenario.name} ({flight.aircraft.name}"
-             + (f", {flight.info['engine']}" if flight.info.get("engine") else "") + f") in "
-             f"{flight.wall_time:.1f} s: {T / max(flight.wall_time, 1e-9):.0f}x real time"]
-    if not flight.commands:  # JSBSim's own autopilot: no targets recorded to score
-        return lines
-    m = autopilot_tracking(flight)
-    if m["level_alt_error_max"] is not None:
-        lines.append(f"  altitude hold (level flight): max error {m['level_alt_error_max']:.2f} m")
-    if m["heading_error_max"] is not None:
-        lines.append(f"  heading hold (after capture): max error {m['heading_error_max']:.2f} deg")
-    for tn in m["turns"]:
-        lines.append(f"  turn at {tn['t']:.0f} s ({tn['change_deg']:+.0f} deg): overshoot {tn['overshoot_pct']:.1f} %")
-    for c in m["climbs"]:
-        lines.append(f"  altitude change at {c['t']:.0f} s ({c['change_m']:+.0f} m): overshoot {c['overshoot_pct']:.1f} %")
-    return lines
+def _print_estimate(outputs) -> None:
+    for note in outputs.notes:
+        print(f"airtwin: warning: {note}", file=sys.stderr)
+    print("\n".join(outputs.lines()))
 
 
 def cmd_simulate(args) -> int:
-    from airtwin.plots import plot_flight, plot_sensors
-    from airtwin.sensors.formats.flightlog import write_flight
+    from airtwin.simulation import flight_summary, fly, measure, write_simulation
 
     if args.aircraft and args.engine != "jsbsim":
         raise ConfigError("--aircraft", "", "names a JSBSim model and needs --engine jsbsim (the airtwin engine flies "
                                             "the scenario's aircraft)")
-    flight, suite, faults = _run_simulation(args.scenario, args.seed, args.duration, not args.quiet,
-                                            args.sensors, args.fault, args.engine, args.aircraft)
-    data = _measure(flight, args.sensors, suite, faults)
-    out = write_flight(args.output, flight, data)
-    written = ["truth.csv", "meta.toml"]
-    for stale in ("flight.png", "sensors.png"):  # plots of an earlier run in this folder
-        (out / stale).unlink(missing_ok=True)
-    if data is not None:
-        written[1:1] = [f"{n}.csv" for n in data.streams] + ["faults.csv"]
-    if not args.no_plots:
-        plot_flight(flight, out / "flight.png")
-        written.append("flight.png")
-        if data is not None:
-            plot_sensors(flight, data, out / "sensors.png")
-            written.append("sensors.png")
-    for line in _summary_lines(flight):
-        print(line)
+    flight, suite, faults = _with_progress(f"simulating {args.scenario}", not args.quiet, lambda p: fly(
+        args.scenario, args.seed, args.duration, args.sensors, args.fault, args.engine, args.aircraft, p))
+    data = measure(flight, args.sensors, suite, faults)
+    out, written = write_simulation(args.output, flight, data, plots=not args.no_plots)
+    print("\n".join(flight_summary(flight)))
     if data is not None:
         print(f"  sensors: preset {data.suite.preset}, {len(data.faults)} fault(s) injected"
               + "".join(f"\n    {f.sensor}:{f.kind} from {f.t_start:g} s"
@@ -135,129 +70,41 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    import time as _time
-
-    import numpy as np
-
-    from airtwin.plots import plot_flight, plot_sensors
-    from airtwin.graph.config import MonitorConfig
-    from airtwin.graph.monitor import Monitor
-    from airtwin.graph.config import EstimatorConfig
-    from airtwin.graph.estimator import Estimator
-    from airtwin.sensors.formats.flightlog import read_log, write_flight
-    from airtwin.sensors.pitot import tas_from_qc
+    from airtwin.demo import demo_estimate, demo_flight
+    from airtwin.simulation import flight_summary
 
     print("airtwin demo: the source paper's 200 s flight of the Ryan Navion, a Pitot that ices over (ram port")
     print("and drain blocked) at the start of the climb, and airtwin's estimate through it: the fault monitor")
     print("finds the Pitot lying, stops fusing it, and the digital twin (10-20 % off the aircraft) carries on")
-    flight, suite, faults = _run_simulation("paper-200s", progress=not args.quiet, preset="realistic",
-                                            fault_specs=["pitot:trapped@120"])
-    data = _measure(flight, "realistic", suite, faults)
-    out = write_flight(Path(args.output), flight, data, command="demo")
-    png = plot_flight(flight, out / "flight.png",
-                      title="airtwin demo: the paper's flight (cruise north, 45 deg turn at 20 s, climb 120-180 s)")
-    png2 = plot_sensors(flight, data, out / "sensors.png",
-                        title="airtwin demo: realistic sensors; the Pitot's ram port and drain block at 120 s "
-                              "(shaded): indicated airspeed climbs with the aircraft")
-    for line in _summary_lines(flight):
-        print(line)
-    # what the iced Pitot alone says (its impact pressure with the true static pressure and temperature)
-    p = data.streams["pitot"]
-    tr = flight.truth
-    kp = np.clip(np.searchsorted(tr["t"], p["t"]), 0, len(tr["t"]) - 1)
-    pitot_tas = tas_from_qc(p["qc"], tr["p_static"][kp], tr["temperature"][kp])
-    # the estimator reads the log as written (the flight-log folder is the interface); its twin is the
-    # simulator's aircraft with every aerodynamic coefficient 10-20 % off and the mass 3 %, as a real twin is
-    log = read_log(out)
-    twin = flight.aircraft.perturbed(7)
-    cfg = EstimatorConfig()
-    monitor = Monitor(MonitorConfig(), cfg.keyframe_rate)
-    update, close = _progress_bar("estimating (online, fault monitor on)", not args.quiet)
-    t0 = _time.perf_counter()
-    try:
-        est = Estimator(log, twin, cfg, monitor=monitor).run(progress=update)
-    finally:
-        close()
-    wall = _time.perf_counter() - t0
-    isolated = [e.t for e in monitor.events if e.event == "isolated"]
-    events = [(120.0, "Pitot ices")] + [(t, "isolated") for t in isolated[:1]]
-    summary = _write_estimate(out, log, est, cfg, wall,
-                              "airtwin demo: the Pitot ices at 120 s; the monitor isolates it, the twin carries the "
-                              "airspeed", overlays={"tas": (p["t"], pitot_tas, "iced Pitot alone")}, events=events)
-    c = est.columns
-    k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
-    est_err = c["tas"] - tr["tas"][k]
-    pit_err = pitot_tas - tr["tas"][kp]
+    demo = _with_progress("simulating paper-200s", not args.quiet, lambda p: demo_flight(Path(args.output), p))
+    print("\n".join(flight_summary(demo.flight)))
+    res = _with_progress("estimating (online, fault monitor on)", not args.quiet, lambda p: demo_estimate(demo, p))
+    _print_estimate(res.outputs)
     print("  airspeed error [m/s]    Pitot alone   airtwin (1 sigma)")
-    for tt in (110.0, 125.0, 150.0, 180.0, 200.0):
-        i = min(int(np.searchsorted(p["t"], tt - 1e-9)), len(pit_err) - 1)
-        j = min(int(np.searchsorted(c["t"], tt - 1e-9)), len(est_err) - 1)
-        print(f"    at {c['t'][j]:5.0f} s            {pit_err[i]:+8.2f}      {est_err[j]:+6.2f} ({c['tas_sigma'][j]:.2f})")
-    after = c["t"] >= 120.0
-    print(f"  after the icing: airtwin TAS RMSE {np.sqrt(np.mean(est_err[after] ** 2)):.2f} m/s, max "
-          f"{np.abs(est_err[after]).max():.2f} m/s; the Pitot alone ends {pit_err[-1]:+.1f} m/s off")
-    print(f"wrote {out}/ (truth, {len(data.streams)} sensor streams, faults.csv, meta.toml, estimate.csv, "
-          f"health.csv, events.csv, metrics.json), plots {png}, {png2} and {out / 'estimate.png'}")
-    return 0 if summary is not None else 1
+    for t, pitot, est, sigma in res.rows:
+        print(f"    at {t:5.0f} s            {pitot:+8.2f}      {est:+6.2f} ({sigma:.2f})")
+    print(f"  after the icing: airtwin TAS RMSE {res.rmse_after:.2f} m/s, max {res.max_after:.2f} m/s; the Pitot "
+          f"alone ends {res.pitot_end:+.1f} m/s off")
+    out = demo.folder
+    print(f"wrote {out}/ (truth, {len(demo.data.streams)} sensor streams, faults.csv, meta.toml, estimate.csv, "
+          f"health.csv, events.csv, metrics.json), plots {out / 'flight.png'}, {out / 'sensors.png'} and "
+          f"{out / 'estimate.png'}")
+    return 0
 
 
-def run_estimator(logdir, aircraft=None, config=None, mode=None, no_air_data=False, no_twin=False,
-                  progress=True, t_end=None, monitor=False, monitor_config=None):
-    """Read a flight-log folder and run the estimator (with the fault monitor when monitor is True, its
-    settings from the TOML file monitor_config); returns (log, estimate, config)."""
-    from airtwin.dynamics.aircraft import load_aircraft
-    from airtwin.dynamics.config import build, load_toml
-    from airtwin.graph.config import MonitorConfig
-    from airtwin.graph.monitor import Monitor
-    from airtwin.graph.config import EstimatorConfig
-    from airtwin.graph.estimator import Estimator
-    from airtwin.sensors.formats.flightlog import read_log
-
-    log = read_log(logdir)
-    if not any(k in log.streams for k in ("imu",)):
-        raise FlightLogError(f"{logdir}: no imu.csv: the estimator needs the IMU (write sensors with "
-                             "airtwin simulate --sensors ..., or convert a log)")
-    name = aircraft or log.meta.get("aircraft", {}).get("name")
-    if not name:
-        raise ConfigError(str(logdir), "aircraft", "the log does not name its aircraft: give --aircraft")
-    ac = load_aircraft(name)
-    data = load_toml(config) if config else {}
-    if mode:
-        data["mode"] = mode
-    if no_air_data:
-        data["use_pitot"] = data["use_vanes"] = False
-    if no_twin:
-        data["use_twin"] = False
-    cfg = build(EstimatorConfig, data, Path(config).name if config else "estimator settings")
-    mon = None
-    if monitor and cfg.mode != "online":
-        print("airtwin: note: the fault monitor runs in online mode only; batch mode fuses every sensor",
-              file=sys.stderr)
-    elif monitor and not cfg.covariance:
-        print("airtwin: note: the fault monitor needs covariance = true; every sensor is fused", file=sys.stderr)
-    elif monitor and not no_air_data:
-        mdata = load_toml(monitor_config) if monitor_config else {}
-        mon = Monitor(build(MonitorConfig, mdata, Path(monitor_config).name if monitor_config else "monitor settings"),
-                      cfg.keyframe_rate)
-    est = Estimator(log, ac, cfg, monitor=mon)
-    update, close = _progress_bar(f"estimating ({cfg.mode})", progress)
-    try:
-        out = est.run(progress=update, t_end=t_end)
-    finally:
-        close()
-    return log, out, cfg
+def cmd_convert(args) -> int:
+    rep = _convert(args.file, args.output, _convert_options(args, args.aircraft), args.quiet)
+    print(f"wrote {rep.folder}/ (flight-log folder, docs/flight-log.md)")
+    return 0
 
 
-def _json_safe(obj):
-    """NaN and infinities become null (JSON has neither)."""
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, float) or hasattr(obj, "dtype"):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
+def _convert(path, folder, options, quiet=False):
+    from airtwin.sensors.formats.conversion import convert
+
+    rep = convert(path, folder, options)
+    if not quiet:
+        print("\n".join(rep.lines()))
+    return rep
 
 
 def _convert_options(args, aircraft=None):
@@ -283,21 +130,6 @@ def _convert_options(args, aircraft=None):
                           sensors=getattr(args, "sensors", None))
 
 
-def _convert(path, folder, options, quiet=False):
-    from airtwin.sensors.formats.conversion import convert
-
-    rep = convert(path, folder, options)
-    if not quiet:
-        print("\n".join(rep.lines()))
-    return rep
-
-
-def cmd_convert(args) -> int:
-    rep = _convert(args.file, args.output, _convert_options(args, args.aircraft), args.quiet)
-    print(f"wrote {rep.folder}/ (flight-log folder, docs/flight-log.md)")
-    return 0
-
-
 def cmd_replay(args) -> int:
     from airtwin.replay import parse_address, replay
 
@@ -310,7 +142,7 @@ def cmd_replay(args) -> int:
         out = replay(args.logdir, host, port, version=args.xplane_version, rate=args.rate, speed=args.speed,
                      duration=args.duration, progress=update, surface_throw=_convert_options(args).surface_throw)
     except ValueError as exc:
-        if isinstance(exc, FlightLogError):
+        if isinstance(exc, AirtwinError):
             raise
         raise ConfigError("replay", "", str(exc)) from None
     finally:
@@ -325,8 +157,8 @@ def _ms(x) -> str:
 
 
 def cmd_live(args) -> int:
-    from airtwin.live import LiveOptions, LiveRun
     from airtwin.dynamics.config import load_toml
+    from airtwin.live import LiveOptions, LiveRun
 
     if not args.xplane:
         raise ConfigError("live", "", "give the source: --xplane (X-Plane 11/12 DATA packets over UDP)")
@@ -353,6 +185,8 @@ def cmd_live(args) -> int:
     except ValueError as exc:
         raise ConfigError("live", "", str(exc)) from None
     s = run.run()
+    if run.outputs is not None:   # stdout may carry the JSON lines: the summary goes to stderr
+        print("\n".join(run.outputs.notes + run.outputs.lines()), file=sys.stderr)
     lat = s["latency_ms"]
     print(f"live: {s['packets']} packets ({sum(s['rejected'].values())} rejected, {s['lost_packets']} lost), "
           f"{s['keyframes']} keyframes, latency p50 {_ms(lat['p50'])}, p99 {_ms(lat['p99'])}"
@@ -363,109 +197,28 @@ def cmd_live(args) -> int:
 
 
 def cmd_estimate(args) -> int:
-    import time as _time
+    from airtwin.estimation import estimate_log
+    from airtwin.outputs import write_estimate
 
     if Path(args.logdir).is_file():  # a PX4 ULog or ArduPilot DataFlash file: convert next to the outputs
         folder = Path(args.output) / "log"
         _convert(args.logdir, folder, _convert_options(args, args.aircraft), args.quiet)
         args.logdir = str(folder)
-    t0 = _time.perf_counter()
-    log, est, cfg = run_estimator(args.logdir, args.aircraft, args.config, args.mode, args.no_air_data,
-                                  args.no_twin, not args.quiet, monitor=not args.no_monitor,
-                                  monitor_config=args.monitor_config)
-    wall = _time.perf_counter() - t0
-    title = (f"airtwin {cfg.mode} estimate of {Path(args.logdir).name}" + (" (no air data)" if args.no_air_data else "")
-             + (" (no twin)" if args.no_twin else ""))
-    _write_estimate(Path(args.output), log, est, cfg, wall, title, plots=not args.no_plots)
+    t0 = time.perf_counter()
+    run = _with_progress("estimating", not args.quiet, lambda p: estimate_log(
+        args.logdir, args.aircraft, args.config, args.mode, args.no_air_data, args.no_twin,
+        monitor=not args.no_monitor, monitor_config=args.monitor_config, progress=p))
+    wall = time.perf_counter() - t0
+    for note in run.notes:
+        print(f"airtwin: note: {note}", file=sys.stderr)
+    title = (f"airtwin {run.config.mode} estimate of {Path(args.logdir).name}"
+             + (" (no air data)" if args.no_air_data else "") + (" (no twin)" if args.no_twin else ""))
+    _print_estimate(write_estimate(args.output, run.log, run.estimate, run.config, wall, title,
+                                   plots=not args.no_plots))
     return 0
 
 
-def _write_estimate(out: Path, log, est, cfg, wall: float, title: str, plots: bool = True, overlays=None,
-                    events=()) -> dict:
-    """estimate.csv, metrics.json (with metrics when the log holds truth) and estimate.png; prints a summary.
-    Returns the summary."""
-    from airtwin.metrics import estimate_metrics
-    from airtwin.plots import plot_estimate
-    from airtwin.sensors.formats.flightlog import write_stream
-
-    out.mkdir(parents=True, exist_ok=True)
-    write_stream(out, "estimate", est.columns, allow_nan=True)
-    c = est.columns
-    span = float(c["t"][-1] - c["t"][0])
-    summary = {"mode": cfg.mode, "keyframes": len(c["t"]), "flight_seconds": span, "wall_seconds": wall,
-               "real_time_factor": span / wall if wall > 0 else None, **est.info}
-    truth = log.streams.get("truth")
-    needed = {"t", "tas", "alpha", "beta", "wn", "we", "wd", "vn", "ve", "vd", "roll", "pitch", "yaw", "alt"}
-    if truth is not None and not needed <= truth.keys():
-        print(f"airtwin: warning: truth.csv lacks {', '.join(sorted(needed - truth.keys()))}: no metrics",
-              file=sys.stderr)
-        truth = None
-    written = ["estimate.csv", "metrics.json"]
-    if est.monitor is not None:
-        written += _write_monitor(out, est.monitor)
-        summary["events"] = [{"t": e.t, "sensor": e.sensor, "event": e.event, "test": e.test}
-                             for e in est.monitor.events]
-    if truth is not None:
-        summary["metrics"] = estimate_metrics(c, truth, t_from=min(30.0, span / 4))
-    (out / "metrics.json").write_text(json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n")
-    if plots:
-        if not events and est.monitor is not None:  # the monitor's decisions on the estimate's panels
-            events = [(e.t, f"{e.sensor} {e.event}") for e in est.monitor.events
-                      if e.event in ("isolated", "readmitted", "common_mode")][:8]
-        plot_estimate(c, truth, out / "estimate.png", title=title, overlays=overlays, events=events)
-        written.append("estimate.png")
-        if est.monitor is not None and est.monitor.health:
-            from airtwin.plots import plot_health
-            plot_health(est.monitor.health, est.monitor.events, out / "health.png",
-                        title=f"{title}: fault monitor (shaded yellow suspect, red isolated)" if title else "",
-                        readmit_fraction=est.monitor.cfg.readmit_fraction)
-            written.append("health.png")
-    print(f"estimated {span:.0f} s ({len(c['t'])} keyframes, {cfg.mode}) in {wall:.1f} s: "
-          f"{span / max(wall, 1e-9):.1f}x real time; numerical failures {est.info.get('numerical_failures', 0)}")
-    if truth is not None:
-        m = summary["metrics"]
-        print(f"  against truth from {m['t_from']:.0f} s: TAS RMSE {m['tas_rmse']:.3f} m/s, alpha {m['alpha_rmse_deg']:.3f} deg, "
-              f"beta {m['beta_rmse_deg']:.3f} deg, wind n/e/d {m['wn_rmse']:.2f}/{m['we_rmse']:.2f}/{m['wd_rmse']:.2f} m/s")
-        if "tas_inside_2sigma" in m:
-            print(f"  inside 2 sigma: TAS {m['tas_inside_2sigma'] * 100:.0f} %, alpha {m['alpha_inside_2sigma'] * 100:.0f} %, "
-                  f"beta {m['beta_inside_2sigma'] * 100:.0f} %")
-    if est.monitor is not None:
-        ev = est.monitor.events
-        untested = est.info.get("monitor_untested_keyframes", 0)
-        quiet = " (every air-data sensor healthy throughout)" if not untested else ""
-        print(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else quiet))
-        if untested:  # "no event" must not read as "healthy" where nothing was tested
-            why = ", ".join(f"{n} {r}" for r, n in est.info.get("monitor_untested_reasons", {}).items())
-            print(f"  fault monitor: {untested} keyframe(s) with air data could not be tested ({why})")
-        for e in ev[:12]:
-            print(f"    {e.t:8.2f} s  {e.sensor:11s} {e.event:10s} {e.test}")
-        if len(ev) > 12:
-            print(f"    ... {len(ev) - 12} more in events.csv")
-    print(f"wrote {out}/: " + ", ".join(written))
-    return summary
-
-
-def _write_monitor(out: Path, monitor) -> list[str]:
-    """health.csv (t [s], sensor, test, statistic, threshold, state: one row per sensor and keyframe, the
-    test nearest its threshold) and events.csv (t [s], sensor, event, test)."""
-    import csv
-
-    with open(out / "health.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["t", "sensor", "test", "statistic", "threshold", "state"])
-        for t, sensor, test, value, thr, state in monitor.health:
-            w.writerow([f"{t:.3f}", sensor, test, f"{value:.6g}", f"{thr:.6g}", state])
-    with open(out / "events.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["t", "sensor", "event", "test"])
-        for e in monitor.events:
-            w.writerow([f"{e.t:.3f}", e.sensor, e.event, e.test])
-    return ["health.csv", "events.csv"]
-
-
 def cmd_campaign(args) -> int:
-    import time as _time
-
     from airtwin.campaign import load_campaign, run_campaign
 
     camp = load_campaign(args.file)
@@ -474,10 +227,10 @@ def cmd_campaign(args) -> int:
     n = len(camp.runs()) if not args.limit else min(args.limit, len(camp.runs()))
     where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.jobs or os.cpu_count()} local process(es)"
     print(f"campaign {camp.name}: {n} runs on {where}")
-    t0 = _time.perf_counter()
+    t0 = time.perf_counter()
     results = run_campaign(camp, args.output, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
                            limit=args.limit)
-    print(f"{len(results)} runs in {_time.perf_counter() - t0:.0f} s")
+    print(f"{len(results)} runs in {time.perf_counter() - t0:.0f} s")
     print((Path(args.output) / "summary.md").read_text())
     print(f"wrote {args.output}/: runs.csv, runs/*.json, summary.csv, summary.md")
     return 0
@@ -502,8 +255,8 @@ def _window(text: str) -> tuple[float, float]:
 
 
 def cmd_identify(args) -> int:
-    from airtwin.identification import IdentifyConfig, concat, fit_report, identify, samples_from_log, write_aircraft
     from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.identification import IdentifyConfig, fit_report, identify_logs, write_aircraft
     from airtwin.sensors.formats.flightlog import read_log
 
     logs = [read_log(d) for d in args.logdirs]
@@ -512,12 +265,8 @@ def cmd_identify(args) -> int:
         raise ConfigError(str(args.logdirs[0]), "aircraft", "the log does not name its aircraft: give --aircraft "
                                                             "(its mass, inertia, geometry and model structure)")
     prior = load_aircraft(name)
-    cfg = IdentifyConfig(exclude=tuple(args.exclude or ()))
-    samples = []
-    for i, lg in enumerate(logs):
-        print(f"{lg.folder}: the air data without the twin (batch smoother) ...", flush=True)
-        samples.append(samples_from_log(lg, prior, cfg, segment=i))
-    ident, fits = identify(concat(samples), prior, cfg)
+    ident, fits = identify_logs(logs, prior, IdentifyConfig(exclude=tuple(args.exclude or ())), on_log=lambda lg: print(
+        f"{lg.folder}: the air data without the twin (batch smoother) ...", flush=True))
     if args.name:
         ident = dataclasses.replace(ident, name=args.name)
     out = write_aircraft(args.output, ident, fits, [str(d) for d in args.logdirs])
@@ -531,8 +280,7 @@ def cmd_identify(args) -> int:
     for fit in fits:
         print(f"{fit.equation}: R^2 " + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
               + f" over {fit.rows} keyframes ({fit.dropped} outliers dropped)")
-    warn = [w for fit in fits for w in fit.warnings]
-    for w in warn:
+    for w in (w for fit in fits for w in fit.warnings):
         print(f"warning: {w}")
     print(f"wrote {out} and {rep_dir}/fit.md, fit.png")
     return 0
@@ -542,6 +290,7 @@ def cmd_trim(args) -> int:
     from airtwin.dynamics.aircraft import load_aircraft
     from airtwin.dynamics.atmosphere import Atmosphere
     from airtwin.dynamics.trim import TrimCondition, linearize, modes, trim
+    from airtwin.outputs import json_safe
 
     ac = load_aircraft(args.aircraft)
     ref = ac.reference_condition
@@ -562,7 +311,7 @@ def cmd_trim(args) -> int:
     tr = trim(ac, cond, atm)
     ms = modes(linearize(ac, tr, atm, args.assumptions), tas)
     if args.json:
-        print(json.dumps(_json_safe({"aircraft": ac.name, "assumptions": args.assumptions, "trim": tr.as_dict(),
+        print(json.dumps(json_safe({"aircraft": ac.name, "assumptions": args.assumptions, "trim": tr.as_dict(),
                                      "modes": [m.as_dict() for m in ms]}), indent=2, allow_nan=False))
         return 0
     d = math.degrees
@@ -583,6 +332,7 @@ def cmd_trim(args) -> int:
 def cmd_list(args) -> int:
     from airtwin.dynamics.aircraft import available_aircraft, load_aircraft
     from airtwin.dynamics.scenario import available_scenarios, load_scenario
+    from airtwin.simulation import SCENARIO_SECTIONS
 
     print("aircraft:")
     for n in available_aircraft():
@@ -742,7 +492,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, TrimError, SimulationError, FlightLogError, EstimatorError, IdentifyError) as exc:
+    except AirtwinError as exc:
         print(f"airtwin: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

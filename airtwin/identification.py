@@ -1,5 +1,5 @@
 """`airtwin identify LOGDIR [LOGDIR ...] -o aircraft.toml`: the digital twin's aerodynamic and thrust model
-fitted to flight data by least squares (issue 7; docs/identification.md).
+fitted to flight data by least squares (docs/identification.md).
 
 TAS, attitude and the IMU biases come from the estimator without the twin (`--no-twin`, batch); every
 other signal is its window mean over [t - w/2, t + w/2] about each keyframe (window_data): specific
@@ -38,11 +38,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
 from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
 from airtwin.dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
 from airtwin.dynamics.earth import G0
-from airtwin.errors import IdentifyError
+from airtwin.errors import FlightLogError, IdentifyError
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
+from airtwin.graph.keyframes import (
+    channel_config,
+    channel_lag,
+    channel_lag_parts,
+    check_prop_speeds,
+    static_temperature,
+)
+from airtwin.plots import plot_fit
+from airtwin.sensors.tachometer import engine_columns
 
 log = logging.getLogger("airtwin.identify")
 
@@ -103,16 +115,22 @@ class Samples:
     draws: list = dataclasses.field(default_factory=list)  # the same rows with the sensors' noise drawn again
 
 
+def identify_logs(logs: list, prior: Aircraft, cfg: IdentifyConfig = IdentifyConfig(), on_log=None):
+    """(identified aircraft, fits) from flight logs with healthy air data; prior: mass, inertia, geometry and
+    model structure; on_log(log) is called before each log's pass of the estimator without the twin."""
+    samples = []
+    for i, lg in enumerate(logs):
+        if on_log is not None:
+            on_log(lg)
+        samples.append(samples_from_log(lg, prior, cfg, segment=i))
+    return identify(concat(samples), prior, cfg)
+
+
 def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int = 0) -> Samples:
     """Run the estimator without the twin (batch) on the log and collect the regression data: one row per
     keyframe, every signal averaged over the same window [t - w/2, t + w/2] (see window_data); plus
     `cfg.noise_draws` copies of the rows with the raw sensors' white noise drawn once more (sensor_noise),
     from which identify() takes the regressors' noise covariance (errors in variables)."""
-    from airtwin.graph.config import EstimatorConfig
-    from airtwin.graph.estimator import Estimator
-    from airtwin.graph.keyframes import check_prop_speeds
-    from airtwin.sensors.formats.flightlog import FlightLogError
-
     if "controls" not in log_.streams:
         raise IdentifyError(f"{log_.folder}: no controls.csv: the control derivatives need the surfaces' deflections")
     if "pitot" not in log_.streams and "vanes" not in log_.streams:
@@ -191,9 +209,6 @@ def sensor_noise(log_, streams: dict) -> dict[str, dict[str, float]]:
     [the column's unit]: meta.toml's sensor configuration (noise_std, one value or one per axis), else
     estimated from the data as the scatter of second differences, sigma^2 = median-based var(x_k+1 - 2 x_k
     + x_k-1) / 6 (white noise over a signal smooth at the sample rate)."""
-    from airtwin.graph.keyframes import channel_config
-    from airtwin.sensors.tachometer import engine_columns
-
     out: dict[str, dict[str, float]] = {}
     for name, groups in _NOISE_PATHS.items():
         if name not in streams:
@@ -226,8 +241,6 @@ def _rows(streams: dict, meta: dict, kfs: list, inst, c: dict, aircraft: Aircraf
     """The regression data at every keyframe (arrays over all keyframes; rows not `usable` left zero) from
     the raw streams and the smoother's columns c: airspeed, rho and attitude from the smoother, everything
     else from window_data. 'finite' flags the rows without a NaN."""
-    from airtwin.graph.keyframes import static_temperature
-
     n = len(kfs)
     m, g = aircraft.mass, aircraft.geometry
     I = np.array([[m.Ixx, 0.0, -m.Ixz], [0.0, m.Iyy, 0.0], [-m.Ixz, 0.0, m.Izz]])
@@ -318,9 +331,6 @@ def window_data(streams: dict, meta: dict, t: np.ndarray, width: float, V: np.nd
     (n, 3) [rad/s^2], controls (n, 5) [rad, rad, rad, -, rad], alpha, beta (n,) [rad] (None without vanes),
     prop_speed (n, engines) [rad/s] (None without an engine stream).
     """
-    from airtwin.graph.keyframes import channel_lag, channel_lag_parts
-    from airtwin.sensors.tachometer import engine_columns
-
     h = 0.5 * width
     lo, hi = t - h, t + h
 
@@ -613,8 +623,6 @@ def _fitted_propulsion(prop, fitted: dict[str, float], fit: Fit):
 def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: list[str]) -> Path:
     """The identified aircraft as an aircraft TOML file (docs/aircraft.md): the prior's mass, geometry,
     controls; the fitted aero with aero_sigma; provenance in description and notes."""
-    import tomli_w
-
     path = Path(path)
     a = ident
     fit_lines = [f"{fit.equation}: R^2 " + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
@@ -647,24 +655,8 @@ def _controls_dict(a: Aircraft) -> dict:
 def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path) -> Path:
     """fit.md and fit.png beside the aircraft file: parameters with sigma (and truth when known), R^2, warnings,
     measured against modelled rows over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out.mkdir(parents=True, exist_ok=True)
-    rows = [(fit, rn) for fit in fits for rn in fit.measured]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(11, 1.7 * len(rows) + 0.6), sharex=True, constrained_layout=True)
-    for ax, (fit, rn) in zip(np.atleast_1d(axes), rows):
-        ax.plot(fit.t, fit.measured[rn], ".", ms=1.5, color="0.5", label="from the IMU and air data")
-        ax.plot(fit.t, fit.modelled[rn], "-", lw=0.8, color="tab:blue", label="identified model")
-        ax.set_ylabel(rn, fontsize=8)
-        ax.set_title(f"{rn}: R^2 = {fit.r2[rn]:.3f}", fontsize=8, loc="left")
-        ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(fontsize=7, loc="upper right")
-    np.atleast_1d(axes)[-1].set_xlabel("time [s] (logs in sequence)")
-    fig.savefig(out / "fit.png", dpi=90)
-    plt.close(fig)
+    plot_fit(fits, out / "fit.png")
     lines = ["# Identification fit", "", "| parameter | estimate | 1-sigma | OLS sigma | " + ("truth | error | error / sigma |"
              if truth else ""), "|---|---|---|---|" + ("---|---|---|" if truth else "")]
     for fit in fits:

@@ -16,30 +16,49 @@ estimate is written out.
 """
 from __future__ import annotations
 
-import importlib
+import dataclasses
 import json
 import math
 import signal
 import socket
 import struct
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
-from airtwin.cli import _json_safe
-from airtwin.graph import EstimatorError
-from airtwin.sensors.formats.flightlog import FlightLogError, quantize, units, write_meta, write_stream
-from airtwin.sensors.formats.xplane import KNOWN_ROWS, LIVE_COLUMNS, MAX_PACKET, Instruments, PacketError, decode, parse_data
+from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.config import build
+from airtwin.dynamics.earth import LocalFrame
+from airtwin.errors import AirtwinError, FlightLogError, PacketError
+from airtwin.graph.config import LIVE_SETTINGS, EstimatorConfig, MonitorConfig
+from airtwin.graph.keyframes import reference_field
+from airtwin.graph.monitor import Monitor
+from airtwin.graph.streaming import StreamingEstimator
+from airtwin.outputs import json_safe, write_estimate
+from airtwin.replay import parse_address
+from airtwin.sensors.faults import parse_fault
+from airtwin.sensors.formats.flightlog import FlightLog, quantize, units, write_faults, write_meta, write_stream
+from airtwin.sensors.formats.xplane import (
+    KNOWN_ROWS,
+    LIVE_COLUMNS,
+    MAX_PACKET,
+    Instruments,
+    VersionCheck,
+    decode,
+    parse_data,
+)
+from airtwin.sensors.suite import load_suite
 
 REQUIRED_ROWS = (1, 4, 16, 17, 20, 21)   # time, loads, rates, attitude, position, velocity
 MAX_TIME_JUMP = 2.0                       # a step of simulation time above this is refused [s]
 JUMP_PACKETS = 50                         # packets in a row on another timeline end the run
 HOLD_PACKETS = 1500                       # --xplane-version auto: packets held until the data tell (30 s at 50 Hz)
-LIVE_RELINEARIZE_SKIP = 3                 # graph.smoother.EstimatorConfig.relinearize_skip for live runs
 RECEIVE_BUFFER = 1 << 22                  # bytes of socket buffer asked for (the kernel may give less)
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
 
@@ -83,25 +102,15 @@ class Counters:
 
 class LiveRun:
     def __init__(self, opts: LiveOptions):
-        from airtwin.dynamics.aircraft import load_aircraft
-        from airtwin.dynamics.config import build
-        from airtwin.graph.config import EstimatorConfig
-
-        importlib.import_module("airtwin.graph.streaming")  # gtsam and the smoother loaded now, not when the first packet waits
-
         self.opts = opts
         self.aircraft = load_aircraft(opts.aircraft)
-        # live, latency counts more than throughput: relinearisation checks every 3rd update instead of every
-        # 10th spread the work (benchmarks/live.py: step p99 81 ms against 89 on paper-200s); a --config wins
-        self.settings = {"relinearize_skip": LIVE_RELINEARIZE_SKIP, **opts.config, "mode": "online"}
+        # the live defaults (graph.config.LIVE_SETTINGS: latency over throughput); a --config wins
+        self.settings = {**LIVE_SETTINGS, **opts.config, "mode": "online"}
         self.cfg = build(EstimatorConfig, self.settings, "estimator settings")
         self.suite = None
         if opts.sensors:
-            from airtwin.sensors.suite import load_suite
             self.suite = load_suite(opts.sensors, source="--sensors")
-        from airtwin.sensors.faults import parse_fault
         self.faults = [parse_fault(f) for f in opts.faults]   # ValueError names a bad spec
-        from airtwin.sensors.formats.xplane import VersionCheck
         self.counters = Counters()
         self.version = opts.xplane_version or None   # 0: auto, from the data
         self.version_said = None
@@ -115,6 +124,7 @@ class LiveRun:
         if opts.monitor and not self.cfg.covariance:
             raise ValueError("the fault monitor needs covariance = true (or give --no-monitor)")
         self.live = None
+        self.outputs = None    # what the output folder holds, once the run has ended (airtwin.outputs)
         self.instruments = None
         self.latencies: list[float] = []
         self.rows_out = 0
@@ -132,7 +142,6 @@ class LiveRun:
         date = self.opts.date or datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
         sens = {"lever_arms": {k: [0.0, 0.0, 0.0] for k in ("imu", "gps", "pitot", "vanes")}, "pitot_count": 1}
         if self.suite is not None:  # what the readings apply: noise, biases, sample times, the GPS delay
-            import dataclasses
             cfg = dataclasses.asdict(self.suite)
             for part in ("imu", "gps", "pitot", "vanes"):
                 cfg[part]["lever_arm"] = [0.0, 0.0, 0.0]
@@ -153,12 +162,6 @@ class LiveRun:
                            "address": f"{self.opts.address}:{self.opts.port}"}}
 
     def _begin(self, s):
-        from airtwin.graph.keyframes import reference_field
-        from airtwin.graph.streaming import StreamingEstimator
-        from airtwin.graph.config import MonitorConfig
-        from airtwin.graph.monitor import Monitor
-        from airtwin.sensors.formats.flightlog import FlightLog
-        from airtwin.dynamics.earth import LocalFrame
 
         meta = self._meta(s)
         frame = LocalFrame(math.radians(s.lat), math.radians(s.lon), s.alt)
@@ -356,7 +359,6 @@ class LiveRun:
             except OSError:
                 pass
         if o.json_to not in (None, "-"):
-            from airtwin.replay import parse_address
             self.json_addr = parse_address(o.json_to)
             self.json_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         # SIGTERM and the first Ctrl-C end the loop between packets (never inside a solve); a second Ctrl-C
@@ -398,7 +400,9 @@ class LiveRun:
                     continue
                 try:
                     self.handle(data, received)
-                except (FlightLogError, EstimatorError, RuntimeError, ValueError, ArithmeticError, OSError) as exc:
+                # the run ends with its outputs on any error of the estimator (GTSAM's numerical failures are
+                # RuntimeErrors; numbers no check caught, Value/ArithmeticErrors) and says why
+                except (AirtwinError, RuntimeError, ValueError, ArithmeticError, OSError) as exc:
                     # the estimator cannot go on: stop with what it solved, say why
                     self.notes.append(f"stopped at packet {self.counters.packets}: {type(exc).__name__}: {exc}")
                     sys.stderr.write(f"\nairtwin live: {self.notes[-1]}\n")
@@ -447,7 +451,7 @@ class LiveRun:
         if self.live is None or self.live.est is None:
             out.mkdir(parents=True, exist_ok=True)
             summary["keyframes"] = 0
-            (out / "live.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+            (out / "live.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
             raise FlightLogError(f"no estimate: {c.packets} packet(s) received, the estimator never started "
                                  "(it needs DATA rows " + ", ".join(map(str, REQUIRED_ROWS)) + ", half a second of "
                                  f"them and a GPS fix); counters in {out / 'live.json'}")
@@ -459,19 +463,14 @@ class LiveRun:
             self._emit(k, None)
         logdir = out / "log"
         self.write_log(logdir)
-        from airtwin.cli import _write_estimate
-        from airtwin.sensors.formats.flightlog import FlightLog
         log = FlightLog(logdir, self.meta, {}, [], {})   # no truth: the outputs need only the meta
         lat = np.asarray(self.latencies) * 1e3
         summary.update(keyframes=len(est.columns["t"]), keyframes_emitted_live=emitted_live,
                        latency_ms={"p50": _pct(lat, 50), "p99": _pct(lat, 99), "max": float(lat.max()) if len(lat) else None},
                        refused_samples=self.live.refused)
-        import contextlib
-        # the summary it prints goes to stderr: stdout may be the JSON lines' stream
-        with contextlib.redirect_stdout(sys.stderr):
-            _write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
-        (out / "live.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
-        import tomli_w  # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
+        self.outputs = write_estimate(out, log, est, self.cfg, wall, f"airtwin live (X-Plane {self.version})")
+        (out / "live.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
+        # the settings, for the same run offline: airtwin estimate OUT/log --config OUT/estimator.toml
         settings = dict(self.settings, imu_period=self.live.dt_imu)   # the IMU period it snapped to
         (out / "estimator.toml").write_text(tomli_w.dumps(settings))
         return summary
@@ -492,7 +491,6 @@ class LiveRun:
                            "columns": list(cols), "units": [units(name, k) for k in cols]}
         meta = dict(self.meta)
         meta["streams"] = index
-        from airtwin.sensors.formats.flightlog import write_faults
         write_faults(folder, self.faults)   # the injected faults' truth, as a simulation writes it
         meta["faults"] = {"file": "faults.csv", "count": len(self.faults)}
         write_meta(folder, meta)
@@ -543,5 +541,4 @@ def _kernel_time(anc) -> float | None:
 
 
 def _main_thread() -> bool:
-    import threading
     return threading.current_thread() is threading.main_thread()

@@ -9,6 +9,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from airtwin.dynamics.atmosphere import pressure_altitude  # noqa: E402
+from airtwin.sensors.pitot import tas_from_qc  # noqa: E402
+
 
 def _segments(ax, plan):
     for s in plan:
@@ -66,8 +69,6 @@ def plot_flight(flight, path: str | Path, title: str | None = None) -> Path:
 def plot_sensors(flight, data, path: str | Path, title: str | None = None) -> Path:
     """Measured against truth: airspeed from each Pitot, flow angles, barometric and GPS altitude, IMU,
     magnetometer; injected faults shaded."""
-    from airtwin.dynamics.atmosphere import pressure_altitude
-    from airtwin.sensors.pitot import tas_from_qc
 
     tr, st = flight.truth, data.streams
     t = tr["t"]
@@ -233,3 +234,22 @@ def plot_health(health, events, path: str | Path, title: str = "", readmit_fract
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def plot_fit(fits, path: str | Path) -> Path:
+    """An identification's rows over time: measured (from the IMU and air data) against the identified
+    model, one panel per row type, with its R^2 (airtwin.identification's Fit)."""
+    out_path = Path(path)
+    rows = [(fit, rn) for fit in fits for rn in fit.measured]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(11, 1.7 * len(rows) + 0.6), sharex=True, constrained_layout=True)
+    for ax, (fit, rn) in zip(np.atleast_1d(axes), rows):
+        ax.plot(fit.t, fit.measured[rn], ".", ms=1.5, color="0.5", label="from the IMU and air data")
+        ax.plot(fit.t, fit.modelled[rn], "-", lw=0.8, color="tab:blue", label="identified model")
+        ax.set_ylabel(rn, fontsize=8)
+        ax.set_title(f"{rn}: R^2 = {fit.r2[rn]:.3f}", fontsize=8, loc="left")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7, loc="upper right")
+    np.atleast_1d(axes)[-1].set_xlabel("time [s] (logs in sequence)")
+    fig.savefig(out_path, dpi=90)
+    plt.close(fig)
+    return out_path

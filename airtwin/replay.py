@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from airtwin.sensors.formats.flightlog import FlightLogError, read_log
+from airtwin.sensors.formats.xplane import XPlaneState, build_data, encode
 from airtwin.sensors.pitot import calibrated_airspeed, impact_pressure
 from airtwin.sensors.tachometer import truth_prop_speeds
-from airtwin.sensors.formats.xplane import XPlaneState, build_data, encode
 
 NEEDED = ("t", "lat", "lon", "alt", "vn", "ve", "vd", "roll", "pitch", "yaw", "p", "q", "r", "fx", "fy", "fz",
           "tas", "alpha", "beta", "mach", "p_static")

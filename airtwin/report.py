@@ -12,9 +12,11 @@ Estimate report: the metrics against truth, the monitor's events, estimate.png a
 from __future__ import annotations
 
 import base64
+import csv
 import html
 import json
 import re
+import shutil
 from pathlib import Path
 
 import matplotlib
@@ -22,6 +24,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
 from airtwin.campaign import OUTAGE_KIND, OUTAGE_LABELS, autopilots_check  # noqa: E402
 from airtwin.dynamics.config import ConfigError  # noqa: E402
@@ -100,7 +103,6 @@ def plot_timelines(runs: list[dict], path: Path) -> Path:
     ax.set_xlabel("time from the fault's start to detection [s] (open marker at the right: missed)")
     ax.set_title("detection timelines, one row per run", fontsize=10)
     ax.grid(axis="x", alpha=0.3)
-    from matplotlib.lines import Line2D
     handles = [Line2D([], [], color=c, marker="o", ms=4, label=n) for n, _, _, c in checkers]
     handles += [Line2D([], [], color="0.4", marker="o", mfc="none", ls="none", label="missed")]
     ax.legend(handles=handles, fontsize=7, loc="lower right", ncol=len(handles))
@@ -214,8 +216,6 @@ def _num(v):
 
 
 def _campaign_report(folder: Path, out: Path) -> str:
-    import csv
-
     runs = _load_runs(folder)
     with open(folder / "summary.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -262,8 +262,6 @@ def _campaign_report(folder: Path, out: Path) -> str:
 # ------------------------------------------------------------------ estimate
 
 def _estimate_report(folder: Path, out: Path) -> str:
-    import shutil
-
     m = json.loads((folder / "metrics.json").read_text())
     lines = [f"# Report: estimate in `{folder}`", "",
              f"{m.get('mode', '?')} mode, {m.get('keyframes', '?')} keyframes over {m.get('flight_seconds', 0):.0f} s, "

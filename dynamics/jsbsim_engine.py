@@ -1,4 +1,4 @@
-"""JSBSim as a second, independent truth source (issue 7): a scenario flown by a JSBSim aircraft, its
+"""JSBSim as a second, independent truth source: a scenario flown by a JSBSim aircraft, its
 state written in the simulator's truth columns (dynamics.simulate.TRUTH_COLUMNS, SI, NED/FRD), so the
 same sensor and fault models and the same flight-log folder follow.
 
@@ -19,7 +19,7 @@ left; rudder > 0 trailing edge left); its forces exclude gravity, so the specifi
 (dynamics.wind.MeanWind, set every step); turbulence is JSBSim's MIL-spec Dryden (`turb-type` 3) with
 the 20 ft wind speed and severity of TURBULENCE, seeded by the scenario's seed.
 
-Facts about JSBSim's Python interface: shared/reference/jsbsim-and-xplane.md.
+JSBSim's Python interface: jsbsim.FGFDMExec, properties read and set by name (JSBSim's property tree).
 """
 from __future__ import annotations
 
@@ -29,13 +29,17 @@ import math
 import os
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
 from airtwin.dynamics.aircraft import Aircraft, Geometry, MassProperties, Propulsion
+from airtwin.dynamics.autopilot import Autopilot
 from airtwin.dynamics.earth import G0, LocalFrame
-from airtwin.dynamics.rotations import quat_from_euler
+from airtwin.dynamics.rotations import quat_from_euler, quat_to_dcm_array
 from airtwin.dynamics.scenario import FlightPlan, Scenario
+from airtwin.dynamics.simulate import Flight
+from airtwin.dynamics.truth import TRUTH_COLUMNS
 from airtwin.errors import JSBSimError
 
 log = logging.getLogger("airtwin.jsbsim")
@@ -134,7 +138,6 @@ def _rated_power(model: str) -> float:
 def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float | None = None, progress=None,
                     throttle_gains: AutothrottleGains = AutothrottleGains()):
     """Fly the scenario with a JSBSim aircraft; returns a dynamics.simulate.Flight (truth in SI)."""
-    from airtwin.dynamics.simulate import TRUTH_COLUMNS, Flight
 
     dt = scenario.dt
     T = scenario.duration if duration is None else duration
@@ -245,7 +248,6 @@ def simulate_jsbsim(scenario: Scenario, model: str = "c172p", *, duration: float
     tr["pn"], tr["pe"], tr["pd"] = np.asarray(pn), np.asarray(pe), np.asarray(pd)
     q = np.array([quat_from_euler(a, b, c) for a, b, c in zip(tr["roll"], tr["pitch"], tr["yaw"])])
     tr["qw"], tr["qx"], tr["qy"], tr["qz"] = q.T
-    from airtwin.dynamics.rotations import quat_to_dcm_array
     R = quat_to_dcm_array(q)
     vb = np.einsum("nji,nj->ni", R, np.column_stack([tr["vn"], tr["ve"], tr["vd"]]))
     tr["u"], tr["v"], tr["w"] = vb.T
@@ -338,9 +340,7 @@ class _OurAutopilot:
     about the trimmed ones (surface_gains; aileron sign flipped), its throttle goes to every engine."""
 
     def __init__(self, fdm, aircraft, scenario, gains):
-        from types import SimpleNamespace
 
-        from airtwin.dynamics.autopilot import Autopilot
         right, left = fdm["fcs/right-aileron-pos-rad"], fdm["fcs/left-aileron-pos-rad"]
         self.pos0 = (fdm["fcs/elevator-pos-rad"], 0.5 * (right - left), fdm["fcs/rudder-pos-rad"])
         self.cmd0 = (fdm["fcs/elevator-cmd-norm"], fdm["fcs/aileron-cmd-norm"], fdm["fcs/rudder-cmd-norm"])

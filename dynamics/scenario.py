@@ -8,6 +8,7 @@ dynamics/data/scenarios/). Angles are rad inside; files may give any angle field
 from __future__ import annotations
 
 import dataclasses
+import datetime as _dt
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,7 +39,6 @@ class Initial:
             raise ValueError("initial.tas must be positive")
         if self.alt <= self.ground_alt:
             raise ValueError("initial.alt must be above initial.ground_alt")
-        import datetime as _dt
         try:
             _dt.datetime.fromisoformat(self.date.replace("Z", "+00:00"))
         except ValueError:

@@ -23,58 +23,8 @@ from airtwin.dynamics.eom import Airframe, DepartureError
 from airtwin.dynamics.rotations import dcm_from_quat, euler_from_quat, quat_to_dcm_array
 from airtwin.dynamics.scenario import FlightPlan, Scenario
 from airtwin.dynamics.trim import TrimCondition, TrimError, trim
+from airtwin.dynamics.truth import TRUTH_COLUMNS
 from airtwin.errors import SimulationError
-
-# name: (unit, description); the order is the column order of truth.csv
-TRUTH_COLUMNS: dict[str, tuple[str, str]] = {
-    "t": ("s", "time from the log's origin"),
-    "lat": ("deg", "geodetic latitude, WGS84"),
-    "lon": ("deg", "geodetic longitude, WGS84"),
-    "alt": ("m", "height above the WGS84 ellipsoid (= MSL in the simulator)"),
-    "pn": ("m", "position north of the local NED origin"),
-    "pe": ("m", "position east"),
-    "pd": ("m", "position down"),
-    "vn": ("m/s", "ground velocity north"),
-    "ve": ("m/s", "ground velocity east"),
-    "vd": ("m/s", "ground velocity down"),
-    "u": ("m/s", "ground velocity, body x (forward)"),
-    "v": ("m/s", "ground velocity, body y (right)"),
-    "w": ("m/s", "ground velocity, body z (down)"),
-    "roll": ("rad", "3-2-1 Euler roll"),
-    "pitch": ("rad", "3-2-1 Euler pitch"),
-    "yaw": ("rad", "3-2-1 Euler yaw (true heading of the body x axis), (-pi, pi]"),
-    "qw": ("-", "attitude quaternion body -> NED, scalar part"),
-    "qx": ("-", "quaternion x"),
-    "qy": ("-", "quaternion y"),
-    "qz": ("-", "quaternion z"),
-    "p": ("rad/s", "body roll rate"),
-    "q": ("rad/s", "body pitch rate"),
-    "r": ("rad/s", "body yaw rate"),
-    "fx": ("m/s^2", "specific force at the CG, body x: (aerodynamic + thrust force) / mass"),
-    "fy": ("m/s^2", "specific force, body y"),
-    "fz": ("m/s^2", "specific force, body z"),
-    "pdot": ("rad/s^2", "body angular acceleration x"),
-    "qdot": ("rad/s^2", "body angular acceleration y"),
-    "rdot": ("rad/s^2", "body angular acceleration z"),
-    "wn": ("m/s", "air-mass velocity (wind) north: mean + turbulence + gusts"),
-    "we": ("m/s", "wind east"),
-    "wd": ("m/s", "wind down"),
-    "tas": ("m/s", "true airspeed"),
-    "alpha": ("rad", "angle of attack at the CG"),
-    "beta": ("rad", "sideslip at the CG"),
-    "alphadot": ("rad/s", "rate of change of alpha"),
-    "qbar": ("Pa", "dynamic pressure 1/2 rho V^2"),
-    "p_static": ("Pa", "static pressure"),
-    "temperature": ("K", "static air temperature"),
-    "rho": ("kg/m^3", "air density"),
-    "mach": ("-", "Mach number"),
-    "thrust": ("N", "propeller thrust along body x"),
-    "elevator": ("rad", "elevator position, > 0 trailing edge down"),
-    "aileron": ("rad", "aileron position, > 0 right aileron trailing edge down (rolls left)"),
-    "rudder": ("rad", "rudder position, > 0 trailing edge left (yaws left)"),
-    "throttle": ("-", "throttle position 0..1"),
-    "flaps": ("rad", "flap position, > 0 down"),
-}
 
 
 @dataclass

@@ -21,9 +21,13 @@ import numpy as np
 
 from airtwin.factors import ROBUST_KERNELS
 from airtwin.factors.custom import checked_factor
-from airtwin.factors.kinematics import (air_velocity, air_velocity_jacobians, airspeed_angles, cross,
-                                        impact_pressure_and_slope, skew)
-
+from airtwin.factors.kinematics import (
+    air_velocity,
+    air_velocity_jacobians,
+    airspeed_angles,
+    cross,
+    impact_pressure_and_slope,
+)
 
 # ------------------------------------------------------------------ rows: error and de/du
 

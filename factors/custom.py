@@ -11,6 +11,7 @@ from typing import Callable, Sequence
 import gtsam
 import numpy as np
 
+
 def checked_factor(noise, keys: Sequence[int], dims: Sequence[int],
                    fn: Callable[[gtsam.Values, bool], tuple[np.ndarray, list[np.ndarray]]]) -> gtsam.CustomFactor:
     """A CustomFactor whose callback fn(values, want_jacobians) -> (error (m,), [H_i (m, dims[i])])."""

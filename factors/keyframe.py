@@ -20,10 +20,11 @@ from typing import Sequence, Union
 
 import gtsam
 import numpy as np
+from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 
 from airtwin.factors.air_data import pitot_row, vane_row
-from airtwin.factors.kinematics import air_velocity, air_velocity_jacobians
 from airtwin.factors.custom import checked_factor
+from airtwin.factors.kinematics import air_velocity, air_velocity_jacobians
 from airtwin.factors.navigation import baro_row, gps_row, mag_row
 from airtwin.factors.twin import ImuSample, TwinModel, twin_rows
 
@@ -116,7 +117,6 @@ Row = Union[PitotRow, VaneRow, TwinRow, GpsRow, MagRow, BaroRow]
 
 def keyframe_keys(k: int) -> tuple[int, ...]:
     """The keyframe factor's keys, in its order: X, V, W, B, Z, M, C of keyframe k."""
-    from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
     return X(k), V(k), W(k), B(k), Z(k), M(k), C(k)
 
 

@@ -26,8 +26,8 @@ import gtsam
 import numpy as np
 
 from airtwin.dynamics.atmosphere import pressure_altitude
-from airtwin.factors.kinematics import skew
 from airtwin.factors.custom import checked_factor
+from airtwin.factors.kinematics import skew
 
 
 def baro_row(pose: gtsam.Pose3, bias: float, h_meas: float, alt0: float):

@@ -27,8 +27,8 @@ import gtsam
 import numpy as np
 
 from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressor_jacobian, regressors
-from airtwin.factors.kinematics import air_velocity, air_velocity_jacobians, airspeed_angles, cross
 from airtwin.factors.custom import checked_factor
+from airtwin.factors.kinematics import air_velocity, air_velocity_jacobians, airspeed_angles, cross
 
 _CL, _CD, _CY, _Cl, _Cm, _Cn = (COEFFICIENTS.index(c) for c in ("CL", "CD", "CY", "Cl", "Cm", "Cn"))
 

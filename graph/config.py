@@ -5,11 +5,11 @@ and each range check below names its field).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from airtwin.dynamics.config import require
 from airtwin.factors import ROBUST_KERNELS
+
 
 @dataclass(frozen=True)
 class EstimatorConfig:
@@ -110,6 +110,10 @@ class EstimatorConfig:
         require(self.relinearize_threshold > 0, "relinearize_threshold", self.relinearize_threshold, "> 0")
 
 
+#: the monitor's whitening per sensor kind (MonitorConfig.whiten_phi, whiten_scale) [-]
+WHITEN_PHI = {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11}
+WHITEN_SCALE = {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25}
+
 #: what a live run changes of the defaults (airtwin live; a --config file overrides them): latency counts
 #: more than throughput there, and iSAM2's relinearisation check every 3rd update instead of every 10th
 #: spreads the work (benchmarks/live.py: step p99 81 ms against 89 ms on paper-200s)
@@ -135,8 +139,9 @@ class MonitorConfig:
     # whitening (AR(1) coefficient and scale of the normalised innovation): phi fitted on healthy flights
     # (benchmarks/monitor.py: survey-20min, moderate turbulence, twin 10-20 % off), the scales wider than
     # that fit, set on the false-alarm campaign (docs/monitor.md)
-    whiten_phi: dict = field(default_factory=lambda: {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11})
-    whiten_scale: dict = field(default_factory=lambda: {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25})
+    # (a file's table replaces the kinds it names: [whiten_scale] pitot = 0.6 keeps the others' defaults)
+    whiten_phi: dict[str, float] = field(default_factory=lambda: dict(WHITEN_PHI))
+    whiten_scale: dict[str, float] = field(default_factory=lambda: dict(WHITEN_SCALE))
     static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
     held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
                                          # out), the whitening scales grow to this multiple [-] ...
@@ -152,6 +157,11 @@ class MonitorConfig:
         require(0 < self.readmit_fraction <= 1, "readmit_fraction", self.readmit_fraction, "in (0, 1]")
         require(0 < self.ewma_lambda < 1, "ewma_lambda", self.ewma_lambda, "in (0, 1)")
         require(self.held_scale >= 1, "held_scale", self.held_scale, ">= 1")
+        for name, default in (("whiten_phi", WHITEN_PHI), ("whiten_scale", WHITEN_SCALE)):
+            given = getattr(self, name)
+            for kind in given:
+                require(kind in default, f"{name}.{kind}", kind, f"one of the sensor kinds {', '.join(default)}")
+            object.__setattr__(self, name, {**default, **given})
         for kind, v in self.whiten_phi.items():
             require(-1 < float(v) < 1, f"whiten_phi.{kind}", v, "in (-1, 1)")
         for kind, v in self.whiten_scale.items():

@@ -52,8 +52,16 @@ from airtwin.factors.twin import TwinModel
 from airtwin.graph.batch import NAN_COV, gauss_newton, keyframe_marginals
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.innovations import Innovations
-from airtwin.graph.keyframes import (Keyframe, build_keyframes, check_prop_speeds, imu_period, imu_stream,
-                                     log_frame, reference_field, start_fix)
+from airtwin.graph.keyframes import (
+    Keyframe,
+    build_keyframes,
+    check_prop_speeds,
+    imu_period,
+    imu_stream,
+    log_frame,
+    reference_field,
+    start_fix,
+)
 from airtwin.graph.monitor import Monitor, pitot_sensor_name
 from airtwin.graph.outputs import Estimate, OutputRows, air_data_sigmas, estimate_of, output_row
 from airtwin.graph.rows import Installation, KeyframeRows

@@ -32,7 +32,8 @@ the rows are fused again). Every change is an Event.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from array import array
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
@@ -324,7 +325,6 @@ class HealthLog:
     25 MB an hour); iterating gives the rows as tuples."""
 
     def __init__(self):
-        from array import array
         self._f = array("d")          # t, value, threshold, flattened
         self._c = array("H")          # sensor, test, state codes, flattened
         self._names: dict[str, int] = {}

@@ -24,8 +24,14 @@ from airtwin.dynamics.aircraft import Aircraft
 from airtwin.errors import AirtwinError, FlightLogError
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
-from airtwin.graph.keyframes import (build_keyframes, channel_lag_parts, gps_delay, imu_period, keyframe_grid,
-                                     keyframes_at)
+from airtwin.graph.keyframes import (
+    build_keyframes,
+    channel_lag_parts,
+    gps_delay,
+    imu_period,
+    keyframe_grid,
+    keyframes_at,
+)
 from airtwin.graph.monitor import Monitor
 from airtwin.graph.outputs import Estimate
 from airtwin.sensors.formats.flightlog import STREAM_UNITS, FlightLog

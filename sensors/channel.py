@@ -62,6 +62,7 @@ def first_order_lag(u: np.ndarray, dt: float, bandwidth: float, y0: np.ndarray |
     y = np.empty_like(u)
     y[0] = u[0] if y0 is None else y0
     # y_{k+1} = a y_k + (1 - a) u_k + c (u_{k+1} - u_k): a linear recursion, done with scipy's filter
+    # (imported here: scipy.signal takes over a second to import, and only the simulator needs it)
     from scipy.signal import lfilter
     drive = (1.0 - a) * u[:-1] + c_slope * (u[1:] - u[:-1])
     if len(u) > 1:

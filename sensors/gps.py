@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from airtwin.dynamics.rotations import quat_to_dcm_array
-
 from airtwin.sensors.channel import ChannelConfig, decimation, measure
 
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from pygeomag import GeoMag
 
 from airtwin.dynamics.rotations import quat_to_dcm_array
-
 from airtwin.sensors.channel import ChannelConfig, measure
 
 
@@ -44,7 +44,6 @@ def decimal_year(iso_date: str, t: float = 0.0) -> float:
 
 @lru_cache(maxsize=1)
 def _geomag():
-    from pygeomag import GeoMag
     return GeoMag()
 
 

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
-
 from airtwin.sensors.channel import ChannelConfig
 
 

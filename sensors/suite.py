@@ -17,11 +17,10 @@ import numpy as np
 
 from airtwin.dynamics.atmosphere import GAMMA_AIR, R_AIR
 from airtwin.dynamics.config import ConfigError, build, load_toml, resolve_file
-
 from airtwin.sensors.barometer import BarometerConfig
 from airtwin.sensors.channel import decimation, measure
 from airtwin.sensors.controls import CONTROL_COLUMNS, ControlsConfig
-from airtwin.sensors.faults import Fault, apply_signal_faults, family, static_line, total_line
+from airtwin.sensors.faults import Fault, apply_signal_faults, family, parse_fault, static_line, total_line
 from airtwin.sensors.formats.flightlog import quantize
 from airtwin.sensors.gps import GpsConfig, measure_gps
 from airtwin.sensors.imu import ImuConfig, measure_imu
@@ -90,8 +89,6 @@ def load_suite(preset: str = "realistic", overrides: dict | None = None, source:
 def scenario_sensors(scenario, preset: str | None = None, fault_specs: tuple[str, ...] = ()):
     """(SensorSuite, faults) for a scenario: its `[sensors]` table over the preset (`preset` overrides the
     table's own), its `[[faults]]` tables plus faults given as command-line specs."""
-    from airtwin.sensors.faults import parse_fault
-
     src = Path(scenario.source).name if scenario.source else scenario.name
     raw = scenario.extra.get("sensors", {})
     if not isinstance(raw, dict):

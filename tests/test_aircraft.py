@@ -1,4 +1,4 @@
-"""The shipped aircraft files against the published data (shared/reference/navion.md)."""
+"""The shipped aircraft files against the published data (docs/aircraft.md)."""
 import math
 
 import pytest

@@ -1,13 +1,13 @@
-"""graph.autopilot_checks: the PX4-style and ArduPilot-style airspeed checks against the timings their
-documentation gives (shared/reference/peers.md), on straight flight in a steady wind where the truth is
+"""baselines.autopilot_checks: the PX4-style and ArduPilot-style airspeed checks against the timings their
+documentation gives (docs/baselines.md), on straight flight in a steady wind where the truth is
 known exactly, and the wind filter's sideslip Jacobian against finite differences."""
 import math
 
 import numpy as np
 import pytest
 
-from airtwin.dynamics.rotations import euler_to_dcm_array
 from airtwin.baselines.autopilot_checks import AirspeedInputs, WindFilter, ardupilot_check, px4_validator
+from airtwin.dynamics.rotations import euler_to_dcm_array
 
 WIND = np.array([3.0, -4.0])
 

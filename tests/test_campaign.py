@@ -1,5 +1,5 @@
 """airtwin campaign: the matrix, scores against the injected fault, parallel runs that repeat exactly, and
-the same campaign on a (local) Dask cluster (issue 5)."""
+the same campaign on a (local) Dask cluster."""
 import csv
 
 import pytest
@@ -107,7 +107,7 @@ def test_campaign_with_baselines_scores_the_autopilots_checks_and_the_ekf(tmp_pa
     assert "PX4 detected" in md and "Navigation against truth" in md
     header = _rows(tmp_path / "out" / "summary.csv")[0]
     assert "px4_median_delay_s" in header and "ekf_vel_rmse" in header
-    # issue 6: one command turns the folder into the report, Markdown and one static HTML page
+    # one command turns the folder into the report, Markdown and one static HTML page
     assert main(["report", str(tmp_path / "out"), "-o", str(tmp_path / "rep")]) == 0
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "PX4 detected" in md and "![detection timelines](timelines.png)" in md
@@ -126,7 +126,7 @@ def test_report_of_a_folder_that_is_neither_is_a_clear_error(tmp_path, capsys):
 
 def test_campaign_with_an_air_data_outage_scores_every_airspeed_source(tmp_path):
     """outage = T: the Pitot and vane streams end at T; airtwin, --no-twin and the synthetic airspeeds are
-    scored from T on against truth, nothing is to detect, and the report plots the outage (issue 6)."""
+    scored from T on against truth, nothing is to detect, and the report plots the outage."""
     f = tmp_path / "out.toml"
     f.write_text('name = "outage"\nscenarios = ["paper-200s"]\nduration = 100.0\nseeds = [1]\nbaselines = true\n'
                  'outage = 60.0\n[[faults]]\nspec = "none"\n')

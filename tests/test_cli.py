@@ -7,8 +7,8 @@ import pytest
 
 from airtwin.cli import main
 from airtwin.dynamics.config import ConfigError
-from airtwin.sensors.formats.flightlog import read_meta, read_stream
 from airtwin.dynamics.simulate import TRUTH_COLUMNS
+from airtwin.sensors.formats.flightlog import read_meta, read_stream
 
 
 def test_trim_json(capsys):
@@ -95,17 +95,17 @@ def test_demo(tmp_path, capsys):
     assert "altitude hold" in out and "overshoot" in out
     assert (tmp_path / "demo" / "flight.png").exists()
     assert (tmp_path / "demo" / "truth.csv").exists()
-    # the demo estimates the flight (issue 4) from the log it wrote, with a twin 10-20 % off
+    # the demo estimates the flight from the log it wrote, with a twin 10-20 % off
     assert "estimated 200 s (2001 keyframes, online)" in out
     m = json.loads((tmp_path / "demo" / "metrics.json").read_text())["metrics"]
     assert m["tas_rmse"] < 0.3 and m["alpha_rmse_deg"] < 0.3 and m["beta_rmse_deg"] < 0.3, m
     assert (tmp_path / "demo" / "estimate.png").stat().st_size > 20000
-    # issue 5: the iced Pitot is found and isolated in the climb, nothing else fails
+    # the iced Pitot is found and isolated in the climb, nothing else fails
     events = (tmp_path / "demo" / "events.csv").read_text().splitlines()[1:]
     failed = [e.split(",") for e in events if ",failed," in e]
     assert failed and all(f[1] == "pitot_1" for f in failed) and 120.0 <= float(failed[0][0]) <= 126.0, events
     assert (tmp_path / "demo" / "health.png").stat().st_size > 20000  # the monitor's view, per sensor
-    # issue 6: the estimate folder as a report: metrics, the monitor's events, both plots in one page
+    # the estimate folder as a report: metrics, the monitor's events, both plots in one page
     assert main(["report", str(tmp_path / "demo"), "-o", str(tmp_path / "rep")]) == 0
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "## Against truth" in md and "| tas |" in md and "pitot_1 | failed" in md
@@ -119,13 +119,14 @@ def test_list(capsys):
 
 
 def test_simulate_with_sensors_and_faults_round_trip_and_determinism(tmp_path, capsys):
-    """Issue 3, acceptance 5: simulate -> write -> read gives identical arrays; same seed, same files."""
+    """simulate -> write -> read gives identical arrays; same seed, same files."""
     import filecmp
+
     from airtwin.dynamics.scenario import load_scenario
     from airtwin.dynamics.simulate import simulate
+    from airtwin.sensors.faults import parse_fault
     from airtwin.sensors.formats.flightlog import read_log
     from airtwin.sensors.suite import load_suite, measure_flight
-    from airtwin.sensors.faults import parse_fault
 
     args = ["simulate", "--scenario", "paper-200s", "--duration", "20", "--sensors", "realistic",
             "--fault", "pitot:bias@5-10:magnitude=3", "--fault", "gps:outage@12-14", "--no-plots", "-q"]
@@ -255,10 +256,26 @@ def test_a_folder_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monke
     assert main(["trim", "--aircraft", "navion-nelson"]) == 0
 
 
-def test_estimator_settings_are_checked(tmp_path):
+@pytest.mark.parametrize("cls, data, message", [
+    ("EstimatorConfig", {"robust_kernel": "bisquare"}, "est.toml: robust_kernel: must be none or one of huber"),
+    ("EstimatorConfig", {"pitot_sigma": 0.0}, "est.toml: pitot_sigma: must be > 0, got 0.0"),
+    ("EstimatorConfig", {"gps_pos_sigma": [1.5, -1.0, 3.0]}, r"est.toml: gps_pos_sigma: must be > 0, got \(1.5, -1.0"),
+    ("EstimatorConfig", {"lag": -2.0}, "est.toml: lag: must be > 0, got -2.0"),
+    ("EstimatorConfig", {"relinearize_skip": 0}, "est.toml: relinearize_skip: must be >= 1, got 0"),
+    ("EstimatorConfig", {"keyframe_rate": 100.0}, "est.toml: keyframe_rate: must be within 1..50 Hz, got 100.0"),
+    ("MonitorConfig", {"ewma_lambda": 1.5}, "est.toml: ewma_lambda: must be in \\(0, 1\\), got 1.5"),
+    ("MonitorConfig", {"whiten_scale": {"pitot": -1.0}}, "est.toml: whiten_scale.pitot: must be > 0, got -1.0"),
+    ("MonitorConfig", {"whiten_phi": {"pitto": 0.1}}, "est.toml: whiten_phi.pitto: must be one of the sensor kinds"),
+])
+def test_estimator_and_monitor_settings_name_the_bad_field(cls, data, message):
     from airtwin.dynamics.config import build
-    from airtwin.graph.config import EstimatorConfig
-    with pytest.raises(ConfigError, match="robust_kernel"):
-        build(EstimatorConfig, {"robust_kernel": "bisquare"}, "est.toml")
-    with pytest.raises(ConfigError, match="must be positive"):
-        build(EstimatorConfig, {"pitot_sigma": 0.0}, "est.toml")
+    from airtwin.graph import config
+    with pytest.raises(ConfigError, match=message):
+        build(getattr(config, cls), data, "est.toml")
+
+
+def test_a_monitor_table_replaces_only_the_kinds_it_names():
+    from airtwin.dynamics.config import build
+    from airtwin.graph.config import WHITEN_SCALE, MonitorConfig
+    cfg = build(MonitorConfig, {"whiten_scale": {"pitot": 0.6}}, "monitor.toml")
+    assert cfg.whiten_scale == {**WHITEN_SCALE, "pitot": 0.6}

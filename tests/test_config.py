@@ -3,9 +3,9 @@ import math
 
 import pytest
 
+from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.config import ConfigError
 from airtwin.dynamics.scenario import load_scenario
-from airtwin.dynamics.aircraft import load_aircraft
 
 
 def write(tmp_path, text, name="bad.toml"):

@@ -1,6 +1,6 @@
 """airtwin convert: PX4 ULog and ArduPilot DataFlash into flight-log folders.
 
-Two kinds of evidence: the real sample logs in shared/data (their physics: gravity on the ground, the
+Two kinds of evidence: the real sample logs in tests/data (their physics: gravity on the ground, the
 Earth's field at the site, sea-level pressure, the site's position), and logs these tests write in
 both formats from a simulated flight, whose streams must come back with the simulator's values, units,
 frames and times.
@@ -22,11 +22,11 @@ from airtwin.sensors.suite import load_suite, measure_flight
 from tests.logwriters import DataFlashWriter, write_ulog
 
 # the real samples, kept with their licences in tests/data (copies of shared/data)
-SHARED = Path(__file__).resolve().parent / "data"
-PX4_SAMPLE = SHARED / "px4-ulog" / "sample_log_small.ulg"
-AP_SAMPLE = SHARED / "ardupilot-dataflash" / "center_0003.bin"
+SAMPLES = Path(__file__).resolve().parent / "data"
+PX4_SAMPLE = SAMPLES / "px4-ulog" / "sample_log_small.ulg"
+AP_SAMPLE = SAMPLES / "ardupilot-dataflash" / "center_0003.bin"
 needs_samples = pytest.mark.skipif(not (PX4_SAMPLE.exists() and AP_SAMPLE.exists()),
-                                   reason="shared/data sample logs not present")
+                                   reason="the sample logs in tests/data are not present")
 BOOT_US = 7_000_000                 # the simulated flight's t = 0 on the autopilot's boot clock
 UTC0_US = 1780272000 * 1_000_000    # 2026-06-01T00:00:00Z, the scenario's date
 THROW = (math.radians(20.0), math.radians(15.0), math.radians(25.0))
@@ -314,7 +314,7 @@ def test_dataflash_without_fmtu_uses_ardupilot_units(measured, tmp_path):
 def test_estimate_from_a_converted_ulog_matches_the_folder(measured, tmp_path):
     """The same flight, estimated from its simulated folder and from the ULog written from it: the same
     air data (they differ only by the file's float32 and 1e-7 deg resolution and the origin)."""
-    from airtwin.cli import run_estimator
+    from airtwin.estimation import estimate_log
     from airtwin.sensors.formats.flightlog import write_flight
 
     flight, data = measured
@@ -323,8 +323,8 @@ def test_estimate_from_a_converted_ulog_matches_the_folder(measured, tmp_path):
     write_ulog(path, _px4_topics(data.streams))
     convert(path, tmp_path / "conv", ConvertOptions(surface_throw=THROW, sensors="realistic",
                                                     aircraft="navion-nelson"))
-    _, a, _ = run_estimator(tmp_path / "sim", progress=False)
-    _, b, _ = run_estimator(tmp_path / "conv", progress=False)
+    _, a, _, _ = estimate_log(tmp_path / "sim")
+    _, b, _, _ = estimate_log(tmp_path / "conv")
     ta, tb = a.columns["t"], b.columns["t"]
     tas_b = np.interp(ta, tb, b.columns["tas"])
     late = ta > 10.0

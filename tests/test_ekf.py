@@ -1,4 +1,4 @@
-"""graph.ekf: the paper's navigation EKF (the baseline of issue 6): its measurement Jacobians against
+"""baselines.ekf: the paper's navigation EKF (a baseline): its measurement Jacobians against
 finite differences at random states, a zero residual at truth, and its accuracy against the paper's own
 figures on a turbulent flight."""
 import dataclasses
@@ -6,9 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from airtwin.metrics import estimate_metrics
-from airtwin.dynamics.rotations import quat_to_dcm_array
 from airtwin.baselines.ekf import NavEkf, _exp
+from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 

@@ -1,4 +1,4 @@
-"""The estimator end to end (issue 4): simulate -> write -> read -> estimate, judged against the truth.
+"""The estimator end to end: simulate -> write -> read -> estimate, judged against the truth.
 
 One 40 s stretch of the paper's flight (still air, realistic sensors, seed 1) is simulated once per module
 and written as a flight-log folder; the variants (air data cut, a Pitot bias, streams missing, a 15 s log
@@ -13,15 +13,16 @@ import gtsam
 import numpy as np
 import pytest
 
-from airtwin.cli import main, run_estimator
-from airtwin.metrics import estimate_errors, estimate_metrics
+from airtwin.cli import main
 from airtwin.dynamics.config import ConfigError
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
-from airtwin.graph.keyframes import build_keyframes, gps_delay
+from airtwin.estimation import estimate_log
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
+from airtwin.graph.keyframes import build_keyframes, gps_delay
 from airtwin.graph.outputs import OUTPUT_COLUMNS
+from airtwin.metrics import estimate_errors, estimate_metrics
 from airtwin.sensors.faults import parse_fault
 from airtwin.sensors.formats.flightlog import FlightLogError, read_log, read_stream, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
@@ -118,7 +119,7 @@ def log15(tmp_path_factory):
 # ------------------------------------------------------------------ 1. the whole chain
 
 def test_whole_chain_on_a_short_flight(log40, truth40, online40):
-    """Issue 4, acceptance 6: simulate -> write -> read_log -> Estimator.run -> metrics against truth."""
+    """simulate -> write -> read_log -> Estimator.run -> metrics against truth."""
     c = online40.columns
     assert tuple(c) == OUTPUT_COLUMNS
     t = c["t"]
@@ -279,7 +280,7 @@ def test_a_log_without_a_needed_stream_is_a_clear_error(tmp_path, capsys, log15,
     shutil.copytree(log15, folder)
     (folder / f"{stream}.csv").unlink()
     with pytest.raises(FlightLogError, match=expect) as exc:
-        run_estimator(folder, progress=False)
+        estimate_log(folder)
     assert str(folder) in str(exc.value)
     assert main(["estimate", str(folder), "-o", str(tmp_path / "out"), "-q", "--no-plots"]) == 2
     err = capsys.readouterr().err
@@ -291,7 +292,7 @@ def test_an_unknown_config_key_names_the_file_and_key(tmp_path, capsys, log15):
     cfg = tmp_path / "tuning.toml"
     cfg.write_text("lag = 3.0\nwind_rw = 0.2\n")
     with pytest.raises(ConfigError, match="wind_rw: unknown key") as exc:
-        run_estimator(log15, config=cfg, progress=False)
+        estimate_log(log15, config=cfg)
     assert "tuning.toml" in str(exc.value)
     assert main(["estimate", str(log15), "-o", str(tmp_path / "out"), "--config", str(cfg), "-q"]) == 2
     err = capsys.readouterr().err
@@ -317,7 +318,7 @@ def test_cli_estimate_writes_its_outputs(tmp_path, capsys, log15, args, mode, ma
     m = summary["metrics"]
     assert 0 < m["tas_rmse"] < max_tas_rmse, m
     assert m["tas_inside_2sigma"] >= 0.9, m  # whatever the accuracy, the uncertainty says it
-    # the fault monitor runs by default in online mode (issue 5); no air data or batch mode: no monitor.
+    # the fault monitor runs by default in online mode; no air data or batch mode: no monitor.
     # This 15 s log ends inside the monitor's settle time, so it tests nothing and reports no event
     # (detection itself: tests/test_monitor.py, tests/test_campaign.py, the demo in tests/test_cli.py)
     monitored = "--no-air-data" not in args and mode == "online"
@@ -331,7 +332,7 @@ def test_cli_estimate_writes_its_outputs(tmp_path, capsys, log15, args, mode, ma
 
 def test_cli_flags_reach_the_estimator_config(log15):
     """--no-air-data and --no-twin switch the estimator's sensors off (not just the plot title)."""
-    _, est, cfg = run_estimator(log15, no_air_data=True, no_twin=True, progress=False, t_end=2.0)
+    _, est, cfg, _ = estimate_log(log15, no_air_data=True, no_twin=True, t_end=2.0)
     assert cfg.use_pitot is False and cfg.use_vanes is False and cfg.use_twin is False
     assert len(est.columns["t"]) == 21
 

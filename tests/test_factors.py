@@ -1,5 +1,5 @@
 """Every custom factor: Jacobians against central differences at random states, zero error at truth,
-and a wrong-shaped Jacobian raises instead of crashing (issue 4, factors/)."""
+and a wrong-shaped Jacobian raises instead of crashing (factors/)."""
 import math
 
 import gtsam

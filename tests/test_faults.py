@@ -1,4 +1,4 @@
-"""Fault library: each fault's physical signature on the paper's 200 s flight (issue 3, acceptance item 4).
+"""Fault library: each fault's physical signature on the paper's 200 s flight.
 
 The paper-200s flight cruises level at 500 m, then climbs at 1.5 m/s from 120 s to ~180 s (to 590 m).
 Expected signatures come from the hydrostatic law (dp/dh = -rho g), the compressible Pitot formula

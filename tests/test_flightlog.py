@@ -1,12 +1,22 @@
-"""The flight-log folder (issue 3, acceptance 5 and 6): exact round trips, clear errors, counted skips."""
+"""The flight-log folder: exact round trips, clear errors, counted skips."""
 import logging
 
 import numpy as np
 import pytest
 
 from airtwin.sensors.faults import Fault
-from airtwin.sensors.formats.flightlog import (FORMAT_VERSION, FlightLogError, StreamReport, read_faults, read_log, read_meta,
-                               read_stream, write_faults, write_meta, write_stream)
+from airtwin.sensors.formats.flightlog import (
+    FORMAT_VERSION,
+    FlightLogError,
+    StreamReport,
+    read_faults,
+    read_log,
+    read_meta,
+    read_stream,
+    write_faults,
+    write_meta,
+    write_stream,
+)
 
 
 def test_write_read_round_trip(tmp_path):

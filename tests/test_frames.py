@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from airtwin.dynamics.earth import WGS84_A, WGS84_E2, LocalFrame, earth_radii
-from airtwin.dynamics.rotations import dcm_from_quat, euler_from_quat, euler_to_dcm_array, quat_from_euler, quat_to_dcm_array
+from airtwin.dynamics.rotations import (
+    dcm_from_quat,
+    euler_from_quat,
+    euler_to_dcm_array,
+    quat_from_euler,
+    quat_to_dcm_array,
+)
 
 
 def test_euler_quaternion_round_trip_and_dcm():

@@ -1,4 +1,4 @@
-"""airtwin identify (issue 7): least squares on data the model generates recovers the model, the
+"""airtwin identify: least squares on data the model generates recovers the model, the
 coloured-residual covariance covers the error where the ordinary one does not, and the command turns a
 simulated flight with excitation manoeuvres into an aircraft file with its fit report."""
 import dataclasses
@@ -7,8 +7,16 @@ import numpy as np
 import pytest
 
 from airtwin.cli import main
-from airtwin.identification import IdentifyConfig, Samples, _box, _second_difference_noise, identify, structure, window_data
 from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, load_aircraft
+from airtwin.identification import (
+    IdentifyConfig,
+    Samples,
+    _box,
+    _second_difference_noise,
+    identify,
+    structure,
+    window_data,
+)
 
 NAVION = load_aircraft("navion-nelson")
 
@@ -124,8 +132,8 @@ def test_too_few_rows_or_no_controls_is_a_clear_error(tmp_path, capsys):
 
 def test_identify_a_simulated_excitation_flight(tmp_path):
     """The excitation flight (doublets and 3-2-1-1s on every axis, still air, realistic sensors): the
-    command writes a loadable aircraft with 1-sigma per term and a fit report; the seven derivatives issue 7
-    names land within 5 % of the simulator's (benchmarks/identify.py --scenario excitation, seeds 1 and 2:
+    command writes a loadable aircraft with 1-sigma per term and a fit report; the seven main derivatives
+    land within 5 % of the simulator's (benchmarks/identify.py --scenario excitation, seeds 1 and 2:
     within 2.3 %, but for Cm_alpha on seed 2, 15 % at a 5.7 % sigma: this short flight determines it poorly)."""
     log = tmp_path / "exc"
     assert main(["simulate", "--scenario", "excitation", "-o", str(log), "--no-plots", "-q"]) == 0
@@ -134,7 +142,7 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
                  "--truth", "navion-nelson"]) == 0
     ident = load_aircraft(out)
     assert ident.name == "navion-id" and ident.aero_sigma["CY"]["beta"] > 0
-    for term in ("CL.1", "CL.alpha", "Cm.alpha", "Cm.de", "CY.beta", "Cl.beta", "Cn.beta"):  # issue 7's seven
+    for term in ("CL.1", "CL.alpha", "Cm.alpha", "Cm.de", "CY.beta", "Cl.beta", "Cn.beta"):  # the seven
         c, r = term.split(".")
         assert ident.coefficient(c, r) == pytest.approx(NAVION.coefficient(c, r), rel=0.05), term
     assert ident.propulsion.efficiency == pytest.approx(NAVION.propulsion.efficiency, rel=0.05)

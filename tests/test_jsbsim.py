@@ -1,4 +1,4 @@
-"""JSBSim as a second truth source (issue 7): its state in the project's truth columns is physically
+"""JSBSim as a second truth source: its state in the project's truth columns is physically
 consistent, its controls come out in the project's sign conventions, the flight-log pipeline and the
 estimator run on it, and a twin identified on one JSBSim flight carries another through an air-data
 outage."""
@@ -11,13 +11,13 @@ pytest.importorskip("jsbsim")
 
 from airtwin.campaign import cut_air_data  # noqa: E402
 from airtwin.cli import main  # noqa: E402
-from airtwin.metrics import estimate_metrics  # noqa: E402
 from airtwin.dynamics.aircraft import load_aircraft  # noqa: E402
 from airtwin.dynamics.earth import G0  # noqa: E402
 from airtwin.dynamics.jsbsim_engine import simulate_jsbsim  # noqa: E402
 from airtwin.dynamics.scenario import load_scenario  # noqa: E402
 from airtwin.graph.config import EstimatorConfig  # noqa: E402
 from airtwin.graph.estimator import Estimator  # noqa: E402
+from airtwin.metrics import estimate_metrics  # noqa: E402
 from airtwin.sensors.formats.flightlog import read_log, write_flight  # noqa: E402
 from airtwin.sensors.suite import load_suite, measure_flight  # noqa: E402
 
@@ -67,7 +67,7 @@ def test_controls_in_the_project_conventions(excitation):
 def test_identified_twin_carries_another_flight_through_an_outage(excitation, tmp_path):
     """Train: the excitation flight (still air). Test: survey-20min's first 150 s (turns, 500 m, light
     turbulence, wind 5-7 m/s veering with height, another seed), all air data lost at 60 s. The fast
-    variant of benchmarks/jsbsim_twin.py (issue 7 asks <= 1.5 m/s and 1 deg over 20 minutes)."""
+    variant of benchmarks/jsbsim_twin.py (the target: <= 1.5 m/s and 1 deg over 20 minutes)."""
     train = tmp_path / "train"
     write_flight(train, excitation, measure_flight(excitation, load_suite("realistic"), [], seed=1))
     assert main(["identify", str(train), "-o", str(tmp_path / "c172x.toml"), "--aircraft", "jsbsim-c172x"]) == 0

@@ -8,19 +8,18 @@ import gtsam
 import numpy as np
 import pytest
 from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
+from test_factors import assert_jacobians, random_values
 
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
 from airtwin.factors.air_data import PitotMeasurement, VaneMeasurement, m_estimator, pitot_factor, vane_factor
-from airtwin.factors.keyframe import (BaroRow, GpsRow, MagRow, PitotRow, TwinRow, VaneRow, keyframe_factor,
-                                      keyframe_keys)
+from airtwin.factors.keyframe import BaroRow, GpsRow, MagRow, PitotRow, TwinRow, VaneRow, keyframe_factor, keyframe_keys
 from airtwin.factors.navigation import baro_row, gps_factor, mag_factor
 from airtwin.factors.twin import twin_force_factor, twin_moment_factor
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
-from test_factors import assert_jacobians, random_values
 
 N_STATES = 20
 

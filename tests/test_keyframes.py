@@ -67,11 +67,11 @@ def test_propeller_speeds_reach_the_keyframes_and_a_propeller_twin_needs_them(tm
     estimator and in identify, and fine without the twin."""
     import dataclasses
 
-    from airtwin.identification import IdentifyConfig, IdentifyError, samples_from_log
     from airtwin.dynamics.aircraft import Propulsion, load_aircraft
-    from airtwin.graph.keyframes import build_keyframes
     from airtwin.graph.config import EstimatorConfig
     from airtwin.graph.estimator import Estimator
+    from airtwin.graph.keyframes import build_keyframes
+    from airtwin.identification import IdentifyConfig, IdentifyError, samples_from_log
     from airtwin.sensors.formats.flightlog import read_log, write_flight, write_stream
     from airtwin.sensors.suite import load_suite, measure_flight
 

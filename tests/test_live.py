@@ -42,7 +42,7 @@ def _start(opts):
 
 
 def test_live_run_matches_the_offline_online_run(flight_log, tmp_path):
-    from airtwin.cli import run_estimator
+    from airtwin.estimation import estimate_log
 
     folder, flight = flight_log
     jsock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -69,7 +69,7 @@ def test_live_run_matches_the_offline_online_run(flight_log, tmp_path):
     assert s["packets"] == 1001 and not s["rejected"] and s["lost_packets"] == 0
     out = tmp_path / "out"
     live_est = read_stream(out, "estimate")
-    _, off, _ = run_estimator(out / "log", config=out / "estimator.toml", progress=False, monitor=True)
+    _, off, _, _ = estimate_log(out / "log", config=out / "estimator.toml", monitor=True)
     # no keyframe dropped: every keyframe of the offline grid, each solved once
     assert s["keyframes"] == len(off.columns["t"]) == len(live_est["t"])
     np.testing.assert_array_equal(live_est["t"], off.columns["t"])
@@ -156,9 +156,9 @@ def test_live_estimator_equals_the_offline_pass_across_an_imu_gap(flight_log):
     """graph.streaming fed sample by sample (realistic sensors: GPS delay, lags) against Estimator.run on the
     same data, with 0.3 s of IMU missing (grid times that snap to one sample make one keyframe)."""
     from airtwin.dynamics.aircraft import load_aircraft
-    from airtwin.graph.streaming import StreamingEstimator
     from airtwin.graph.config import EstimatorConfig
     from airtwin.graph.estimator import Estimator
+    from airtwin.graph.streaming import StreamingEstimator
     from airtwin.sensors.formats.flightlog import FlightLog
     from airtwin.sensors.suite import load_suite, measure_flight
 
@@ -273,8 +273,8 @@ def test_a_gps_outage_at_the_start_and_lost_packets_with_a_delayed_gps(flight_lo
     assert np.max(np.abs(north - north_true)) < 12.0           # the paper's GPS noise, not a 40 m stale fix
     # the estimator started once the fix came (its first keyframes reach back to the first IMU sample, as
     # offline), and the live run is the offline one on the same folder
-    from airtwin.cli import run_estimator
+    from airtwin.estimation import estimate_log
     est = read_stream(tmp_path / "o", "estimate")
-    _, off, _ = run_estimator(tmp_path / "o" / "log", config=tmp_path / "o" / "estimator.toml", progress=False)
+    _, off, _, _ = estimate_log(tmp_path / "o" / "log", config=tmp_path / "o" / "estimator.toml")
     np.testing.assert_array_equal(est["t"], off.columns["t"])
     np.testing.assert_allclose(est["tas"], off.columns["tas"], atol=1e-6)

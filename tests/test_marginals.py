@@ -1,4 +1,4 @@
-"""graph.marginals.chain_marginals against GTSAM's own Marginals on random chains (issue 4, batch mode)."""
+"""graph.marginals.chain_marginals against GTSAM's own Marginals on random chains (batch mode)."""
 import gtsam
 import numpy as np
 import pytest

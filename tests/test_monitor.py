@@ -1,13 +1,24 @@
 """graph.monitor: the tests' false-alarm rates against their design, detection of a bias, the decision
-state machine, and the twin's air velocity against truth (issue 5)."""
+state machine, and the twin's air velocity against truth."""
 import numpy as np
 import pytest
 
 from airtwin.dynamics.rotations import quat_to_dcm_array
 from airtwin.factors.twin import ImuSample, TwinModel
 from airtwin.graph.config import MonitorConfig
-from airtwin.graph.monitor import (HEALTHY, ISOLATED, Cusum, Ewma, Glrt, InstantChiSquare, Monitor, SensorHealth,
-                                   WindowSum, pitot_innovation, twin_air_velocity)
+from airtwin.graph.monitor import (
+    HEALTHY,
+    ISOLATED,
+    Cusum,
+    Ewma,
+    Glrt,
+    InstantChiSquare,
+    Monitor,
+    SensorHealth,
+    WindowSum,
+    pitot_innovation,
+    twin_air_velocity,
+)
 
 
 @pytest.mark.parametrize("make", [lambda p: InstantChiSquare(p), lambda p: WindowSum(p, 30), lambda p: Glrt(p, 30)])
@@ -220,7 +231,6 @@ def test_keyframes_the_monitor_cannot_judge_are_counted(windy_flight, tmp_path):
     import dataclasses as dc
 
     from airtwin.graph.config import EstimatorConfig
-
     from airtwin.graph.estimator import Estimator
     from airtwin.sensors.formats.flightlog import read_log, write_flight
     from airtwin.sensors.suite import load_suite, measure_flight

@@ -8,8 +8,8 @@ import pytest
 
 from airtwin.replay import parse_address, replay
 from airtwin.sensors.formats.flightlog import FlightLogError
-from airtwin.sensors.pitot import calibrated_airspeed, impact_pressure, impact_pressure_from_cas
 from airtwin.sensors.formats.xplane import decode, parse_data
+from airtwin.sensors.pitot import calibrated_airspeed, impact_pressure, impact_pressure_from_cas
 
 
 def test_calibrated_airspeed_is_tas_at_sea_level():

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from airtwin.metrics import autopilot_tracking
 from airtwin.dynamics.config import ConfigError
 from airtwin.dynamics.scenario import Segment, available_scenarios, load_scenario
 from airtwin.dynamics.simulate import simulate
+from airtwin.metrics import autopilot_tracking
 
 
 @pytest.mark.parametrize("name", ["paper-200s", "racetrack", "climb-descent", "cruise-1h", "excitation",
@@ -83,6 +83,7 @@ def test_negative_excitation_amplitude_flips_the_input():
 
 def test_relative_aircraft_file_is_beside_the_scenario(tmp_path):
     import shutil
+
     from airtwin.dynamics.aircraft import DATA_DIR
     shutil.copy(DATA_DIR / "navion-seckel.toml", tmp_path / "my-plane.toml")
     (tmp_path / "s.toml").write_text('name = "s"\naircraft = "my-plane.toml"\n')

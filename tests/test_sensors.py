@@ -1,4 +1,4 @@
-"""Sensor models against truth, physics and published numbers (issue 3, acceptance items 1, 2, 3 and 5).
+"""Sensor models against truth, physics and published numbers.
 
 Every reference signal below is built from the truth columns of a simulated flight with the physics
 written out here (lever arms, compressible Pitot formula, total air temperature), and the channel chain's

@@ -1,11 +1,11 @@
-"""graph.synthetic_airspeed: the fallback airspeeds against their own definitions (issue 6)."""
+"""baselines.synthetic_airspeed: the fallback airspeeds against their own definitions."""
 import numpy as np
 import pytest
 
+from airtwin.baselines.synthetic_airspeed import TrimTables, groundspeed_minus_wind
 from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.atmosphere import Atmosphere
 from airtwin.dynamics.trim import TrimCondition, trim
-from airtwin.baselines.synthetic_airspeed import TrimTables, groundspeed_minus_wind
 
 
 def test_groundspeed_minus_the_wind_frozen_at_the_loss():

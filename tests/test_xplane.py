@@ -5,8 +5,17 @@ import struct
 import numpy as np
 import pytest
 
-from airtwin.sensors.formats.xplane import (MAX_PACKET, PacketError, XPlaneState, build_data, decode, encode, parse_data,
-                            parse_rref, rref_request)
+from airtwin.sensors.formats.xplane import (
+    MAX_PACKET,
+    PacketError,
+    XPlaneState,
+    build_data,
+    decode,
+    encode,
+    parse_data,
+    parse_rref,
+    rref_request,
+)
 
 
 def _state():
@@ -140,8 +149,8 @@ def test_faults_act_on_the_live_readings_as_in_a_simulation():
     r = _read(["alpha_vane:stuck@10", "pitot:bias@5:magnitude=2", "gps:outage@8-12", "mag:disturbance@1-2:vector=1000/0/0"])
     assert np.ptp(r["vanes"][r["vanes"][:, 0] >= 10.0, 1]) == 0.0
     k = np.searchsorted(r["pitot"][:, 0], 6.0)
-    from airtwin.sensors.pitot import tas_from_qc
     from airtwin.dynamics.atmosphere import Atmosphere
+    from airtwin.sensors.pitot import tas_from_qc
     rho, p, T, a = Atmosphere().at(500.0 + 2.0 * r["pitot"][k, 0])
     assert tas_from_qc(r["pitot"][k, 1], p, T) - tas_from_qc(qc0, p, T) == pytest.approx(2.0, abs=0.05)
     tg = r["gps"][:, 0]

@@ -1,6 +1,6 @@
 """Baselines: the two open-source autopilots' airspeed checks, rebuilt from their documented logic and
-defaults (shared/reference/peers.md; PX4 airspeed_selector, ArduPilot AP_Airspeed), to run beside
-airtwin's monitor on the same streams (issue 6). Comparators, not part of airtwin's estimate: neither
+defaults (PX4's airspeed_selector, ArduPilot's AP_Airspeed; docs/baselines.md), to run beside
+airtwin's monitor on the same streams. Comparators, not part of airtwin's estimate: neither
 autopilot models the aircraft, and neither checks the vanes.
 
 Both judge each Pitot's true airspeed against |v_ground - wind|, with the wind from their own small
@@ -33,11 +33,9 @@ import numpy as np
 
 from airtwin.dynamics.atmosphere import Atmosphere, pressure_altitude
 from airtwin.dynamics.rotations import euler_to_dcm_array
+from airtwin.graph.monitor import Event, pitot_sensor_name
 from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
 from airtwin.sensors.pitot import mach_from_qc, static_temperature_from_tat, tas_from_qc
-
-from airtwin.graph.monitor import Event, pitot_sensor_name
-
 
 # ------------------------------------------------------------------ inputs
 

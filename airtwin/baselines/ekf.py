@@ -1,6 +1,6 @@
 """Baseline: the source paper's navigation filter (section V), an extended Kalman filter with sequential
 measurement update (SMU-EKF) over position, velocity, attitude and the IMU's accelerometer and gyro
-biases, aided by GPS, magnetometer and barometer. A comparator for the airtwin smoother (issue 6), not
+biases, aided by GPS, magnetometer and barometer. A comparator for the airtwin smoother, not
 part of it: no wind, no air data, no twin.
 
 State: p (NED) [m], v (NED) [m/s], R (body FRD -> NED; the paper's quaternion, kept here as its matrix),
@@ -21,7 +21,7 @@ and is overconfident about them (they are biases); the paper's filter has no sta
     barometer      h_p = alt0 - p_d + z0                          [m]     sigma sqrt(baro_sigma^2 / n + floor^2)
                    (z0: the mean offset to the filter's GPS-aided height over the first baro_zero_time)
 The paper's filter has no hard-iron or barometer-bias state: their errors enter as noise (documented
-floors). The same noise figures as graph.smoother.EstimatorConfig, so the comparison is of the methods.
+floors). The same noise figures as graph.config.EstimatorConfig, so the comparison is of the methods.
 """
 from __future__ import annotations
 
@@ -34,10 +34,9 @@ import numpy as np
 from airtwin.dynamics.atmosphere import pressure_altitude
 from airtwin.dynamics.earth import G0
 from airtwin.dynamics.rotations import triad
-from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
-
 from airtwin.graph.keyframes import build_keyframes, reference_field, start_fix
 from airtwin.graph.outputs import OUTPUT_COLUMNS, Estimate
+from airtwin.sensors.formats.flightlog import FlightLog, FlightLogError
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """Autopilot logs (PX4 ULog, ArduPilot DataFlash) into flight-log folders: what both readers share.
 
-A reader (sensors.ulog, sensors.dataflash) turns the file into `Source`s: one per sensor instance the log
-holds, its samples' boot times [us] and its columns already in the flight-log folder's names, SI units
-and frames (body FRD, NED). This module then, the same for both formats:
+A reader (sensors.formats.ulog, sensors.formats.dataflash) turns the file into `Source`s (sensors.formats.rawlog):
+one per sensor instance the log holds, its samples' boot times [us] and its columns already in the flight-log
+folder's names, SI units and frames (body FRD, NED). This module then, the same for both formats:
 
 - drops phantom instances (a device id of 0, no finite sample, every value exactly 0), listed in meta;
 - skips rows with NaN or infinity and rows whose time does not increase, counted per stream;
@@ -17,83 +17,31 @@ and frames (body FRD, NED). This module then, the same for both formats:
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import logging
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import numpy as np
 
-from airtwin.sensors.formats.flightlog import STREAM_UNITS, FlightLogError, base_stream, quantize, units, write_meta, write_stream
+from airtwin.sensors.formats import dataflash, ulog
+from airtwin.sensors.formats.flightlog import (
+    STREAM_UNITS,
+    FlightLogError,
+    base_stream,
+    quantize,
+    units,
+    write_meta,
+    write_stream,
+)
+from airtwin.sensors.formats.rawlog import ConvertOptions, RawLog, Source
+from airtwin.sensors.suite import load_suite
 
 log = logging.getLogger("airtwin.convert")
 
 DEFAULT_DATE = "2026-01-01T00:00:00Z"  # when the log has no GPS time and none is given (the WMM's epoch)
-
-
-@dataclass
-class ConvertOptions:
-    """What a log cannot say about itself.
-
-    surface_throw: full-scale deflection of elevator, aileron, rudder [rad]: a normalised command of 1
-        (PX4 actuator_controls, ArduPilot servo output at SERVOn_MAX) is this deflection; without it no
-        controls stream is written (the twin then has no moments to work with).
-    date: ISO 8601 UTC instant of the log's t = 0; overrides the GPS's time.
-    aircraft: the aircraft name to record in meta.toml (the estimator's twin).
-    sensors: a sensor preset (name or .toml, docs/sensors.md) describing the instruments: their lever
-        arms, GPS delay, lags and noise go into meta.toml's [sensors] for the estimator; without it the
-        estimator takes no lever arm, delay or lag.
-    min_fix: lowest GPS fix type kept (3: 3-D fix).
-    """
-
-    surface_throw: tuple[float, float, float] | None = None
-    date: str | None = None
-    aircraft: str | None = None
-    sensors: str | None = None
-    min_fix: int = 3
-
-
-@dataclass
-class Source:
-    """One sensor instance as the log holds it, in flight-log units (readers fill this).
-
-    stream: the flight-log stream (imu, gps, mag, baro, pitot, vanes, tat, controls, engine);
-    instance: the autopilot's instance number, or None for its selected/voted topic;
-    origin: where in the file, e.g. "vehicle_air_data" or "BARO I=1"; t_us: boot time [us];
-    columns: {flight-log column: array} without t; device_id: the driver's id (0: a phantom), if logged.
-    """
-
-    stream: str
-    instance: int | None
-    origin: str
-    t_us: np.ndarray
-    columns: dict[str, np.ndarray]
-    device_id: int | None = None
-    fields: dict[str, str] = field(default_factory=dict)   # flight-log column -> the file's field(s)
-    skipped: dict[str, int] = field(default_factory=dict)  # reason -> rows left out (counted by clean)
-    invalid: dict[str, np.ndarray] = field(default_factory=dict)  # reason -> rows the log marks invalid
-
-    def drop(self, reason: str, mask) -> None:
-        """Leave out the rows where mask is True (the log says they are not measurements), counted."""
-        mask = np.asarray(mask, dtype=bool)
-        if mask.any():
-            self.invalid[reason] = self.invalid[reason] | mask if reason in self.invalid else mask
-
-
-@dataclass
-class RawLog:
-    """What a reader returns: every source found, and what it could not use."""
-
-    format: str                     # "px4-ulog" or "ardupilot-dataflash"
-    path: Path
-    firmware: str
-    sources: list[Source]
-    utc_minus_boot_us: float | None  # UTC [us since 1970] - boot time [us], from the GPS; None if unknown
-    dropped: list[dict] = field(default_factory=list)   # {origin, reason}
-    notes: list[str] = field(default_factory=list)
-    primary: dict[str, int] = field(default_factory=dict)  # stream -> instance the autopilot used
 
 
 @dataclass
@@ -177,13 +125,6 @@ def utc_iso(us_since_epoch: float) -> str | None:
     return d.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
-def gps_time_to_utc_us(week: int, ms_of_week: float, leap_seconds: int = 18) -> float:
-    """GPS week and milliseconds of week -> UTC [us since 1970] (GPS epoch 1980-01-06; 18 leap seconds
-    since 2017-01-01)."""
-    gps_epoch_us = 315964800.0e6
-    return gps_epoch_us + (week * 604800.0 + ms_of_week * 1e-3 - leap_seconds) * 1e6
-
-
 def _instance_name(stream: str, instance: int) -> str:
     return f"{stream}_{instance + 1}"
 
@@ -262,7 +203,6 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
     notes = list(raw.notes)
     suite = None
     if options.sensors:  # checked before the folder is touched
-        from airtwin.sensors.suite import load_suite
         suite = load_suite(options.sensors, source="--sensors")
     date = options.date or (utc_iso(t0 + raw.utc_minus_boot_us) if raw.utc_minus_boot_us is not None else None)
     date_from = "option" if options.date else ("gps" if date else "default")
@@ -313,8 +253,6 @@ def convert_raw(raw: RawLog, folder: str | Path, options: ConvertOptions) -> Con
     if options.aircraft:
         meta["aircraft"] = {"name": options.aircraft}
     if suite is not None:
-        import dataclasses
-
         pitot = streams.get("pitot")
         meta["sensors"] = {"preset": suite.preset,
                            "lever_arms": {"imu": suite.imu.lever_arm, "gps": suite.gps.lever_arm,
@@ -372,27 +310,10 @@ def detect_format(path: str | Path) -> str:
 def read_autopilot_log(path: str | Path, options: ConvertOptions = ConvertOptions()) -> RawLog:
     fmt = detect_format(path)
     if fmt == "px4-ulog":
-        from airtwin.sensors.formats.ulog import read_ulog
-        return read_ulog(Path(path), options)
-    from airtwin.sensors.formats.dataflash import read_dataflash
-    return read_dataflash(Path(path), options)
+        return ulog.read_ulog(Path(path), options)
+    return dataflash.read_dataflash(Path(path), options)
 
 
 def convert(path: str | Path, folder: str | Path, options: ConvertOptions = ConvertOptions()) -> ConversionReport:
     """Convert a PX4 ULog or ArduPilot DataFlash file into a flight-log folder."""
     return convert_raw(read_autopilot_log(path, options), folder, options)
-
-
-def controls_from_normalised(elev_up, roll_right, yaw_right, throttle, throw) -> dict[str, np.ndarray]:
-    """The flight-log controls from normalised commands (+1 = full nose-up, right-roll, right-yaw
-    authority; throttle 0..1) and the full-scale throw (elevator, aileron, rudder) [rad]. The signs are
-    the format's: elevator > 0 trailing edge down (nose down), aileron > 0 rolls left, rudder > 0 yaws left."""
-    te, ta, tr = throw
-    n = len(throttle)
-    return {"elevator": -te * np.asarray(elev_up, float), "aileron": -ta * np.asarray(roll_right, float),
-            "rudder": -tr * np.asarray(yaw_right, float), "throttle": np.clip(np.asarray(throttle, float), 0.0, 1.0),
-            "flaps": np.zeros(n)}
-
-
-def rpm_to_rad_s(rpm) -> np.ndarray:
-    return np.asarray(rpm, dtype=float) * (2.0 * math.pi / 60.0)

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from airtwin.sensors.formats.conversion import ConvertOptions, RawLog, Source, controls_from_normalised, gps_time_to_utc_us
 from airtwin.sensors.formats.flightlog import FlightLogError
+from airtwin.sensors.formats.rawlog import ConvertOptions, RawLog, Source, controls_from_normalised, gps_time_to_utc_us
 
 # unit string (as pymavlink reports it from FMTU, multiplier prefix included) -> factor to the flight-log unit
 UNIT_FACTORS = {

@@ -29,16 +29,16 @@ import numpy as np
 import tomli_w
 
 from airtwin.dynamics.config import load_toml
-
-from airtwin.sensors.tachometer import engine_columns
+from airtwin.dynamics.truth import TRUTH_COLUMNS
 from airtwin.errors import FlightLogError
+from airtwin.sensors.faults import Fault
+from airtwin.sensors.tachometer import engine_columns, truth_prop_speeds
 
 FORMAT_VERSION = "1.3"  # 1.2: the engine stream and truth's prop_speed_<i>; 1.3: instance streams <s>_<k>, [source]
 log = logging.getLogger("airtwin.flightlog")
 
 
 def _truth_units():
-    from airtwin.dynamics.simulate import TRUTH_COLUMNS
     return {k: u for k, (u, _) in TRUTH_COLUMNS.items()}
 
 
@@ -322,7 +322,6 @@ def write_faults(folder: str | Path, faults) -> Path:
 
 def read_faults(folder: str | Path) -> list:
     """The faults of faults.csv as sensors.faults.Fault objects ([] when the file is absent)."""
-    from airtwin.sensors.faults import Fault
 
     path = Path(folder) / "faults.csv"
     if not path.exists():
@@ -355,7 +354,6 @@ def read_faults(folder: str | Path) -> list:
 def write_flight(folder: str | Path, flight, sensors=None, command: str = "simulate") -> Path:
     """Write a simulated flight (dynamics.simulate.Flight) and optionally its sensor streams
     (sensors.suite.SensorData) as a flight-log folder."""
-    from airtwin.dynamics.simulate import TRUTH_COLUMNS  # lower layer; imported here to keep readers light
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -364,7 +362,6 @@ def write_flight(folder: str | Path, flight, sensors=None, command: str = "simul
     for old in folder.glob("*_*.csv"):        # nor a converted log's instance streams
         if base_stream(old.stem) != old.stem:
             old.unlink()
-    from airtwin.sensors.tachometer import truth_prop_speeds
 
     cols = [*TRUTH_COLUMNS, *truth_prop_speeds(flight.truth)]  # the propellers' speeds where the model gives them
     truth = quantize("truth", {k: flight.truth[k] for k in cols})

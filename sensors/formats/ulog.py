@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from airtwin.sensors.formats.conversion import ConvertOptions, RawLog, Source, controls_from_normalised, rpm_to_rad_s
 from airtwin.sensors.formats.flightlog import FlightLogError
+from airtwin.sensors.formats.rawlog import ConvertOptions, RawLog, Source, controls_from_normalised, rpm_to_rad_s
 
 GAUSS_TO_NT = 1.0e5
 # sentinel of sensor_combined.accelerometer_timestamp_relative: no accelerometer sample with this gyro one

@@ -2,7 +2,7 @@
 
 A DATA packet is a 5-byte header ("DATA" and one byte that differs between versions) and 36-byte
 records, each an int32 row index and 8 float32 values, little-endian; -999 means "no value". The rows
-used (shared/reference/jsbsim-and-xplane.md):
+used (X-Plane's Data Output screen numbers them; docs/live.md):
 
 | row | values used | unit in the packet -> here |
 |---|---|---|
@@ -33,10 +33,9 @@ import numpy as np
 
 from airtwin.dynamics.atmosphere import Atmosphere
 from airtwin.dynamics.rotations import euler_to_dcm_array
-
+from airtwin.errors import PacketError
 from airtwin.sensors.faults import PneumaticLines, SignalFaults
 from airtwin.sensors.pitot import impact_pressure, impact_pressure_from_cas
-from airtwin.errors import PacketError
 
 HEADER = b"DATA"
 RECORD = struct.Struct("<i8f")        # 36 bytes

@@ -29,14 +29,14 @@ false alarms per monitored flight hour (after each run's settle time; a failure 
 more than FAULT_CLEAR_GRACE after its fault cleared counts as a false alarm, not a detection), and for a
 fault that ends, the slowest re-admission after it cleared with the most isolations + re-admissions of
 one sensor.
-With baselines = true, each run also runs the paper's navigation EKF (graph.ekf) and, on its
-navigation solution, the PX4-style and ArduPilot-style airspeed checks (graph.autopilot_checks) on every
+With baselines = true, each run also runs the paper's navigation EKF (baselines.ekf) and, on its
+navigation solution, the PX4-style and ArduPilot-style airspeed checks (baselines.autopilot_checks) on every
 Pitot, scored the same way (px4_*, ardupilot_* columns; they do not check vanes or the static port), and
 both navigation solutions against truth (airtwin_* and ekf_*).
 With outage = T, every run loses all its air data (the Pitot and vane streams end at T; the faults must
 be "none"): such a run is scored on its TAS, alpha and beta RMSE from T on (outage_* columns), and the
 monitor's and the checks' alarms count as false only before T. With baselines too, the same outage is
-flown by --no-twin (the kinematics alone) and by the synthetic airspeeds (graph.synthetic_airspeed:
+flown by --no-twin (the kinematics alone) and by the synthetic airspeeds (baselines.synthetic_airspeed:
 groundspeed minus airtwin's wind at T, the pitch and thrust tables from the twin's trims, on the EKF's
 navigation), and runs/*.json keep a 1 Hz TAS error series of each for the report's plot.
 """
@@ -118,7 +118,7 @@ class Campaign:
     twin_error: bool = True
     baselines: bool = False                    # also the paper's EKF and the autopilots' airspeed checks
     outage: float | None = None                # [s] all air data (Pitots, vanes) end here in every run
-    monitor: dict = field(default_factory=dict)   # graph.monitor.MonitorConfig fields
+    monitor: dict = field(default_factory=dict)   # graph.config.MonitorConfig fields
 
     def runs(self) -> list[dict]:
         """One dict per run, in a fixed order (ids are stable for the same file)."""

@@ -448,13 +448,13 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--output", required=True, help="output folder")
     e.add_argument("--mode", choices=("online", "batch"), help="online fixed-lag smoother (default) or batch")
     e.add_argument("--aircraft", help="the digital twin: aircraft name or .toml (default: the log's aircraft)")
-    e.add_argument("--config", help="estimator settings TOML (graph.smoother.EstimatorConfig fields)")
+    e.add_argument("--config", help="estimator settings TOML (graph.config.EstimatorConfig fields)")
     e.add_argument("--no-air-data", action="store_true", help="do not fuse the Pitot and vanes")
     e.add_argument("--no-twin", action="store_true", help="do not use the digital-twin factors (kinematics only)")
     e.add_argument("--no-plots", action="store_true", help="do not write estimate.png")
     e.add_argument("--no-monitor", action="store_true",
                    help="fuse every air-data sensor throughout (no fault detection, no health.csv)")
-    e.add_argument("--monitor-config", help="fault-monitor settings TOML (graph.monitor.MonitorConfig fields)")
+    e.add_argument("--monitor-config", help="fault-monitor settings TOML (graph.config.MonitorConfig fields)")
     e.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_estimate)
 

@@ -56,7 +56,7 @@ from airtwin.graph.keyframes import (
 from airtwin.plots import plot_fit
 from airtwin.sensors.tachometer import engine_columns
 
-log = logging.getLogger("airtwin.identify")
+log = logging.getLogger("airtwin.identification")
 
 EQUATIONS = ("CL/CD/thrust", "CY", "Cl", "Cm", "Cn")
 

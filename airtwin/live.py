@@ -1,11 +1,11 @@
 """`airtwin live --xplane`: X-Plane's DATA packets in, the online smoother in real time, estimates out.
 
 Packets are read from a UDP socket (127.0.0.1 unless another address is given) into a fixed buffer of
-sensors.xplane.MAX_PACKET + 1 bytes; each is parsed (sensors.xplane.parse_data), turned into
-instrument readings (sensors.xplane.Instruments, optionally with a sensor preset's noise and biases),
-pushed into graph.live.LiveEstimator, which solves every keyframe whose data are complete. Each solved
-keyframe goes out as one JSON line (stdout or UDP); a status line on stderr shows airspeed, alpha,
-beta, wind and the fault monitor's view of each air-data sensor. On exit (Ctrl-C, SIGTERM, --duration,
+sensors.formats.xplane.MAX_PACKET + 1 bytes; each is parsed (sensors.formats.xplane.parse_data), turned
+into instrument readings (sensors.formats.xplane.Instruments, optionally with a sensor preset's noise and
+biases), pushed into graph.streaming.StreamingEstimator, which solves every keyframe whose data are
+complete. Each solved keyframe goes out as one JSON line (stdout or UDP); a status line on stderr shows
+airspeed, alpha, beta, wind and the fault monitor's view of each air-data sensor. On exit (Ctrl-C, SIGTERM, --duration,
 or a sender silent for --idle-exit seconds) the rest is solved and the output folder written: the
 received flight as a flight-log folder (log/), estimate.csv, metrics.json, live.json (counters,
 latencies), health.csv, events.csv and the plots.
@@ -69,7 +69,7 @@ class LiveOptions:
 
     address: str = "127.0.0.1"
     port: int = 49005
-    xplane_version: int = 12            # 11, 12, or 0: told from the data (sensors.xplane.VersionCheck)
+    xplane_version: int = 12            # 11, 12, or 0: told from the data (sensors.formats.xplane.VersionCheck)
     aircraft: str = "navion-nelson"
     sensors: str | None = None          # preset name or file: noise and biases; None: exact readings
     seed: int = 0
@@ -82,7 +82,7 @@ class LiveOptions:
     monitor: bool = True
     date: str | None = None             # ISO 8601 UTC of the flight (WMM epoch); default: now
     faults: tuple[str, ...] = ()        # fault specs (docs/faults.md), simulation time [s]
-    config: dict = field(default_factory=dict)   # graph.smoother.EstimatorConfig fields
+    config: dict = field(default_factory=dict)   # graph.config.EstimatorConfig fields
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """`airtwin replay`: a flight log sent as X-Plane DATA packets at real-time pace, so the live path can be
 tested over loopback without X-Plane. The packets carry what X-Plane sends: the aircraft's true state
-(truth.csv), sampled at `rate`, in X-Plane's units and frames (sensors.xplane)."""
+(truth.csv), sampled at `rate`, in X-Plane's units and frames (sensors.formats.xplane)."""
 from __future__ import annotations
 
 import math
@@ -40,7 +40,7 @@ def truth_states(truth: dict, rate: float, surface_throw=None) -> list[XPlaneSta
             v_ned=(float(truth["vn"][k]), float(truth["ve"][k]), float(truth["vd"][k])),
             throttle=float(truth["throttle"][k]) if "throttle" in truth else None,
             prop_speed=float(truth[props[0]][k]) if props else None,
-            controls=None if surface_throw is None else (  # + = nose up, right roll, right yaw (sensors.xplane)
+            controls=None if surface_throw is None else (  # + = nose up, right roll, right yaw (sensors.formats.xplane)
                 -float(truth["elevator"][k]) / surface_throw[0], -float(truth["aileron"][k]) / surface_throw[1],
                 -float(truth["rudder"][k]) / surface_throw[2])))
     return out

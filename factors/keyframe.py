@@ -29,8 +29,24 @@ from airtwin.factors.navigation import baro_row, gps_row, mag_row
 from airtwin.factors.twin import ImuSample, TwinModel, twin_rows
 
 
+class _OneValue:
+    """A row of one value, sigma its 1-sigma."""
+
+    @property
+    def sigmas(self) -> tuple:
+        return (self.sigma,)
+
+
+class _ThreeValues:
+    """A row of three values, sigma their 1-sigmas."""
+
+    @property
+    def sigmas(self) -> tuple:
+        return tuple(self.sigma)
+
+
 @dataclass(frozen=True)
-class PitotRow:
+class PitotRow(_OneValue):
     """One probe's impact pressure qc [Pa] with the static pressure p [Pa] and temperature T [K] that
     predict it, wr = omega x r at the probe [m/s]; sigma [Pa]."""
 
@@ -40,13 +56,9 @@ class PitotRow:
     wr: np.ndarray
     sigma: float
 
-    @property
-    def sigmas(self):
-        return (self.sigma,)
-
 
 @dataclass(frozen=True)
-class VaneRow:
+class VaneRow(_OneValue):
     """A vane's angle [rad], which ('alpha' or 'beta'), k = 1 + position-error gain [-], wr = omega x r at
     the vane [m/s]; sigma [rad]."""
 
@@ -55,10 +67,6 @@ class VaneRow:
     k: float
     wr: np.ndarray
     sigma: float
-
-    @property
-    def sigmas(self):
-        return (self.sigma,)
 
 
 @dataclass(frozen=True)
@@ -76,40 +84,28 @@ class TwinRow:
 
 
 @dataclass(frozen=True)
-class GpsRow:
+class GpsRow(_ThreeValues):
     """The antenna's position NED [m] at lever arm arm [m] (body); sigma [m] (3)."""
 
     ned: np.ndarray
     arm: np.ndarray
     sigma: tuple[float, float, float]
 
-    @property
-    def sigmas(self):
-        return tuple(self.sigma)
-
 
 @dataclass(frozen=True)
-class MagRow:
+class MagRow(_ThreeValues):
     """The body field [nT] (3,); sigma [nT] (3)."""
 
     field: np.ndarray
     sigma: tuple[float, float, float]
 
-    @property
-    def sigmas(self):
-        return tuple(self.sigma)
-
 
 @dataclass(frozen=True)
-class BaroRow:
+class BaroRow(_OneValue):
     """The static port's pressure altitude [m]; sigma [m]."""
 
     h: float
     sigma: float
-
-    @property
-    def sigmas(self):
-        return (self.sigma,)
 
 
 Row = Union[PitotRow, VaneRow, TwinRow, GpsRow, MagRow, BaroRow]

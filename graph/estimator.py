@@ -104,7 +104,7 @@ class Estimator:
         self.mag_scale, self.mag_dir = reference_field(flight_log, self.frame)
         self._m_ned = self.mag_scale * self.mag_dir
         self._kernel = m_estimator(cfg.robust_kernel, cfg.robust_k) if cfg.robust_kernel != "none" else None
-        self.streams = set(flight_log.streams)    # the streams the log has (a streaming run adds late ones)
+        self.streams = set(flight_log.streams)    # the streams the log has (add_streams: late ones)
         self.fused: dict[str, bool] = {}  # sensor -> fused? (pitot_1.., alpha_vane, beta_vane, static); default True
         self._reset()
 
@@ -146,6 +146,11 @@ class Estimator:
 
     def is_fused(self, sensor: str) -> bool:
         return self.fused.get(sensor, True) and sensor not in self._held
+
+    def add_streams(self, names) -> None:
+        """Streams that began to deliver after the log this estimator was made from (a streaming run):
+        from now on the log has them (the twin's learning then waits for their sensors too)."""
+        self.streams |= set(names)
 
     def _air_data_present(self, kf: Keyframe) -> bool:
         """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the

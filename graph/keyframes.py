@@ -152,7 +152,7 @@ def imu_period(t: np.ndarray) -> float:
 
 def keyframe_grid(t0: float, rate: float, i0: int, i1: int) -> np.ndarray:
     """Nominal keyframe times i0 .. i1-1 of a grid starting at t0 [s], element for element what
-    np.arange(t0, ..., 1/rate) gives (graph.live builds the grid piece by piece)."""
+    np.arange(t0, ..., 1/rate) gives (graph.streaming builds the grid piece by piece)."""
     h = 1.0 / rate
     delta = (t0 + h) - t0
     i = np.arange(i0, i1, dtype=float)
@@ -186,7 +186,7 @@ def build_keyframes(log: FlightLog, rate: float = 10.0, t_end: float | None = No
 def keyframes_at(log: FlightLog, frame: LocalFrame, times: np.ndarray, dt_imu: float, h: float,
                  imu_offset: int = 0, span: tuple[float, float] | None = None) -> list[Keyframe]:
     """Keyframes at the nominal times (snapped to IMU samples), each with its window's measurements.
-    The log may hold only a piece of a flight (graph.live): imu_offset is the global index of its first
+    The log may hold only a piece of a flight (graph.streaming): imu_offset is the global index of its first
     IMU sample; the first and last keyframes then lack a neighbour and are the caller's to discard.
     GPS fixes valid within span (default: the first and last nominal time) +- h/2 are used."""
     imu = log.stream("imu")

@@ -154,7 +154,7 @@ class StreamingEstimator:
 
     def _push(self, kfs) -> list[int]:
         # a stream that starts after the others counts from its first sample on, as in the offline log
-        self.est.streams |= {name for name, b in self.buffers.items() if b.n}
+        self.est.add_streams(name for name, b in self.buffers.items() if b.n)
         self.n_built += len(kfs)
         return self.est.push(kfs)
 

@@ -256,7 +256,7 @@ def _step(p, target: float, tau: float, hold: bool, dt: float):
 
 class PneumaticLines:
     """static_line and total_line (one probe) stepped sample by sample, for readings made as a
-    simulator streams its state (sensors.xplane.Instruments): the same faults, the same relaxation."""
+    simulator streams its state (sensors.formats.xplane.Instruments): the same faults, the same relaxation."""
 
     def __init__(self, faults: list[Fault], probe: str = "pitot_1"):
         self.static = [f for f in faults if f.sensor == "static"]

@@ -21,7 +21,7 @@ filter fed by that same Pitot (so a slow fault drags the wind with it, the weakn
                 on a bad sample, 0.98 p + 0.02 on a good one; disabled below 0.1, re-enabled above 0.95.
 
 Inputs (AirspeedInputs): each Pitot's latest raw sample as TAS at the navigation solution's times, the
-navigation solution's ground velocity and attitude (graph.ekf.NavEkf: what the autopilot's own EKF gives
+navigation solution's ground velocity and attitude (baselines.ekf.NavEkf: what the autopilot's own EKF gives
 it). The load-factor and first-principle checks of PX4 are off by default there and are not built.
 """
 from __future__ import annotations

@@ -13,7 +13,7 @@ folder's names, SI units and frames (body FRD, NED). This module then, the same 
   each is written as `<s>_<k>` too, k = the autopilot's instance number + 1 (flight-log format 1.3).
   Pitot probes are the exception: with two or more, `pitot` holds them all as qc_1 ... qc_n (each
   probe's qc_k = its pitot_k), on the main probe's times, for the estimator's voting;
-- writes the folder (sensors.flightlog) with a [source] table saying where every stream came from.
+- writes the folder (sensors.formats.flightlog) with a [source] table saying where every stream came from.
 """
 from __future__ import annotations
 

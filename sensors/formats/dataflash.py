@@ -1,4 +1,4 @@
-"""ArduPilot DataFlash (.bin) reader (through pymavlink): records -> flight-log sources (sensors.conversion).
+"""ArduPilot DataFlash (.bin) reader (through pymavlink): records -> flight-log sources (sensors.formats.rawlog).
 
 Field names, and units where the log has FMTU records, come from the file's own FMT/FMTU/UNIT/MULT
 records, so the mapping looks fields up by name and converts by the unit the file states (a log

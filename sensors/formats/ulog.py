@@ -1,4 +1,4 @@
-"""PX4 ULog reader (through pyulog): topics -> flight-log sources (sensors.conversion).
+"""PX4 ULog reader (through pyulog): topics -> flight-log sources (sensors.formats.rawlog).
 
 Field names come from the file's own message formats, so each stream lists the names PX4 has used
 across versions and takes the first the file has. Units and frames are the flight-log folder's: PX4

@@ -201,7 +201,7 @@ def encode(state: XPlaneState, version: int) -> dict[int, tuple[float, ...]]:
 
 # ------------------------------------------------------------------ X-Plane's state as instrument readings
 
-#: each stream's columns (t first), as the live estimator buffers them (sensors.flightlog names)
+#: each stream's columns (t first), as the live estimator buffers them (sensors.formats.flightlog names)
 LIVE_COLUMNS = {"imu": ["t", "ax", "ay", "az", "gx", "gy", "gz"], "gps": ["t", "lat", "lon", "alt", "vn", "ve", "vd"],
                 "mag": ["t", "mx", "my", "mz"], "baro": ["t", "p"], "pitot": ["t", "qc"],
                 "vanes": ["t", "alpha", "beta"],

@@ -2,7 +2,7 @@
 
     python benchmarks/autopilot.py [--cruise-duration S]
 
-Acceptance (issue 2, item 3): level flight within 5 m and 2 deg, turn and climb overshoot <= 10 %;
+Bounds: level flight within 5 m and 2 deg, turn and climb overshoot <= 10 %;
 moderate turbulence: still controlled over a 1 h cruise.
 """
 import argparse

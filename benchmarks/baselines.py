@@ -1,4 +1,4 @@
-"""airtwin beside its baselines (issue 6): navigation against the paper's EKF, airspeed through an air-data
+"""airtwin beside its baselines: navigation against the paper's EKF, airspeed through an air-data
 outage against the synthetic airspeeds and --no-twin, and the EKF's speed.
 
     python benchmarks/baselines.py [--duration S] [--outage-from S] [--twin-seed N]
@@ -7,10 +7,10 @@ Flight: survey-20min (turns, climbs and descents, moderate turbulence, an 8 m/s 
 realistic sensors; the twin (and the synthetic airspeeds' trim tables) from navion-nelson 10-20 % off
 (seed 7), as in benchmarks/estimator.py. Tables:
 
-1. navigation RMSE from 60 s: the airtwin smoother (online) and the paper's EKF (graph/ekf.py);
+1. navigation RMSE from 60 s: the airtwin smoother (online) and the paper's EKF (airtwin/baselines/ekf.py);
 2. the Pitot and vanes lost from --outage-from: TAS, alpha, beta RMSE over the outage for airtwin (twin
    and kinematics), --no-twin, groundspeed minus the last wind (airtwin's wind at the loss, frozen), the
-   pitch table and the thrust table (graph/synthetic_airspeed.py);
+   pitch table and the thrust table (airtwin/baselines/synthetic_airspeed.py);
 3. speed: real-time factor and per-epoch latency of the EKF and of airtwin online.
 Run it alone: other jobs on the cores slow the timings.
 """
@@ -107,7 +107,7 @@ def main():
     gs = rows["groundspeed minus the last wind (airtwin's, frozen at the loss)"]
     ratio = gs / rows["airtwin (twin + kinematics)"]
     print(f"\nairtwin's TAS error is {ratio:.1f} x smaller than groundspeed minus the last wind "
-          f"(issue 6 asks for >= 2x): {'pass' if ratio >= 2 else 'FAIL'}")
+          f"(target: >= 2x): {'pass' if ratio >= 2 else 'FAIL'}")
 
     print("\n3. speed (10 Hz epochs, 100 Hz IMU; wall includes reading the log)")
     print("| estimator | flight [s] | wall [s] | real-time factor | latency p50 [ms] | p99 [ms] |\n|---|---|---|---|---|---|")

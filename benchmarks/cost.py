@@ -1,4 +1,4 @@
-"""The online smoother's cost as the lag and the keyframe rate grow (issue 6), and what they buy.
+"""The online smoother's cost as the lag and the keyframe rate grow, and what they buy.
 
     python benchmarks/cost.py [--duration S] [--lags 2,5,10,20] [--rates 5,10,20]
 

@@ -1,11 +1,11 @@
-"""The estimator against truth (issue 4): accuracy, the air-data outage with and without the twin,
+"""The estimator against truth: accuracy, the air-data outage with and without the twin,
 calibration, speed online and offline.
 
     python benchmarks/estimator.py [--duration S] [--twin-seed N] [--skip-batch]
 
 Flight: survey-20min (turns and climbs, moderate turbulence, 8 m/s wind veering with height), realistic
 sensors; the estimator's twin is navion-nelson with every aerodynamic coefficient off by a seeded random
-10-20 % and the mass by 3 % (Aircraft.perturbed). Prints one table per acceptance item. Timings are wall
+10-20 % and the mass by 3 % (Aircraft.perturbed). Prints one table per question, each with its target. Timings are wall
 clock on this machine (printed first); run it alone, other jobs on the cores slow it.
 """
 import argparse

@@ -1,12 +1,13 @@
-"""airtwin identify against the simulator's own coefficients (issue 7, acceptance 1).
+"""airtwin identify against the simulator's own coefficients.
 
     python benchmarks/identify.py [--scenario identification] [--turbulence none,light] [--seeds 1,2]
 
 Each flight: the scenario (doublets and 3-2-1-1s on every axis; `identification`: at two speeds),
 realistic sensors, simulated with navion-nelson; identified with navion-nelson as the prior (its mass,
-inertia, geometry and model structure; its coefficients are not used). Prints, per flight, the seven
-derivatives the issue names: the identified value's error against the simulator's [%] and in its own
-reported 1-sigma (an honest sigma puts most within +-2), and each equation's R^2.
+inertia, geometry and model structure; its coefficients are not used). Prints, per flight, seven key
+derivatives (CL0, CL_alpha, Cm_alpha, Cm_de, CY_beta, Cl_beta, Cn_beta): the identified value's error
+against the simulator's [%] and in its own reported 1-sigma (an honest sigma puts most within +-2), and
+each equation's R^2.
 """
 import argparse
 import dataclasses
@@ -69,7 +70,7 @@ def main():
                 cells.append(f"{err * 100:+.1f} ({zs[-1]:+.1f})")
             r2 = ", ".join(f"{v:.3f}" for f in fits for v in f.r2.values())
             print(f"| {turb} | {seed} | " + " | ".join(cells) + f" | {r2} | {time.perf_counter() - t0:.0f} |", flush=True)
-    print(f"\nlargest error of the seven: {worst * 100:.1f} % (issue 7 asks <= 5 %)")
+    print(f"\nlargest error of the seven: {worst * 100:.1f} % (target: <= 5 %)")
     z = np.abs(zs)
     print(f"error / reported sigma over all {len(z)}: RMS {np.sqrt(np.mean(z ** 2)):.2f}, largest {z.max():.1f}, "
           f"within 2 sigma {np.mean(z <= 2) * 100:.0f} %, within 3 sigma {np.mean(z <= 3) * 100:.0f} % "

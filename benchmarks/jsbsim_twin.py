@@ -1,5 +1,5 @@
-"""A twin identified on one JSBSim flight, tested on another through an air-data outage (issue 7,
-acceptance 2): JSBSim is a flight model nobody here wrote.
+"""A twin identified on one JSBSim flight, tested on another through an air-data outage: JSBSim is a
+flight model nobody here wrote.
 
     python benchmarks/jsbsim_twin.py [--model c172p|c172x|DHC6] [--duration S] [--turbulence light,moderate]
                                      [--training excitation|identification] [--test-seed 5]
@@ -69,7 +69,7 @@ def main():
                 m = estimate_metrics(est.columns, fl.truth, t_from=T_LOSS)
                 print(f"| {turb} | {label} | {m['tas_rmse']:.3f} | {m['alpha_rmse_deg']:.3f} | {m['beta_rmse_deg']:.3f} | "
                       f"{est.info['numerical_failures']} | {time.perf_counter() - t0:.0f} |", flush=True)
-    print("\nissue 7 asks: TAS <= 1.5 m/s, alpha and beta <= 1 deg with the identified twin")
+    print("\ntarget: TAS <= 1.5 m/s, alpha and beta <= 1 deg with the identified twin")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The live path over loopback (issue 8): `airtwin replay` sends a flight as X-Plane DATA packets at
+"""The live path over loopback: `airtwin replay` sends a flight as X-Plane DATA packets at
 real-time pace, `airtwin live` estimates in real time; then the offline online-mode run on the folder
 live wrote.
 
@@ -79,10 +79,10 @@ def main():
         sys.exit(1)
     summary = json.loads((tmp / "live" / "live.json").read_text())
     sys.path.insert(0, str(ROOT))
-    from airtwin.cli import run_estimator
+    from airtwin.estimation import estimate_log
     from airtwin.sensors.formats.flightlog import read_stream
-    _, off, _ = run_estimator(tmp / "live" / "log", config=tmp / "live" / "estimator.toml", progress=False,
-                              monitor=True)
+    _, off, _, _ = estimate_log(tmp / "live" / "log", config=tmp / "live" / "estimator.toml",
+                                monitor=True)
     est = read_stream(tmp / "live", "estimate")
     same_grid = len(est["t"]) == len(off.columns["t"]) and np.array_equal(est["t"], off.columns["t"])
     diff = {c: float(np.nanmax(np.abs(est[c] - off.columns[c]))) if same_grid else float("nan")

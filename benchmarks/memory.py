@@ -1,10 +1,10 @@
-"""Memory of a one-hour online run (issue 6, acceptance 4): the resident set of the process while the
-estimator (with the fault monitor) runs through cruise-1h, sampled as it goes.
+"""Memory of a one-hour online run: the resident set of the process while the estimator (with the fault
+monitor) runs through cruise-1h, its keyframes pushed one at a time and sampled as it goes.
 
     python benchmarks/memory.py [--scenario cruise-1h] [--duration S]
 
 Prints RSS [MB] at 10 % steps of the flight and its growth from 10 % to the end (the fixed-lag window,
-the monitor's bank and the outputs' rows are all that should grow; issue 6 asks for < 50 MB over an hour).
+the monitor's bank and the outputs' rows are all that should grow; the target: < 50 MB over an hour).
 """
 import argparse
 import dataclasses
@@ -15,9 +15,8 @@ from _machine import machine
 
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
-from airtwin.graph.config import MonitorConfig
+from airtwin.graph.config import EstimatorConfig, MonitorConfig
 from airtwin.graph.monitor import Monitor
-from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
@@ -48,14 +47,18 @@ def main():
     del flight, data
     cfg = EstimatorConfig()
     est = Estimator(log, log_aircraft(log), cfg, monitor=Monitor(MonitorConfig(), cfg.keyframe_rate))
+    kfs = est.keyframes()
     samples = []
-    n = len(est.kfs)
-
-    def progress(k, total):
-        samples.append((k / total, est.kfs[min(k, n - 1)].t, rss_mb()))
+    n = len(kfs)
+    every = max(1, n // 100)
 
     t0 = time.perf_counter()
-    out = est.run(progress=progress)
+    for kf in kfs:
+        for k in est.push([kf]):
+            if k % every == 0:
+                samples.append((k / n, kfs[min(k, n - 1)].t, rss_mb()))
+    samples.append((1.0, kfs[-1].t, rss_mb()))
+    out = est.close()
     wall = time.perf_counter() - t0
     span = float(out.columns["t"][-1] - out.columns["t"][0])
     print(f"\n{sc.name}: {span:.0f} s online with the monitor in {wall:.0f} s ({span / wall:.1f}x real time)\n")
@@ -66,7 +69,7 @@ def main():
         shown.append(s)
         print(f"| {frac * 100:.0f} % | {s[1]:.0f} | {s[2]:.1f} |")
     growth = shown[-1][2] - shown[0][2]
-    print(f"\ngrowth from 10 % to the end: {growth:.1f} MB (issue 6 asks < 50 MB over an hour): "
+    print(f"\ngrowth from 10 % to the end: {growth:.1f} MB (target: < 50 MB over an hour): "
           f"{'pass' if growth < 50 else 'FAIL'}")
 
 

@@ -2,7 +2,7 @@
 
     python benchmarks/modes.py
 
-Acceptance (issue 2, item 1): wn within 5 %, zeta within 10 % (short period, phugoid, Dutch roll), roll
+Bounds: wn within 5 %, zeta within 10 % (short period, phugoid, Dutch roll), roll
 time constant within 5 %, spiral stable with tau within a factor 2. Columns: the linearisation under
 Nelson's simplifications (thrust independent of speed, Zq = 0) and the full 6-DOF model.
 """

@@ -1,4 +1,4 @@
-"""The fault monitor on a healthy flight (issue 5): its whitening fit, its margins, and its cost online.
+"""The fault monitor on a healthy flight: its whitening fit, its margins, and its cost online.
 
     python benchmarks/monitor.py [--duration S] [--twin-seed N] [--turbulence light|moderate|severe]
 
@@ -8,7 +8,7 @@ benchmarks/estimator.py. Prints:
 
 1. the AR(1) fit of each sensor's normalised innovation r = nu / sqrt(S) (phi: lag-1 autocorrelation,
    s: the scale that makes z = (r - phi r_prev) / (s sqrt(1 - phi^2)) unit-variance), beside the defaults
-   in graph.monitor.MonitorConfig (wider than this fit: see docs/monitor.md);
+   in graph.config.MonitorConfig (wider than this fit: see docs/monitor.md);
 2. each test's largest statistic over the flight as a fraction of its threshold, with the defaults
    (below 1: no alarm; the margin a longer or rougher flight has);
 3. the cost: the online estimator with and without the monitor (real-time factor, latency p50 / p99).
@@ -26,9 +26,8 @@ from _machine import machine
 
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
-from airtwin.graph.config import MonitorConfig
+from airtwin.graph.config import EstimatorConfig, MonitorConfig
 from airtwin.graph.monitor import Monitor, SensorHealth, sensor_kind
-from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight

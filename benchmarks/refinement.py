@@ -1,4 +1,4 @@
-"""Online refinement of the twin before a fault (issue 7, acceptance 3): with a twin 20 % off, does
+"""Online refinement of the twin before a fault: with a twin 20 % off, does
 learning its coefficient corrections while the air data are healthy improve the airspeed through a
 later air-data outage?
 

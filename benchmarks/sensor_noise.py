@@ -1,4 +1,4 @@
-"""Sensor noise against configuration over a 20-minute flight (issue 3, item 1), both presets.
+"""Sensor noise against configuration over a 20-minute flight, both presets.
 
     python benchmarks/sensor_noise.py [--duration S]
 

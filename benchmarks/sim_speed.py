@@ -2,7 +2,7 @@
 
     python benchmarks/sim_speed.py [--duration S]
 
-Acceptance (issue 2, item 4): at least 50x real time (1 h of flight in at most 72 s).
+Target: at least 50x real time (1 h of flight in at most 72 s).
 Also times writing truth.csv (not part of the simulation figure).
 """
 import argparse

@@ -420,7 +420,7 @@ class LiveRun:
         interrupted = self.interrupted
         if o.status:
             sys.stderr.write("\n")
-        return self._finish(time.perf_counter() - wall0, interrupted)
+        return self.finish(time.perf_counter() - wall0, interrupted)
 
     def _status(self):
         if self.opts.status:
@@ -434,7 +434,10 @@ class LiveRun:
         self.stop = self.interrupted = True
         signal.signal(signal.SIGINT, signal.default_int_handler)   # a second Ctrl-C: at once
 
-    def _finish(self, wall: float, interrupted: bool) -> dict:
+    def finish(self, wall: float, interrupted: bool) -> dict:
+        """End the run (wall: its wall time [s]): solve what is left, write the output folder (the received
+        log, the estimate's outputs in self.outputs, live.json, estimator.toml); the summary (live.json's).
+        FlightLogError when the estimator never started."""
         out = Path(self.opts.output)
         if self.version is None:  # auto, and the stream ended before the data told
             self.version = 12

@@ -11,9 +11,9 @@ import math
 import numpy as np
 from _machine import machine
 
-from airtwin.metrics import autopilot_tracking
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
+from airtwin.metrics import autopilot_tracking
 
 
 def main():

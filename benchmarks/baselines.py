@@ -22,11 +22,11 @@ import numpy as np
 from _flights import describe, survey
 from _machine import machine
 
-from airtwin.metrics import estimate_errors
 from airtwin.baselines.ekf import NavEkf
+from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
-from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
+from airtwin.metrics import estimate_errors
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 T_FROM = 60.0

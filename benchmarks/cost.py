@@ -16,9 +16,9 @@ import time
 from _flights import describe, survey
 from _machine import machine
 
-from airtwin.metrics import estimate_metrics
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
+from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 T_FROM = 60.0

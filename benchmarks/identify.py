@@ -15,13 +15,12 @@ import tempfile
 import time
 
 import numpy as np
-
 from _machine import machine
 
-from airtwin.identification import IdentifyConfig, identify, samples_from_log
 from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
+from airtwin.identification import IdentifyConfig, identify, samples_from_log
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 

@@ -20,13 +20,13 @@ import time
 from _machine import machine
 
 from airtwin.campaign import cut_air_data
-from airtwin.identification import IdentifyConfig, identify, samples_from_log
-from airtwin.metrics import estimate_metrics
 from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.jsbsim_engine import simulate_jsbsim
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
+from airtwin.identification import IdentifyConfig, identify, samples_from_log
+from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 

@@ -16,8 +16,8 @@ from _machine import machine
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
 from airtwin.graph.config import EstimatorConfig, MonitorConfig
-from airtwin.graph.monitor import Monitor
 from airtwin.graph.estimator import Estimator
+from airtwin.graph.monitor import Monitor
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 

@@ -19,9 +19,9 @@ from _flights import describe, survey
 from _machine import machine
 
 from airtwin.campaign import cut_air_data
-from airtwin.metrics import estimate_metrics
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
+from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 
 

@@ -6,7 +6,6 @@ For every channel: the std of (measured - the same channel with its white noise 
 random-walk bias draws are the same in both runs, so the difference is the output noise alone.
 """
 import argparse
-import copy
 import dataclasses
 
 import numpy as np

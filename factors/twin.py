@@ -91,6 +91,12 @@ class TwinModel:
         self._cs = np.array(scales)
         self._aero = self._cj >= 0
 
+    @property
+    def correction_terms(self) -> list[tuple[int, int, float]]:
+        """(coefficient row j, regressor k, scale s) of each correction c_i: theta_jk += s c_i [coefficient
+        per unit c]; the thrust's is (-1, -1, s_T)."""
+        return list(zip(self._cj.tolist(), self._ck.tolist(), self._cs.tolist()))
+
     def _coefficients(self, V, alpha, beta, omega, u, alphadot=0.0, corr=None):
         """C (6,), dC/d(V, alpha, beta) (6, 3) and dC/dc (6, n_corr)."""
         p, q, r = omega

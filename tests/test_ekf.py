@@ -29,7 +29,7 @@ def _inject(ekf, dx):
 
 def test_measurement_jacobians_match_finite_differences(ekf_log):
     ekf = NavEkf(ekf_log)
-    ekf._start()
+    ekf.start()
     rng = np.random.default_rng(0)
     kfs = [kf for kf in ekf.kfs if kf.gps is not None and kf.mag is not None and kf.p is not None][:20]
     for kf in kfs:
@@ -39,7 +39,7 @@ def test_measurement_jacobians_match_finite_differences(ekf_log):
         ekf.ba, ekf.bg = rng.normal(0, 0.1, 3), rng.normal(0, 0.01, 3)
         ekf.z0 = 1.0
         base = (ekf.p, ekf.v, ekf.R, ekf.ba, ekf.bg)
-        rows = ekf._rows(kf)
+        rows = ekf.measurement_rows(kf)
         r0 = np.array([r for r, _, _ in rows])
         H = np.array([h for _, h, _ in rows])
         num = np.zeros_like(H)
@@ -48,7 +48,7 @@ def test_measurement_jacobians_match_finite_differences(ekf_log):
             dx = np.zeros(15)
             dx[j] = eps
             _inject(ekf, dx)
-            r1 = np.array([r for r, _, _ in ekf._rows(kf)])
+            r1 = np.array([r for r, _, _ in ekf.measurement_rows(kf)])
             ekf.p, ekf.v, ekf.R, ekf.ba, ekf.bg = base
             num[:, j] = -(r1 - r0) / eps  # residual y - h(x): its slope is -H
         assert np.allclose(H, num, atol=1e-5 * max(1.0, np.abs(H).max())), np.abs(H - num).max()
@@ -60,7 +60,7 @@ def test_residuals_vanish_at_truth(ekf_log, windy_flight):
     from types import SimpleNamespace
 
     ekf = NavEkf(ekf_log)
-    ekf._start()
+    ekf.start()
     tr = windy_flight.truth
     r_gps = ekf.arm_gps
     assert np.linalg.norm(r_gps) > 0  # the realistic suite's antenna is off the CG: the lever arm counts
@@ -74,7 +74,7 @@ def test_residuals_vanish_at_truth(ekf_log, windy_flight):
         ekf.p, ekf.v, ekf.R, ekf.ba, ekf.bg = p, v, R, np.zeros(3), np.zeros(3)
         from airtwin.dynamics.atmosphere import pressure_altitude
         ekf.z0 = float(pressure_altitude(tr["p_static"][i])) - (ekf.frame.alt0 - p[2])
-        r = np.array([x for x, _, _ in ekf._rows(kf)])
+        r = np.array([x for x, _, _ in ekf.measurement_rows(kf)])
         assert np.allclose(r, 0.0, atol=1e-9), r
 
 

@@ -269,7 +269,7 @@ def test_coefficient_corrections_undo_a_twin_that_is_off(windy_flight):
     off = TwinModel(ac.scaled(factors))
     truth = TwinModel(ac)
     c = np.zeros(off.n_corr)
-    for i, (j, k, s) in enumerate(zip(off._cj, off._ck, off._cs)):
+    for i, (j, k, s) in enumerate(off.correction_terms):
         if j >= 0:
             c[i] = (truth.theta[j, k] - off.theta[j, k]) / s
     tr = windy_flight.truth

@@ -210,7 +210,7 @@ def test_the_version_is_told_or_checked_from_the_data(turning_states, tmp_path, 
                               status=False, json_to=None, monitor=False))
     for s in turning_states:
         run.handle(build_data(encode(s, sent)), time.time())
-    summary = run._finish(1.0, False)
+    summary = run.finish(1.0, False)
     assert summary["xplane_version_from_data"] == 11
     if declared == 0:   # auto: held until the turn told, then every packet used with the right layout
         assert summary["xplane_version"] == 11 and not summary["notes"]
@@ -249,7 +249,7 @@ def test_time_jumps_and_impossible_values_are_refused_not_fatal(flight_log, tmp_
     # a new timeline (X-Plane reloaded its flight): refused, then after 50 packets the run ends, with outputs
     _feed(run, [dataclasses.replace(s, t=s.t - 11.0) for s in states[600:660]])
     assert run.stop and any("a new flight" in n for n in run.notes)
-    summary = run._finish(1.0, False)
+    summary = run.finish(1.0, False)
     est = read_stream(tmp_path / "o", "estimate")
     assert summary["keyframes"] == len(est["t"]) and est["t"][-1] == pytest.approx(states[599].t, abs=0.15)
     assert np.all(np.isfinite(est["tas"]))
@@ -263,7 +263,7 @@ def test_a_gps_outage_at_the_start_and_lost_packets_with_a_delayed_gps(flight_lo
     run = LiveRun(LiveOptions(port=0, surface_throw=THROW, output=str(tmp_path / "o"), status=False, json_to=None,
                               monitor=False, sensors="paper", faults=("gps:outage@0-3",)))
     _feed(run, [s for s in states if not 10.0 < s.t < 11.0])
-    run._finish(1.0, False)
+    run.finish(1.0, False)
     gps = read_stream(tmp_path / "o" / "log", "gps")
     assert gps["t"][0] > 3.0
     t_valid = gps["t"] - 0.25

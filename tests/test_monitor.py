@@ -5,7 +5,10 @@ import pytest
 
 from airtwin.dynamics.rotations import quat_to_dcm_array
 from airtwin.factors.twin import ImuSample, TwinModel
-from airtwin.graph.config import MonitorConfig
+from airtwin.graph.config import WHITEN_PHI, MonitorConfig
+
+#: no whitening: z = nu / sqrt(S) for every sensor kind
+RAW = {"whiten_phi": {k: 0.0 for k in WHITEN_PHI}, "whiten_scale": {k: 1.0 for k in WHITEN_PHI}}
 from airtwin.graph.monitor import (
     HEALTHY,
     ISOLATED,
@@ -100,7 +103,7 @@ def _feed(h, t0, t1, rate, value, S=1.0):
 
 
 def test_state_machine_suspect_isolate_readmit():
-    cfg = MonitorConfig(hard_sigma=50.0, confirm_time=0.3, hold_time=5.0, whiten_phi={}, whiten_scale={})
+    cfg = MonitorConfig(hard_sigma=50.0, confirm_time=0.3, hold_time=5.0, **RAW)
     h = SensorHealth("pitot_1", cfg, 10.0)
     assert _feed(h, 0.0, 10.0, 10.0, 0.0) == [] and h.state == HEALTHY and h.fused
     ev = _feed(h, 10.0, 12.0, 10.0, 10.0)  # a 10-sigma fault: suspect at once, failed 0.3 s later
@@ -115,7 +118,7 @@ def test_state_machine_suspect_isolate_readmit():
 def test_a_clearing_fault_is_readmitted_hold_time_after_its_last_trace_and_only_once():
     """A fault clears leaving a short tail (half a second at 4 sigma, as a blockage's line recovers): the
     tail must not stay in the window's memory; the sensor comes back hold_time after it, once."""
-    cfg = MonitorConfig(whiten_phi={}, whiten_scale={})
+    cfg = MonitorConfig(**RAW)
     for seed in range(5):
         h = SensorHealth("pitot_1", cfg, 10.0)
         rng = np.random.default_rng(seed)
@@ -133,7 +136,7 @@ def test_a_held_twin_widens_the_tests():
     CUSUM on a learning twin, and nothing once the twin has been held for held_ramp (whitening scale x
     held_scale 2: 0.4 sigma, below the CUSUM's allowance of cusum_shift / 2); a hold that has just begun
     changes nothing (a 9 sigma jump still isolates at once)."""
-    cfg = MonitorConfig(whiten_phi={}, whiten_scale={}, held_scale=2.0, held_ramp=30.0)
+    cfg = MonitorConfig(**RAW, held_scale=2.0, held_ramp=30.0)
     z = 0.8 + np.random.default_rng(4).standard_normal(1200)
     for held_for, expect in ((0.0, True), (30.0, False)):
         h = SensorHealth("alpha_vane", cfg, 10.0)
@@ -144,7 +147,7 @@ def test_a_held_twin_widens_the_tests():
 
 
 def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
-    cfg = MonitorConfig(hard_sigma=8.0, whiten_phi={}, whiten_scale={})  # z = nu / sqrt(S)
+    cfg = MonitorConfig(hard_sigma=8.0, **RAW)  # z = nu / sqrt(S)
     h = SensorHealth("alpha_vane", cfg, 10.0)
     _feed(h, 0.0, 5.0, 10.0, 0.0)
     ev = h.update(5.0, 20.0, 1.0)
@@ -163,7 +166,7 @@ def test_no_decision_while_the_estimator_settles():
 
 
 def test_common_mode_is_reported_when_every_pitot_is_isolated():
-    m = Monitor(MonitorConfig(hard_sigma=8.0, settle_time=0.0, whiten_phi={}, whiten_scale={}), 10.0)
+    m = Monitor(MonitorConfig(hard_sigma=8.0, settle_time=0.0, **RAW), 10.0)
     for t in np.arange(0.0, 3.0, 0.1):
         m.update(float(t), {f"pitot_{i}": (0.0, 1.0) for i in (1, 2, 3)})
     ev = m.update(3.0, {f"pitot_{i}": (30.0, 1.0) for i in (1, 2, 3)})

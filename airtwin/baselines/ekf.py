@@ -146,7 +146,10 @@ class NavEkf:
         self.ba = self.ba + dx[9:12]
         self.bg = self.bg + dx[12:15]
 
-    def _rows(self, kf):
+    def measurement_rows(self, kf):
+        """The scalar rows of keyframe kf at the current state, each (residual y - h(x), H row (15,), sigma):
+        GPS position [m] and velocity [m/s], the magnetometer's direction [-], the barometer [m] (after its
+        zeroing span)."""
         cfg, R = self.cfg, self.R
         rows = []
         if kf.gps is not None:
@@ -190,7 +193,9 @@ class NavEkf:
 
     # ------------------------------------------------------------ running
 
-    def _start(self):
+    def start(self):
+        """The state at the first keyframe: attitude by TRIAD from gravity and the field, position and
+        velocity from the first GPS fix, zero biases, the initial covariance p0."""
         kf0 = self.kfs[0]
         first, mag = start_fix(self.kfs, self.log.folder, "EKF")
         # gravity's direction from the mean specific force over the first second, less the acceleration the
@@ -212,14 +217,14 @@ class NavEkf:
     def run(self, progress=None) -> Estimate:
         t_wall = time.perf_counter()
         self.counters = {"keyframes": len(self.kfs), "gps_updates": 0}
-        self._start()
+        self.start()
         rows, lat = [], []
         every = max(1, len(self.kfs) // 100)
         for k, kf in enumerate(self.kfs):
             tic = time.perf_counter()
             if k > 0:
                 self._propagate(self.kfs[k - 1].imu_index, kf.imu_index)
-            self._update(self._rows(kf))
+            self._update(self.measurement_rows(kf))
             if not (np.all(np.isfinite(self.P)) and np.all(np.isfinite(self.p))):
                 raise FlightLogError(f"keyframe {k} (t = {kf.t:.2f} s): the EKF diverged (non-finite state)")
             rows.append(self._output(kf))

@@ -1,6 +1,7 @@
 """The package's shape: one import name (airtwin), layers that import downwards only, no import cycle at
 import time, no library module that imports the command line, and the EKF baseline without GTSAM."""
 import ast
+import re
 import subprocess
 import sys
 import textwrap
@@ -164,3 +165,28 @@ def test_the_configuration_and_the_paper_ekf_need_no_gtsam(tmp_path):
     assert out.returncode == 0, out.stderr
     n, loaded = out.stdout.split()
     assert int(n) > 140 and loaded == "False"
+
+
+def _modules_in(folder: Path) -> set[str]:
+    return {p.stem for p in folder.glob("*.py") if p.stem != "__init__"}
+
+
+def test_the_readme_layout_table_and_the_architecture_doc_match_the_tree():
+    """The README's layout table lists each package folder's modules, exactly; docs/architecture.md names
+    every module."""
+    readme = (ROOT / "README.md").read_text()
+    table = readme[readme.index("## Layout"):readme.index("## Documentation")]
+    rows = {}
+    for line in table.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0].startswith("`") and "/" in cells[0]:
+            folder = cells[0].split("`")[1]
+            rows[folder] = {m[:-3] for m in re.findall(r"`([a-z_]+\.py)`", cells[2])}
+    folders = {"dynamics/", "sensors/", "sensors/formats/", "factors/", "graph/", "airtwin/", "airtwin/baselines/"}
+    assert set(rows) == folders
+    for folder, listed in rows.items():
+        assert listed == _modules_in(ROOT / folder), folder
+    arch = (ROOT / "docs" / "architecture.md").read_text()
+    named = set(re.findall(r"`([a-z_]+)`", arch))
+    missing = sorted(f"{folder}{m}.py" for folder in folders for m in _modules_in(ROOT / folder) - named)
+    assert not missing, f"docs/architecture.md does not name {missing}"

@@ -109,7 +109,7 @@ def compare(a: Path, b: Path) -> int:
     only = sorted(fa ^ fb)
     same_bytes = sum((a / p).read_bytes() == (b / p).read_bytes() for p in fa & fb)
     differ = [p for p in sorted(fa & fb) if not _same(p, (a / p).read_bytes(), (b / p).read_bytes(), roots)]
-    print(f"| files compared | byte-identical | same but for times and the checkout's path | differing | in one only |")
+    print("| files compared | byte-identical | same but for times and the checkout's path | differing | in one only |")
     print(f"|---|---|---|---|---|\n| {len(fa & fb)} | {same_bytes} | {len(fa & fb) - same_bytes - len(differ)} | "
           f"{len(differ)} | {len(only)} |")
     for p in differ:

@@ -42,7 +42,8 @@ def estimate_log(logdir: str | Path, aircraft: str | None = None, config: str | 
                  monitor: bool = False, monitor_config: str | Path | None = None, progress=None) -> Estimation:
     """Read a flight-log folder and run the estimator over it (up to t_end [s]); aircraft: the twin's name
     or .toml (default: the one meta.toml names), config / monitor_config: settings TOML files, monitor: with
-    the fault monitor (online mode with covariances only; otherwise a note says so)."""
+    the fault monitor (online mode with covariances only; otherwise a note says so). FlightLogError for a
+    log that cannot be read or has no IMU, ConfigError for a bad settings file or no aircraft to use."""
     log = read_log(logdir)
     if "imu" not in log.streams:
         raise FlightLogError(f"{logdir}: no imu.csv: the estimator needs the IMU (write sensors with "

@@ -46,6 +46,7 @@ from airtwin.dynamics.aircraft import Aircraft
 from airtwin.dynamics.atmosphere import pressure_altitude
 from airtwin.dynamics.earth import G0
 from airtwin.dynamics.rotations import triad
+from airtwin.errors import EstimatorError
 from airtwin.factors.air_data import m_estimator
 from airtwin.factors.keyframe import TwinRow, keyframe_factor, keyframe_keys
 from airtwin.factors.twin import TwinModel
@@ -190,15 +191,26 @@ class Estimator:
         return self.close()
 
     def push(self, keyframes) -> list[int]:
-        """Add keyframes (in time order, after the last one pushed) and solve them: the indices solved
-        now (online mode: est.row(k) holds each one's output). The pass starts once a GPS fix and a
-        magnetometer reading have come (its initial pose); keyframes before that wait."""
-        for kf in keyframes:
-            self._pending.append(kf)
-            self._seen_gps = self._seen_gps or kf.gps is not None
-            self._seen_mag = self._seen_mag or kf.mag is not None
+        """Add keyframes (in time order, after the last one pushed, each with the IMU samples since the one
+        before: graph.keyframes builds them so) and solve them: the indices solved now (online mode:
+        est.row(k) holds each one's output). The pass starts once a GPS fix and a magnetometer reading have
+        come (its initial pose); keyframes before that wait. EstimatorError for a keyframe out of order or
+        without its IMU samples; after any error the pass is over (close() gives what was solved)."""
         solved = []
         try:
+            last = self._pending[-1] if self._pending else self._prev
+            for kf in keyframes:
+                if last is not None and not kf.t > last.t:
+                    raise EstimatorError(f"{self.log.folder}: a keyframe at t = {kf.t:.3f} s pushed after the one "
+                                         f"at {last.t:.3f} s: keyframes go in time order")
+                if last is not None and kf.imu is None:
+                    raise EstimatorError(f"{self.log.folder}: the keyframe at t = {kf.t:.3f} s has no IMU samples "
+                                         "since the previous one (a build's first keyframe has none: build with a "
+                                         "margin)")
+                last = kf
+                self._pending.append(kf)
+                self._seen_gps = self._seen_gps or kf.gps is not None
+                self._seen_mag = self._seen_mag or kf.mag is not None
             if self._smoother is None:
                 if not (self._seen_gps and self._seen_mag):
                     return solved

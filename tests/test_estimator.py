@@ -390,3 +390,20 @@ def test_a_failure_that_repeats_on_the_restart_does_not_end_the_run(monkeypatch,
     assert len(est.columns["t"]) == 151
     err = _tas_error(est, truth40, 5.5, t_end)
     assert err.max() < 0.5, f"max |TAS error| after the restarts {err.max():.3f} m/s"
+
+
+def test_push_refuses_keyframes_out_of_order_or_without_their_imu(log40, flight40):
+    """The streaming API: keyframes go in time order, each with the IMU samples since the one before."""
+    import dataclasses as dc
+
+    from airtwin.errors import EstimatorError
+    est = Estimator(log40, flight40.aircraft, EstimatorConfig())
+    kfs = est.keyframes(t_end=3.0)
+    assert est.push(kfs[:10]) == list(range(10))
+    with pytest.raises(EstimatorError, match="time order"):
+        est.push([kfs[5]])
+    est = Estimator(log40, flight40.aircraft, EstimatorConfig())
+    est.push(kfs[:10])
+    with pytest.raises(EstimatorError, match="no IMU samples"):
+        est.push([dc.replace(kfs[10], imu=None)])
+    assert len(est.close().columns["t"]) == 10    # what was solved before

@@ -5,6 +5,7 @@ and each range check below names its field).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from airtwin.dynamics.config import require
@@ -68,6 +69,9 @@ class EstimatorConfig:
     wind_rw_h: float = 3.0
     wind_rw_v: float = 3.0
     wind_prior_sigma: float = 10.0       # [m/s]
+    # at a keyframe with neither a fused Pitot nor the twin nothing sees the wind: it drifts as an air mass
+    # does, not at the gusts' rate (which let the estimate wander off within seconds)
+    wind_rw_unobserved: float = 0.05     # [m/s/sqrt(s)]
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
     gyro_noise: float = 0.002            # [rad/s] per sample
     accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
@@ -101,7 +105,7 @@ class EstimatorConfig:
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
         for name in ("baro_bias_rw", "gps_height_bias_rw", "wind_rw_h", "wind_rw_v", "accel_bias_rw",
-                     "gyro_bias_rw", "hard_iron_rw", "twin_correction_rw", "twin_correction_hold",
+                     "gyro_bias_rw", "hard_iron_rw", "twin_correction_rw", "twin_correction_hold", "wind_rw_unobserved",
                      "pitot_sigma_floor", "vane_sigma_floor", "marginalize_every", "min_airspeed", "imu_period",
                      "batch_tolerance", "batch_iterations"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
@@ -113,6 +117,9 @@ class EstimatorConfig:
 #: the monitor's whitening per sensor kind (MonitorConfig.whiten_phi, whiten_scale) [-]
 WHITEN_PHI = {"pitot": 0.0, "alpha": 0.04, "beta": 0.05, "static": 0.11}
 WHITEN_SCALE = {"pitot": 0.5, "alpha": 0.75, "beta": 0.65, "static": 0.25}
+
+#: the monitor's tests (graph.monitor, one class each), by name (MonitorConfig.tests)
+MONITOR_TESTS = ("instant", "window", "glrt", "cusum", "ewma", "floating")
 
 #: what a live run changes of the defaults (airtwin live; a --config file overrides them): latency counts
 #: more than throughput there, and iSAM2's relinearisation check every 3rd update instead of every 10th
@@ -133,6 +140,7 @@ class MonitorConfig:
     hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
     readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
     readmit_sigma: float = 3.0           # isolated: a keyframe with |z| beyond this restarts the tests and the hold [sigma]
+    readmit_level: float = 2.0           # isolated: ... or the innovation's level (not whitened, ~1 s mean) beyond this [sigma]
     window: float = 3.0                  # window of the window-sum and GLRT tests [s]
     cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
     ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
@@ -143,6 +151,44 @@ class MonitorConfig:
     whiten_phi: dict[str, float] = field(default_factory=lambda: dict(WHITEN_PHI))
     whiten_scale: dict[str, float] = field(default_factory=lambda: dict(WHITEN_SCALE))
     static_sigma_floor: float = 1.0      # the static port's innovation: altitude model error floor [m]
+    # pressure altitude minus GPS height wanders by a metre over tens of seconds on a healthy aircraft
+    # (static source error with the flight condition, the GPS height's own drift): the static channel's
+    # mean follows it with this time constant; a port blocked in a climb departs at the climb rate [s]
+    static_drift_time: float = 20.0
+    tests: tuple[str, ...] = ("instant", "window", "glrt", "cusum", "ewma")  # which run (MONITOR_TESTS)
+    floating_window: float = 10.0        # the floating limiter's window of recent mean and spread [s]
+    # accommodation: "exclude" holds a suspect sensor's rows out of the graph at once; "modulate" keeps
+    # fusing it with its rows' sigmas multiplied by (ratio / modulate_from), capped at modulate_max, where
+    # ratio is its worst test statistic over that test's threshold (graded: a degrading sensor fades out,
+    # a recovering one fades back in); either way a confirmed failure is excluded
+    accommodation: str = "exclude"
+    modulate_from: float = 0.5           # [-] of a threshold
+    modulate_max: float = 30.0           # [-] largest sigma multiple before exclusion
+    # arming and adaptive normalisation of each channel (one reference's view of one sensor)
+    arm_time: float = 30.0               # a channel decides nothing before this long of samples on this flight [s]
+    adapt_time: float = 120.0            # time constant of the channel's mean, scale and AR(1) fit [s] (0: fixed)
+    max_scale: float = 6.0               # a channel whose fitted scale exceeds this never arms: not validated [-]
+    gate_sigma: float = 4.0              # a sample beyond this |z| does not teach the normalisation [sigma]
+    phi_max: float = 0.95                # largest AR(1) coefficient of the whitening [-]
+    # the kinematic channel: each Pitot and vane against GPS velocity minus a slowly varying wind
+    kinematic: bool = True
+    kinematic_sigma: float = 1.0         # the gusts' air velocity the reference cannot know, per axis [m/s]
+    kinematic_scale: float = 0.5         # floor of the kinematic channels' fitted scale [-]
+    wind_time: float = 20.0              # time constant of the kinematic reference's wind [s]
+    wind_drift: float = 0.1              # the mean wind's drift while that wind is held [m/s/sqrt(s)]
+    # the twin's validated envelope: its error follows the flight condition (a turn, a climb), so its
+    # channels keep a mean per condition bin, learned once seen this long, and judge a bin not seen yet
+    # with the flight's mean and envelope_widen times the scale
+    envelope_dwell: float = 10.0         # [s]
+    envelope_widen: float = 1.5          # [-]
+    envelope_bank: float = math.radians(10.0)   # bank-angle bin [rad]
+    envelope_gamma: float = math.radians(2.0)   # flight-path-angle bin [rad]
+    # the twin under suspicion
+    twin_confirm_time: float = 0.5       # the twin's word alone confirms a failure after this long [s]
+    refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
+                                         # two predictions differ by this many kinematic sigmas [sigma]
+    twin_widen: float = 1.5              # each time the twin is found degraded its channels widen by this [-]
+    twin_max_widen: float = 4.0          # ... up to this multiple; its rows in the graph widen alike [-]
     held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
                                          # out), the whitening scales grow to this multiple [-] ...
     held_ramp: float = 30.0              # ... linearly over this time from the hold's start [s]
@@ -150,13 +196,28 @@ class MonitorConfig:
     def __post_init__(self):
         require(0 < self.false_alarms_per_hour < 3600, "false_alarms_per_hour", self.false_alarms_per_hour,
                 "in (0, 3600)")
-        for name in ("hard_sigma", "window", "readmit_sigma", "held_ramp", "cusum_shift"):
+        for name in ("hard_sigma", "window", "readmit_sigma", "readmit_level", "held_ramp", "cusum_shift"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
-        for name in ("confirm_time", "hold_time", "settle_time", "static_sigma_floor"):
+        for name in ("confirm_time", "hold_time", "settle_time", "static_sigma_floor", "twin_confirm_time"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         require(0 < self.readmit_fraction <= 1, "readmit_fraction", self.readmit_fraction, "in (0, 1]")
         require(0 < self.ewma_lambda < 1, "ewma_lambda", self.ewma_lambda, "in (0, 1)")
         require(self.held_scale >= 1, "held_scale", self.held_scale, ">= 1")
+        require(len(self.tests) > 0 and all(t in MONITOR_TESTS for t in self.tests), "tests", self.tests,
+                f"a non-empty list of {', '.join(MONITOR_TESTS)}")
+        require(self.accommodation in ("exclude", "modulate"), "accommodation", self.accommodation,
+                "exclude or modulate")
+        for name in ("floating_window", "kinematic_sigma", "kinematic_scale", "wind_time", "refute_sigma",
+                     "gate_sigma", "max_scale", "static_drift_time",
+                     "envelope_bank", "envelope_gamma"):
+            require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
+        for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell"):
+            require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
+        for name in ("modulate_from",):
+            require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")
+        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen"):
+            require(getattr(self, name) >= 1, name, getattr(self, name), ">= 1")
+        require(0 <= self.phi_max < 1, "phi_max", self.phi_max, "in [0, 1)")
         for name, default in (("whiten_phi", WHITEN_PHI), ("whiten_scale", WHITEN_SCALE)):
             given = getattr(self, name)
             for kind in given:

@@ -167,6 +167,13 @@ class Estimator:
         vanes = (not has_vanes) or (kf.alpha is not None and self.is_fused("alpha_vane") and self.is_fused("beta_vane"))
         return bool(pitot and vanes and self.is_fused("static"))
 
+    def _wind_observed(self, kf: Keyframe) -> bool:
+        """Does keyframe kf get a row that sees the wind: a fused Pitot, or the twin?"""
+        cfg = self.cfg
+        if cfg.use_twin and kf.controls is not None:
+            return True
+        return bool(cfg.use_pitot and kf.pitot and any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot))
+
     # ------------------------------------------------------------ running
 
     def keyframes(self, t_end: float | None = None) -> list[Keyframe]:
@@ -339,7 +346,9 @@ class Estimator:
         """Innovations, tests and decisions for the keyframe, before its rows are built: a sensor the
         monitor holds out is not fused from this keyframe on. kf: the keyframe as the graph will use it
         (the static substitute when the static port is out), kf_raw: as logged (the static port's test)."""
-        innov = self._innovations.air_data(kf, R, v, wind, bias, corr, speed_hint, self._last_corr_cov)
+        healthy = not self._held and all(h.state == "healthy" for h in self.monitor.sensors.values())
+        innov = self._innovations.air_data(kf, R, v, wind, bias, corr, speed_hint, self._last_corr_cov,
+                                           learn_wind=healthy)
         st = self._innovations.static(kf_raw, pd_pred, z_bias, R, self._last_cov)
         if st is not None:
             innov["static"] = st
@@ -349,7 +358,10 @@ class Estimator:
         else:
             self._held_since = None
         held_for = 0.0 if self._held_since is None else kf.t - self._held_since
-        for e in self.monitor.update(kf.t, innov, held_for):
+        speed = float(np.linalg.norm(v))
+        condition = (math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -float(v[2]) / speed)))
+                     if speed > 1.0 else 0.0)
+        for e in self.monitor.update(kf.t, innov, held_for, condition):
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
             if self.monitor.is_fused(sensor):
@@ -359,7 +371,9 @@ class Estimator:
 
     def _sensor_factors(self, k: int, kf: Keyframe, graph, speed_hint: float, R_pred: np.ndarray) -> None:
         """The GPS velocity prior and the stacked keyframe factor of keyframe k."""
-        rows = self.rows.air_rows(kf, speed_hint, self.is_fused)
+        mon = self.monitor
+        rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
+                                  mon.twin_inflation if mon is not None else 1.0)
         for r in rows:
             if isinstance(r, TwinRow):
                 self._twin_samples[k] = r.sample
@@ -375,8 +389,12 @@ class Estimator:
         cfg = self.cfg
         graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
         s = math.sqrt(max(dt, 1e-3))
+        # with neither a fused Pitot nor the twin nothing sees the wind: it is held (as an air mass drifts)
+        # rather than left to wander at the gusts' rate
+        rw = ((cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v) if self._wind_observed(kf)
+              else (cfg.wind_rw_unobserved,) * 3)
         graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
-            np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) * s)))
+            np.array(rw) * s)))
         graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))
         # the twin's correction is learned while air data are fused and held (nearly frozen) without them

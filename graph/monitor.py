@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from array import array
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,13 +45,14 @@ from airtwin.factors.twin import ImuSample, TwinModel, twin_rows
 from airtwin.graph.config import MonitorConfig
 
 HEALTHY, SUSPECT, ISOLATED = "healthy", "suspect", "isolated"
+NOT_ARMED, DEGRADED = "not armed", "degraded"
 
 
 @dataclass(frozen=True)
 class Event:
     t: float
     sensor: str
-    event: str          # suspect | failed | isolated | readmitted | cleared | common_mode
+    event: str          # suspect | failed | isolated | readmitted | cleared | common_mode | degraded (the twin)
     test: str           # the test that decided it ("" when none)
 
 
@@ -235,87 +237,372 @@ class Ewma(_Test):
         return abs(self.m)
 
 
+class FloatingLimiter(_Test):
+    """The floating limiter (Napolitano et al.; Balzano et al. 2018): a threshold that follows the
+    residual's recent mean and spread, |z - mean_n| / std_n over the previous n keyframes, against the
+    Student-t quantile at p (n - 1 dof, times sqrt(1 + 1/n): a new sample against a sample's mean and
+    spread); it sees onsets (a jump out of the recent band) and floats up with a slow drift. Needs 10
+    keyframes after a reset; the spread is floored at 0.5 (a quiet spell must not make noise an alarm)."""
+    name = "floating"
+    MIN = 10
+
+    def __init__(self, p, n):
+        super().__init__(p)
+        self.n = max(n, self.MIN + 1)
+        self.threshold = float(stats.t.isf(p / 2.0, self.n - 1)) * math.sqrt(1.0 + 1.0 / self.n)
+        self.reset()
+
+    def reset(self):
+        self.buf, self.i, self.count, self.s1, self.s2 = np.zeros(self.n), 0, 0, 0.0, 0.0
+
+    def update(self, z):
+        out = 0.0
+        if self.count >= self.MIN:
+            m = self.s1 / self.count
+            sd = max(math.sqrt(max(self.s2 / self.count - m * m, 0.0) * self.count / (self.count - 1)), 0.5)
+            out = abs(z - m) / sd
+        if self.count == self.n:
+            old = self.buf[self.i]
+            self.s1 -= old
+            self.s2 -= old * old
+        self.buf[self.i] = z
+        self.s1 += z
+        self.s2 += z * z
+        self.i = (self.i + 1) % self.n
+        self.count = min(self.count + 1, self.n)
+        return out
+
+
+def make_tests(cfg: MonitorConfig, rate: float) -> list[_Test]:
+    """The tests cfg.tests names, sharing the designed false-alarm rate (Bonferroni)."""
+    p = cfg.false_alarms_per_hour / (3600.0 * rate) / len(cfg.tests)
+    n = max(2, int(round(cfg.window * rate)))
+    make = {"instant": lambda: InstantChiSquare(p), "window": lambda: WindowSum(p, n), "glrt": lambda: Glrt(p, n),
+            "cusum": lambda: Cusum(p, cfg.cusum_shift), "ewma": lambda: Ewma(p, cfg.ewma_lambda),
+            "floating": lambda: FloatingLimiter(p, int(round(cfg.floating_window * rate)))}
+    return [make[name]() for name in cfg.tests]
+
+
+# ------------------------------------------------------------------ channels
+
+TWIN, KINEMATIC = "twin", "kinematic"
+
+
+@dataclass
+class Verdict:
+    """One channel's view of one keyframe: z [sigma], the first test over its threshold (None), |z| beyond
+    hard_sigma, every statistic below readmit_fraction of its threshold, the worst statistic over its
+    threshold [-], the innovation nu and its sigma sqrt(S) x scale [the sensor's unit]."""
+    armed: bool
+    z: float
+    fired: str | None
+    hard: bool
+    quiet: bool
+    ratio: float
+    worst: tuple
+    nu: float
+    sigma: float
+    level: float = 0.0    # (r - m) / scale: the innovation itself, where whitening (phi >= 0.5) hides an offset [sigma]
+
+
+class Channel:
+    """One reference's view of one sensor (the twin's prediction, or the kinematic one): the normalised
+    innovation r = nu / sqrt(S), its normalisation on this flight and the tests.
+
+        e = (r - m) - phi (r_prev - m),      z = e / sqrt(v_e F)
+
+    m is the mean of r on this flight, phi its lag-1 autocorrelation, v_e the variance of e and F its
+    long-run factor: n var(mean of n consecutive e) / v_e over the tests' window (n = window x rate), 1 for
+    white e. A reference's error is rarely white (a twin's model error follows the flight condition for
+    seconds, the gusts the kinematic reference cannot know last longer than a keyframe), and the window,
+    GLRT, CUSUM and EWMA tests add up keyframes: without F they read a slow wander as a bias. All are
+    learned on this flight, with equal weights while the channel arms, then exponentially over adapt_time
+    (the mean over mean_time where given), only from samples the tests accept (|z| below gate_sigma, no
+    test over its threshold, the sensor healthy). sqrt(v_e F) is floored at floor sqrt(1 - phi^2) (floor:
+    the reference's shipped scale), phi capped at phi_max. With adapt_time = 0 the normalisation is fixed
+    (m = 0, F = 1, the floor and the shipped phi). The channel arms after arm_time of samples, if its
+    scale sqrt(v_e F / (1 - phi^2)) <= max_scale: until then it decides nothing (health.csv: not armed)."""
+
+    def __init__(self, name: str, cfg: MonitorConfig, rate: float, phi0: float, floor: float,
+                 mean_time: float | None = None):
+        """mean_time [s]: the mean's own time constant, shorter than adapt_time where the reference drifts
+        (the static port's: weather, temperature, the GPS height)."""
+        self.name, self.cfg, self.rate, self.phi0, self.floor = name, cfg, rate, phi0, floor
+        self.mean_w = 1.0 / ((mean_time or cfg.adapt_time or 1.0) * rate)
+        self.tests = make_tests(cfg, rate)
+        self.adaptive = cfg.adapt_time > 0
+        self.arm_n = int(round(cfg.arm_time * rate))
+        self.widen = 1.0
+        self.nw = max(2, int(round(cfg.window * rate)))
+        self.n, self.m = 0, 0.0
+        self.v, self.c1 = floor * floor, phi0 * floor * floor           # of r - m
+        self.ve = floor * floor * (1.0 - phi0 * phi0)                    # of e
+        self.vb = self.ve / self.nw                                     # of the window's mean of e
+        self._buf, self._i, self._sum = np.zeros(self.nw), 0, 0.0
+        self.r_prev = None
+        self.armed = self.arm_n == 0
+        self.last: dict = {}
+        # a keyed channel (the twin's) keeps its mean per flight condition, and judges with a wider scale
+        # in conditions it has not seen for envelope_dwell (the twin's error follows the condition)
+        self.keyed = False
+        self._means: dict = {}        # key -> [samples, mean]
+        self._key = None
+        self.dwell_n = int(round(cfg.envelope_dwell * rate))
+
+    def validated(self, key) -> bool:
+        """Has the channel seen the flight condition `key` long enough to judge in it?"""
+        return not self.keyed or key is None or self._means.get(key, (0, 0.0))[0] >= self.dwell_n
+
+    def _mean(self, key) -> float:
+        if not self.keyed or key is None or key not in self._means:
+            return self.m
+        n, mk = self._means[key]
+        return mk if n > 0 else self.m
+
+    @property
+    def phi(self) -> float:
+        if not self.adaptive:
+            return self.phi0
+        return min(max(self.c1 / self.v, 0.0), self.cfg.phi_max) if self.v > 0 else 0.0
+
+    @property
+    def long_run(self) -> float:
+        """F [-]"""
+        return max(1.0, self.nw * self.vb / self.ve) if self.adaptive and self.ve > 0 else 1.0
+
+    def sigma_e(self) -> float:
+        """The denominator of z: sqrt(v_e F), floored, widened [-]."""
+        phi = self.phi
+        floor = self.floor * math.sqrt(1.0 - phi * phi)
+        s = max(math.sqrt(self.ve * self.long_run), floor) if self.adaptive else floor
+        return s * self.widen
+
+    @property
+    def scale(self) -> float:
+        """The channel's scale on r [-]: sqrt(v_e F / (1 - phi^2))."""
+        return self.sigma_e() / math.sqrt(1.0 - self.phi ** 2)
+
+    def evaluate(self, nu: float, S: float, held: float = 1.0, key=None) -> Verdict:
+        """held: the scale's multiple while the twin's learning is held [-]; key: the flight condition (a
+        keyed channel's mean is the condition's)."""
+        cfg = self.cfg
+        r = nu / math.sqrt(S)
+        phi = self.phi
+        self._key = key
+        known = self.validated(key)
+        m = self._mean(key) if known else self.m
+        if not known:  # a condition not seen yet: judged with the flight's mean and a wider scale
+            held *= cfg.envelope_widen
+        prev = m if self.r_prev is None else self.r_prev
+        self._r, self._e = r, (r - m) - phi * (prev - m)
+        z = self._e / (self.sigma_e() * held)
+        fired, quiet, ratio, worst = None, True, 0.0, ("", 0.0, 1.0)
+        for test in self.tests:
+            st = test.update(z)
+            self.last[test.name] = (st, test.threshold)
+            q = st / test.threshold
+            if q > ratio:
+                ratio, worst = q, (test.name, st, test.threshold)
+            if st > test.threshold and fired is None:
+                fired = test.name
+            if st > cfg.readmit_fraction * test.threshold:
+                quiet = False
+        scale = self.scale
+        return Verdict(self.armed, z, fired, abs(z) > cfg.hard_sigma, quiet, ratio, worst,
+                       nu, math.sqrt(S) * scale, (r - m) / (scale * held) if phi >= 0.5 else 0.0)
+
+    def learn(self, verdict: Verdict, accept: bool) -> None:
+        """Teach the normalisation this keyframe's r (accept: the sensor healthy, no test fired), and arm.
+        While arming every sample of a healthy sensor teaches (that is what the flight is like)."""
+        r, e = self._r, self._e
+        if not verdict.armed and self.adaptive:
+            accept = accept or verdict.fired is not None or verdict.hard
+        if self.adaptive and accept and (not verdict.armed or abs(verdict.z) < self.cfg.gate_sigma):
+            self.n += 1
+            w = 1.0 / self.n if self.n <= max(self.arm_n, 1) else 1.0 / (self.cfg.adapt_time * self.rate)
+            d, dp = r - self.m, (self.r_prev - self.m) if self.r_prev is not None else 0.0
+            self.m += max(w, self.mean_w) * d
+            if self.keyed and self._key is not None:
+                nk, mk = self._means.setdefault(self._key, [0, self.m])
+                nk += 1
+                mk += (r - mk) / min(nk, max(self.dwell_n, 1) * 3)
+                self._means[self._key] = [nk, mk]
+                d = r - mk
+            self.v = (1.0 - w) * (self.v + w * d * d)
+            self.c1 = (1.0 - w) * self.c1 + w * d * dp
+            self.ve = (1.0 - w) * self.ve + w * e * e if self.n > 1 else max(e * e, 1e-12)
+            self._sum += e - self._buf[self._i]
+            self._buf[self._i] = e
+            self._i = (self._i + 1) % self.nw
+            if self.n >= self.nw:
+                b = self._sum / self.nw
+                wb = 1.0 / (self.n - self.nw + 1) if self.n - self.nw + 1 <= max(self.arm_n, 1) else w
+                self.vb = (1.0 - wb) * self.vb + wb * b * b
+        elif not self.adaptive and accept:
+            self.n += 1
+        if not self.armed and self.n >= self.arm_n and self.scale <= self.cfg.max_scale * self.widen:
+            self.armed = True
+            for test in self.tests:
+                test.reset()
+        self.r_prev = r
+
+    def disarm(self, widen: float) -> None:
+        """The reference was found wrong: widen its scale, forget its statistics' recent history and arm
+        again after arm_time of samples."""
+        self.widen = min(self.widen * widen, self.cfg.twin_max_widen)
+        self.armed, self.n = self.arm_n == 0, 0
+        for test in self.tests:
+            test.reset()
+
+    def reset_tests(self) -> None:
+        for test in self.tests:
+            test.reset()
+
+
 # ------------------------------------------------------------------ decisions
 
 class SensorHealth:
-    """One sensor's whitening, tests and state machine."""
+    """One sensor's channels and state machine. `update(t, nu, S)` for a sensor with one reference;
+    Monitor.update for several."""
 
     def __init__(self, sensor: str, cfg: MonitorConfig, rate: float):
         self.sensor, self.cfg, self.rate = sensor, cfg, rate
-        kind = sensor_kind(sensor)
-        self.phi = float(cfg.whiten_phi.get(kind, 0.0))
-        self.scale = float(cfg.whiten_scale.get(kind, 1.0))
-        per_keyframe = cfg.false_alarms_per_hour / (3600.0 * rate)
-        n = max(2, int(round(cfg.window * rate)))
-        # five tests share the designed rate (Bonferroni)
-        p = per_keyframe / 5.0
-        self.tests = [InstantChiSquare(p), WindowSum(p, n), Glrt(p, n), Cusum(p, cfg.cusum_shift),
-                      Ewma(p, cfg.ewma_lambda)]
+        self.kind = sensor_kind(sensor)
+        self.channels: dict[str, Channel] = {}
         self.state = HEALTHY
-        self.r_prev = 0.0
         self.since = None           # time the current suspicion / quiet spell started
-        self.last = {}              # test -> (statistic, threshold) of the latest keyframe
+        self.last = {}              # test -> (statistic, threshold) of the latest keyframe (worst channel)
+        self.ratio = 0.0            # the worst armed statistic over its threshold at the latest keyframe
+        self.twin_refuted = False   # the kinematic channel disagreed with the twin's accusation just now
+        self._level = deque()       # isolated: the innovations' levels over the last second [sigma]
+        self._spell = None          # the twin's lone accusation: [keyframes, sum of its nu, sum of kinematic nu]
+
+    def channel(self, name: str) -> Channel:
+        ch = self.channels.get(name)
+        if ch is None:
+            if name == KINEMATIC and self.kind != "static":
+                phi0, floor = 0.0, self.cfg.kinematic_scale
+            else:
+                phi0, floor = float(self.cfg.whiten_phi.get(self.kind, 0.0)), float(self.cfg.whiten_scale.get(self.kind, 1.0))
+            ch = self.channels[name] = Channel(name, self.cfg, self.rate, phi0, floor,
+                                               self.cfg.static_drift_time if self.kind == "static" else None)
+            ch.keyed = name == TWIN and self.cfg.adapt_time > 0
+        return ch
 
     @property
     def fused(self) -> bool:
+        if self.cfg.accommodation == "modulate":
+            return self.state != ISOLATED
         return self.state == HEALTHY
 
-    def update(self, t: float, nu: float, S: float, held_for: float = 0.0) -> list[Event]:
-        """One keyframe's innovation nu with its variance S; held_for [s]: how long the twin's learning has
-        been held (its corrections were fitted to earlier conditions, so it predicts less and less well as
-        the flight moves on: the scale grows to held_scale over held_ramp; at once it is as good as before,
-        so a sensor's own suspicion does not loosen its own test)."""
+    @property
+    def armed(self) -> bool:
+        return any(ch.armed for ch in self.channels.values())
+
+    @property
+    def inflation(self) -> float:
+        """The rows' sigma multiple (accommodation = modulate): 1 below modulate_from of every threshold,
+        then ratio / modulate_from, at most modulate_max [-]."""
+        if self.cfg.accommodation != "modulate" or self.state == ISOLATED:
+            return 1.0
+        return min(max(1.0, self.ratio / self.cfg.modulate_from), self.cfg.modulate_max)
+
+    def held_factor(self, held_for: float) -> float:
+        """While the twin's learning has been held for held_for [s] its corrections were fitted to earlier
+        conditions, so it predicts less and less well as the flight moves on: the scale grows to held_scale
+        over held_ramp; at once it is as good as before, so a sensor's own suspicion does not loosen its
+        own test."""
         cfg = self.cfg
-        r = nu / math.sqrt(S)
-        scale = self.scale * (1.0 + (cfg.held_scale - 1.0) * min(1.0, max(held_for, 0.0) / cfg.held_ramp))
-        z = (r - self.phi * self.r_prev) / (scale * math.sqrt(1.0 - self.phi ** 2))
-        self.r_prev = r
-        fired, quiet = None, True
-        for test in self.tests:
-            s = test.update(z)
-            self.last[test.name] = (s, test.threshold)
-            if s > test.threshold and fired is None:
-                fired = test.name
-            if s > cfg.readmit_fraction * test.threshold:
-                quiet = False
-        hard = abs(z) > cfg.hard_sigma
+        return 1.0 + (cfg.held_scale - 1.0) * min(1.0, max(held_for, 0.0) / cfg.held_ramp)
+
+    def update(self, t: float, nu: float, S: float, held_for: float = 0.0) -> list[Event]:
+        """One keyframe of a sensor with one reference (the twin's): innovation nu with its variance S."""
+        v = self.channel(TWIN).evaluate(nu, S, self.held_factor(held_for))
+        events = self.decide(t, {TWIN: v})
+        self.learn({TWIN: v})
+        return events
+
+    def decide(self, t: float, verdicts: dict[str, Verdict], distrusted: frozenset = frozenset()) -> list[Event]:
+        """The state machine on the armed channels' verdicts (a channel in `distrusted`: its reference is
+        under suspicion this keyframe, its evidence does not count)."""
+        cfg = self.cfg
+        self.twin_refuted = False
+        # the kinematic evidence first: an event names it where both references saw the fault
+        use = {n: verdicts[n] for n in sorted(verdicts, key=lambda n: n != KINEMATIC)
+               if verdicts[n].armed and n not in distrusted}
+        fired = next((f"{n}:{v.fired}" for n, v in use.items() if v.fired), None)
+        hard = next((f"{n}:instant" for n, v in use.items() if v.hard), None)
+        kin = use.get(KINEMATIC)
+        # the twin's word alone: its accusation must last twin_confirm_time, and the kinematic channel,
+        # where armed, must see at least half of the offset the twin claims (the midpoint between "the
+        # sensor is off by what the twin says" and "the sensor is right, the twin is off")
+        twin_only = bool(fired or hard) and KINEMATIC in self.channels and not (kin is not None and (kin.fired or kin.hard))
+        if twin_only and TWIN in use:
+            self._spell = self._spell or [0, 0.0, 0.0]
+            self._spell[0] += 1
+            self._spell[1] += use[TWIN].nu
+            self._spell[2] += verdicts[KINEMATIC].nu if KINEMATIC in verdicts else 0.0
+        else:
+            self._spell = None
+        quiet = bool(use) and all(v.quiet for v in use.values())
+        self.ratio = max((v.ratio for v in use.values()), default=0.0)
+        worst = max(verdicts.items(), key=lambda kv: (kv[1].armed, kv[1].ratio))
+        self.last = {f"{worst[0]}:{k}": val for k, val in self.channels[worst[0]].last.items()}
+        self.worst = (f"{worst[0]}:{worst[1].worst[0]}", worst[1].worst[1], worst[1].worst[2])
         events = []
         if self.state == HEALTHY:
-            if hard:
-                events += self._isolate(t, "instant")
-            elif fired:
+            if hard and not twin_only:
+                events += self._isolate(t, hard)
+            elif hard or fired:  # the twin's word alone: a suspicion first
                 self.state, self.since = SUSPECT, t
-                events.append(Event(t, self.sensor, "suspect", fired))
+                events.append(Event(t, self.sensor, "suspect", hard or fired))
         elif self.state == SUSPECT:
-            if hard or (fired and t - self.since >= cfg.confirm_time - 1e-9):
-                events += self._isolate(t, "instant" if hard else fired)
+            confirm = cfg.twin_confirm_time if twin_only else cfg.confirm_time
+            if (hard and not twin_only) or (fired and t - self.since >= confirm - 1e-9):
+                if twin_only and kin is not None and self._spell:
+                    _, sum_t, sum_k = self._spell
+                    if sum_k * math.copysign(1.0, sum_t) < 0.5 * abs(sum_t):
+                        self.twin_refuted, self.state, self.since, self._spell = True, HEALTHY, None, None
+                        return [Event(t, self.sensor, "cleared", "kinematic disagrees")]
+                events += self._isolate(t, hard or fired)
             elif not fired:
                 self.state, self.since = HEALTHY, None
                 events.append(Event(t, self.sensor, "cleared", ""))
         else:  # isolated: re-admission after hold_time of quiet statistics
-            if fired or abs(z) > cfg.readmit_sigma:
+            # the innovation's level (over about a second) as well as its whitened step: whitening a
+            # strongly autocorrelated reference (the kinematic one) leaves little of a constant offset in z
+            self._level.append(max((abs(v.level) for v in use.values()), default=0.0))
+            level = sum(self._level) / len(self._level)
+            if fired or level > cfg.readmit_level or any(abs(v.z) > cfg.readmit_sigma for v in use.values()):
                 # the fault goes on: the tests restart, so that they judge only the keyframes after its last
                 # trace (a window holding the tail of a clearing blockage would keep the sensor out 3 s more)
                 self.since = None
-                for test in self.tests:
-                    test.reset()
+                self._reset_tests()
             elif quiet:
                 self.since = t if self.since is None else self.since
                 if t - self.since >= cfg.hold_time - 1e-9:
                     self.state, self.since = HEALTHY, None
-                    for test in self.tests:
-                        test.reset()
+                    self._reset_tests()
                     events.append(Event(t, self.sensor, "readmitted", ""))
             else:
                 self.since = None
         return events
 
+    def learn(self, verdicts: dict[str, Verdict]) -> None:
+        ok = self.state == HEALTHY
+        for n, v in verdicts.items():
+            self.channels[n].learn(v, ok and not v.fired and not v.hard)
+
+    def _reset_tests(self):
+        for ch in self.channels.values():
+            ch.reset_tests()
+
     def _isolate(self, t, test):
         """Isolate; the tests restart from here, so re-admission judges the sensor from isolation on
         (a CUSUM that climbed during the fault would otherwise take minutes to come down)."""
         self.state, self.since = ISOLATED, None
-        for tst in self.tests:
-            tst.reset()
+        self._level = deque(maxlen=max(1, int(round(self.rate))))
+        self._reset_tests()
         return [Event(t, self.sensor, "failed", test), Event(t, self.sensor, "isolated", test)]
 
 
@@ -350,8 +637,23 @@ class HealthLog:
             yield (f[3 * i], n[c[3 * i]], n[c[3 * i + 1]], f[3 * i + 1], f[3 * i + 2], n[c[3 * i + 2]])
 
 
+AIR_GROUPS = ("pitot", "alpha", "beta")
+
+
 class Monitor:
-    """The bank of SensorHealth; `update` takes one keyframe's innovations {sensor: (nu, S)}."""
+    """The bank of SensorHealth. `update` takes one keyframe's innovations {sensor: {channel: (nu, S)}}
+    (channels "twin" and "kinematic"; a bare (nu, S) is the twin's).
+
+    The twin as a suspect: at a keyframe where the twin's channel accuses air-data sensors, its evidence is
+    set aside (the twin is degraded, not the sensors) when
+      - the kinematic channel refutes it: for an accused sensor whose kinematic channel is armed and did not
+        fire, the twin's and the kinematic prediction differ by more than refute_sigma kinematic sigmas; or
+      - it accuses every air-data group the twin predicts (Pitots, alpha vane, beta vane; two at least) at
+        once and the kinematic channel confirms none of them.
+    Then "twin degraded" is an event (sensor "twin", the test says which evidence), the twin's channels
+    widen by twin_widen and arm again on this flight's statistics (until then the kinematic channel alone
+    decides), and the graph's twin rows widen alike (twin_inflation); "readmitted" when they have armed.
+    """
 
     def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0, record_innovations: bool = False):
         """record_innovations: keep every tested (t, sensor, nu, S) in `innovations` (whitening fits;
@@ -366,30 +668,75 @@ class Monitor:
         self.health = HealthLog()       # (t, sensor, statistic name, value, threshold, state) per row
         self.innovations: list[tuple] = []  # (t, sensor, nu, S) tested, in the sensor's unit (whitening fits)
         self.common_mode_reported = False
+        self.twin_state = HEALTHY
+        self.twin_widen = 1.0
         self.t0 = None
+        self._twin_row = None
 
     def is_fused(self, sensor: str) -> bool:
         h = self.sensors.get(sensor)
         return h is None or h.fused
 
-    def update(self, t: float, innovations: dict[str, tuple[float, float]], held_for: float = 0.0) -> list[Event]:
-        """held_for [s]: how long the twin's learning has been held at this keyframe (SensorHealth.update)."""
+    def inflation(self, sensor: str) -> float:
+        """The sigma multiple of the sensor's rows now (accommodation = modulate; else 1) [-]."""
+        h = self.sensors.get(sensor)
+        return 1.0 if h is None else h.inflation
+
+    @property
+    def twin_inflation(self) -> float:
+        """The sigma multiple of the graph's twin rows: how far the twin's channels have been widened [-]."""
+        return self.twin_widen
+
+    def condition_key(self, condition) -> tuple | None:
+        """The flight condition's bin: bank angle and flight-path angle [rad] in envelope_bank and
+        envelope_gamma steps (the twin's channels judge only in bins they have seen)."""
+        if condition is None:
+            return None
+        bank, gamma = condition
+        return (int(round(bank / self.cfg.envelope_bank)), int(round(gamma / self.cfg.envelope_gamma)))
+
+    def update(self, t: float, innovations: dict, held_for: float = 0.0, condition=None) -> list[Event]:
+        """held_for [s]: how long the twin's learning has been held at this keyframe (SensorHealth.held_factor);
+        condition: (bank, flight-path angle) [rad] of this keyframe (None: one condition throughout)."""
         events = []
+        key = self.condition_key(condition)
         if self.t0 is None:
             self.t0 = t
         if t - self.t0 < self.cfg.settle_time:
             return events
-        for sensor, (nu, S) in innovations.items():
-            if not (math.isfinite(nu) and S > 0):
-                continue
+        verdicts: dict[str, dict[str, Verdict]] = {}
+        for sensor, chans in innovations.items():
+            if isinstance(chans, tuple):
+                chans = {TWIN: chans}
             h = self.sensors.get(sensor)
             if h is None:
                 h = self.sensors[sensor] = SensorHealth(sensor, self.cfg, self.rate)
-            events += h.update(t, nu, S, held_for)
-            if self.record_innovations:
-                self.innovations.append((t, sensor, float(nu), float(S)))
-            worst = max(h.last.items(), key=lambda kv: kv[1][0] / kv[1][1])
-            self.health.append((t, sensor, worst[0], worst[1][0], worst[1][1], h.state))
+            vs = {}
+            for name, (nu, S) in chans.items():
+                if not (math.isfinite(nu) and S > 0):
+                    continue
+                vs[name] = (h.channel(name).evaluate(nu, S, h.held_factor(held_for), key) if name == TWIN
+                            else h.channel(name).evaluate(nu, S))
+                if self.record_innovations:
+                    self.innovations.append((t, sensor, float(nu), float(S)) if name == TWIN
+                                            else (t, f"{sensor}:{name}", float(nu), float(S)))
+            if vs:
+                verdicts[sensor] = vs
+        distrust = self._judge_twin(t, verdicts, events)
+        for sensor, vs in verdicts.items():
+            h = self.sensors[sensor]
+            events += h.decide(t, vs, distrust)
+            h.learn(vs)
+            name, value, thr = h.worst
+            self.health.append((t, sensor, name, value, thr, h.state if h.armed else NOT_ARMED))
+            if h.twin_refuted:
+                self._degrade(t, f"kinematic disagrees: {sensor}", events)
+        if self._twin_row is not None:
+            self.health.append((t, "twin", "accused groups", *self._twin_row, self.twin_state))
+        if self.twin_state != HEALTHY and all(h.channels[TWIN].armed for h in self.sensors.values()
+                                              if TWIN in h.channels):
+            self.twin_state = HEALTHY
+            events.append(Event(t, "twin", "readmitted", ""))
         pitots = [h for s, h in self.sensors.items() if sensor_kind(s) == "pitot"]
         if len(pitots) > 1:
             all_out = all(h.state == ISOLATED for h in pitots)
@@ -400,3 +747,46 @@ class Monitor:
                 self.common_mode_reported = False
         self.events += events
         return events
+
+    def _judge_twin(self, t: float, verdicts: dict, events: list) -> frozenset:
+        """{TWIN} when the twin's evidence is set aside at this keyframe (the class's rules), else empty."""
+        accused, groups, refuted, confirmed = [], set(), [], False
+        armed_groups = set()
+        for sensor, vs in verdicts.items():
+            v = vs.get(TWIN)
+            if v is None or not v.armed or self.sensors[sensor].kind == "static":
+                continue
+            armed_groups.add(self.sensors[sensor].kind)
+            if not (v.fired or v.hard) or self.sensors[sensor].state == ISOLATED:
+                continue
+            accused.append(sensor)
+            groups.add(self.sensors[sensor].kind)
+            k = vs.get(KINEMATIC)
+            if k is not None and k.armed:
+                if k.fired or k.hard:
+                    confirmed = True
+                elif abs(v.nu - k.nu) > self.cfg.refute_sigma * k.sigma:
+                    refuted.append(sensor)
+        self._twin_row = ((float(len(groups)), float(max(len(armed_groups), 2)))
+                          if armed_groups or self.twin_state != HEALTHY else None)
+        if not accused:
+            return frozenset()
+        why = None
+        if refuted:
+            why = "refuted by kinematic: " + " ".join(refuted)
+        elif len(groups) >= 2 and groups == armed_groups and not confirmed:
+            why = "every air-data sensor at once"
+        if why is None:
+            return frozenset()
+        self._degrade(t, why, events)
+        return frozenset({TWIN})
+
+    def _degrade(self, t: float, why: str, events: list) -> None:
+        """The twin found wrong: an event, its channels widened and re-armed, its rows widened."""
+        if self.twin_state == HEALTHY:
+            self.twin_state = DEGRADED
+            self.twin_widen = min(self.twin_widen * self.cfg.twin_widen, self.cfg.twin_max_widen)
+            events.append(Event(t, "twin", "degraded", why))
+            for h in self.sensors.values():
+                if TWIN in h.channels:
+                    h.channels[TWIN].disarm(self.cfg.twin_widen)

@@ -97,9 +97,13 @@ class KeyframeRows:
         return ImuSample(tuple(f_imu), tuple(kf.omega), tuple(kf.omega_dot), kf.controls, rho,
                          tuple(self.inst.arm["imu"]), prop_speed=kf.prop_speed or ())
 
-    def air_rows(self, kf: Keyframe, speed_hint: float, fused: Callable[[str], bool]) -> list[Row]:
-        """The Pitot, vane and twin rows of kf (fused(sensor): is that sensor's data used now?)."""
+    def air_rows(self, kf: Keyframe, speed_hint: float, fused: Callable[[str], bool],
+                 inflation: Callable[[str], float] | None = None, twin_inflation: float = 1.0) -> list[Row]:
+        """The Pitot, vane and twin rows of kf (fused(sensor): is that sensor's data used now? inflation
+        (sensor): its rows' sigma multiple, the fault monitor's covariance modulation; twin_inflation: the
+        twin rows' sigma multiple, a twin the monitor found degraded)."""
         cfg, arm, rows = self.cfg, self.inst.arm, []
+        inflate = inflation or (lambda sensor: 1.0)
         if not speed_hint >= cfg.min_airspeed:
             count(self.counters, "keyframes_below_min_airspeed")
             return rows
@@ -109,18 +113,21 @@ class KeyframeRows:
         if cfg.use_pitot and kf.pitot and p is not None and T is not None:
             wr = cross(omega, arm["pitot"])
             for col, qc in kf.pitot.items():
-                if fused(pitot_sensor_name(col)):
-                    rows.append(PitotRow(qc, p, T, wr, self.pitot_sigma(kf)))
+                name = pitot_sensor_name(col)
+                if fused(name):
+                    rows.append(PitotRow(qc, p, T, wr, self.pitot_sigma(kf) * inflate(name)))
         if cfg.use_vanes and kf.alpha is not None:
             s, wr = self.vane_sigma(kf), cross(omega, arm["vanes"])
             if fused("alpha_vane"):
-                rows.append(VaneRow(kf.alpha, "alpha", 1.0 + self.inst.upwash, wr, s))
+                rows.append(VaneRow(kf.alpha, "alpha", 1.0 + self.inst.upwash, wr, s * inflate("alpha_vane")))
             if fused("beta_vane"):
-                rows.append(VaneRow(kf.beta, "beta", 1.0 + self.inst.sidewash, wr, s))
+                rows.append(VaneRow(kf.beta, "beta", 1.0 + self.inst.sidewash, wr, s * inflate("beta_vane")))
         if (cfg.use_twin and kf.controls is not None and p is not None and T is not None
                 and not (self.needs_prop_speed and kf.prop_speed is None)):
-            rows.append(TwinRow(self.imu_sample(kf, kf.f_imu, p / (R_AIR * T)), cfg.twin_force_sigma,
-                                cfg.twin_moment_sigma if cfg.use_moment else None))
+            k = twin_inflation
+            rows.append(TwinRow(self.imu_sample(kf, kf.f_imu, p / (R_AIR * T)),
+                                tuple(x * k for x in cfg.twin_force_sigma),
+                                tuple(x * k for x in cfg.twin_moment_sigma) if cfg.use_moment else None))
         return rows
 
     def navigation_rows(self, kf: Keyframe, static_fused: bool) -> list[Row]:

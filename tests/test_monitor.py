@@ -8,7 +8,9 @@ from airtwin.factors.twin import ImuSample, TwinModel
 from airtwin.graph.config import WHITEN_PHI, MonitorConfig
 
 #: no whitening: z = nu / sqrt(S) for every sensor kind
-RAW = {"whiten_phi": {k: 0.0 for k in WHITEN_PHI}, "whiten_scale": {k: 1.0 for k in WHITEN_PHI}}
+#: and fixed: every channel armed at once, no normalisation learned on the flight
+RAW = {"whiten_phi": {k: 0.0 for k in WHITEN_PHI}, "whiten_scale": {k: 1.0 for k in WHITEN_PHI},
+       "arm_time": 0.0, "adapt_time": 0.0}
 from airtwin.graph.monitor import (
     HEALTHY,
     ISOLATED,
@@ -151,7 +153,7 @@ def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
     h = SensorHealth("alpha_vane", cfg, 10.0)
     _feed(h, 0.0, 5.0, 10.0, 0.0)
     ev = h.update(5.0, 20.0, 1.0)
-    assert [e.event for e in ev] == ["failed", "isolated"] and ev[0].test == "instant"
+    assert [e.event for e in ev] == ["failed", "isolated"] and ev[0].test == "twin:instant"
     h2 = SensorHealth("beta_vane", cfg, 10.0)
     _feed(h2, 0.0, 5.0, 10.0, 0.0)
     ev = h2.update(5.0, 6.0, 1.0) + h2.update(5.1, 0.0, 1.0)  # one 6-sigma keyframe, then nothing
@@ -159,7 +161,7 @@ def test_a_hard_fault_isolates_at_once_and_a_blip_clears():
 
 
 def test_no_decision_while_the_estimator_settles():
-    m = Monitor(MonitorConfig(settle_time=20.0), 10.0)
+    m = Monitor(MonitorConfig(settle_time=20.0, **RAW), 10.0)
     assert m.update(0.0, {"pitot_1": (0.0, 1.0)}) == []
     assert m.update(5.0, {"pitot_1": (1e3, 1.0)}) == [] and m.is_fused("pitot_1")  # start-up transient
     assert [e.event for e in m.update(21.0, {"pitot_1": (1e3, 1.0)})] == ["failed", "isolated"]
@@ -212,7 +214,7 @@ def test_the_estimator_isolates_a_biased_pitot_and_a_second_run_repeats_the_firs
 
     data = measure_flight(windy_flight, load_suite("realistic"), [parse_fault("pitot:bias@40:magnitude=10")], seed=3)
     log = read_log(write_flight(tmp_path / "log", windy_flight, data))
-    mon = Monitor(MonitorConfig(), 10.0)
+    mon = Monitor(MonitorConfig(settle_time=10.0, arm_time=20.0), 10.0)  # armed before the fault
     est = Estimator(log, windy_flight.aircraft, EstimatorConfig(), monitor=mon)
     first = est.run()
     events = [(e.t, e.sensor, e.event) for e in mon.events]
@@ -241,8 +243,151 @@ def test_keyframes_the_monitor_cannot_judge_are_counted(windy_flight, tmp_path):
     data = measure_flight(windy_flight, load_suite("realistic"), [], seed=3)
     log = read_log(write_flight(tmp_path / "log", windy_flight, data))
     log = dc.replace(log, streams={k: v for k, v in log.streams.items() if k != "controls"})
-    mon = Monitor(MonitorConfig(settle_time=5.0), 10.0)
+    mon = Monitor(MonitorConfig(settle_time=5.0, kinematic=False), 10.0)
     est = Estimator(log, windy_flight.aircraft, EstimatorConfig(), monitor=mon).run()
     n = est.info["monitor_untested_keyframes"]
     assert n >= len(est.columns["t"]) - 2 and est.info["monitor_untested_reasons"] == {"no controls": n}
     assert mon.events == [] and set(mon.sensors) == {"static"}  # the static port needs no twin
+    # with the kinematic channel (the default) the same keyframes are judged without the twin
+    mon = Monitor(MonitorConfig(settle_time=5.0), 10.0)
+    est = Estimator(log, windy_flight.aircraft, EstimatorConfig(), monitor=mon).run()
+    assert "monitor_untested_keyframes" not in est.info
+    assert est.info["monitor_twin_untested_reasons"]["no controls"] >= len(est.columns["t"]) - 2
+    assert {"pitot_1", "alpha_vane", "beta_vane", "static"} <= set(mon.sensors)
+    assert all(set(h.channels) == {"kinematic"} for h in mon.sensors.values())
+
+
+# ------------------------------------------------------------------ channels, arming, the twin as a suspect
+
+def _kf_stream(mon, t0, t1, make, rate=10.0):
+    events = []
+    for t in np.round(np.arange(t0, t1, 1.0 / rate), 6):
+        events += mon.update(float(t), make(float(t)))
+    return events
+
+
+def test_the_floating_limiter_keeps_its_false_alarm_rate_and_sees_a_jump():
+    from airtwin.graph.monitor import FloatingLimiter
+    p = 1e-3
+    z = np.random.default_rng(3).standard_normal(200_000)
+    fl = FloatingLimiter(p, 100)
+    s = np.array([fl.update(x) for x in z])[200:]
+    assert 0.5 * p < np.mean(s > fl.threshold) < 1.6 * p
+    fl = FloatingLimiter(1e-6, 100)
+    for x in z[:300]:
+        fl.update(x)
+    assert fl.update(8.0) > fl.threshold  # an 8 sigma step out of the recent band
+
+
+def test_a_channel_arms_on_the_flights_own_scale():
+    """Innovations three times wider than their stated S (a twin worse than it says): with fixed whitening
+    the tests fire at once; a channel that learns the flight's scale first decides nothing for arm_time
+    (health: not armed) and then raises no alarm on the same healthy stream, yet still sees a bias."""
+    rng = np.random.default_rng(5)
+    x = 3.0 * rng.standard_normal(6000)
+    fixed = Monitor(MonitorConfig(settle_time=0.0, **RAW), 10.0)
+    assert any(e.event == "failed" for e in _kf_stream(fixed, 0.0, 60.0, lambda t: {"pitot_1": (x[int(t * 10)], 1.0)}))
+    cfg = MonitorConfig(settle_time=0.0, arm_time=30.0, whiten_scale={"pitot": 1.0}, whiten_phi={"pitot": 0.0})
+    mon = Monitor(cfg, 10.0)
+    bias = lambda t: 15.0 if t >= 500.0 else 0.0  # 5 of the flight's sigmas
+    ev = _kf_stream(mon, 0.0, 600.0, lambda t: {"pitot_1": (x[int(t * 10)] + bias(t), 1.0)})
+    states = [row[5] for row in mon.health]
+    assert set(states[:299]) == {"not armed"} and states[301] == "healthy"
+    failed = [e for e in ev if e.event == "failed"]
+    assert failed and failed[0].t >= 500.0 and failed[0].t < 502.0, failed
+    assert mon.sensors["pitot_1"].channels["twin"].scale == pytest.approx(3.0, rel=0.15)
+
+
+def test_the_long_run_factor_reads_a_slow_wander_as_noise_not_bias():
+    """e white: F = 1; e with a slow component AR(1) whitening cannot take out (offsets of 0.6 sigma that
+    hold for 5 s, as a twin's model error over a manoeuvre): F > 1 and the tests raise no alarm."""
+    from airtwin.graph.monitor import Channel
+    rng = np.random.default_rng(8)
+    cfg = MonitorConfig(arm_time=30.0, whiten_scale={"pitot": 0.1})
+    white = Channel("twin", cfg, 10.0, 0.0, 0.1)
+    slow = Channel("twin", cfg, 10.0, 0.0, 0.1)
+    wander = np.repeat(rng.choice([-0.6, 0.6], 240), 50)
+    z = rng.standard_normal(12000)
+    alarms = 0
+    for i in range(12000):
+        v = white.evaluate(z[i], 1.0)
+        white.learn(v, not v.fired)
+        v = slow.evaluate(z[i] + wander[i], 1.0)
+        alarms += bool(v.armed and v.fired)
+        slow.learn(v, not v.fired)
+    assert white.long_run == pytest.approx(1.0, abs=0.3)
+    assert slow.long_run > 3.0 and alarms == 0
+
+
+def _two_channel(mon, t, twin, kin, sensors=("pitot_1", "alpha_vane", "beta_vane")):
+    return mon.update(t, {s: {"twin": (twin.get(s, 0.0), 1.0), "kinematic": (kin.get(s, 0.0), 1.0)} for s in sensors})
+
+
+def _warm(mon, rng, t1=40.0):
+    for t in np.round(np.arange(0.0, t1, 0.1), 6):
+        _two_channel(mon, float(t), {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")},
+                     {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")})
+
+
+def test_a_twin_that_disagrees_with_every_sensor_is_degraded_and_isolates_none():
+    """Every air-data sensor off against the twin by 12 of its sigmas, all consistent with the kinematics:
+    the twin is reported degraded (once), no sensor fails."""
+    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
+                        kinematic_scale=1.0)
+    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(2)
+    _warm(mon, rng)
+    events = []
+    for t in np.round(np.arange(40.0, 60.0, 0.1), 6):
+        events += _two_channel(mon, float(t), {s: 12.0 + rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")},
+                               {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")})
+    assert not any(e.event == "failed" for e in events), events
+    deg = [e for e in events if e.sensor == "twin" and e.event == "degraded"]
+    assert len(deg) == 1 and mon.twin_inflation > 1.0
+    assert any(row[1] == "twin" and row[5] == "degraded" for row in mon.health)
+
+
+def test_a_bias_both_references_see_is_isolated_by_the_kinematic_evidence():
+    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
+                        kinematic_scale=1.0)
+    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(4)
+    _warm(mon, rng)
+    events = []
+    for t in np.round(np.arange(40.0, 50.0, 0.1), 6):
+        n = {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")}
+        events += _two_channel(mon, float(t), {**n, "pitot_1": 20.0 + n["pitot_1"]}, {**n, "pitot_1": 20.0 + rng.normal()})
+    failed = [e for e in events if e.event == "failed"]
+    assert [e.sensor for e in failed] == ["pitot_1"] and failed[0].t == pytest.approx(40.0)
+    assert failed[0].test.startswith("kinematic:") and mon.twin_state == "healthy"
+
+
+def test_the_kinematic_channel_refutes_a_twin_that_accuses_one_sensor():
+    """The twin says the alpha vane is 12 of its sigmas off; the kinematic reference, armed and quiet,
+    puts the vane where it reads (its sigma is 1, the twin's claim 12): the twin is degraded, the vane kept."""
+    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
+                        kinematic_scale=1.0)
+    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(6)
+    _warm(mon, rng)
+    events = []
+    for t in np.round(np.arange(40.0, 50.0, 0.1), 6):
+        n = {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")}
+        events += _two_channel(mon, float(t), {**n, "alpha_vane": 12.0 + n["alpha_vane"]},
+                               {s: rng.normal() for s in n})
+    assert not any(e.event == "failed" for e in events), events
+    assert any(e.sensor == "twin" and e.event == "degraded" and "alpha_vane" in e.test for e in events)
+
+
+def test_covariance_modulation_is_graded_and_excludes_a_confirmed_failure():
+    cfg = MonitorConfig(accommodation="modulate", **RAW, modulate_from=0.5, modulate_max=30.0)
+    h = SensorHealth("pitot_1", cfg, 10.0)
+    _feed(h, 0.0, 10.0, 10.0, 0.0)
+    assert h.inflation == 1.0 and h.fused
+    inflations = []
+    for x in (2.0, 3.0, 4.0, 5.0):  # a growing offset: the sigma grows with it, the sensor still fused
+        h2 = SensorHealth("pitot_1", cfg, 10.0)
+        _feed(h2, 0.0, 10.0, 10.0, 0.0)
+        h2.update(10.0, x, 1.0)
+        inflations.append(h2.inflation)
+        assert h2.fused
+    assert inflations == sorted(inflations) and inflations[0] >= 1.0 and inflations[-1] > inflations[0]
+    ev = _feed(h, 10.0, 12.0, 10.0, 7.0)  # persistent: suspect, then failed and excluded
+    assert "isolated" in [e.event for e in ev] and not h.fused and h.inflation == 1.0

@@ -6,11 +6,12 @@ Flight: survey-20min (turns, climbs and descents, 8 m/s wind veering with height
 fault; the twin is navion-nelson with its coefficients 10-20 % off (seed 7) and its mass 3 % off, as in
 benchmarks/estimator.py. Prints:
 
-1. the AR(1) fit of each sensor's normalised innovation r = nu / sqrt(S) (phi: lag-1 autocorrelation,
-   s: the scale that makes z = (r - phi r_prev) / (s sqrt(1 - phi^2)) unit-variance), beside the defaults
-   in graph.config.MonitorConfig (wider than this fit: see docs/monitor.md);
-2. each test's largest statistic over the flight as a fraction of its threshold, with the defaults
-   (below 1: no alarm; the margin a longer or rougher flight has);
+1. the AR(1) fit of each sensor's normalised innovation r = nu / sqrt(S) per channel (the twin's, and
+   `:kinematic`) (phi: lag-1 autocorrelation, s: the scale that makes z = (r - phi r_prev) / (s sqrt(1 -
+   phi^2)) unit-variance), beside the shipped floors in graph.config.MonitorConfig (the channels learn
+   their own on the flight: docs/monitor.md);
+2. per sensor, channel and test, the largest statistic over the flight as a fraction of its threshold,
+   with the defaults, once armed (below 1: no alarm; the margin a longer or rougher flight has);
 3. the cost: the online estimator with and without the monitor (real-time factor, latency p50 / p99).
 
 The detection figures are the campaigns' (campaigns/*.toml, `airtwin campaign`). Run it alone: other jobs
@@ -28,7 +29,7 @@ from airtwin.dynamics.scenario import load_scenario
 from airtwin.dynamics.simulate import simulate
 from airtwin.graph.config import EstimatorConfig, MonitorConfig
 from airtwin.graph.estimator import Estimator
-from airtwin.graph.monitor import Monitor, SensorHealth, sensor_kind
+from airtwin.graph.monitor import Monitor, sensor_kind
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
 
@@ -38,17 +39,6 @@ def fit_ar1(r: np.ndarray) -> tuple[float, float]:
     r = r - r.mean()
     phi = float(np.dot(r[1:], r[:-1]) / np.dot(r, r))
     return phi, float(r.std())
-
-
-def replay(sensor: str, rows, cfg: MonitorConfig, rate: float) -> dict[str, float]:
-    """Each test's largest statistic / threshold over a sensor's recorded innovations."""
-    h = SensorHealth(sensor, cfg, rate)
-    worst: dict[str, float] = {}
-    for t, nu, S in rows:
-        h.update(t, nu, S)
-        for name, (s, thr) in h.last.items():
-            worst[name] = max(worst.get(name, 0.0), s / thr)
-    return worst
 
 
 def main():
@@ -79,7 +69,7 @@ def main():
             wall = time.perf_counter() - t0
             span = float(est.columns["t"][-1] - est.columns["t"][0])
             timing[label] = (span, wall, est.info["latency_p50_ms"], est.info["latency_p99_ms"])
-    by_sensor: dict[str, list] = {}
+    by_sensor: dict[str, list] = {}  # "pitot_1" (the twin's channel), "pitot_1:kinematic", ...
     for t, s, nu, S in mon.innovations:
         by_sensor.setdefault(s, []).append((t, nu, S))
 
@@ -88,17 +78,22 @@ def main():
     for s, rows in sorted(by_sensor.items()):
         a = np.array(rows)
         phi, scale = fit_ar1(a[:, 1] / np.sqrt(a[:, 2]))
-        k = sensor_kind(s)
+        k = sensor_kind(s.split(":")[0])
         print(f"| {s} | {len(a)} | {phi:.3f} | {scale:.3f} | {mcfg.whiten_phi.get(k, 0.0):.2f} | "
               f"{mcfg.whiten_scale.get(k, 1.0):.2f} |")
 
-    print("\n2. margins with the defaults: each test's largest statistic / threshold over the flight "
-          f"(false alarms raised: {sum(1 for e in mon.events if e.event == 'failed')})")
-    names = ("instant", "window", "glrt", "cusum", "ewma")
+    print("\n2. margins with the defaults: each sensor's largest statistic / threshold over the flight, per "
+          f"channel and test, once armed (false alarms raised: {sum(1 for e in mon.events if e.event == 'failed')}; "
+          f"twin degraded: {sum(1 for e in mon.events if e.sensor == 'twin' and e.event == 'degraded')})")
+    worst: dict[str, dict[str, float]] = {}
+    for t, sensor, test, value, thr, state in mon.health:
+        if state != "not armed" and sensor != "twin" and thr > 0:
+            w = worst.setdefault(sensor, {})
+            w[test] = max(w.get(test, 0.0), value / thr)
+    names = sorted({n for w in worst.values() for n in w})
     print("| sensor | " + " | ".join(names) + " |\n|---|" + "---|" * len(names))
-    for s, rows in sorted(by_sensor.items()):
-        w = replay(s, rows, mcfg, cfg.keyframe_rate)
-        print(f"| {s} | " + " | ".join(f"{w.get(n, 0.0):.2f}" for n in names) + " |")
+    for s_, w in sorted(worst.items()):
+        print(f"| {s_} | " + " | ".join(f"{w[n]:.2f}" if n in w else "-" for n in names) + " |")
 
     print("\n3. cost online (10 Hz keyframes, 100 Hz IMU, 5 s lag; wall includes reading the log)")
     print("| run | flight [s] | wall [s] | real-time factor | latency p50 [ms] | p99 [ms] |\n|---|---|---|---|---|---|")

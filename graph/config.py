@@ -140,7 +140,7 @@ class MonitorConfig:
     hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
     readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
     readmit_sigma: float = 3.0           # isolated: a keyframe with |z| beyond this restarts the tests and the hold [sigma]
-    readmit_level: float = 2.0           # isolated: ... or the innovation's level (not whitened, ~1 s mean) beyond this [sigma]
+    readmit_level: float = 1.0           # isolated: ... or the innovation's level (not whitened, 1 s mean) beyond this [sigma]
     window: float = 3.0                  # window of the window-sum and GLRT tests [s]
     cusum_shift: float = 1.0             # mean shift the CUSUM is tuned to [sigma]
     ewma_lambda: float = 0.05            # EWMA weight of the newest keyframe
@@ -187,6 +187,7 @@ class MonitorConfig:
     twin_confirm_time: float = 0.5       # the twin's word alone confirms a failure after this long [s]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
                                          # two predictions differ by this many kinematic sigmas [sigma]
+    twin_fit_limit: float = 3.0          # a twin whose channels fit this many times their shipped scales is degraded [-]
     twin_widen: float = 1.5              # each time the twin is found degraded its channels widen by this [-]
     twin_max_widen: float = 4.0          # ... up to this multiple; its rows in the graph widen alike [-]
     held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
@@ -215,7 +216,7 @@ class MonitorConfig:
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         for name in ("modulate_from",):
             require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")
-        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen"):
+        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen", "twin_fit_limit"):
             require(getattr(self, name) >= 1, name, getattr(self, name), ">= 1")
         require(0 <= self.phi_max < 1, "phi_max", self.phi_max, "in [0, 1)")
         for name, default in (("whiten_phi", WHITEN_PHI), ("whiten_scale", WHITEN_SCALE)):

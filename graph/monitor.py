@@ -378,20 +378,29 @@ class Channel:
         return s * self.widen
 
     @property
+    def fit(self) -> float:
+        """How much wider than its shipped scale the reference predicts on this flight [-]:
+        sqrt(v_e F / (1 - phi^2)) / floor (1 with a fixed normalisation)."""
+        if not self.adaptive:
+            return 1.0
+        return math.sqrt(self.ve * self.long_run / (1.0 - self.phi ** 2)) / self.floor
+
+    @property
     def scale(self) -> float:
         """The channel's scale on r [-]: sqrt(v_e F / (1 - phi^2))."""
         return self.sigma_e() / math.sqrt(1.0 - self.phi ** 2)
 
-    def evaluate(self, nu: float, S: float, held: float = 1.0, key=None) -> Verdict:
+    def evaluate(self, nu: float, S: float, held: float = 1.0, key=None, strict: bool = False) -> Verdict:
         """held: the scale's multiple while the twin's learning is held [-]; key: the flight condition (a
-        keyed channel's mean is the condition's)."""
+        keyed channel's mean is the condition's); strict: no wider scale in a condition not seen yet (an
+        isolated sensor is taken back only on the channel's own standard)."""
         cfg = self.cfg
         r = nu / math.sqrt(S)
         phi = self.phi
         self._key = key
         known = self.validated(key)
         m = self._mean(key) if known else self.m
-        if not known:  # a condition not seen yet: judged with the flight's mean and a wider scale
+        if not known and not strict:  # a condition not seen yet: judged with the flight's mean and a wider scale
             held *= cfg.envelope_widen
         prev = m if self.r_prev is None else self.r_prev
         self._r, self._e = r, (r - m) - phi * (prev - m)
@@ -571,8 +580,8 @@ class SensorHealth:
         else:  # isolated: re-admission after hold_time of quiet statistics
             # the innovation's level (over about a second) as well as its whitened step: whitening a
             # strongly autocorrelated reference (the kinematic one) leaves little of a constant offset in z
-            self._level.append(max((abs(v.level) for v in use.values()), default=0.0))
-            level = sum(self._level) / len(self._level)
+            self._level.append({n: v.level for n, v in use.items()})
+            level = max((abs(sum(lv.get(n, 0.0) for lv in self._level)) / len(self._level) for n in use), default=0.0)
             if fired or level > cfg.readmit_level or any(abs(v.z) > cfg.readmit_sigma for v in use.values()):
                 # the fault goes on: the tests restart, so that they judge only the keyframes after its last
                 # trace (a window holding the tail of a clearing blockage would keep the sensor out 3 s more)
@@ -653,6 +662,8 @@ class Monitor:
     Then "twin degraded" is an event (sensor "twin", the test says which evidence), the twin's channels
     widen by twin_widen and arm again on this flight's statistics (until then the kinematic channel alone
     decides), and the graph's twin rows widen alike (twin_inflation); "readmitted" when they have armed.
+    A twin whose armed channels fit its air data more than twin_fit_limit times wider than its shipped
+    scales is degraded too (it predicts worse than it claims), and its rows widen by that fit.
     """
 
     def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0, record_innovations: bool = False):
@@ -668,10 +679,15 @@ class Monitor:
         self.health = HealthLog()       # (t, sensor, statistic name, value, threshold, state) per row
         self.innovations: list[tuple] = []  # (t, sensor, nu, S) tested, in the sensor's unit (whitening fits)
         self.common_mode_reported = False
-        self.twin_state = HEALTHY
         self.twin_widen = 1.0
+        self._rearming = False          # the twin found wrong: its channels arm again
+        self._poor = 1.0                # the twin's worst fit (scale / its shipped scale) when beyond twin_fit_limit
         self.t0 = None
         self._twin_row = None
+
+    @property
+    def twin_state(self) -> str:
+        return DEGRADED if self._rearming or self._poor > 1.0 else HEALTHY
 
     def is_fused(self, sensor: str) -> bool:
         h = self.sensors.get(sensor)
@@ -684,8 +700,9 @@ class Monitor:
 
     @property
     def twin_inflation(self) -> float:
-        """The sigma multiple of the graph's twin rows: how far the twin's channels have been widened [-]."""
-        return self.twin_widen
+        """The sigma multiple of the graph's twin rows [-]: how far its channels have been widened, or how
+        much worse than it claims it predicts the air data (at most twin_max_widen)."""
+        return min(max(self.twin_widen, self._poor), self.cfg.twin_max_widen)
 
     def condition_key(self, condition) -> tuple | None:
         """The flight condition's bin: bank angle and flight-path angle [rad] in envelope_bank and
@@ -715,8 +732,8 @@ class Monitor:
             for name, (nu, S) in chans.items():
                 if not (math.isfinite(nu) and S > 0):
                     continue
-                vs[name] = (h.channel(name).evaluate(nu, S, h.held_factor(held_for), key) if name == TWIN
-                            else h.channel(name).evaluate(nu, S))
+                vs[name] = (h.channel(name).evaluate(nu, S, h.held_factor(held_for), key, h.state == ISOLATED)
+                            if name == TWIN else h.channel(name).evaluate(nu, S))
                 if self.record_innovations:
                     self.innovations.append((t, sensor, float(nu), float(S)) if name == TWIN
                                             else (t, f"{sensor}:{name}", float(nu), float(S)))
@@ -733,9 +750,11 @@ class Monitor:
                 self._degrade(t, f"kinematic disagrees: {sensor}", events)
         if self._twin_row is not None:
             self.health.append((t, "twin", "accused groups", *self._twin_row, self.twin_state))
-        if self.twin_state != HEALTHY and all(h.channels[TWIN].armed for h in self.sensors.values()
-                                              if TWIN in h.channels):
-            self.twin_state = HEALTHY
+        was = self.twin_state
+        if self._rearming and all(h.channels[TWIN].armed for h in self.sensors.values() if TWIN in h.channels):
+            self._rearming = False
+        self._check_fit(t, events, was)
+        if was != HEALTHY and self.twin_state == HEALTHY:
             events.append(Event(t, "twin", "readmitted", ""))
         pitots = [h for s, h in self.sensors.items() if sensor_kind(s) == "pitot"]
         if len(pitots) > 1:
@@ -783,10 +802,28 @@ class Monitor:
 
     def _degrade(self, t: float, why: str, events: list) -> None:
         """The twin found wrong: an event, its channels widened and re-armed, its rows widened."""
-        if self.twin_state == HEALTHY:
-            self.twin_state = DEGRADED
+        if not self._rearming:
+            if self.twin_state == HEALTHY:
+                events.append(Event(t, "twin", "degraded", why))
+            self._rearming = True
             self.twin_widen = min(self.twin_widen * self.cfg.twin_widen, self.cfg.twin_max_widen)
-            events.append(Event(t, "twin", "degraded", why))
             for h in self.sensors.values():
                 if TWIN in h.channels:
                     h.channels[TWIN].disarm(self.cfg.twin_widen)
+
+    def _check_fit(self, t: float, events: list, was: str) -> None:
+        """A twin whose armed channels fit its air data twin_fit_limit times wider than its shipped scales
+        predicts worse than it claims: degraded, and its rows widen by that fit (back below 0.8 of the
+        limit: healthy again)."""
+        fits = [(h.channels[TWIN].fit, s) for s, h in self.sensors.items()
+                if TWIN in h.channels and h.channels[TWIN].armed and h.state == HEALTHY]
+        if not fits:
+            return
+        fit, sensor = max(fits)
+        limit = self.cfg.twin_fit_limit
+        if fit > limit:
+            if self._poor == 1.0 and was == HEALTHY and not self._rearming:
+                events.append(Event(t, "twin", "degraded", f"predicts {sensor} {fit:.1f} x wider than it claims"))
+            self._poor = max(fit, 1.0 + 1e-9)
+        elif fit < 0.8 * limit:
+            self._poor = 1.0

@@ -291,11 +291,14 @@ def test_a_channel_arms_on_the_flights_own_scale():
     mon = Monitor(cfg, 10.0)
     bias = lambda t: 15.0 if t >= 500.0 else 0.0  # 5 of the flight's sigmas
     ev = _kf_stream(mon, 0.0, 600.0, lambda t: {"pitot_1": (x[int(t * 10)] + bias(t), 1.0)})
-    states = [row[5] for row in mon.health]
+    states = [row[5] for row in mon.health if row[1] == "pitot_1"]
     assert set(states[:299]) == {"not armed"} and states[301] == "healthy"
     failed = [e for e in ev if e.event == "failed"]
     assert failed and failed[0].t >= 500.0 and failed[0].t < 502.0, failed
     assert mon.sensors["pitot_1"].channels["twin"].scale == pytest.approx(3.0, rel=0.15)
+    # and a twin that predicts three times worse than it claims is reported so, its rows widened
+    if mon.sensors["pitot_1"].channels["twin"].fit > cfg.twin_fit_limit:
+        assert any(e.sensor == "twin" and e.event == "degraded" for e in ev) and mon.twin_inflation > 2.5
 
 
 def test_the_long_run_factor_reads_a_slow_wander_as_noise_not_bias():

@@ -1,6 +1,6 @@
-"""Evaluation campaigns: scenarios x turbulence x faults x magnitudes x seeds, each run simulated, measured,
-estimated with the fault monitor and scored against truth; in parallel on the local cores or on a Dask
-cluster.
+"""Evaluation campaigns: scenarios x turbulence x faults x magnitudes x seeds (x aircraft x twins), each run
+simulated, measured, estimated with the fault monitor and scored against truth; in parallel on the local
+cores or on a Dask cluster.
 
 A campaign file (TOML):
 
@@ -11,7 +11,7 @@ A campaign file (TOML):
     seeds = [1, 2, 3]                 # turbulence, sensor noise and the twin's error, per run
     sensors = "realistic"
     pitot_count = 3                   # optional: redundant Pitots
-    twin_error = true                 # the twin is the aircraft 10-20 % off (seeded), as in the estimator issue
+    twin_error = true                 # the twin is the aircraft 10-20 % off (seeded); false: exact
     baselines = false                 # also run the paper's EKF and the PX4- and ArduPilot-style checks
     outage = 60.0                     # optional [s]: every air-data stream (Pitots, vanes) ends here
     [[faults]]
@@ -20,19 +20,49 @@ A campaign file (TOML):
     [[faults]]
     spec = "none"                     # fault-free runs: false alarms
 
+A generalization set (aircraft, flights and instruments the monitor was not tuned on) adds, all optional:
+
+    engine = "jsbsim"                 # "airtwin" (default: the project's 6-DOF) or "jsbsim"
+    models = ["c182", "c172r"]        # JSBSim aircraft, a run dimension (column model); engine jsbsim only
+    twins = ["prior:jsbsim-c172p-power", "identified", "none"]   # a run dimension (column twin)
+    priors = {c172p = "jsbsim-c172x-power"}   # per JSBSim model, the prior of the twin "prior"
+    identify_prior = "jsbsim-c172p-power"     # the identification's prior (default below)
+    identify_duration = 300.0         # [s] the identification flight
+    plan = "random"                   # "scenario" (default) or a seeded routine plan (dynamics.routine)
+    wind = "random"                   # "scenario" (default) or a seeded mean wind 5-15 m/s with shear
+    sensor_table = false              # default true; false: meta.toml without its [sensors] tables
+    prop_speed = false                # default true; false: no engine stream (propeller speeds)
+
+Twins: "perturbed" (the flown aircraft 10-20 % off, seeded: twin_error = true), "exact" (the flown
+aircraft: for JSBSim the engine's Aircraft, its mass, inertia and geometry with a textbook aerodynamic
+prior, not JSBSim's tables), "prior:NAME" (an aircraft file by name or path, e.g. the shipped prior of
+another aircraft of its class), "prior" (the model's entry in `priors`), "identified" (the twin airtwin
+identify fits to another routine flight of the same aircraft: see identified_twin), "none" (the estimator
+without a twin, EstimatorConfig(use_twin=False)). Without `twins`, twin_error decides between "perturbed"
+and "exact". Without propeller speeds, a twin whose thrust needs them ("exact" and "perturbed"
+of c172p, c172x, DHC6) takes the power-kind thrust of the engine's rated power instead; a prior that needs
+them is refused. With plan = "random" every run flies dynamics.routine.routine_plan(seed) instead of the
+scenario's plan (legs of 40-120 s, turns, climbs and descents, speed changes; no excitation inputs); wind
+= "random" replaces the scenario's mean wind by dynamics.routine.random_wind(seed).
+
 Scores per run (runs.csv): detection (the first "failed" event of an affected sensor at or after the
 fault's start), its delay [s], the sensor named, false alarms (a "failed" of a sensor the fault does not
 touch, or before the fault), the Pitot's own airspeed error at detection [m/s], TAS RMSE before the fault
-and after detection [m/s], the largest |TAS error| after the fault [m/s], re-admissions. summary.csv and
-summary.md aggregate by fault kind and magnitude: detection rate, median delay, isolation correctness,
-false alarms per monitored flight hour (after each run's settle time; a failure of an affected sensor
-more than FAULT_CLEAR_GRACE after its fault cleared counts as a false alarm, not a detection), and for a
-fault that ends, the slowest re-admission after it cleared with the most isolations + re-admissions of
-one sensor.
+and after detection [m/s], the largest |TAS error| after the fault [m/s], re-admissions, and twin_degraded:
+the monitor's "degraded" events of the twin itself (sensor "twin"), which are neither detections nor false
+alarms (those are failures of real sensors). summary.csv and summary.md aggregate by fault kind and
+magnitude (and, when the campaign has them, by twin and by model): detection rate, median delay,
+isolation correctness, false alarms per monitored flight hour (after each run's settle time; a failure
+of an affected sensor more than FAULT_CLEAR_GRACE after its fault cleared counts as a false alarm, not a
+detection), and for a fault that ends, the slowest re-admission after it cleared with the most
+isolations + re-admissions of one sensor; with twins, a table per twin over every fault. runs/*.json
+also keep each run's wall times [s]: simulate_s, estimate_s, identify_s (the identification's, training
+flight included; identify_cached when it was read from OUT/identified/). In the run order the models and
+twins vary fastest, so --limit N runs a balanced part.
 With baselines = true, each run also runs the paper's navigation EKF (baselines.ekf) and, on its
 navigation solution, the PX4-style and ArduPilot-style airspeed checks (baselines.autopilot_checks) on every
 Pitot, scored the same way (px4_*, ardupilot_* columns; they do not check vanes or the static port), and
-both navigation solutions against truth (airtwin_* and ekf_*).
+both navigation solutions against truth (airtwin_* and ekf_*). They run on the log alone: no twin.
 With outage = T, every run loses all its air data (the Pitot and vane streams end at T; the faults must
 be "none"): such a run is scored on its TAS, alpha and beta RMSE from T on (outage_* columns), and the
 monitor's and the checks' alarms count as false only before T. With baselines too, the same outage is
@@ -44,6 +74,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import itertools
 import json
 import math
@@ -54,26 +85,37 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as done
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 from tqdm import tqdm
 
+from airtwin import __version__
 from airtwin.baselines.autopilot_checks import airspeed_inputs, ardupilot_check, px4_validator
 from airtwin.baselines.ekf import NavEkf
 from airtwin.baselines.synthetic_airspeed import groundspeed_minus_wind, table_airspeeds
-from airtwin.dynamics.config import ConfigError, build, load_toml
-from airtwin.dynamics.scenario import load_scenario
+from airtwin.dynamics.aircraft import DATA_DIR as AIRCRAFT_DIR
+from airtwin.dynamics.aircraft import Aircraft, Propulsion, load_aircraft
+from airtwin.dynamics.config import ConfigError, build, load_toml, resolve_file
+from airtwin.dynamics.routine import random_wind, routine_plan
+from airtwin.dynamics.scenario import Scenario, load_scenario
 from airtwin.dynamics.simulate import simulate
+from airtwin.errors import AirtwinError, JSBSimError
 from airtwin.graph.config import EstimatorConfig, MonitorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.graph.monitor import Monitor, pitot_sensor_name
+from airtwin.identification import IdentifyConfig, identify_logs, write_aircraft
 from airtwin.metrics import estimate_errors
 from airtwin.sensors.faults import parse_fault
-from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.formats.flightlog import read_log, read_meta, write_flight, write_meta
 from airtwin.sensors.pitot import tas_from_qc
 from airtwin.sensors.suite import load_suite, measure_flight
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
+TWIN_SENSOR = "twin"      # the monitor's events about the twin itself (event "degraded"): not a sensor's failure
+TWIN_KINDS = ("perturbed", "exact", "identified", "none", "prior")   # and "prior:NAME"
+TRAINING_SEED_OFFSET = 1000     # a run of seed s has its twin identified on a flight of seed s + this
+TRAINING_TURBULENCE = "light"   # the identification flight's turbulence (any run's: one flight per seed)
 
 NAV_METRICS = ("vel_rmse", "att_rmse_deg", "alt_rmse")  # |v| error [m/s], roll/pitch/yaw [deg], altitude [m]
 # airspeed sources scored through an air-data outage, and what each estimates
@@ -83,20 +125,22 @@ OUTAGE_COLUMNS = tuple(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")
                        for src, qs in OUTAGE_SOURCES.items() for q in qs)
 OUTAGE_KIND = "air_data:outage"
 BASELINES = ("px4", "ardupilot")
-RESULT_COLUMNS = ("run", "case", "scenario", "turbulence", "seed", "fault", "kind", "magnitude", "t_fault",
-                  "flight_s", "monitored_s", "error",
+RESULT_COLUMNS = ("run", "case", "scenario", "model", "turbulence", "seed", "twin", "twin_aircraft", "fault",
+                  "kind", "magnitude", "t_fault", "flight_s", "monitored_s", "error",
                   "detected", "delay_s", "named", "isolation_correct", "false_alarms", "pitot_error_at_detection",
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
-                  "readmit_delay_s", "transitions", "events", "numerical_failures") + tuple(
+                  "readmit_delay_s", "transitions", "events", "twin_degraded", "numerical_failures") + tuple(
     f"{b}_{c}" for b in ("px4", "ardupilot") for c in ("detected", "delay_s", "false_alarms")) + tuple(
     f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS) + OUTAGE_COLUMNS
 # (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
-SUMMARY_COLUMNS = ("case", "kind", "magnitude", "runs", "errors", "monitored_hours", "detected", "median_delay_s",
-                   "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
-                   "median_pitot_error_at_detection", "tas_rmse_before", "tas_rmse_after_detection",
+SUMMARY_COLUMNS = ("case", "model", "twin", "kind", "magnitude", "runs", "errors", "monitored_hours", "detected",
+                   "median_delay_s", "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
+                   "twin_degraded", "median_pitot_error_at_detection", "tas_rmse_before", "tas_rmse_after_detection",
                    "tas_max_error_after", "max_readmit_delay_s", "max_transitions") + tuple(
     f"{b}_{c}" for b in BASELINES for c in ("detected", "median_delay_s", "false_alarms", "false_alarms_per_hour")
 ) + tuple(f"{e}_{m}" for e in ("airtwin", "ekf") for m in NAV_METRICS) + OUTAGE_COLUMNS
+# the result keys a run copies from its spec
+SPEC_KEYS = ("run", "case", "scenario", "model", "turbulence", "seed", "twin", "fault", "magnitude")
 
 
 @dataclass(frozen=True)
@@ -115,24 +159,60 @@ class Campaign:
     turbulence: tuple[str, ...] = ()           # intensities; () = the scenario's
     sensors: str = "realistic"
     pitot_count: int | None = None
-    twin_error: bool = True
+    twin_error: bool = True                    # without twins: "perturbed" (true) or "exact" (false)
     baselines: bool = False                    # also the paper's EKF and the autopilots' airspeed checks
     outage: float | None = None                # [s] all air data (Pitots, vanes) end here in every run
-    monitor: dict = field(default_factory=dict)   # graph.config.MonitorConfig fields
+    monitor: dict[str, Any] = field(default_factory=dict)   # graph.config.MonitorConfig fields
+    engine: Literal["airtwin", "jsbsim"] = "airtwin"
+    models: tuple[str, ...] = ()               # JSBSim aircraft (engine jsbsim), a run dimension
+    twins: tuple[str, ...] = ()                # twin kinds (TWIN_KINDS, "prior:NAME"), a run dimension
+    priors: dict[str, str] = field(default_factory=dict)   # JSBSim model -> aircraft file, the twin "prior"
+    identify_prior: str | None = None          # the identification's prior; default: the run's prior twin's
+    identify_duration: float = 300.0           # [s] the identification flight
+    plan: Literal["scenario", "random"] = "scenario"
+    wind: Literal["scenario", "random"] = "scenario"
+    sensor_table: bool = True                  # false: the log without meta.toml's [sensors] (as converted)
+    prop_speed: bool = True                    # false: the log without its engine stream
+    folder: str = field(default="", metadata={"internal": True})   # the file's folder (relative .toml paths)
+
+    def twin_kinds(self) -> tuple[str, ...]:
+        """The twins of every flight: `twins`, else twin_error's one."""
+        return self.twins or ("perturbed" if self.twin_error else "exact",)
+
+    def aircraft_file(self, name: str) -> str:
+        """A shipped aircraft's name as it is; a relative .toml path from the campaign file's folder."""
+        return str(Path(self.folder) / name) if name.endswith(".toml") and self.folder else name
+
+    def prior_of(self, twin: str, model: str | None) -> str | None:
+        """The aircraft file (name or path) a twin "prior:NAME" or "prior" stands for; None for the others."""
+        if twin.startswith("prior:"):
+            return self.aircraft_file(twin[len("prior:"):])
+        return self.aircraft_file(self.priors[model]) if twin == "prior" else None
+
+    def identification_prior(self, model: str | None) -> str | None:
+        """The identification's prior: identify_prior, else the first prior twin's, else None (the flown
+        aircraft itself)."""
+        if self.identify_prior:
+            return self.aircraft_file(self.identify_prior)
+        return next((self.prior_of(t, model) for t in self.twin_kinds() if t.split(":")[0] == "prior"), None)
 
     def runs(self) -> list[dict]:
-        """One dict per run, in a fixed order (ids are stable for the same file)."""
+        """One dict per run, in a fixed order (ids are stable for the same file); the models and twins vary
+        fastest, so that the first N runs (--limit) share them out evenly."""
         out = []
         turb = self.turbulence or (None,)
         for scen, tb, (case, fc), seed in itertools.product(self.scenarios, turb, enumerate(self.faults), self.seeds):
             mags = fc.magnitudes or (None,)
-            for m in mags:
+            for m, model, twin in itertools.product(mags, self.models or (None,), self.twin_kinds()):
                 spec = fc.spec if m is None else fc.spec.replace("{m}", repr(float(m)))
                 out.append({"case": case, "scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
                             "magnitude": m, "duration": self.duration, "sensors": self.sensors,
-                            "pitot_count": self.pitot_count, "twin_error": self.twin_error,
-                            "baselines": self.baselines, "outage": self.outage,
-                            "monitor": dict(self.monitor)})
+                            "pitot_count": self.pitot_count, "baselines": self.baselines, "outage": self.outage,
+                            "monitor": dict(self.monitor), "engine": self.engine, "model": model, "twin": twin,
+                            "prior": self.prior_of(twin, model),
+                            "identify_prior": self.identification_prior(model) if twin == "identified" else None,
+                            "identify_duration": self.identify_duration, "plan": self.plan, "wind": self.wind,
+                            "sensor_table": self.sensor_table, "prop_speed": self.prop_speed})
         for i, r in enumerate(out):
             r["run"] = f"{i:04d}"
         return out
@@ -144,7 +224,9 @@ def load_campaign(path: str | Path) -> Campaign:
     if not data.get("faults"):
         raise ConfigError(str(path), "faults", "a campaign needs at least one [[faults]] table (spec = \"none\" "
                                                 "for fault-free runs)")
-    camp = build(Campaign, data, Path(path).name)
+    if "folder" in data:
+        raise ConfigError(str(path), "folder", "unknown key (reserved)")
+    camp = dataclasses.replace(build(Campaign, data, Path(path).name), folder=str(Path(path).resolve().parent))
     if camp.outage is not None:
         if not (math.isfinite(camp.outage) and camp.outage > 0):
             raise ConfigError(str(path), "outage", f"must be a time > 0 s, got {camp.outage}")
@@ -162,7 +244,78 @@ def load_campaign(path: str | Path) -> Campaign:
                     parse_fault(spec)
                 except ValueError as exc:
                     raise ConfigError(str(path), f"faults[{i}].spec", str(exc)) from None
+    build(MonitorConfig, camp.monitor, str(path), "monitor")  # its unknown keys and ranges named now, not per run
+    _check_engine(camp, str(path))
+    _check_twins(camp, str(path), "twin_error" in data)
     return camp
+
+
+def jsbsim_models() -> list[str] | None:
+    """The aircraft installed with the jsbsim package (None when it is not installed)."""
+    try:
+        import jsbsim  # the jsbsim extra: only when a campaign asks for it
+    except ImportError:
+        return None
+    root = Path(jsbsim.get_default_root_dir()) / "aircraft"
+    return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.xml").is_file())
+
+
+def _check_engine(camp: Campaign, path: str) -> None:
+    """engine and models: JSBSim installed, every model one of its aircraft, models only with it."""
+    if camp.engine == "airtwin":
+        if camp.models:
+            raise ConfigError(path, "models", "JSBSim models need engine = \"jsbsim\" (the airtwin engine flies "
+                                              "each scenario's own aircraft)")
+        return
+    if not camp.models:
+        raise ConfigError(path, "models", "engine = \"jsbsim\" needs at least one JSBSim model, e.g. [\"c172p\"]")
+    installed = jsbsim_models()
+    if installed is None:
+        raise ConfigError(path, "engine", "JSBSim is not installed: pip install 'airtwin[jsbsim]'")
+    for i, m in enumerate(camp.models):
+        if m not in installed:
+            raise ConfigError(path, f"models[{i}]", f"JSBSim has no aircraft {m!r} (installed: {', '.join(installed)})")
+    if len(set(camp.models)) != len(camp.models):
+        raise ConfigError(path, "models", "a model is listed twice")
+
+
+def _check_twins(camp: Campaign, path: str, twin_error_given: bool) -> None:
+    """twins, priors, identify_prior: known kinds, loadable aircraft files, thrust models the log can feed."""
+    if camp.twins and twin_error_given:
+        raise ConfigError(path, "twin_error", "give twins or twin_error, not both (twin_error = true is "
+                                              "twins = [\"perturbed\"], false is [\"exact\"])")
+    if len(set(camp.twins)) != len(camp.twins):
+        raise ConfigError(path, "twins", "a twin is listed twice")
+    for i, t in enumerate(camp.twins):
+        if t not in TWIN_KINDS and not (t.startswith("prior:") and len(t) > len("prior:")):
+            raise ConfigError(path, f"twins[{i}]", f"{t!r} is not one of {', '.join(TWIN_KINDS)} or "
+                                                   "prior:<aircraft name or .toml file>")
+        if t == "prior":
+            missing = [m for m in camp.models if m not in camp.priors]
+            if camp.engine != "jsbsim" or missing:
+                raise ConfigError(path, f"twins[{i}]", "the twin \"prior\" takes each JSBSim model's entry in "
+                                  f"priors (missing: {', '.join(missing) or 'engine is not jsbsim'}); or give "
+                                  "prior:<aircraft>")
+        elif t.startswith("prior:"):
+            _check_prior(camp.prior_of(t, None), path, f"twins[{i}]", camp.prop_speed)
+    for m, name in camp.priors.items():
+        if m not in camp.models:
+            raise ConfigError(path, f"priors.{m}", f"not one of the models ({', '.join(camp.models) or 'none'})")
+        _check_prior(camp.aircraft_file(name), path, f"priors.{m}", camp.prop_speed)
+    if camp.identify_prior is not None:
+        _check_prior(camp.aircraft_file(camp.identify_prior), path, "identify_prior", camp.prop_speed)
+    if not camp.identify_duration >= 60.0:
+        raise ConfigError(path, "identify_duration", f"must be at least 60 s, got {camp.identify_duration:g}")
+
+
+def _check_prior(name: str, path: str, where: str, prop_speed: bool) -> None:
+    try:
+        ac = load_aircraft(name)
+    except ConfigError as exc:
+        raise ConfigError(path, where, str(exc)) from None
+    if ac.propulsion.needs_prop_speed and not prop_speed:
+        raise ConfigError(path, where, f"{name}'s thrust model needs the propellers' speeds, which prop_speed = "
+                                       "false drops: take its power-kind prior (e.g. jsbsim-c172p-power)")
 
 
 # ------------------------------------------------------------------ one run
@@ -180,38 +333,212 @@ def run_safe(spec: dict) -> dict:
     try:
         return run_one(spec)
     except Exception as exc:  # noqa: BLE001 - one bad run must not cost the campaign
-        return {**{k: spec.get(k) for k in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")},
+        return {**{k: spec.get(k) for k in SPEC_KEYS},
                 "kind": spec["fault"].split("@")[0] if spec["fault"] != "none" else (
                     OUTAGE_KIND if spec.get("outage") is not None else "none"),
                 "error": f"{type(exc).__name__}: {exc}".splitlines()[0], "detected": False, "false_alarms": 0,
-                "flight_s": 0.0, "monitored_s": 0.0, "event_list": []}
+                "twin_degraded": 0, "flight_s": 0.0, "monitored_s": 0.0, "event_list": []}
 
 
-def run_one(spec: dict) -> dict:
-    """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result)."""
-    t_wall = time.perf_counter()
+def run_scenario(spec: dict, training: bool = False) -> Scenario:
+    """The run's scenario: its seed, duration (plan cut to it), turbulence, and the routine plan and random
+    wind where the spec asks for them (always the routine plan for an identification flight: training)."""
     sc = load_scenario(spec["scenario"])
     sc = dataclasses.replace(sc, seed=spec["seed"])
     if spec["duration"]:
         d = float(spec["duration"])
         sc = dataclasses.replace(sc, duration=d, plan=tuple(s for s in sc.plan if s.t <= d))
+    if spec.get("plan") == "random" or training:
+        sc = dataclasses.replace(sc, plan=routine_plan(sc.seed, sc.duration, sc.initial))
+    if spec.get("wind") == "random":
+        sc = dataclasses.replace(sc, wind=random_wind(sc.seed, sc.initial.alt - sc.initial.ground_alt))
     if spec["turbulence"]:
         sc = dataclasses.replace(sc, turbulence=dataclasses.replace(sc.turbulence, intensity=spec["turbulence"]))
-    flight = simulate(sc)
+    return sc
+
+
+def fly(sc: Scenario, spec: dict):
+    """The scenario flown by the run's engine: the project's simulator, or JSBSim's model (a model that
+    cannot fly it raises JSBSimError, one line)."""
+    if spec.get("engine", "airtwin") == "airtwin":
+        return simulate(sc)
+    from airtwin.dynamics import jsbsim_engine  # JSBSim is optional: loaded when a campaign asks for it
+
+    # its surface gains are cached per model, measured at the first scenario flown: measured afresh (0.1 s),
+    # so that a run does not depend on which run its process flew before
+    jsbsim_engine._GAINS.clear()
+    try:
+        return jsbsim_engine.simulate_jsbsim(sc, spec["model"])
+    except AirtwinError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - JSBSim's own exceptions, for a model that cannot fly this
+        raise JSBSimError(f"JSBSim {spec['model']} cannot fly {sc.name}: {type(exc).__name__}: "
+                          f"{str(exc).strip()}") from None
+
+
+def strip_log(folder: str | Path, sensor_table: bool = True, prop_speed: bool = True) -> Path:
+    """Make a written flight-log folder look like a converted autopilot log: sensor_table false removes
+    meta.toml's [sensors] table (so the estimator takes every instrument at the CG and ideal, no lever
+    arms, vane gains, TAT recovery, channel lags or GPS delay: graph.rows.Installation.from_meta,
+    graph.keyframes; identification measures the sensors' noise from the data); prop_speed false removes
+    the engine stream (the propellers' speeds) and its entry in meta.toml. The truth stream stays (the
+    estimator never reads it). Returns the folder."""
+    folder = Path(folder)
+    if sensor_table and prop_speed:
+        return folder
+    meta = read_meta(folder)
+    if not sensor_table:
+        meta.pop("sensors", None)
+    if not prop_speed:
+        meta.get("streams", {}).pop("engine", None)
+        (folder / "engine.csv").unlink(missing_ok=True)
+    write_meta(folder, meta)
+    return folder
+
+
+def measure_and_log(flight, spec: dict, faults: list):
+    """(sensor data, flight log): the flight measured by the run's instruments and faults, through the
+    flight-log folder as a user's log would come (write_flight, strip_log, read_log)."""
     suite = load_suite(spec["sensors"])
     if spec["pitot_count"]:
         suite = dataclasses.replace(suite, pitot=dataclasses.replace(suite.pitot, count=int(spec["pitot_count"])))
-    faults = [] if spec["fault"] == "none" else [parse_fault(spec["fault"])]
     data = measure_flight(flight, suite, faults, seed=spec["seed"])
-    with tempfile.TemporaryDirectory() as tmp:  # through the flight-log folder, as a user's log would come
-        log = read_log(write_flight(tmp, flight, data))
+    with tempfile.TemporaryDirectory() as tmp:
+        write_flight(tmp, flight, data)
+        log = read_log(strip_log(tmp, spec.get("sensor_table", True), spec.get("prop_speed", True)))
+    return data, log
+
+
+def loggable(aircraft: Aircraft, spec: dict) -> Aircraft:
+    """The aircraft with a thrust model the run's log can feed: without propeller speeds, a propeller-kind
+    thrust becomes the power kind of the JSBSim model's rated power (as its shipped -power prior)."""
+    if spec.get("prop_speed", True) or not aircraft.propulsion.needs_prop_speed:
+        return aircraft
+    from airtwin.dynamics.jsbsim_engine import RATED_POWER
+
+    if spec.get("model") not in RATED_POWER:
+        raise JSBSimError(f"{aircraft.name}: its thrust needs the propellers' speeds and no rated power is known "
+                          "for a power-kind one: give prop_speed = true or a power-kind prior twin")
+    return dataclasses.replace(aircraft, propulsion=Propulsion(power_max=RATED_POWER[spec["model"]], efficiency=0.8))
+
+
+def make_twin(spec: dict, flight, cache: str | Path | None = None) -> tuple[Aircraft, EstimatorConfig, dict]:
+    """(twin aircraft, estimator settings, info) of the run's twin kind (module docstring); info: the twin's
+    name (twin_aircraft) and, for "identified", the identification's timings."""
+    kind, own = spec.get("twin", "perturbed"), loggable(flight.aircraft, spec)
+    if kind == "perturbed":
+        ac = own.perturbed(spec["seed"])
+    elif kind in ("exact", "none"):
+        ac = own   # "none": the estimator needs an aircraft object; without the twin it uses none of it
+    elif kind == "identified":
+        ac, info = identified_twin(spec, cache)
+        return ac, EstimatorConfig(), info
+    elif kind.split(":")[0] == "prior":
+        ac = load_aircraft(spec["prior"])
+        return ac, EstimatorConfig(), {"twin_aircraft": spec["prior"]}
+    else:
+        raise ConfigError("campaign run", "twin", f"unknown twin {kind!r}")
+    cfg = EstimatorConfig(use_twin=False) if kind == "none" else EstimatorConfig()
+    return ac, cfg, {"twin_aircraft": None if kind == "none" else ac.name}
+
+
+def training_spec(spec: dict) -> dict:
+    """The identification flight of a run: another routine flight (plan always random) of the same aircraft,
+    scenario, wind mode and instruments, of seed + TRAINING_SEED_OFFSET, identify_duration long, in
+    TRAINING_TURBULENCE, fault-free."""
+    keep = ("engine", "model", "scenario", "sensors", "pitot_count", "sensor_table", "prop_speed", "wind",
+            "identify_prior")
+    return {**{k: spec.get(k) for k in keep}, "seed": spec["seed"] + TRAINING_SEED_OFFSET,
+            "duration": spec.get("identify_duration", 300.0), "turbulence": TRAINING_TURBULENCE, "plan": "random",
+            "version": __version__}
+
+
+def identified_twin(spec: dict, cache: str | Path | None = None) -> tuple[Aircraft, dict]:
+    """(twin, info): the aircraft airtwin identify fits to the run's identification flight (training_spec),
+    from the prior identify_prior (else the flown aircraft). Its aircraft file is kept in cache (a folder)
+    under the training flight's model, seed and a hash of its whole spec, so the runs of one aircraft and
+    seed share one identification; the twin is always the file read back, fresh or cached alike. info:
+    twin_aircraft, identify_s (the identification's wall time, training flight included), identify_cached."""
+    train = training_spec(spec)
+    prior = train["identify_prior"]   # its file's text too: an edited prior is identified afresh
+    text = resolve_file(prior, AIRCRAFT_DIR, "aircraft").read_text() if prior else ""
+    key = hashlib.sha1(json.dumps([train, text], sort_keys=True, default=str).encode()).hexdigest()[:12]
+    label = f"{train['model'] or Path(train['scenario']).stem}-seed{train['seed']}-{key}"
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(cache) if cache else Path(tmp)
+        path, stats = folder / f"{label}.toml", folder / f"{label}.json"
+        cached = path.exists() and stats.exists()
+        if not cached:
+            folder.mkdir(parents=True, exist_ok=True)
+            times = _identify(train, path, label)
+            part = stats.with_suffix(f".{os.getpid()}.part")
+            part.write_text(json.dumps({**times, "spec": train}, indent=1) + "\n")
+            os.replace(part, stats)
+        twin = load_aircraft(path)
+        times = {k: v for k, v in json.loads(stats.read_text()).items() if k != "spec"}
+    return twin, {"twin_aircraft": f"identified:{label}", **times, "identify_cached": cached}
+
+
+def _identify(train: dict, path: Path, label: str) -> dict:
+    """Fly and log the identification flight, identify the twin, write its aircraft file at path (whole:
+    runs in parallel may write the same); returns the wall times [s]: in all, the flight's, and the rest's
+    (sensors, log folder, the estimator's pass without the twin, the fit)."""
+    t0 = time.perf_counter()
+    flight = fly(run_scenario(train, training=True), train)
+    t1 = time.perf_counter()
+    _, log = measure_and_log(flight, train, [])
+    prior = load_aircraft(train["identify_prior"]) if train["identify_prior"] else loggable(flight.aircraft, train)
+    ident, fits = identify_logs([log], prior, IdentifyConfig())
+    part = path.with_suffix(f".{os.getpid()}.part")
+    write_aircraft(part, ident, fits, [f"{label} (the campaign's identification flight)"])
+    os.replace(part, path)
+    t2 = time.perf_counter()
+    return {"identify_s": t2 - t0, "identify_simulate_s": t1 - t0, "identify_fit_s": t2 - t1}
+
+
+@dataclass
+class EventScores:
+    """The monitor's events scored against a fault: failures of real sensors (failed), those inside the
+    fault's window (in_fault), the detection (the first of an affected sensor), false alarms, re-admissions,
+    and the twin's own degraded events (never a detection or a false alarm)."""
+
+    failed: list
+    in_fault: list
+    detection: object | None
+    false_alarms: int
+    readmissions: int
+    twin_degraded: int
+
+
+def score_events(events: list, t_fault: float, t_clear: float, affected: set[str]) -> EventScores:
+    """Score graph.monitor Events: a "failed" of an affected sensor in [t_fault, t_clear] [s] detects, any
+    other "failed" is a false alarm; events of the twin itself (sensor "twin") count only as twin_degraded."""
+    sensors = [e for e in events if e.sensor != TWIN_SENSOR]
+    failed = [e for e in sensors if e.event == "failed"]
+    in_fault = [e for e in failed if t_fault - 1e-9 <= e.t <= t_clear]
+    return EventScores(
+        failed, in_fault, next((e for e in in_fault if e.sensor in affected), None),
+        sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9 or e.t > t_clear),
+        sum(1 for e in sensors if e.event == "readmitted"),
+        sum(1 for e in events if e.sensor == TWIN_SENSOR and e.event == "degraded"))
+
+
+def run_one(spec: dict) -> dict:
+    """Simulate, measure, estimate with the monitor, score. Pure function of spec (same spec, same result;
+    spec["cache"], a folder for identified twins, only saves time)."""
+    t_wall = time.perf_counter()
+    flight = fly(run_scenario(spec), spec)
+    t_sim = time.perf_counter() - t_wall
+    faults = [] if spec["fault"] == "none" else [parse_fault(spec["fault"])]
+    data, log = measure_and_log(flight, spec, faults)
     outage = spec.get("outage")
     if outage is not None:
         cut_air_data(log, outage)
-    twin = flight.aircraft.perturbed(spec["seed"]) if spec["twin_error"] else flight.aircraft
-    cfg = EstimatorConfig()
+    twin, cfg, twin_info = make_twin(spec, flight, spec.get("cache"))
     mon = Monitor(build(MonitorConfig, spec["monitor"], "campaign monitor settings"), cfg.keyframe_rate)
+    t_est = time.perf_counter()
     est = Estimator(log, twin, cfg, monitor=mon).run()
+    t_est = time.perf_counter() - t_est
 
     tr = flight.truth
     c = est.columns
@@ -224,14 +551,12 @@ def run_one(spec: dict) -> dict:
     affected = _affected(fault.sensor, pitots) if fault else set()
     if outage is not None:  # the lost sensors' alarms after the loss are not false; nothing is to detect
         affected = set(pitots) | {"alpha_vane", "beta_vane"}
-    failed = [e for e in mon.events if e.event == "failed"]
     # a failure of an affected sensor long after the fault has cleared is a false alarm, not a detection
     t_clear = (fault.t_end + FAULT_CLEAR_GRACE) if fault is not None and fault.t_end is not None else math.inf
-    in_fault = [e for e in failed if t_fault - 1e-9 <= e.t <= t_clear]
-    detection = next((e for e in in_fault if e.sensor in affected), None)
+    scores = score_events(mon.events, t_fault, t_clear, affected)
+    failed, in_fault, detection = scores.failed, scores.in_fault, scores.detection
     first_after = next(iter(in_fault), None)
-    false_alarms = sum(1 for e in failed if e.sensor not in affected or e.t < t_fault - 1e-9 or e.t > t_clear)
-    res = {k_: spec.get(k_) for k_ in ("run", "case", "scenario", "turbulence", "seed", "fault", "magnitude")}
+    res = {k_: spec.get(k_) for k_ in SPEC_KEYS}
     res["error"] = None
     res.update(kind=(f"{fault.sensor}:{fault.kind}" if fault else (OUTAGE_KIND if outage is not None else "none")),
                t_fault=(t_fault if fault or outage is not None else None),
@@ -241,9 +566,9 @@ def run_one(spec: dict) -> dict:
                                - mon.cfg.settle_time),
                detected=detection is not None,
                delay_s=(detection.t - t_fault) if detection else None,
-               named=(detection.sensor if detection else None), false_alarms=false_alarms,
-               readmissions=sum(1 for e in mon.events if e.event == "readmitted"), events=len(mon.events),
-               numerical_failures=int(est.info.get("numerical_failures", 0)))
+               named=(detection.sensor if detection else None), false_alarms=scores.false_alarms,
+               readmissions=scores.readmissions, events=len(mon.events), twin_degraded=scores.twin_degraded,
+               numerical_failures=int(est.info.get("numerical_failures", 0)), **twin_info)
     if fault and fault.sensor == "static":
         # the static port lies to the Pitots too: naming it is what counts
         st = next((e for e in failed if e.sensor == "static" and e.t >= t_fault - 1e-9), None)
@@ -310,7 +635,7 @@ def run_one(spec: dict) -> dict:
                     "pitot_error_at_detection") + tuple(f"{b}_{c_}" for b in BASELINES for c_ in ("detected", "delay_s")):
             if key in res:
                 res[key] = None
-    res["wall_s"] = time.perf_counter() - t_wall
+    res.update(simulate_s=t_sim, estimate_s=t_est, wall_s=time.perf_counter() - t_wall)
     res["event_list"] = [(e.t, e.sensor, e.event, e.test) for e in mon.events]
     return res
 
@@ -363,7 +688,7 @@ def _outage_baselines(log, truth: dict, airtwin_est: dict, twin, t_loss: float, 
 def _nav_metrics(est: dict, truth: dict, t_from: float) -> dict:
     err = estimate_errors(est, truth)
     sel = est["t"] >= t_from
-    rms = lambda x: float(np.sqrt(np.mean(x[sel] ** 2)))  # noqa: E731
+    rms = lambda x: float(np.sqrt(np.mean(x[sel] ** 2)))
     return {"vel_rmse": rms(np.sqrt(err["vn"] ** 2 + err["ve"] ** 2 + err["vd"] ** 2)),
             "att_rmse_deg": float(np.degrees(rms(np.sqrt(err["roll"] ** 2 + err["pitch"] ** 2 + err["yaw"] ** 2)))),
             "alt_rmse": rms(err["alt"])}
@@ -395,10 +720,13 @@ def _baselines(log, truth, airtwin_est, pitots, affected, t_fault, t_clear, sett
 def run_campaign(camp: Campaign, out: str | Path, jobs: int | None = None, scheduler: str | None = None,
                  progress: bool = True, limit: int | None = None) -> list[dict]:
     """Run every run of the campaign (locally on `jobs` processes, or on the Dask scheduler at `scheduler`),
-    write runs.csv, runs/<id>.json, summary.csv and summary.md under out; return the results by run id."""
+    write runs.csv, runs/<id>.json, summary.csv and summary.md under out (and identified twins' aircraft files
+    under out/identified/: delete it to identify afresh); return the results by run id."""
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     specs = camp.runs()[:limit] if limit else camp.runs()
+    if "identified" in camp.twin_kinds():  # the runs of one aircraft and seed share one identification
+        specs = [dict(s, cache=str(out / "identified")) for s in specs]
     results = []
     bar = tqdm(total=len(specs), desc=f"campaign {camp.name}", unit="run", disable=not progress)
     if scheduler:
@@ -449,17 +777,30 @@ def _fmt(v):
     return v
 
 
+def _order(results: list[dict], key: str) -> dict:
+    """Each value of a result key, numbered in the order the runs first have it."""
+    out: dict = {}
+    for r in results:
+        out.setdefault(r.get(key), len(out))
+    return out
+
+
 def summarise(results: list[dict]) -> list[dict]:
+    """One row per fault case, kind and magnitude, model and twin (one model or twin: the same rows as
+    without them), ordered by case, magnitude, then model and twin as the runs list them."""
     groups: dict[tuple, list[dict]] = {}
     for r in results:
-        groups.setdefault((r["case"], r["kind"], r["magnitude"]), []).append(r)
+        groups.setdefault((r["case"], r["kind"], r["magnitude"], r.get("model"), r.get("twin")), []).append(r)
+    models, twins = _order(results, "model"), _order(results, "twin")
     rows = []
-    for (case, kind, mag), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][2] or 0.0)):
+    for (case, kind, mag, model, twin), rs in sorted(groups.items(), key=lambda kv: (
+            kv[0][0], kv[0][2] or 0.0, models[kv[0][3]], twins[kv[0][4]])):
         # (case: two fault cases of one kind and magnitude, e.g. at different times, stay apart)
         errors = sum(1 for r in rs if r.get("error"))
         rs = [r for r in rs if not r.get("error")]
         if not rs:
-            rows.append({"case": case, "kind": kind, "magnitude": mag, "runs": 0, "errors": errors})
+            rows.append({"case": case, "model": model, "twin": twin, "kind": kind, "magnitude": mag, "runs": 0,
+                         "errors": errors})
             continue
         hours = sum(r["monitored_s"] for r in rs) / 3600.0
         det = [r for r in rs if r["detected"]]
@@ -470,14 +811,15 @@ def summarise(results: list[dict]) -> list[dict]:
         pe = [abs(r["pitot_error_at_detection"]) for r in det if r["pitot_error_at_detection"] is not None]
         cleared = [r for r in rs if r.get("transitions")]  # a fault that ends, detected
         back = [r["readmit_delay_s"] for r in cleared]
-        rows.append({"case": case, "kind": kind, "magnitude": mag, "runs": len(rs), "errors": errors,
-                     "monitored_hours": hours,
+        rows.append({"case": case, "model": model, "twin": twin, "kind": kind, "magnitude": mag, "runs": len(rs),
+                     "errors": errors, "monitored_hours": hours,
                      "detected": len(det) / len(rs) if kind not in ("none", OUTAGE_KIND) else None,
                      "median_delay_s": float(np.median(delays)) if delays else None,
                      "max_delay_s": float(np.max(delays)) if delays else None,
                      "isolation_correct": float(np.mean(iso)) if iso else None,
                      "false_alarms": sum(r["false_alarms"] for r in rs),
                      "false_alarms_per_hour": sum(r["false_alarms"] for r in rs) / hours if hours else None,
+                     "twin_degraded": sum(r.get("twin_degraded") or 0 for r in rs),
                      "median_pitot_error_at_detection": float(np.median(pe)) if pe else None,
                      "tas_rmse_before": float(np.median([r["tas_rmse_before"] for r in rs
                                                           if r["tas_rmse_before"] is not None] or [np.nan])),
@@ -507,17 +849,18 @@ def outage_markdown(rows: list[dict]) -> list[str]:
     for r in rows:
         if r.get("outage_airtwin_tas_rmse") is None:
             continue
-        lines += ["", f"All air data lost ({r['kind']}, {r['runs']} runs): RMSE from the loss to the end, median "
-                  "over the runs:", "", "| airspeed source | TAS [m/s] | alpha [deg] | beta [deg] |", "|---|---|---|---|"]
-        for src, qs in OUTAGE_SOURCES.items():
+        lines += ["", (f"All air data lost ({r['kind']}, {r['runs']} runs): RMSE from the loss to the end, median "
+                       "over the runs:"), "",
+                  "| airspeed source | TAS [m/s] | alpha [deg] | beta [deg] |", "|---|---|---|---|"]
+        for src in OUTAGE_SOURCES:
             v = [r.get(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")) for q in ("tas", "alpha", "beta")]
             if v[0] is None:
                 continue
             lines.append(f"| {OUTAGE_LABELS[src]} | " + " | ".join("-" if x is None else f"{x:.3f}" for x in v) + " |")
         gs = r.get("outage_gs_minus_wind_tas_rmse")
         if gs is not None and r["outage_airtwin_tas_rmse"]:
-            lines += ["", f"airtwin's TAS error is {gs / r['outage_airtwin_tas_rmse']:.1f} x smaller than groundspeed "
-                      "minus the last wind."]
+            lines += ["", (f"airtwin's TAS error is {gs / r['outage_airtwin_tas_rmse']:.1f} x smaller than groundspeed "
+                      "minus the last wind.")]
     return lines
 
 
@@ -548,64 +891,129 @@ def _baseline_summary(kind: str, rs: list[dict]) -> dict:
     return out
 
 
-def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> str:
+def _fmt_cell(v, fmt="{:.2f}", pct=False) -> str:
+    """A summary cell: "-" for nothing, "never" for inf, a percentage or the format."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if v == math.inf:
+        return "never"
+    return f"{v * 100:.0f} %" if pct else fmt.format(v)
+
+
+def _lead(camp: Campaign):
+    """(header cells, row -> cells) of the columns that name a summary row: the fault kind and magnitude,
+    and the model and twin when the campaign varies them."""
+    names, keys = [], []
+    if len(camp.models) > 1:
+        names, keys = ["model"], ["model"]
+    names += ["fault", "magnitude"]
+    keys += ["kind", "magnitude"]
+    if camp.twins:
+        names, keys = names + ["twin"], keys + ["twin"]
+    return names, lambda r: [_fmt_cell(r.get(k), "{:g}") if k == "magnitude" else str(r.get(k) or "-") for k in keys]
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def _campaign_line(camp: Campaign, results: list[dict]) -> str:
     hours = sum(r["flight_s"] for r in results) / 3600.0
     monitored = sum(r["monitored_s"] for r in results) / 3600.0
-    errors = [r for r in results if r.get("error")]
+    errors = sum(1 for r in results if r.get("error"))
     restarted = sum(1 for r in results if r.get("numerical_failures"))
-    lines = [f"# Campaign {camp.name}", "",
-             f"{len(results)} runs ({len(errors)} failed to run; {restarted} with a numerical failure of the smoother, "
-             f"restarted), {hours:.2f} flight hours ({monitored:.2f} monitored, "
-             f"after each run's settle time); scenarios {', '.join(camp.scenarios)}; turbulence "
-             f"{', '.join(camp.turbulence) or 'as the scenario'}; seeds {list(camp.seeds)}; sensors {camp.sensors}"
-             + (f", {camp.pitot_count} Pitots" if camp.pitot_count else "")
-             + ("; twin 10-20 % off (seeded per run)" if camp.twin_error else "; twin exact"), "",
-             "| fault | magnitude | runs | detected | median delay [s] | max delay [s] | isolation correct | "
-             "false alarms / monitored h | Pitot error at detection [m/s] | TAS RMSE after detection [m/s] | "
-             "max TAS error after the fault [m/s] | re-admitted after clearing, max [s] (transitions) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    twins = (f"; twins {', '.join(camp.twins)}" if camp.twins else
+             "; twin 10-20 % off (seeded per run)" if camp.twin_error else "; twin exact")
+    return (f"{len(results)} runs ({errors} failed to run; {restarted} with a numerical failure of the smoother, "
+            f"restarted), {hours:.2f} flight hours ({monitored:.2f} monitored, after each run's settle time); "
+            + (f"JSBSim {', '.join(camp.models)}; " if camp.engine == "jsbsim" else "")
+            + f"scenarios {', '.join(camp.scenarios)}"
+            + ("; routine plans (seeded)" if camp.plan == "random" else "")
+            + ("; random mean wind with shear (seeded)" if camp.wind == "random" else "")
+            + f"; turbulence {', '.join(camp.turbulence) or 'as the scenario'}; seeds {list(camp.seeds)}; "
+            f"sensors {camp.sensors}" + (f", {camp.pitot_count} Pitots" if camp.pitot_count else "")
+            + ("" if camp.sensor_table else ", no sensor table (instruments taken at the CG, ideal)")
+            + ("" if camp.prop_speed else ", no propeller speeds") + twins)
 
-    def f(v, fmt="{:.2f}", pct=False):
-        if v is None or (isinstance(v, float) and math.isnan(v)):
-            return "-"
-        if v == math.inf:
-            return "never"
-        return f"{v * 100:.0f} %" if pct else fmt.format(v)
+
+def twin_markdown(camp: Campaign, results: list[dict]) -> list[str]:
+    """Per twin (and model, when several), over every fault: detection rate of the faulty runs, median
+    delay, isolation correctness, false alarms and the twin's own degraded events per monitored hour, and
+    the median TAS RMSE before the fault."""
+    if not camp.twins:
+        return []
+    by_model = len(camp.models) > 1
+    models, twins = _order(results, "model"), _order(results, "twin")
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r.get("model") if by_model else None, r.get("twin")), []).append(r)
+    rows = []
+    for (model, twin), rs in sorted(groups.items(), key=lambda kv: (models[kv[0][0]] if by_model else 0,
+                                                                    twins[kv[0][1]])):
+        ok = [r for r in rs if not r.get("error")]
+        h = sum(r["monitored_s"] for r in ok) / 3600.0
+        faulty = [r for r in ok if r["kind"] not in ("none", OUTAGE_KIND)]
+        det = [r for r in faulty if r["detected"]]
+        iso = [r["isolation_correct"] for r in det if r.get("isolation_correct") is not None]
+        before = [r["tas_rmse_before"] for r in ok if r.get("tas_rmse_before") is not None]
+        fa = sum(r["false_alarms"] for r in ok)
+        dg = sum(r.get("twin_degraded") or 0 for r in ok)
+        rows.append(([model] if by_model else []) + [
+            twin, f"{len(ok)}" + (f" ({len(rs) - len(ok)} failed)" if len(rs) > len(ok) else ""), f"{h:.2f}",
+            f"{_fmt_cell(len(det) / len(faulty) if faulty else None, pct=True)} of {len(faulty)}",
+            _fmt_cell(float(np.median([r["delay_s"] for r in det])) if det else None),
+            _fmt_cell(float(np.mean(iso)) if iso else None, pct=True),
+            f"{_fmt_cell(fa / h if h else None)} ({fa})", f"{_fmt_cell(dg / h if h else None)} ({dg})",
+            _fmt_cell(float(np.median(before)) if before else None, "{:.3f}")])
+    header = (["model"] if by_model else []) + [
+        "twin", "runs", "monitored h", "faulty runs detected", "median delay [s]", "isolation correct",
+        "false alarms / monitored h", "twin degraded / monitored h", "TAS RMSE before the fault [m/s]"]
+    return ["", "Per twin, over every fault:", ""] + _table(header, rows)
+
+
+def summary_markdown(camp: Campaign, rows: list[dict], results: list[dict]) -> str:
+    f = _fmt_cell
+    names, lead = _lead(camp)
+    lines = [f"# Campaign {camp.name}", "", _campaign_line(camp, results), ""]
+    header = names + ["runs", "detected", "median delay [s]", "max delay [s]", "isolation correct",
+                      "false alarms / monitored h", "Pitot error at detection [m/s]", "TAS RMSE after detection [m/s]",
+                      "max TAS error after the fault [m/s]", "re-admitted after clearing, max [s] (transitions)"]
+    cells = []
     for r in rows:
         if not r["runs"]:
-            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | 0 ({r['errors']} failed) |" + " - |" * 9)
+            cells.append(lead(r) + [f"0 ({r['errors']} failed)"] + ["-"] * 9)
             continue
-        lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | {r['runs']} | {f(r['detected'], pct=True)} | "
-                     f"{f(r['median_delay_s'])} | {f(r['max_delay_s'])} | {f(r['isolation_correct'], pct=True)} | "
-                     f"{f(r['false_alarms_per_hour'])} ({r['false_alarms']}) | "
-                     f"{f(r['median_pitot_error_at_detection'])} | {f(r['tas_rmse_after_detection'], '{:.3f}')} | "
-                     f"{f(r['tas_max_error_after'])} | "
-                     + (f"{f(r['max_readmit_delay_s'], '{:.1f}')} ({r['max_transitions']}) |"
-                        if r["max_transitions"] is not None else "- |"))
-    if any("px4_detected" in r for r in rows):
-        lines += ["", "Beside the autopilots' airspeed checks on the same runs (PX4-style, ArduPilot-style: "
-                  "graph/autopilot_checks.py; they check the Pitots only):", "",
-                  "| fault | magnitude | airtwin detected | airtwin median delay [s] | PX4 detected | PX4 median "
-                  "delay [s] | ArduPilot detected | ArduPilot median delay [s] | false alarms / h airtwin, PX4, "
-                  "ArduPilot |", "|---|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            if "px4_detected" not in r:
-                continue
-            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | {f(r['detected'], pct=True)} | "
-                         f"{f(r['median_delay_s'])} | {f(r['px4_detected'], pct=True)} | "
-                         f"{f(r['px4_median_delay_s'])} | {f(r['ardupilot_detected'], pct=True)} | "
-                         f"{f(r['ardupilot_median_delay_s'])} | {f(r['false_alarms_per_hour'])}, "
-                         f"{f(r['px4_false_alarms_per_hour'])}, {f(r['ardupilot_false_alarms_per_hour'])} |")
-        lines += ["", "Navigation against truth, median over the runs (airtwin smoother; the paper's EKF, "
-                  "graph/ekf.py):", "", "| fault | magnitude | velocity [m/s] airtwin, EKF | attitude [deg] "
-                  "airtwin, EKF | altitude [m] airtwin, EKF |", "|---|---|---|---|---|"]
-        for r in rows:
-            if "px4_detected" not in r:
-                continue
-            lines.append(f"| {r['kind']} | {f(r['magnitude'], '{:g}')} | "
-                         + " | ".join(f"{f(r[f'airtwin_{m}'], '{:.3f}')}, {f(r[f'ekf_{m}'], '{:.3f}')}"
-                                      for m in NAV_METRICS) + " |")
+        cells.append(lead(r) + [
+            f"{r['runs']}", f(r['detected'], pct=True), f(r['median_delay_s']), f(r['max_delay_s']),
+            f(r['isolation_correct'], pct=True), f"{f(r['false_alarms_per_hour'])} ({r['false_alarms']})",
+            f(r['median_pitot_error_at_detection']), f(r['tas_rmse_after_detection'], '{:.3f}'),
+            f(r['tas_max_error_after']),
+            f"{f(r['max_readmit_delay_s'], '{:.1f}')} ({r['max_transitions']})" if r["max_transitions"] is not None
+            else "-"])
+    lines += _table(header, cells)
+    lines += twin_markdown(camp, results)
+    checked = [r for r in rows if "px4_detected" in r]
+    if checked:
+        lines += ["", ("Beside the autopilots' airspeed checks on the same runs (PX4-style, ArduPilot-style: "
+                  "airtwin/baselines/autopilot_checks.py; they check the Pitots only, on the log alone):"), ""]
+        lines += _table(names + ["airtwin detected", "airtwin median delay [s]", "PX4 detected", "PX4 median delay [s]",
+                                 "ArduPilot detected", "ArduPilot median delay [s]",
+                                 "false alarms / h airtwin, PX4, ArduPilot"],
+                        [lead(r) + [f(r['detected'], pct=True), f(r['median_delay_s']), f(r['px4_detected'], pct=True),
+                                    f(r['px4_median_delay_s']), f(r['ardupilot_detected'], pct=True),
+                                    f(r['ardupilot_median_delay_s']),
+                                    (f"{f(r['false_alarms_per_hour'])}, {f(r['px4_false_alarms_per_hour'])}, "
+                                    f"{f(r['ardupilot_false_alarms_per_hour'])}")] for r in checked])
+        lines += ["", ("Navigation against truth, median over the runs (airtwin smoother; the paper's EKF, "
+                  "airtwin/baselines/ekf.py):"), ""]
+        lines += _table(names + ["velocity [m/s] airtwin, EKF", "attitude [deg] airtwin, EKF",
+                                 "altitude [m] airtwin, EKF"],
+                        [lead(r) + [f"{f(r[f'airtwin_{m}'], '{:.3f}')}, {f(r[f'ekf_{m}'], '{:.3f}')}"
+                                    for m in NAV_METRICS] for r in checked])
     lines += outage_markdown(rows)
-    for r in errors:
-        lines.append(f"\nrun {r['run']} ({r['fault']}, seed {r['seed']}) failed: {r['error']}")
+    for r in results:
+        if r.get("error"):
+            lines.append(f"\nrun {r['run']} ({r['fault']}, seed {r['seed']}"
+                         + (f", {r['model']}" if r.get("model") else "") + (f", twin {r['twin']}" if camp.twins else "")
+                         + f") failed: {r['error']}")
     return "\n".join(lines) + "\n"

@@ -37,6 +37,10 @@ def estimator_settings(config: str | Path | None = None, mode: str | None = None
     return build(EstimatorConfig, data, Path(config).name if config else "estimator settings")
 
 
+#: the aircraft an estimate without the twin carries (never evaluated: the twin's rows and channel are off)
+NO_TWIN_PLACEHOLDER = "navion-nelson"
+
+
 def estimate_log(logdir: str | Path, aircraft: str | None = None, config: str | Path | None = None,
                  mode: str | None = None, no_air_data: bool = False, no_twin: bool = False, t_end: float | None = None,
                  monitor: bool = False, monitor_config: str | Path | None = None, progress=None) -> Estimation:
@@ -49,11 +53,16 @@ def estimate_log(logdir: str | Path, aircraft: str | None = None, config: str | 
         raise FlightLogError(f"{logdir}: no imu.csv: the estimator needs the IMU (write sensors with "
                              "airtwin simulate --sensors ..., or convert a log)")
     name = aircraft or log.meta.get("aircraft", {}).get("name")
-    if not name:
-        raise ConfigError(str(logdir), "aircraft", "the log does not name its aircraft: give --aircraft")
-    ac = load_aircraft(name)
-    cfg = estimator_settings(config, mode, no_air_data, no_twin)
     mon, notes = None, []
+    if no_twin and not aircraft:
+        # the kinematics alone: no aircraft model enters (the estimator's twin is a placeholder it never uses)
+        ac = load_aircraft(NO_TWIN_PLACEHOLDER)
+    else:
+        if not name:
+            raise ConfigError(str(logdir), "aircraft", "the log does not name its aircraft: give --aircraft "
+                                                       "(or --no-twin: the kinematics alone)")
+        ac = load_aircraft(name)
+    cfg = estimator_settings(config, mode, no_air_data, no_twin)
     if monitor and cfg.mode != "online":
         notes.append("the fault monitor runs in online mode only; batch mode fuses every sensor")
     elif monitor and not cfg.covariance:

@@ -65,8 +65,16 @@ class EstimateOutputs:
         if "events" in s:
             ev = s["events"]
             untested = s.get("monitor_untested_keyframes", 0)
-            quiet = " (every air-data sensor healthy throughout)" if not untested else ""
+            armed = s.get("monitor_armed_at", {})
+            never = sorted(k for k, v in armed.items() if v is None)
+            quiet = " (no sensor failed once armed)" if not untested else ""
             out.append(f"  fault monitor: {len(ev)} event(s)" + ("" if ev else quiet))
+            if armed and len(never) < len(armed):  # before arming nothing was decided: say from when
+                first = min(v for v in armed.values() if v is not None)
+                out.append(f"  fault monitor: armed from {first:.1f} s" + (f"; never armed: {', '.join(never)} (its "
+                           "reference did not show consistent statistics)" if never else ""))
+            elif never:
+                out.append(f"  fault monitor: no sensor armed ({', '.join(never)}): nothing was decided")
             if untested:  # "no event" must not read as "healthy" where nothing was tested
                 why = ", ".join(f"{n} {r}" for r, n in s.get("monitor_untested_reasons", {}).items())
                 out.append(f"  fault monitor: {untested} keyframe(s) with air data could not be tested ({why})")

@@ -277,8 +277,8 @@ def _estimate_report(folder: Path, out: Path) -> str:
         lines.append("")
     events = m.get("events")
     if events is not None:
-        lines += ["## Fault monitor", "", f"{len(events)} event(s)." if events else "No event: every air-data sensor "
-                  "healthy throughout.", ""]
+        lines += ["## Fault monitor", "", f"{len(events)} event(s)." if events else "No event: no air-data sensor "
+                  "failed once its channels had armed.", ""]
         if events:
             lines += ["| t [s] | sensor | event | test |", "|---|---|---|---|"]
             lines += [f"| {e['t']:.2f} | {e['sensor']} | {e['event']} | {e['test']} |" for e in events[:40]]

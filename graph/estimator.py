@@ -250,6 +250,8 @@ class Estimator:
             est.monitor = self.monitor
             est.info["monitor_events"] = len(self.monitor.events)
             est.info["sensors_isolated_at_end"] = sorted(s for s, h in self.monitor.sensors.items() if not h.fused)
+            # when each sensor's first channel armed [s] (None: never; nothing was decided for it)
+            est.info["monitor_armed_at"] = {s: h.armed_at for s, h in sorted(self.monitor.sensors.items())}
         return est
 
     def _end_pass(self):

@@ -483,6 +483,7 @@ class SensorHealth:
         self.last = {}              # test -> (statistic, threshold) of the latest keyframe (worst channel)
         self.ratio = 0.0            # the worst armed statistic over its threshold at the latest keyframe
         self.twin_refuted = False   # the kinematic channel disagreed with the twin's accusation just now
+        self.armed_at = None        # when a channel first armed [s]
         self._level = deque()       # isolated: the innovations' levels over the last second [sigma]
         self._spell = None          # the twin's lone accusation: [keyframes, sum of its nu, sum of kinematic nu]
 
@@ -744,6 +745,8 @@ class Monitor:
             h = self.sensors[sensor]
             events += h.decide(t, vs, distrust)
             h.learn(vs)
+            if h.armed_at is None and h.armed:
+                h.armed_at = t
             name, value, thr = h.worst
             self.health.append((t, sensor, name, value, thr, h.state if h.armed else NOT_ARMED))
             if h.twin_refuted:

@@ -181,10 +181,12 @@ class MonitorConfig:
     # with the flight's mean and envelope_widen times the scale
     envelope_dwell: float = 10.0         # [s]
     envelope_widen: float = 1.5          # [-]
+    static_envelope_widen: float = 3.0   # the static port's channel, keyed alike [-]
     envelope_bank: float = math.radians(10.0)   # bank-angle bin [rad]
-    envelope_gamma: float = math.radians(2.0)   # flight-path-angle bin [rad]
+    envelope_gamma: float = math.radians(3.0)   # flight-path-angle bin [rad] (wider than turbulence moves it)
     # the twin under suspicion
-    twin_confirm_time: float = 0.5       # the twin's word alone confirms a failure after this long [s]
+    twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
+    corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
                                          # two predictions differ by this many kinematic sigmas [sigma]
     twin_fit_limit: float = 3.0          # a twin whose channels fit this many times their shipped scales is degraded [-]
@@ -210,13 +212,14 @@ class MonitorConfig:
                 "exclude or modulate")
         for name in ("floating_window", "kinematic_sigma", "kinematic_scale", "wind_time", "refute_sigma",
                      "gate_sigma", "max_scale", "static_drift_time",
-                     "envelope_bank", "envelope_gamma"):
+                     "envelope_bank", "envelope_gamma", "corroborate_sigma"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         for name in ("modulate_from",):
             require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")
-        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen", "twin_fit_limit"):
+        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen", "twin_fit_limit",
+                     "static_envelope_widen"):
             require(getattr(self, name) >= 1, name, getattr(self, name), ">= 1")
         require(0 <= self.phi_max < 1, "phi_max", self.phi_max, "in [0, 1)")
         for name, default in (("whiten_phi", WHITEN_PHI), ("whiten_scale", WHITEN_SCALE)):

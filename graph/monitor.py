@@ -345,6 +345,7 @@ class Channel:
         # a keyed channel (the twin's) keeps its mean per flight condition, and judges with a wider scale
         # in conditions it has not seen for envelope_dwell (the twin's error follows the condition)
         self.keyed = False
+        self.widen_unseen = cfg.envelope_widen
         self._means: dict = {}        # key -> [samples, mean]
         self._key = None
         self.dwell_n = int(round(cfg.envelope_dwell * rate))
@@ -401,7 +402,7 @@ class Channel:
         known = self.validated(key)
         m = self._mean(key) if known else self.m
         if not known and not strict:  # a condition not seen yet: judged with the flight's mean and a wider scale
-            held *= cfg.envelope_widen
+            held *= self.widen_unseen
         prev = m if self.r_prev is None else self.r_prev
         self._r, self._e = r, (r - m) - phi * (prev - m)
         z = self._e / (self.sigma_e() * held)
@@ -485,7 +486,7 @@ class SensorHealth:
         self.twin_refuted = False   # the kinematic channel disagreed with the twin's accusation just now
         self.armed_at = None        # when a channel first armed [s]
         self._level = deque()       # isolated: the innovations' levels over the last second [sigma]
-        self._spell = None          # the twin's lone accusation: [keyframes, sum of its nu, sum of kinematic nu]
+        self._spell = None          # the twin's lone accusation: [keyframes, sums of its nu, kinematic nu and sigma]
 
     def channel(self, name: str) -> Channel:
         ch = self.channels.get(name)
@@ -496,7 +497,11 @@ class SensorHealth:
                 phi0, floor = float(self.cfg.whiten_phi.get(self.kind, 0.0)), float(self.cfg.whiten_scale.get(self.kind, 1.0))
             ch = self.channels[name] = Channel(name, self.cfg, self.rate, phi0, floor,
                                                self.cfg.static_drift_time if self.kind == "static" else None)
-            ch.keyed = name == TWIN and self.cfg.adapt_time > 0
+            # keyed by the flight condition: the twin's error follows it, and so does the static port's
+            # reference (the navigation's altitude in a sustained turn or climb, where the GPS's lags and
+            # lever arms a converted log does not give show)
+            ch.keyed = (name == TWIN or self.kind == "static") and self.cfg.adapt_time > 0
+            ch.widen_unseen = self.cfg.static_envelope_widen if self.kind == "static" else self.cfg.envelope_widen
         return ch
 
     @property
@@ -545,13 +550,15 @@ class SensorHealth:
         kin = use.get(KINEMATIC)
         # the twin's word alone: its accusation must last twin_confirm_time, and the kinematic channel,
         # where armed, must see at least half of the offset the twin claims (the midpoint between "the
-        # sensor is off by what the twin says" and "the sensor is right, the twin is off")
+        # sensor is off by what the twin says" and "the sensor is right, the twin is off"), and at least
+        # corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass for corroboration)
         twin_only = bool(fired or hard) and KINEMATIC in self.channels and not (kin is not None and (kin.fired or kin.hard))
         if twin_only and TWIN in use:
-            self._spell = self._spell or [0, 0.0, 0.0]
+            self._spell = self._spell or [0, 0.0, 0.0, 0.0]
             self._spell[0] += 1
             self._spell[1] += use[TWIN].nu
             self._spell[2] += verdicts[KINEMATIC].nu if KINEMATIC in verdicts else 0.0
+            self._spell[3] += verdicts[KINEMATIC].sigma if KINEMATIC in verdicts else 0.0
         else:
             self._spell = None
         quiet = bool(use) and all(v.quiet for v in use.values())
@@ -570,8 +577,9 @@ class SensorHealth:
             confirm = cfg.twin_confirm_time if twin_only else cfg.confirm_time
             if (hard and not twin_only) or (fired and t - self.since >= confirm - 1e-9):
                 if twin_only and kin is not None and self._spell:
-                    _, sum_t, sum_k = self._spell
-                    if sum_k * math.copysign(1.0, sum_t) < 0.5 * abs(sum_t):
+                    _, sum_t, sum_k, sum_sk = self._spell
+                    seen = sum_k * math.copysign(1.0, sum_t)
+                    if seen < 0.5 * abs(sum_t) or seen < cfg.corroborate_sigma * sum_sk:
                         self.twin_refuted, self.state, self.since, self._spell = True, HEALTHY, None, None
                         return [Event(t, self.sensor, "cleared", "kinematic disagrees")]
                 events += self._isolate(t, hard or fired)
@@ -733,8 +741,8 @@ class Monitor:
             for name, (nu, S) in chans.items():
                 if not (math.isfinite(nu) and S > 0):
                     continue
-                vs[name] = (h.channel(name).evaluate(nu, S, h.held_factor(held_for), key, h.state == ISOLATED)
-                            if name == TWIN else h.channel(name).evaluate(nu, S))
+                vs[name] = h.channel(name).evaluate(nu, S, h.held_factor(held_for) if name == TWIN else 1.0, key,
+                                                    h.state == ISOLATED)
                 if self.record_innovations:
                     self.innovations.append((t, sensor, float(nu), float(S)) if name == TWIN
                                             else (t, f"{sensor}:{name}", float(nu), float(S)))

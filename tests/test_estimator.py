@@ -337,6 +337,24 @@ def test_cli_flags_reach_the_estimator_config(log15):
     assert len(est.columns["t"]) == 21
 
 
+def test_no_twin_needs_no_aircraft(log15, tmp_path):
+    """--no-twin on a log whose aircraft is unknown here (a converted log of the user's airframe): the
+    kinematics alone, with the monitor's kinematic channel; the same numbers as with a known aircraft
+    (no aircraft model enters), and an aircraft is still asked for with the twin."""
+    from airtwin.errors import ConfigError
+    log = tmp_path / "log"
+    shutil.copytree(log15, log)
+    meta = (log / "meta.toml").read_text()
+    (log / "meta.toml").write_text(meta.replace('name = "navion-nelson"', 'name = "my-own-uav"'))
+    assert 'name = "my-own-uav"' in (log / "meta.toml").read_text()
+    _, a, _, _ = estimate_log(log, no_twin=True, monitor=True)
+    _, b, _, _ = estimate_log(log15, no_twin=True, monitor=True, aircraft="jsbsim-DHC6")
+    assert np.array_equal(a.columns["tas"], b.columns["tas"])
+    assert all(set(h.channels) == {"kinematic"} for h in a.monitor.sensors.values())
+    with pytest.raises(ConfigError, match="unknown aircraft|my-own-uav"):
+        estimate_log(log, t_end=2.0)
+
+
 # ------------------------------------------------------------------ 6. numerical failure
 
 class _FailingSmoother:

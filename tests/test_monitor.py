@@ -394,3 +394,19 @@ def test_covariance_modulation_is_graded_and_excludes_a_confirmed_failure():
     assert inflations == sorted(inflations) and inflations[0] >= 1.0 and inflations[-1] > inflations[0]
     ev = _feed(h, 10.0, 12.0, 10.0, 7.0)  # persistent: suspect, then failed and excluded
     assert "isolated" in [e.event for e in ev] and not h.fused and h.inflation == 1.0
+
+
+def test_the_kinematic_references_wind_lags_holds_and_grows_uncertain():
+    """w_slow follows a wind step through a first-order lag of wind_time, stays put while held (a sensor
+    under suspicion must not drag it), and its variance grows at the mean wind's drift while held."""
+    from airtwin.graph.innovations import SlowWind
+    w = SlowWind(tau=20.0, q=0.1)
+    w.update(0.0, [0.0, 0.0, 0.0], True)
+    for t in np.arange(0.1, 20.05, 0.1):
+        w.update(float(t), [5.0, 0.0, 0.0], True)
+    assert w.w[0] == pytest.approx(5.0 * (1.0 - np.exp(-1.0)), rel=0.03) and w.var(20.0) == 0.0
+    held = w.w.copy()
+    for t in np.arange(20.1, 40.05, 0.1):
+        w.update(float(t), [-10.0, 3.0, 0.0], False)
+    assert np.array_equal(w.w, held)
+    assert w.var(40.0) == pytest.approx(0.1 ** 2 * 20.0, rel=0.01)

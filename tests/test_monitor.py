@@ -322,27 +322,39 @@ def test_the_long_run_factor_reads_a_slow_wander_as_noise_not_bias():
     assert slow.long_run > 3.0 and alarms == 0
 
 
-def _two_channel(mon, t, twin, kin, sensors=("pitot_1", "alpha_vane", "beta_vane")):
-    return mon.update(t, {s: {"twin": (twin.get(s, 0.0), 1.0), "kinematic": (kin.get(s, 0.0), 1.0)} for s in sensors})
+def _two_channel(mon, t, twin, kin):
+    return mon.update(t, {s: {"twin": (twin.get(s, 0.0), 1.0), "kinematic": (kin.get(s, 0.0), 1.0)} for s in twin})
 
 
-def _warm(mon, rng, t1=40.0):
-    for t in np.round(np.arange(0.0, t1, 0.1), 6):
-        _two_channel(mon, float(t), {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")},
-                     {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")})
+AIR = ("pitot_1", "alpha_vane", "beta_vane")
+
+
+def _armed_monitor(seed):
+    """A monitor over three air-data sensors with both channels at unit scale, armed on 40 s of white
+    innovations; and its random generator."""
+    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
+                        kinematic_scale=1.0)
+    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(seed)
+    for t in np.round(np.arange(0.0, 40.0, 0.1), 6):
+        _two_channel(mon, float(t), {s: rng.normal() for s in AIR}, {s: rng.normal() for s in AIR})
+    return mon, rng
+
+
+def _fly(mon, rng, t1, twin_offset: dict, kin_offset: dict):
+    """Keyframes from 40 s to t1 [s]: the channels' innovations, white, plus the offsets {sensor: sigmas}."""
+    events = []
+    for t in np.round(np.arange(40.0, t1, 0.1), 6):
+        n = {s: rng.normal() for s in AIR}
+        events += _two_channel(mon, float(t), {s: n[s] + twin_offset.get(s, 0.0) for s in AIR},
+                               {s: (n[s] if s in kin_offset else rng.normal()) + kin_offset.get(s, 0.0) for s in AIR})
+    return events
 
 
 def test_a_twin_that_disagrees_with_every_sensor_is_degraded_and_isolates_none():
     """Every air-data sensor off against the twin by 12 of its sigmas, all consistent with the kinematics:
     the twin is reported degraded (once), no sensor fails."""
-    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
-                        kinematic_scale=1.0)
-    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(2)
-    _warm(mon, rng)
-    events = []
-    for t in np.round(np.arange(40.0, 60.0, 0.1), 6):
-        events += _two_channel(mon, float(t), {s: 12.0 + rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")},
-                               {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")})
+    mon, rng = _armed_monitor(2)
+    events = _fly(mon, rng, 60.0, {s: 12.0 for s in AIR}, {})
     assert not any(e.event == "failed" for e in events), events
     deg = [e for e in events if e.sensor == "twin" and e.event == "degraded"]
     assert len(deg) == 1 and mon.twin_inflation > 1.0
@@ -350,14 +362,8 @@ def test_a_twin_that_disagrees_with_every_sensor_is_degraded_and_isolates_none()
 
 
 def test_a_bias_both_references_see_is_isolated_by_the_kinematic_evidence():
-    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
-                        kinematic_scale=1.0)
-    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(4)
-    _warm(mon, rng)
-    events = []
-    for t in np.round(np.arange(40.0, 50.0, 0.1), 6):
-        n = {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")}
-        events += _two_channel(mon, float(t), {**n, "pitot_1": 20.0 + n["pitot_1"]}, {**n, "pitot_1": 20.0 + rng.normal()})
+    mon, rng = _armed_monitor(4)
+    events = _fly(mon, rng, 50.0, {"pitot_1": 20.0}, {"pitot_1": 20.0})
     failed = [e for e in events if e.event == "failed"]
     assert [e.sensor for e in failed] == ["pitot_1"] and failed[0].t == pytest.approx(40.0)
     assert failed[0].test.startswith("kinematic:") and mon.twin_state == "healthy"
@@ -366,15 +372,8 @@ def test_a_bias_both_references_see_is_isolated_by_the_kinematic_evidence():
 def test_the_kinematic_channel_refutes_a_twin_that_accuses_one_sensor():
     """The twin says the alpha vane is 12 of its sigmas off; the kinematic reference, armed and quiet,
     puts the vane where it reads (its sigma is 1, the twin's claim 12): the twin is degraded, the vane kept."""
-    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
-                        kinematic_scale=1.0)
-    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(6)
-    _warm(mon, rng)
-    events = []
-    for t in np.round(np.arange(40.0, 50.0, 0.1), 6):
-        n = {s: rng.normal() for s in ("pitot_1", "alpha_vane", "beta_vane")}
-        events += _two_channel(mon, float(t), {**n, "alpha_vane": 12.0 + n["alpha_vane"]},
-                               {s: rng.normal() for s in n})
+    mon, rng = _armed_monitor(6)
+    events = _fly(mon, rng, 50.0, {"alpha_vane": 12.0}, {})
     assert not any(e.event == "failed" for e in events), events
     assert any(e.sensor == "twin" and e.event == "degraded" and "alpha_vane" in e.test for e in events)
 

@@ -185,6 +185,8 @@ class MonitorConfig:
     envelope_bank: float = math.radians(10.0)   # bank-angle bin [rad]
     envelope_gamma: float = math.radians(3.0)   # flight-path-angle bin [rad] (wider than turbulence moves it)
     # the twin under suspicion
+    twin_trust_fit: float = 1.2          # a twin not degraded that fits a sensor within this multiple of its shipped
+                                         # scale is trusted: its word alone decides as any reference's [-]
     twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
     corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
@@ -212,7 +214,8 @@ class MonitorConfig:
                 "exclude or modulate")
         for name in ("floating_window", "kinematic_sigma", "kinematic_scale", "wind_time", "refute_sigma",
                      "gate_sigma", "max_scale", "static_drift_time",
-                     "envelope_bank", "envelope_gamma", "corroborate_sigma"):
+                     "envelope_bank", "envelope_gamma", "corroborate_sigma",
+                     "twin_trust_fit"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")

@@ -435,7 +435,7 @@ class Channel:
             if self.keyed and self._key is not None:
                 nk, mk = self._means.setdefault(self._key, [0, self.m])
                 nk += 1
-                mk += (r - mk) / min(nk, max(self.dwell_n, 1) * 3)
+                mk += (r - mk) / min(nk, max(int(self.cfg.adapt_time * self.rate), 1))
                 self._means[self._key] = [nk, mk]
                 d = r - mk
             self.v = (1.0 - w) * (self.v + w * d * d)
@@ -537,9 +537,10 @@ class SensorHealth:
         self.learn({TWIN: v})
         return events
 
-    def decide(self, t: float, verdicts: dict[str, Verdict], distrusted: frozenset = frozenset()) -> list[Event]:
+    def decide(self, t: float, verdicts: dict[str, Verdict], distrusted: frozenset = frozenset(),
+               twin_healthy: bool = True) -> list[Event]:
         """The state machine on the armed channels' verdicts (a channel in `distrusted`: its reference is
-        under suspicion this keyframe, its evidence does not count)."""
+        under suspicion this keyframe, its evidence does not count; twin_healthy: the twin is not degraded)."""
         cfg = self.cfg
         self.twin_refuted = False
         # the kinematic evidence first: an event names it where both references saw the fault
@@ -552,7 +553,12 @@ class SensorHealth:
         # where armed, must see at least half of the offset the twin claims (the midpoint between "the
         # sensor is off by what the twin says" and "the sensor is right, the twin is off"), and at least
         # corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass for corroboration)
-        twin_only = bool(fired or hard) and KINEMATIC in self.channels and not (kin is not None and (kin.fired or kin.hard))
+        # -- unless the twin has earned trust on this flight: not degraded, and fitting this sensor within the
+        # shipped scale (twin_trust_fit), it is heard as a reference that has been validated
+        trusted = (twin_healthy and TWIN in self.channels and self.channels[TWIN].armed
+                   and self.channels[TWIN].fit <= cfg.twin_trust_fit)
+        twin_only = (bool(fired or hard) and not trusted and KINEMATIC in self.channels
+                     and not (kin is not None and (kin.fired or kin.hard)))
         if twin_only and TWIN in use:
             self._spell = self._spell or [0, 0.0, 0.0, 0.0]
             self._spell[0] += 1
@@ -751,7 +757,7 @@ class Monitor:
         distrust = self._judge_twin(t, verdicts, events)
         for sensor, vs in verdicts.items():
             h = self.sensors[sensor]
-            events += h.decide(t, vs, distrust)
+            events += h.decide(t, vs, distrust, self.twin_state == HEALTHY)
             h.learn(vs)
             if h.armed_at is None and h.armed:
                 h.armed_at = t

@@ -481,7 +481,6 @@ class SensorHealth:
         self.channels: dict[str, Channel] = {}
         self.state = HEALTHY
         self.since = None           # time the current suspicion / quiet spell started
-        self.last = {}              # test -> (statistic, threshold) of the latest keyframe (worst channel)
         self.ratio = 0.0            # the worst armed statistic over its threshold at the latest keyframe
         self.twin_refuted = False   # the kinematic channel disagreed with the twin's accusation just now
         self.armed_at = None        # when a channel first armed [s]
@@ -570,7 +569,6 @@ class SensorHealth:
         quiet = bool(use) and all(v.quiet for v in use.values())
         self.ratio = max((v.ratio for v in use.values()), default=0.0)
         worst = max(verdicts.items(), key=lambda kv: (kv[1].armed, kv[1].ratio))
-        self.last = {f"{worst[0]}:{k}": val for k, val in self.channels[worst[0]].last.items()}
         self.worst = (f"{worst[0]}:{worst[1].worst[0]}", worst[1].worst[1], worst[1].worst[2])
         events = []
         if self.state == HEALTHY:
@@ -659,9 +657,6 @@ class HealthLog:
         f, c, n = self._f, self._c, self._by_code
         for i in range(len(self)):
             yield (f[3 * i], n[c[3 * i]], n[c[3 * i + 1]], f[3 * i + 1], f[3 * i + 2], n[c[3 * i + 2]])
-
-
-AIR_GROUPS = ("pitot", "alpha", "beta")
 
 
 class Monitor:

@@ -280,25 +280,25 @@ def test_the_floating_limiter_keeps_its_false_alarm_rate_and_sees_a_jump():
 
 
 def test_a_channel_arms_on_the_flights_own_scale():
-    """Innovations three times wider than their stated S (a twin worse than it says): with fixed whitening
+    """Innovations four times wider than their stated S (a twin worse than it says): with fixed whitening
     the tests fire at once; a channel that learns the flight's scale first decides nothing for arm_time
     (health: not armed) and then raises no alarm on the same healthy stream, yet still sees a bias."""
     rng = np.random.default_rng(5)
-    x = 3.0 * rng.standard_normal(6000)
+    x = 4.0 * rng.standard_normal(6000)
     fixed = Monitor(MonitorConfig(settle_time=0.0, **RAW), 10.0)
     assert any(e.event == "failed" for e in _kf_stream(fixed, 0.0, 60.0, lambda t: {"pitot_1": (x[int(t * 10)], 1.0)}))
     cfg = MonitorConfig(settle_time=0.0, arm_time=30.0, whiten_scale={"pitot": 1.0}, whiten_phi={"pitot": 0.0})
     mon = Monitor(cfg, 10.0)
-    bias = lambda t: 15.0 if t >= 500.0 else 0.0  # 5 of the flight's sigmas
+    bias = lambda t: 20.0 if t >= 500.0 else 0.0  # 5 of the flight's sigmas
     ev = _kf_stream(mon, 0.0, 600.0, lambda t: {"pitot_1": (x[int(t * 10)] + bias(t), 1.0)})
     states = [row[5] for row in mon.health if row[1] == "pitot_1"]
     assert set(states[:299]) == {"not armed"} and states[301] == "healthy"
     failed = [e for e in ev if e.event == "failed"]
     assert failed and failed[0].t >= 500.0 and failed[0].t < 502.0, failed
-    assert mon.sensors["pitot_1"].channels["twin"].scale == pytest.approx(3.0, rel=0.15)
-    # and a twin that predicts three times worse than it claims is reported so, its rows widened
-    if mon.sensors["pitot_1"].channels["twin"].fit > cfg.twin_fit_limit:
-        assert any(e.sensor == "twin" and e.event == "degraded" for e in ev) and mon.twin_inflation > 2.5
+    assert mon.sensors["pitot_1"].channels["twin"].scale == pytest.approx(4.0, rel=0.15)
+    # and a twin that predicts four times worse than it claims (twin_fit_limit 3) is reported so, its rows widened
+    assert mon.sensors["pitot_1"].channels["twin"].fit > cfg.twin_fit_limit
+    assert any(e.sensor == "twin" and e.event == "degraded" for e in ev) and mon.twin_inflation > 3.0
 
 
 def test_the_long_run_factor_reads_a_slow_wander_as_noise_not_bias():

@@ -178,15 +178,17 @@ class MonitorConfig:
     wind_drift: float = 0.1              # the mean wind's drift while that wind is held [m/s/sqrt(s)]
     # the twin's validated envelope: its error follows the flight condition (a turn, a climb), so its
     # channels keep a mean per condition bin, learned once seen this long, and judge a bin not seen yet
-    # with the flight's mean and envelope_widen times the scale
+    # with the flight's mean and envelope_widen times the scale (inf: do not judge it; the kinematic
+    # channel decides there alone)
     envelope_dwell: float = 10.0         # [s]
-    envelope_widen: float = 1.5          # [-]
+    envelope_widen: float = math.inf     # [-]
     static_envelope_widen: float = 3.0   # the static port's channel, keyed alike [-]
     envelope_bank: float = math.radians(10.0)   # bank-angle bin [rad]
     envelope_gamma: float = math.radians(3.0)   # flight-path-angle bin [rad] (wider than turbulence moves it)
     # the twin under suspicion
-    twin_trust_fit: float = 1.2          # a twin not degraded that fits a sensor within this multiple of its shipped
-                                         # scale is trusted: its word alone decides as any reference's [-]
+    twin_trust_fit: float = 4.0          # the twin, not re-arming, that fits a sensor within this multiple of its
+                                         # shipped scale is trusted on it: its word alone decides ... [-]
+    twin_alone_sigma: float = 3.0        # ... where it claims an offset of this many of its sigmas [sigma]
     twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
     corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
@@ -194,6 +196,12 @@ class MonitorConfig:
     twin_fit_limit: float = 3.0          # a twin whose channels fit this many times their shipped scales is degraded [-]
     twin_widen: float = 1.5              # each time the twin is found degraded its channels widen by this [-]
     twin_max_widen: float = 4.0          # ... up to this multiple; its rows in the graph widen alike [-]
+    # the frozen-output check: a reading exactly unchanged (a stuck transducer, a logger repeating its last
+    # value) for a run of samples that, at the repeat rate the sensor showed on this flight, has a
+    # probability below frozen_p, and for at least frozen_min_time, isolates the sensor at once
+    frozen: bool = True
+    frozen_p: float = 1e-9               # probability of such a run on a healthy sensor [-]
+    frozen_min_time: float = 0.5         # and at least this long unchanged [s]
     held_scale: float = 1.5              # while the twin's learning is held (part of its air-data reference
                                          # out), the whitening scales grow to this multiple [-] ...
     held_ramp: float = 30.0              # ... linearly over this time from the hold's start [s]
@@ -215,9 +223,10 @@ class MonitorConfig:
         for name in ("floating_window", "kinematic_sigma", "kinematic_scale", "wind_time", "refute_sigma",
                      "gate_sigma", "max_scale", "static_drift_time",
                      "envelope_bank", "envelope_gamma", "corroborate_sigma",
-                     "twin_trust_fit"):
+                     "twin_trust_fit", "twin_alone_sigma"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
-        for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell"):
+        require(0 < self.frozen_p < 1, "frozen_p", self.frozen_p, "in (0, 1)")
+        for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell", "frozen_min_time"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         for name in ("modulate_from",):
             require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")

@@ -63,7 +63,7 @@ from airtwin.graph.keyframes import (
     reference_field,
     start_fix,
 )
-from airtwin.graph.monitor import Monitor, pitot_sensor_name
+from airtwin.graph.monitor import Monitor, output_runs, pitot_sensor_name
 from airtwin.graph.outputs import Estimate, OutputRows, air_data_sigmas, estimate_of, output_row
 from airtwin.graph.rows import Installation, KeyframeRows
 from airtwin.graph.smoother import Smoother, keys, state_from
@@ -363,7 +363,7 @@ class Estimator:
         speed = float(np.linalg.norm(v))
         condition = (math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -float(v[2]) / speed)))
                      if speed > 1.0 else 0.0)
-        for e in self.monitor.update(kf.t, innov, held_for, condition):
+        for e in self.monitor.update(kf.t, innov, held_for, condition, output_runs(kf_raw)):
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
             if self.monitor.is_fused(sensor):

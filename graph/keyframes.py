@@ -46,6 +46,10 @@ class Keyframe:
     omega_dot: np.ndarray | None = None  # gyro slope at t [rad/s^2] (fit over +-0.05 s)
     controls: tuple | None = None       # (de, da, dr, throttle, flaps)
     prop_speed: tuple | None = None     # each propeller's speed [rad/s] (the engine stream)
+    # air-data column (qc, qc_2, alpha, beta, p) -> (samples in the window equal to the one before, samples in
+    # the window, the run of such samples ending at the window's last, the time since the value last
+    # changed [s]): the frozen-output check's evidence
+    unchanged: dict = field(default_factory=dict)
     # the IMU samples since the previous keyframe, for preintegration: (t (n+1,) [s], specific force (n, 3)
     # [m/s^2], rate (n, 3) [rad/s]), sample i held over t[i] .. t[i+1]; None on a build's first keyframe
     imu: tuple | None = None
@@ -61,6 +65,25 @@ def _window_means(t_s, cols, edges):
         with np.errstate(invalid="ignore", divide="ignore"):
             out[name] = (csum[idx[1:]] - csum[idx[:-1]]) / counts
     return out, counts
+
+
+def _window_repeats(t_s, v, edges):
+    """Per window [edges[k], edges[k+1]): samples equal to their predecessor, the run of them ending at the
+    window's last sample, and the time since the value last changed [s] (-1 where the window is empty)."""
+    v = np.asarray(v)
+    same = np.zeros(len(v), bool)
+    same[1:] = v[1:] == v[:-1]
+    last_change = np.maximum.accumulate(np.where(same, 0, np.arange(len(v))))
+    idx = np.searchsorted(t_s, edges)
+    csum = np.concatenate([[0], np.cumsum(same)])
+    repeats = csum[idx[1:]] - csum[idx[:-1]]
+    last = np.clip(idx[1:] - 1, 0, max(len(v) - 1, 0))
+    empty = np.diff(idx) == 0
+    if not len(v):
+        return repeats, np.full(len(repeats), -1), np.full(len(repeats), -1.0)
+    run = np.where(empty, -1, last - last_change[last])
+    held = np.where(empty, -1.0, t_s[last] - t_s[last_change[last]])
+    return repeats, run, held
 
 
 def gps_delay(meta: dict) -> float:
@@ -211,10 +234,16 @@ def keyframes_at(log: FlightLog, frame: LocalFrame, times: np.ndarray, dt_imu: f
         if stream not in log.streams:
             return
         s = log.streams[stream]
-        means, counts = _window_means(s["t"] - channel_lag(log.meta, stream), {c: s[c] for c in cols}, win)
+        ts = s["t"] - channel_lag(log.meta, stream)
+        means, counts = _window_means(ts, {c: s[c] for c in cols}, win)
         for k, kf in enumerate(kfs):
             if counts[k] > 0:
                 setter(kf, {c: float(means[c][k]) for c in cols}, int(counts[k]))
+        if stream in ("pitot", "vanes", "baro"):
+            for c in cols:
+                rep, run, held = _window_repeats(ts, s[c], win)
+                for k in np.flatnonzero(counts > 0):
+                    kfs[k].unchanged[c] = (int(rep[k]), int(counts[k]), int(run[k]), float(held[k]))
 
     if "pitot" in log.streams:
         pcols = [c for c in log.streams["pitot"] if c.startswith("qc")]

@@ -45,6 +45,7 @@ from airtwin.factors.twin import ImuSample, TwinModel, twin_rows
 from airtwin.graph.config import MonitorConfig
 
 HEALTHY, SUSPECT, ISOLATED = "healthy", "suspect", "isolated"
+FROZEN = "output:frozen"    # the test name of the frozen-output check (the evidence is the sensor's own output)
 NOT_ARMED, DEGRADED = "not armed", "degraded"
 
 
@@ -59,6 +60,13 @@ class Event:
 def pitot_sensor_name(col: str) -> str:
     """pitot.csv column -> sensor name: qc -> pitot_1, qc_2 -> pitot_2."""
     return "pitot_1" if col == "qc" else "pitot_" + col[3:]
+
+
+def output_runs(kf) -> dict:
+    """A keyframe's repeats of each air-data output (Keyframe.unchanged) by sensor name, for the
+    frozen-output check."""
+    names = {"alpha": "alpha_vane", "beta": "beta_vane", "p": "static"}
+    return {names.get(col) or pitot_sensor_name(col): v for col, v in kf.unchanged.items()}
 
 
 def sensor_kind(sensor: str) -> str:
@@ -303,6 +311,7 @@ class Verdict:
     nu: float
     sigma: float
     level: float = 0.0    # (r - m) / scale: the innovation itself, where whitening (phi >= 0.5) hides an offset [sigma]
+    offset: float = 0.0   # (r - m) sqrt(S): the innovation less the channel's learned mean [the sensor's unit]
 
 
 class Channel:
@@ -401,10 +410,13 @@ class Channel:
         self._key = key
         known = self.validated(key)
         m = self._mean(key) if known else self.m
-        if not known and not strict:  # a condition not seen yet: judged with the flight's mean and a wider scale
-            held *= self.widen_unseen
         prev = m if self.r_prev is None else self.r_prev
-        self._r, self._e = r, (r - m) - phi * (prev - m)
+        self._r, self._e, self._m_used = r, (r - m) - phi * (prev - m), m
+        if not known and not strict:  # a condition not seen yet: judged with the flight's mean and a wider
+            if math.isinf(self.widen_unseen):  # scale, or (widen inf) not judged: the tests wait, unchanged
+                return Verdict(False, 0.0, None, False, True, 0.0, ("unseen condition", 0.0, 1.0), nu,
+                               math.sqrt(S) * self.scale)
+            held *= self.widen_unseen
         z = self._e / (self.sigma_e() * held)
         fired, quiet, ratio, worst = None, True, 0.0, ("", 0.0, 1.0)
         for test in self.tests:
@@ -419,7 +431,8 @@ class Channel:
                 quiet = False
         scale = self.scale
         return Verdict(self.armed, z, fired, abs(z) > cfg.hard_sigma, quiet, ratio, worst,
-                       nu, math.sqrt(S) * scale, (r - m) / (scale * held) if phi >= 0.5 else 0.0)
+                       nu, math.sqrt(S) * scale, (r - m) / (scale * held) if phi >= 0.5 else 0.0,
+                       (r - m) * math.sqrt(S))
 
     def learn(self, verdict: Verdict, accept: bool) -> None:
         """Teach the normalisation this keyframe's r (accept: the sensor healthy, no test fired), and arm.
@@ -427,7 +440,10 @@ class Channel:
         r, e = self._r, self._e
         if not verdict.armed and self.adaptive:
             accept = accept or verdict.fired is not None or verdict.hard
-        if self.adaptive and accept and (not verdict.armed or abs(verdict.z) < self.cfg.gate_sigma):
+        # the gate takes the innovation's level as well as its whitened step: a strongly autocorrelated
+        # channel whitens a step into a small z, and learning the step would widen the channel to it
+        gated = abs(verdict.z) < self.cfg.gate_sigma and abs(r - self._m_used) < self.cfg.gate_sigma * self.scale
+        if self.adaptive and accept and (not verdict.armed or gated):
             self.n += 1
             w = 1.0 / self.n if self.n <= max(self.arm_n, 1) else 1.0 / (self.cfg.adapt_time * self.rate)
             d, dp = r - self.m, (self.r_prev - self.m) if self.r_prev is not None else 0.0
@@ -469,6 +485,46 @@ class Channel:
             test.reset()
 
 
+class FrozenOutput:
+    """The frozen-output check of one sensor's output samples. On a healthy sensor a sample equals the one
+    before at the rate p0 = (repeats + 1) / (samples + 2) (noise, resolution, a logger's duplicates),
+    learned on this flight; a run of r such samples then has the probability p0^r. The check fires when
+
+        p0^r < frozen_p   and   the value unchanged for >= frozen_min_time [s]
+
+    (a stuck transducer repeats its last value exactly; a blocked line does not: its noise goes on).
+    It arms after arm_time of samples and learns only from a healthy sensor's samples below threshold."""
+
+    def __init__(self, cfg: MonitorConfig):
+        self.cfg = cfg
+        self.repeats, self.n, self.t0 = 0, 0, None
+        self.run, self.held = 0, 0.0
+
+    @property
+    def p0(self) -> float:
+        return (self.repeats + 1.0) / (self.n + 2.0)
+
+    @property
+    def threshold(self) -> float:
+        """The run [samples] whose probability is frozen_p."""
+        return math.log(self.cfg.frozen_p) / math.log(self.p0)
+
+    def armed(self, t: float) -> bool:
+        return self.t0 is not None and t - self.t0 >= self.cfg.arm_time
+
+    def update(self, t: float, unchanged: tuple) -> bool:
+        """One keyframe's (repeats, samples, run, time unchanged [s]); True when the output is frozen."""
+        if self.t0 is None:
+            self.t0 = t
+        _, _, self.run, self.held = unchanged
+        return self.armed(t) and self.run >= self.threshold and self.held >= self.cfg.frozen_min_time - 1e-9
+
+    def learn(self, unchanged: tuple, accept: bool) -> None:
+        if accept and self.run < self.threshold:
+            self.repeats += unchanged[0]
+            self.n += unchanged[1]
+
+
 # ------------------------------------------------------------------ decisions
 
 class SensorHealth:
@@ -486,6 +542,8 @@ class SensorHealth:
         self.armed_at = None        # when a channel first armed [s]
         self._level = deque()       # isolated: the innovations' levels over the last second [sigma]
         self._spell = None          # the twin's lone accusation: [keyframes, sums of its nu, kinematic nu and sigma]
+        self.output = FrozenOutput(cfg)
+        self.frozen = False         # the output frozen at the latest keyframe
 
     def channel(self, name: str) -> Channel:
         ch = self.channels.get(name)
@@ -537,10 +595,16 @@ class SensorHealth:
         return events
 
     def decide(self, t: float, verdicts: dict[str, Verdict], distrusted: frozenset = frozenset(),
-               twin_healthy: bool = True) -> list[Event]:
+               twin_trusted: bool = True, frozen: bool = False) -> list[Event]:
         """The state machine on the armed channels' verdicts (a channel in `distrusted`: its reference is
-        under suspicion this keyframe, its evidence does not count; twin_healthy: the twin is not degraded)."""
+        under suspicion this keyframe, its evidence does not count; twin_trusted: the twin's word on this
+        sensor may decide alone (Monitor.twin_trusted);
+        frozen: the frozen-output check fired, which isolates at once and bars re-admission)."""
         cfg = self.cfg
+        if frozen and self.state != ISOLATED:
+            self.worst = (FROZEN, float(self.output.run), self.output.threshold)
+            self._spell = None
+            return self._isolate(t, FROZEN)
         self.twin_refuted = False
         # the kinematic evidence first: an event names it where both references saw the fault
         use = {n: verdicts[n] for n in sorted(verdicts, key=lambda n: n != KINEMATIC)
@@ -548,28 +612,34 @@ class SensorHealth:
         fired = next((f"{n}:{v.fired}" for n, v in use.items() if v.fired), None)
         hard = next((f"{n}:instant" for n, v in use.items() if v.hard), None)
         kin = use.get(KINEMATIC)
-        # the twin's word alone: its accusation must last twin_confirm_time, and the kinematic channel,
-        # where armed, must see at least half of the offset the twin claims (the midpoint between "the
-        # sensor is off by what the twin says" and "the sensor is right, the twin is off"), and at least
-        # corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass for corroboration)
-        # -- unless the twin has earned trust on this flight: not degraded, and fitting this sensor within the
-        # shipped scale (twin_trust_fit), it is heard as a reference that has been validated
-        trusted = (twin_healthy and TWIN in self.channels and self.channels[TWIN].armed
+        # the twin's word alone (the kinematic channel armed and quiet, or not armed yet): its accusation must
+        # last twin_confirm_time, and then decides if
+        #   - the twin is trusted on this sensor (not re-arming after being found wrong, fitting it within
+        #     twin_trust_fit of its shipped scale) and claims an offset of twin_alone_sigma of its own sigmas
+        #     (a twin's error that follows the flight condition is a sigma or two, a failure more), or
+        #   - the kinematic channel, where armed, sees at least half of the offset the twin claims (the
+        #     midpoint between "the sensor is off by what the twin says" and "the sensor is right, the twin is
+        #     off") and at least corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
+        trusted = (twin_trusted and TWIN in self.channels and self.channels[TWIN].armed
                    and self.channels[TWIN].fit <= cfg.twin_trust_fit)
-        twin_only = (bool(fired or hard) and not trusted and KINEMATIC in self.channels
+        twin_only = (bool(fired or hard) and KINEMATIC in self.channels
                      and not (kin is not None and (kin.fired or kin.hard)))
         if twin_only and TWIN in use:
-            self._spell = self._spell or [0, 0.0, 0.0, 0.0]
+            k = verdicts.get(KINEMATIC)
+            self._spell = self._spell or [0, 0.0, 0.0, 0.0, 0.0]
             self._spell[0] += 1
-            self._spell[1] += use[TWIN].nu
-            self._spell[2] += verdicts[KINEMATIC].nu if KINEMATIC in verdicts else 0.0
-            self._spell[3] += verdicts[KINEMATIC].sigma if KINEMATIC in verdicts else 0.0
+            self._spell[1] += use[TWIN].offset
+            self._spell[2] += use[TWIN].sigma
+            self._spell[3] += k.offset if k is not None else 0.0
+            self._spell[4] += k.sigma if k is not None else 0.0
         else:
             self._spell = None
         quiet = bool(use) and all(v.quiet for v in use.values())
         self.ratio = max((v.ratio for v in use.values()), default=0.0)
         worst = max(verdicts.items(), key=lambda kv: (kv[1].armed, kv[1].ratio))
         self.worst = (f"{worst[0]}:{worst[1].worst[0]}", worst[1].worst[1], worst[1].worst[2])
+        if frozen:
+            self.worst = (FROZEN, float(self.output.run), self.output.threshold)
         events = []
         if self.state == HEALTHY:
             if hard and not twin_only:
@@ -581,9 +651,10 @@ class SensorHealth:
             confirm = cfg.twin_confirm_time if twin_only else cfg.confirm_time
             if (hard and not twin_only) or (fired and t - self.since >= confirm - 1e-9):
                 if twin_only and kin is not None and self._spell:
-                    _, sum_t, sum_k, sum_sk = self._spell
+                    _, sum_t, sum_st, sum_k, sum_sk = self._spell
                     seen = sum_k * math.copysign(1.0, sum_t)
-                    if seen < 0.5 * abs(sum_t) or seen < cfg.corroborate_sigma * sum_sk:
+                    alone = trusted and abs(sum_t) >= cfg.twin_alone_sigma * sum_st
+                    if not alone and (seen < 0.5 * abs(sum_t) or seen < cfg.corroborate_sigma * sum_sk):
                         self.twin_refuted, self.state, self.since, self._spell = True, HEALTHY, None, None
                         return [Event(t, self.sensor, "cleared", "kinematic disagrees")]
                 events += self._isolate(t, hard or fired)
@@ -595,7 +666,8 @@ class SensorHealth:
             # strongly autocorrelated reference (the kinematic one) leaves little of a constant offset in z
             self._level.append({n: v.level for n, v in use.items()})
             level = max((abs(sum(lv.get(n, 0.0) for lv in self._level)) / len(self._level) for n in use), default=0.0)
-            if fired or level > cfg.readmit_level or any(abs(v.z) > cfg.readmit_sigma for v in use.values()):
+            if (frozen or fired or level > cfg.readmit_level
+                    or any(abs(v.z) > cfg.readmit_sigma for v in use.values())):
                 # the fault goes on: the tests restart, so that they judge only the keyframes after its last
                 # trace (a window holding the tail of a clearing blockage would keep the sensor out 3 s more)
                 self.since = None
@@ -611,9 +683,11 @@ class SensorHealth:
         return events
 
     def learn(self, verdicts: dict[str, Verdict]) -> None:
+        # only quiet samples teach (every statistic below readmit_fraction of its threshold): a fault
+        # building up must not widen the channel that is about to see it
         ok = self.state == HEALTHY
         for n, v in verdicts.items():
-            self.channels[n].learn(v, ok and not v.fired and not v.hard)
+            self.channels[n].learn(v, ok and v.quiet)
 
     def _reset_tests(self):
         for ch in self.channels.values():
@@ -691,13 +765,21 @@ class Monitor:
         self.common_mode_reported = False
         self.twin_widen = 1.0
         self._rearming = False          # the twin found wrong: its channels arm again
-        self._poor = 1.0                # the twin's worst fit (scale / its shipped scale) when beyond twin_fit_limit
+        self._poor: dict[str, float] = {}   # sensor kind -> the twin's fit there (scale / its shipped scale) beyond twin_fit_limit
         self.t0 = None
         self._twin_row = None
 
     @property
     def twin_state(self) -> str:
-        return DEGRADED if self._rearming or self._poor > 1.0 else HEALTHY
+        return DEGRADED if self._rearming or self._poor else HEALTHY
+
+    @property
+    def twin_trusted(self) -> bool:
+        """The twin's word may decide alone (SensorHealth.decide asks more of it, per sensor): it is not
+        re-arming after being found wrong. A twin degraded by its fit alone may still be trusted on some
+        sensors: one whose thrust and drag are off predicts the airspeed poorly and may still predict alpha
+        and beta, from lift and side force, well."""
+        return not self._rearming
 
     def is_fused(self, sensor: str) -> bool:
         h = self.sensors.get(sensor)
@@ -712,7 +794,7 @@ class Monitor:
     def twin_inflation(self) -> float:
         """The sigma multiple of the graph's twin rows [-]: how far its channels have been widened, or how
         much worse than it claims it predicts the air data (at most twin_max_widen)."""
-        return min(max(self.twin_widen, self._poor), self.cfg.twin_max_widen)
+        return min(max([self.twin_widen, *self._poor.values()]), self.cfg.twin_max_widen)
 
     def condition_key(self, condition) -> tuple | None:
         """The flight condition's bin: bank angle and flight-path angle [rad] in envelope_bank and
@@ -722,9 +804,12 @@ class Monitor:
         bank, gamma = condition
         return (int(round(bank / self.cfg.envelope_bank)), int(round(gamma / self.cfg.envelope_gamma)))
 
-    def update(self, t: float, innovations: dict, held_for: float = 0.0, condition=None) -> list[Event]:
+    def update(self, t: float, innovations: dict, held_for: float = 0.0, condition=None,
+               unchanged: dict | None = None) -> list[Event]:
         """held_for [s]: how long the twin's learning has been held at this keyframe (SensorHealth.held_factor);
-        condition: (bank, flight-path angle) [rad] of this keyframe (None: one condition throughout)."""
+        condition: (bank, flight-path angle) [rad] of this keyframe (None: one condition throughout);
+        unchanged: {sensor: (repeats, samples, run, time unchanged [s])} of its output samples
+        (graph.keyframes.Keyframe.unchanged), for the frozen-output check."""
         events = []
         key = self.condition_key(condition)
         if self.t0 is None:
@@ -750,10 +835,15 @@ class Monitor:
             if vs:
                 verdicts[sensor] = vs
         distrust = self._judge_twin(t, verdicts, events)
+        unchanged = unchanged or {}
         for sensor, vs in verdicts.items():
             h = self.sensors[sensor]
-            events += h.decide(t, vs, distrust, self.twin_state == HEALTHY)
+            out = unchanged.get(sensor) if self.cfg.frozen else None
+            frozen = out is not None and h.output.update(t, out)
+            events += h.decide(t, vs, distrust, self.twin_trusted, frozen)
             h.learn(vs)
+            if out is not None:
+                h.output.learn(out, h.state == HEALTHY)
             if h.armed_at is None and h.armed:
                 h.armed_at = t
             name, value, thr = h.worst
@@ -824,18 +914,18 @@ class Monitor:
                     h.channels[TWIN].disarm(self.cfg.twin_widen)
 
     def _check_fit(self, t: float, events: list, was: str) -> None:
-        """A twin whose armed channels fit its air data twin_fit_limit times wider than its shipped scales
-        predicts worse than it claims: degraded, and its rows widen by that fit (back below 0.8 of the
-        limit: healthy again)."""
-        fits = [(h.channels[TWIN].fit, s) for s, h in self.sensors.items()
-                if TWIN in h.channels and h.channels[TWIN].armed and h.state == HEALTHY]
-        if not fits:
-            return
-        fit, sensor = max(fits)
+        """A twin whose armed channels of a sensor kind fit its air data twin_fit_limit times wider than its
+        shipped scales predicts that kind worse than it claims: degraded (its word on that kind no longer
+        decides alone), and its rows widen by that fit (back below 0.8 of the limit: healthy again)."""
+        fits: dict[str, tuple] = {}
+        for s, h in self.sensors.items():
+            if TWIN in h.channels and h.channels[TWIN].armed and h.state == HEALTHY and h.kind != "static":
+                fits[h.kind] = max(fits.get(h.kind, (0.0, "")), (h.channels[TWIN].fit, s))
         limit = self.cfg.twin_fit_limit
-        if fit > limit:
-            if self._poor == 1.0 and was == HEALTHY and not self._rearming:
-                events.append(Event(t, "twin", "degraded", f"predicts {sensor} {fit:.1f} x wider than it claims"))
-            self._poor = max(fit, 1.0 + 1e-9)
-        elif fit < 0.8 * limit:
-            self._poor = 1.0
+        for kind, (fit, sensor) in sorted(fits.items()):
+            if fit > limit:
+                if not self._poor and was == HEALTHY and not self._rearming:
+                    events.append(Event(t, "twin", "degraded", f"predicts {sensor} {fit:.1f} x wider than it claims"))
+                self._poor[kind] = max(fit, 1.0 + 1e-9)
+            elif fit < 0.8 * limit:
+                self._poor.pop(kind, None)

@@ -409,3 +409,57 @@ def test_the_kinematic_references_wind_lags_holds_and_grows_uncertain():
         w.update(float(t), [-10.0, 3.0, 0.0], False)
     assert np.array_equal(w.w, held)
     assert w.var(40.0) == pytest.approx(0.1 ** 2 * 20.0, rel=0.01)
+
+
+def test_window_repeats_count_what_a_loop_counts():
+    from airtwin.graph.keyframes import _window_repeats
+    rng = np.random.default_rng(3)
+    v = np.round(rng.normal(size=400), 0)        # coarse: many repeats
+    v[200:260] = v[199]                          # and a frozen stretch
+    t = np.arange(400) * 0.02
+    edges = np.arange(-0.05, 8.05, 0.1)
+    rep, run, held = _window_repeats(t, v, edges)
+    for k in range(len(edges) - 1):
+        idx = np.flatnonzero((t >= edges[k]) & (t < edges[k + 1]))
+        if not len(idx):
+            assert run[k] == -1
+            continue
+        assert rep[k] == sum(1 for i in idx if i > 0 and v[i] == v[i - 1])
+        i = j = idx[-1]
+        while j > 0 and v[j] == v[j - 1]:
+            j -= 1
+        assert run[k] == i - j and held[k] == pytest.approx(t[i] - t[j])
+
+
+def _output_flight(resolution, frozen_from=None, frozen_to=None, t1=600.0, seed=5):
+    """A Pitot whose innovations are white and whose output samples (50 Hz, noise 1, rounded to
+    `resolution`) freeze over [frozen_from, frozen_to): the monitor's events."""
+    from airtwin.graph.keyframes import _window_repeats
+    rng = np.random.default_rng(seed)
+    t = np.round(np.arange(0.0, t1, 0.02), 6)
+    y = np.round(rng.normal(size=len(t)) / resolution) * resolution
+    if frozen_from is not None:
+        on = (t >= frozen_from) & (t < frozen_to)
+        y[on] = y[np.argmax(on) - 1]
+    times = np.round(np.arange(0.0, t1 - 0.1, 0.1), 6)
+    rep, run, held = _window_repeats(t, y, np.concatenate([times - 0.05, [times[-1] + 0.05]]))
+    mon = Monitor(MonitorConfig(settle_time=0.0, arm_time=20.0), 10.0)
+    for k, tk in enumerate(times):
+        mon.update(float(tk), {"pitot_1": {"kinematic": (rng.normal() * 0.5, 1.0)}},
+                   unchanged={"pitot_1": (int(rep[k]), 5, int(run[k]), float(held[k]))})
+    return mon
+
+
+@pytest.mark.parametrize("resolution", [1e-3, 1.0])
+def test_a_frozen_output_is_isolated_at_once_and_a_noisy_one_never(resolution):
+    """A fine output (a repeat once in 2500 samples) and a coarse one (noise 1 rounded to 1: a repeat in
+    every fourth): neither is called frozen over 10 minutes; frozen from 300 s, both are isolated
+    (output:frozen) once the run is improbable and frozen_min_time long, and readmitted hold_time after
+    they move again."""
+    assert not _output_flight(resolution).events
+    mon = _output_flight(resolution, 300.0, 330.0)
+    failed = [e for e in mon.events if e.event == "failed"]
+    assert [(e.sensor, e.test) for e in failed] == [("pitot_1", "output:frozen")]
+    assert 300.5 <= failed[0].t <= 301.0
+    back = [e for e in mon.events if e.event == "readmitted"]
+    assert len(back) == 1 and 333.0 <= back[0].t <= 334.0

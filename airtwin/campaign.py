@@ -113,6 +113,7 @@ from airtwin.sensors.suite import load_suite, measure_flight
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 TWIN_SENSOR = "twin"      # the monitor's events about the twin itself (event "degraded"): not a sensor's failure
+REFERENCES = (TWIN_SENSOR, "kinematic")  # ... and about either reference
 TWIN_KINDS = ("perturbed", "exact", "identified", "none", "prior")   # and "prior:NAME"
 TRAINING_SEED_OFFSET = 1000     # a run of seed s has its twin identified on a flight of seed s + this
 TRAINING_TURBULENCE = "light"   # the identification flight's turbulence (any run's: one flight per seed)
@@ -512,8 +513,9 @@ class EventScores:
 
 def score_events(events: list, t_fault: float, t_clear: float, affected: set[str]) -> EventScores:
     """Score graph.monitor Events: a "failed" of an affected sensor in [t_fault, t_clear] [s] detects, any
-    other "failed" is a false alarm; events of the twin itself (sensor "twin") count only as twin_degraded."""
-    sensors = [e for e in events if e.sensor != TWIN_SENSOR]
+    other "failed" is a false alarm; events of the twin itself (sensor "twin") count only as twin_degraded, those
+    of the kinematic reference (sensor "kinematic") not at all."""
+    sensors = [e for e in events if e.sensor not in REFERENCES]
     failed = [e for e in sensors if e.event == "failed"]
     in_fault = [e for e in failed if t_fault - 1e-9 <= e.t <= t_clear]
     return EventScores(

@@ -192,7 +192,9 @@ class MonitorConfig:
     twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
     corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
-                                         # two predictions differ by this many kinematic sigmas [sigma]
+                                         # two predictions differ by this many kinematic sigmas, and a trusted
+                                         # twin the kinematic channel's by this many twin sigmas [sigma] ...
+    refute_unseen_widen: float = 3.0     # ... times this in a flight condition the twin has not learned [-]
     twin_fit_limit: float = 3.0          # a twin whose channels fit this many times their shipped scales is degraded [-]
     twin_widen: float = 1.5              # each time the twin is found degraded its channels widen by this [-]
     twin_max_widen: float = 4.0          # ... up to this multiple; its rows in the graph widen alike [-]
@@ -230,7 +232,7 @@ class MonitorConfig:
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         for name in ("modulate_from",):
             require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")
-        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen", "twin_fit_limit",
+        for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen", "twin_fit_limit", "refute_unseen_widen",
                      "static_envelope_widen"):
             require(getattr(self, name) >= 1, name, getattr(self, name), ">= 1")
         require(0 <= self.phi_max < 1, "phi_max", self.phi_max, "in [0, 1)")

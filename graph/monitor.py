@@ -312,6 +312,7 @@ class Verdict:
     sigma: float
     level: float = 0.0    # (r - m) / scale: the innovation itself, where whitening (phi >= 0.5) hides an offset [sigma]
     offset: float = 0.0   # (r - m) sqrt(S): the innovation less the channel's learned mean [the sensor's unit]
+    seen: bool = True     # the flight condition is one the channel has learned (Channel.validated)
 
 
 class Channel:
@@ -415,7 +416,7 @@ class Channel:
         if not known and not strict:  # a condition not seen yet: judged with the flight's mean and a wider
             if math.isinf(self.widen_unseen):  # scale, or (widen inf) not judged: the tests wait, unchanged
                 return Verdict(False, 0.0, None, False, True, 0.0, ("unseen condition", 0.0, 1.0), nu,
-                               math.sqrt(S) * self.scale)
+                               math.sqrt(S) * self.scale, 0.0, (r - m) * math.sqrt(S), False)
             held *= self.widen_unseen
         z = self._e / (self.sigma_e() * held)
         fired, quiet, ratio, worst = None, True, 0.0, ("", 0.0, 1.0)
@@ -432,7 +433,7 @@ class Channel:
         scale = self.scale
         return Verdict(self.armed, z, fired, abs(z) > cfg.hard_sigma, quiet, ratio, worst,
                        nu, math.sqrt(S) * scale, (r - m) / (scale * held) if phi >= 0.5 else 0.0,
-                       (r - m) * math.sqrt(S))
+                       (r - m) * math.sqrt(S), known)
 
     def learn(self, verdict: Verdict, accept: bool) -> None:
         """Teach the normalisation this keyframe's r (accept: the sensor healthy, no test fired), and arm.
@@ -624,6 +625,7 @@ class SensorHealth:
                    and self.channels[TWIN].fit <= cfg.twin_trust_fit)
         twin_only = (bool(fired or hard) and KINEMATIC in self.channels
                      and not (kin is not None and (kin.fired or kin.hard)))
+        alone = False
         if twin_only and TWIN in use:
             k = verdicts.get(KINEMATIC)
             self._spell = self._spell or [0, 0.0, 0.0, 0.0, 0.0]
@@ -632,8 +634,10 @@ class SensorHealth:
             self._spell[2] += use[TWIN].sigma
             self._spell[3] += k.offset if k is not None else 0.0
             self._spell[4] += k.sigma if k is not None else 0.0
+            alone = trusted and abs(self._spell[1]) >= cfg.twin_alone_sigma * self._spell[2]
         else:
             self._spell = None
+        twin_only = twin_only and not alone   # a trusted twin's clear claim decides as any reference's
         quiet = bool(use) and all(v.quiet for v in use.values())
         self.ratio = max((v.ratio for v in use.values()), default=0.0)
         worst = max(verdicts.items(), key=lambda kv: (kv[1].armed, kv[1].ratio))
@@ -651,10 +655,9 @@ class SensorHealth:
             confirm = cfg.twin_confirm_time if twin_only else cfg.confirm_time
             if (hard and not twin_only) or (fired and t - self.since >= confirm - 1e-9):
                 if twin_only and kin is not None and self._spell:
-                    _, sum_t, sum_st, sum_k, sum_sk = self._spell
+                    _, sum_t, _, sum_k, sum_sk = self._spell
                     seen = sum_k * math.copysign(1.0, sum_t)
-                    alone = trusted and abs(sum_t) >= cfg.twin_alone_sigma * sum_st
-                    if not alone and (seen < 0.5 * abs(sum_t) or seen < cfg.corroborate_sigma * sum_sk):
+                    if seen < 0.5 * abs(sum_t) or seen < cfg.corroborate_sigma * sum_sk:
                         self.twin_refuted, self.state, self.since, self._spell = True, HEALTHY, None, None
                         return [Event(t, self.sensor, "cleared", "kinematic disagrees")]
                 events += self._isolate(t, hard or fired)
@@ -768,6 +771,7 @@ class Monitor:
         self._poor: dict[str, float] = {}   # sensor kind -> the twin's fit there (scale / its shipped scale) beyond twin_fit_limit
         self.t0 = None
         self._twin_row = None
+        self._kin_refuted_at = None     # when the twin last refuted the kinematic reference [s]
 
     @property
     def twin_state(self) -> str:
@@ -835,12 +839,14 @@ class Monitor:
             if vs:
                 verdicts[sensor] = vs
         distrust = self._judge_twin(t, verdicts, events)
+        kin_refuted = self._judge_kinematic(t, verdicts, events) if not distrust else frozenset()
         unchanged = unchanged or {}
         for sensor, vs in verdicts.items():
             h = self.sensors[sensor]
             out = unchanged.get(sensor) if self.cfg.frozen else None
             frozen = out is not None and h.output.update(t, out)
-            events += h.decide(t, vs, distrust, self.twin_trusted, frozen)
+            mine = distrust | ({KINEMATIC} if sensor in kin_refuted else frozenset())
+            events += h.decide(t, vs, mine, self.twin_trusted, frozen)
             h.learn(vs)
             if out is not None:
                 h.output.learn(out, h.state == HEALTHY)
@@ -902,6 +908,37 @@ class Monitor:
         self._degrade(t, why, events)
         return frozenset({TWIN})
 
+    def _judge_kinematic(self, t: float, verdicts: dict, events: list) -> frozenset:
+        """The sensors whose kinematic evidence is set aside at this keyframe: the kinematic channel accuses
+        the sensor, and the twin, trusted, armed and quiet, puts the sensor where it reads, its prediction
+        and the kinematic one refute_sigma twin sigmas apart (refute_unseen_widen times more in a flight
+        condition the twin has not learned). The
+        kinematic reference's wind is then the suspect (an undetected slow Pitot fault drags the smoother's
+        wind with it, and a turn rotates that error onto the sideslip), and its tests restart for that
+        sensor (what they added up came from that wind): "kinematic degraded" is an event
+        (sensor "kinematic") when this starts, "readmitted" wind_time after it last happened (its wind has
+        had the time to follow the smoother's)."""
+        refuted = []
+        if self.twin_trusted:
+            for sensor, vs in verdicts.items():
+                k, w = vs.get(KINEMATIC), vs.get(TWIN)
+                h = self.sensors[sensor]
+                if (k is None or w is None or not k.armed or not (k.fired or k.hard) or h.state == ISOLATED
+                        or h.kind == "static" or not h.channels[TWIN].armed or w.fired or w.hard):
+                    continue
+                sigma = w.sigma * (1.0 if w.seen else self.cfg.refute_unseen_widen)
+                if h.channels[TWIN].fit <= self.cfg.twin_trust_fit and abs(k.offset - w.offset) > self.cfg.refute_sigma * sigma:
+                    refuted.append(sensor)
+                    h.channels[KINEMATIC].reset_tests()  # what they added up came from a wrong reference
+        if refuted:
+            if self._kin_refuted_at is None:
+                events.append(Event(t, KINEMATIC, "degraded", "refuted by twin: " + " ".join(refuted)))
+            self._kin_refuted_at = t
+        elif self._kin_refuted_at is not None and t - self._kin_refuted_at >= self.cfg.wind_time - 1e-9:
+            self._kin_refuted_at = None
+            events.append(Event(t, KINEMATIC, "readmitted", ""))
+        return frozenset(refuted)
+
     def _degrade(self, t: float, why: str, events: list) -> None:
         """The twin found wrong: an event, its channels widened and re-armed, its rows widened."""
         if not self._rearming:
@@ -922,10 +959,12 @@ class Monitor:
             if TWIN in h.channels and h.channels[TWIN].armed and h.state == HEALTHY and h.kind != "static":
                 fits[h.kind] = max(fits.get(h.kind, (0.0, "")), (h.channels[TWIN].fit, s))
         limit = self.cfg.twin_fit_limit
-        for kind, (fit, sensor) in sorted(fits.items()):
+        poor_before = bool(self._poor)
+        for kind, (fit, sensor) in fits.items():
             if fit > limit:
-                if not self._poor and was == HEALTHY and not self._rearming:
-                    events.append(Event(t, "twin", "degraded", f"predicts {sensor} {fit:.1f} x wider than it claims"))
                 self._poor[kind] = max(fit, 1.0 + 1e-9)
             elif fit < 0.8 * limit:
                 self._poor.pop(kind, None)
+        if self._poor and not poor_before and was == HEALTHY and not self._rearming:
+            fit, sensor = max(v for k, v in fits.items() if k in self._poor)
+            events.append(Event(t, "twin", "degraded", f"predicts {sensor} {fit:.1f} x wider than it claims"))

@@ -463,3 +463,57 @@ def test_a_frozen_output_is_isolated_at_once_and_a_noisy_one_never(resolution):
     assert 300.5 <= failed[0].t <= 301.0
     back = [e for e in mon.events if e.event == "readmitted"]
     assert len(back) == 1 and 333.0 <= back[0].t <= 334.0
+
+
+def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_after=None):
+    """Three sensors, the twin's channel at unit scale, the kinematic one ten times coarser (as on a real
+    aircraft: gusts it cannot know); armed over 40 s of white innovations at wings level. From t_fault the
+    twin's innovations of the alpha vane carry twin_offset [twin sigmas] and the kinematic's nothing it can
+    see; bank_after: the bank angle [rad] flown from t_fault on. The monitor and its events from t_fault."""
+    cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
+                        kinematic_scale=1.0)
+    mon, rng = Monitor(cfg, 10.0), np.random.default_rng(seed)
+    events = []
+    for t in np.round(np.arange(0.0, t1, 0.1), 6):
+        off = twin_offset if t >= t_fault else 0.0
+        bank = bank_after if (bank_after is not None and t >= t_fault) else 0.0
+        ev = mon.update(float(t), {s: {"twin": (rng.normal() + (off if s == "alpha_vane" else 0.0), 1.0),
+                                       "kinematic": (10.0 * rng.normal(), 100.0)} for s in AIR},
+                        condition=(bank, 0.0))
+        events += ev if t >= t_fault else []
+    return mon, events
+
+
+def test_a_trusted_twins_clear_claim_decides_alone_and_a_small_one_does_not():
+    """The kinematic reference ten times coarser than the twin can neither confirm nor refute what the
+    twin claims about the alpha vane: a claim of 6 twin sigmas isolates the vane (the twin's word, as a
+    validated reference's: within the confirm time), one of 2 sigmas does not, and the twin is then found
+    wrong."""
+    mon, events = _coarse_kinematic_flight(7, 6.0)
+    failed = [e for e in events if e.event == "failed"]
+    assert [(e.sensor, e.test.split(":")[0]) for e in failed] == [("alpha_vane", "twin")]
+    assert 40.0 < failed[0].t <= 41.0
+    mon, events = _coarse_kinematic_flight(8, 2.0)
+    assert not any(e.event == "failed" for e in events), events
+    assert any(e.sensor == "twin" and e.event == "degraded" for e in events)
+
+
+def test_the_twin_does_not_judge_a_flight_condition_it_has_not_seen():
+    """Armed at wings level, the twin meets a 30 deg bank where its alpha is 6 sigmas off (its error
+    follows the condition): nothing fails there while the bin is new, nor once it has learned it."""
+    mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0))
+    assert not any(e.event in ("failed", "suspect") for e in events), events
+
+
+def test_a_trusted_quiet_twin_refutes_the_kinematic_channel():
+    """The kinematic reference puts the beta vane 12 sigmas off (its wind dragged by an undetected slow
+    Pitot fault, rotated onto the sideslip in a turn) while the twin, armed and quiet, puts it where it
+    reads: the kinematic evidence is set aside ("kinematic degraded"), nothing fails; the same offset
+    seen by both references isolates the vane."""
+    mon, rng = _armed_monitor(11)
+    events = _fly(mon, rng, 50.0, {}, {"beta_vane": 12.0})
+    assert not any(e.event == "failed" for e in events), events
+    assert [(e.sensor, e.event) for e in events if e.sensor == "kinematic"] == [("kinematic", "degraded")]
+    mon, rng = _armed_monitor(11)
+    events = _fly(mon, rng, 50.0, {"beta_vane": 12.0}, {"beta_vane": 12.0})
+    assert [e.sensor for e in events if e.event == "failed"] == ["beta_vane"]

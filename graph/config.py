@@ -178,10 +178,10 @@ class MonitorConfig:
     wind_drift: float = 0.1              # the mean wind's drift while that wind is held [m/s/sqrt(s)]
     # the twin's validated envelope: its error follows the flight condition (a turn, a climb), so its
     # channels keep a mean per condition bin, learned once seen this long, and judge a bin not seen yet
-    # with the flight's mean and envelope_widen times the scale (inf: do not judge it; the kinematic
-    # channel decides there alone)
+    # with the flight's mean and envelope_widen times the scale, never trusted alone there (inf: do not
+    # judge it; the kinematic channel decides there alone)
     envelope_dwell: float = 10.0         # [s]
-    envelope_widen: float = math.inf     # [-]
+    envelope_widen: float = 2.0          # [-]
     static_envelope_widen: float = 3.0   # the static port's channel, keyed alike [-]
     envelope_bank: float = math.radians(10.0)   # bank-angle bin [rad]
     envelope_gamma: float = math.radians(3.0)   # flight-path-angle bin [rad] (wider than turbulence moves it)

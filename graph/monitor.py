@@ -439,6 +439,12 @@ class Channel:
         """Teach the normalisation this keyframe's r (accept: the sensor healthy, no test fired), and arm.
         While arming every sample of a healthy sensor teaches (that is what the flight is like)."""
         r, e = self._r, self._e
+        if self.armed and not verdict.armed:  # a condition not learned yet, not judged: only its own mean learns
+            if accept and self.adaptive and self.keyed and self._key is not None:
+                nk, mk = self._means.setdefault(self._key, [0, self.m])
+                self._means[self._key] = [nk + 1, mk + (r - mk) / min(nk + 1, max(int(self.cfg.adapt_time * self.rate), 1))]
+            self.r_prev = r
+            return
         if not verdict.armed and self.adaptive:
             accept = accept or verdict.fired is not None or verdict.hard
         # the gate takes the innovation's level as well as its whitened step: a strongly autocorrelated
@@ -620,9 +626,12 @@ class SensorHealth:
         #     (a twin's error that follows the flight condition is a sigma or two, a failure more), or
         #   - the kinematic channel, where armed, sees at least half of the offset the twin claims (the
         #     midpoint between "the sensor is off by what the twin says" and "the sensor is right, the twin is
-        #     off") and at least corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
+        #     off"), at most twice it (both references off the same way, by different amounts, in a turn: the
+        #     twin's side force and the kinematics' GPS latency, is not one fault), and at least
+        #     corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
+        # (in a flight condition the twin has not learned it is never trusted alone)
         trusted = (twin_trusted and TWIN in self.channels and self.channels[TWIN].armed
-                   and self.channels[TWIN].fit <= cfg.twin_trust_fit)
+                   and self.channels[TWIN].fit <= cfg.twin_trust_fit and (TWIN not in use or use[TWIN].seen))
         twin_only = (bool(fired or hard) and KINEMATIC in self.channels
                      and not (kin is not None and (kin.fired or kin.hard)))
         alone = False
@@ -657,7 +666,8 @@ class SensorHealth:
                 if twin_only and kin is not None and self._spell:
                     _, sum_t, _, sum_k, sum_sk = self._spell
                     seen = sum_k * math.copysign(1.0, sum_t)
-                    if seen < 0.5 * abs(sum_t) or seen < cfg.corroborate_sigma * sum_sk:
+                    if (seen < 0.5 * abs(sum_t) or abs(sum_t) < 0.5 * seen
+                            or seen < cfg.corroborate_sigma * sum_sk):
                         self.twin_refuted, self.state, self.since, self._spell = True, HEALTHY, None, None
                         return [Event(t, self.sensor, "cleared", "kinematic disagrees")]
                 events += self._isolate(t, hard or fired)

@@ -465,13 +465,14 @@ def test_a_frozen_output_is_isolated_at_once_and_a_noisy_one_never(resolution):
     assert len(back) == 1 and 333.0 <= back[0].t <= 334.0
 
 
-def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_after=None):
+def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_after=None, **settings):
     """Three sensors, the twin's channel at unit scale, the kinematic one ten times coarser (as on a real
     aircraft: gusts it cannot know); armed over 40 s of white innovations at wings level. From t_fault the
     twin's innovations of the alpha vane carry twin_offset [twin sigmas] and the kinematic's nothing it can
-    see; bank_after: the bank angle [rad] flown from t_fault on. The monitor and its events from t_fault."""
+    see; bank_after: the bank angle [rad] flown from t_fault on; settings: more MonitorConfig fields. The
+    monitor and its events from t_fault."""
     cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
-                        kinematic_scale=1.0)
+                        kinematic_scale=1.0, **settings)
     mon, rng = Monitor(cfg, 10.0), np.random.default_rng(seed)
     events = []
     for t in np.round(np.arange(0.0, t1, 0.1), 6):
@@ -498,10 +499,14 @@ def test_a_trusted_twins_clear_claim_decides_alone_and_a_small_one_does_not():
     assert any(e.sensor == "twin" and e.event == "degraded" for e in events)
 
 
-def test_the_twin_does_not_judge_a_flight_condition_it_has_not_seen():
+def test_the_twin_alone_decides_nothing_in_a_flight_condition_it_has_not_seen():
     """Armed at wings level, the twin meets a 30 deg bank where its alpha is 6 sigmas off (its error
-    follows the condition): nothing fails there while the bin is new, nor once it has learned it."""
+    follows the condition), the kinematic reference too coarse to tell: nothing fails there while the bin
+    is new, nor once it has learned it; with the bin never judged (envelope_widen inf) nothing is even
+    suspected."""
     mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0))
+    assert not any(e.event == "failed" for e in events), events
+    mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0), envelope_widen=float("inf"))
     assert not any(e.event in ("failed", "suspect") for e in events), events
 
 

@@ -186,8 +186,10 @@ class MonitorConfig:
     envelope_bank: float = math.radians(10.0)   # bank-angle bin [rad]
     envelope_gamma: float = math.radians(3.0)   # flight-path-angle bin [rad] (wider than turbulence moves it)
     # the twin under suspicion
-    twin_trust_fit: float = 4.0          # the twin, not re-arming, that fits a sensor within this multiple of its
-                                         # shipped scale is trusted on it: its word alone decides ... [-]
+    twin_validated_fit: float = 1.2      # the twin, not re-arming, in a condition it has learned, that fits a sensor
+                                         # within this multiple of its shipped scale decides alone on it [-]
+    twin_trust_fit: float = 4.0          # ... one that fits it within this multiple is trusted on it: its word
+                                         # alone decides ... [-]
     twin_alone_sigma: float = 3.0        # ... where it claims an offset of this many of its sigmas [sigma]
     twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
     corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
@@ -225,7 +227,7 @@ class MonitorConfig:
         for name in ("floating_window", "kinematic_sigma", "kinematic_scale", "wind_time", "refute_sigma",
                      "gate_sigma", "max_scale", "static_drift_time",
                      "envelope_bank", "envelope_gamma", "corroborate_sigma",
-                     "twin_trust_fit", "twin_alone_sigma"):
+                     "twin_trust_fit", "twin_alone_sigma", "twin_validated_fit"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         require(0 < self.frozen_p < 1, "frozen_p", self.frozen_p, "in (0, 1)")
         for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell", "frozen_min_time"):

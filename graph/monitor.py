@@ -619,19 +619,25 @@ class SensorHealth:
         fired = next((f"{n}:{v.fired}" for n, v in use.items() if v.fired), None)
         hard = next((f"{n}:instant" for n, v in use.items() if v.hard), None)
         kin = use.get(KINEMATIC)
-        # the twin's word alone (the kinematic channel armed and quiet, or not armed yet): its accusation must
-        # last twin_confirm_time, and then decides if
-        #   - the twin is trusted on this sensor (not re-arming after being found wrong, fitting it within
-        #     twin_trust_fit of its shipped scale) and claims an offset of twin_alone_sigma of its own sigmas
-        #     (a twin's error that follows the flight condition is a sigma or two, a failure more), or
+        # the twin's word alone (the kinematic channel armed and quiet, or not armed yet) decides as any
+        # validated reference's where the twin fits this sensor within twin_validated_fit of its shipped
+        # scale, in a flight condition it has learned, and is not re-arming after being found wrong; else
+        # its accusation must last twin_confirm_time, and then decides if
+        #   - the twin is trusted on this sensor (not re-arming; fitting it within twin_validated_fit, or
+        #     within twin_trust_fit in a condition it has learned) and claims an offset of twin_alone_sigma
+        #     of its own sigmas (a twin's error that follows the flight condition is a sigma or two, a
+        #     failure more), or
         #   - the kinematic channel, where armed, sees at least half of the offset the twin claims (the
         #     midpoint between "the sensor is off by what the twin says" and "the sensor is right, the twin is
         #     off"), at most twice it (both references off the same way, by different amounts, in a turn: the
         #     twin's side force and the kinematics' GPS latency, is not one fault), and at least
         #     corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
         # (in a flight condition the twin has not learned it is never trusted alone)
-        trusted = (twin_trusted and TWIN in self.channels and self.channels[TWIN].armed
-                   and self.channels[TWIN].fit <= cfg.twin_trust_fit and (TWIN not in use or use[TWIN].seen))
+        ch = self.channels.get(TWIN)
+        seen = TWIN not in use or use[TWIN].seen
+        fit = ch.fit if twin_trusted and ch is not None and ch.armed else math.inf
+        validated = fit <= cfg.twin_validated_fit and seen          # heard as any validated reference
+        trusted = fit <= cfg.twin_validated_fit or (fit <= cfg.twin_trust_fit and seen)  # heard on a clear claim
         twin_only = (bool(fired or hard) and KINEMATIC in self.channels
                      and not (kin is not None and (kin.fired or kin.hard)))
         alone = False
@@ -643,7 +649,7 @@ class SensorHealth:
             self._spell[2] += use[TWIN].sigma
             self._spell[3] += k.offset if k is not None else 0.0
             self._spell[4] += k.sigma if k is not None else 0.0
-            alone = trusted and abs(self._spell[1]) >= cfg.twin_alone_sigma * self._spell[2]
+            alone = validated or (trusted and abs(self._spell[1]) >= cfg.twin_alone_sigma * self._spell[2])
         else:
             self._spell = None
         twin_only = twin_only and not alone   # a trusted twin's clear claim decides as any reference's

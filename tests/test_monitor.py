@@ -230,6 +230,26 @@ def test_the_estimator_isolates_a_biased_pitot_and_a_second_run_repeats_the_firs
     assert np.array_equal(second.columns["tas"], c["tas"])
 
 
+@pytest.mark.parametrize("spec,sensor", [("pitot:stuck@40", "pitot_1"), ("alpha_vane:stuck@40", "alpha_vane")])
+def test_the_estimator_isolates_a_stuck_output_as_frozen(windy_flight, tmp_path, spec, sensor):
+    """A Pitot or vane whose output freezes at 40 s (in moderate turbulence, where the frozen value stays
+    plausible for a while) is isolated by the frozen-output check within frozen_min_time and a keyframe,
+    and nothing else fails."""
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.estimator import Estimator
+    from airtwin.sensors.faults import parse_fault
+    from airtwin.sensors.formats.flightlog import read_log, write_flight
+    from airtwin.sensors.suite import load_suite, measure_flight
+
+    data = measure_flight(windy_flight, load_suite("realistic"), [parse_fault(spec)], seed=3)
+    log = read_log(write_flight(tmp_path / "log", windy_flight, data))
+    mon = Monitor(MonitorConfig(settle_time=10.0, arm_time=20.0), 10.0)
+    Estimator(log, windy_flight.aircraft, EstimatorConfig(), monitor=mon).run()
+    failed = [e for e in mon.events if e.event == "failed"]
+    assert [(e.sensor, e.test) for e in failed] == [(sensor, "output:frozen")], mon.events
+    assert 40.5 <= failed[0].t <= 40.7
+
+
 def test_keyframes_the_monitor_cannot_judge_are_counted(windy_flight, tmp_path):
     """Without the control transducers the twin cannot predict the air data: every keyframe with air data
     is counted as untested, by reason, and nothing is declared (no event is not "healthy")."""
@@ -465,12 +485,12 @@ def test_a_frozen_output_is_isolated_at_once_and_a_noisy_one_never(resolution):
     assert len(back) == 1 and 333.0 <= back[0].t <= 334.0
 
 
-def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_after=None, **settings):
-    """Three sensors, the twin's channel at unit scale, the kinematic one ten times coarser (as on a real
-    aircraft: gusts it cannot know); armed over 40 s of white innovations at wings level. From t_fault the
+def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_after=None, twin_noise=1.0, **settings):
+    """Three sensors, the twin's channel at unit scale, the kinematic one ten times coarser than the twin
+    predicts (as on a real aircraft: gusts it cannot know); armed over 40 s of white innovations at wings level. From t_fault the
     twin's innovations of the alpha vane carry twin_offset [twin sigmas] and the kinematic's nothing it can
-    see; bank_after: the bank angle [rad] flown from t_fault on; settings: more MonitorConfig fields. The
-    monitor and its events from t_fault."""
+    see; bank_after: the bank angle [rad] flown from t_fault on; twin_noise: the twin's error over its
+    shipped scale (its fit); settings: more MonitorConfig fields. The monitor and its events from t_fault."""
     cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
                         kinematic_scale=1.0, **settings)
     mon, rng = Monitor(cfg, 10.0), np.random.default_rng(seed)
@@ -478,8 +498,9 @@ def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_afte
     for t in np.round(np.arange(0.0, t1, 0.1), 6):
         off = twin_offset if t >= t_fault else 0.0
         bank = bank_after if (bank_after is not None and t >= t_fault) else 0.0
-        ev = mon.update(float(t), {s: {"twin": (rng.normal() + (off if s == "alpha_vane" else 0.0), 1.0),
-                                       "kinematic": (10.0 * rng.normal(), 100.0)} for s in AIR},
+        ev = mon.update(float(t), {s: {"twin": (twin_noise * (rng.normal() + (off if s == "alpha_vane" else 0.0)), 1.0),
+                                       "kinematic": (10.0 * twin_noise * rng.normal(), 100.0 * twin_noise ** 2)}
+                            for s in AIR},
                         condition=(bank, 0.0))
         events += ev if t >= t_fault else []
     return mon, events
@@ -487,26 +508,32 @@ def _coarse_kinematic_flight(seed, twin_offset, t_fault=40.0, t1=60.0, bank_afte
 
 def test_a_trusted_twins_clear_claim_decides_alone_and_a_small_one_does_not():
     """The kinematic reference ten times coarser than the twin can neither confirm nor refute what the
-    twin claims about the alpha vane: a claim of 6 twin sigmas isolates the vane (the twin's word, as a
-    validated reference's: within the confirm time), one of 2 sigmas does not, and the twin is then found
-    wrong."""
-    mon, events = _coarse_kinematic_flight(7, 6.0)
+    twin claims about the alpha vane. A twin that predicts 2.5 times worse than it claims (trusted, not
+    validated): a claim of 6 of its sigmas isolates the vane (within the confirm time), one of 2 sigmas
+    does not, and the twin is then found wrong. A twin that predicts as it claims (validated): its claim
+    of 2 sigmas isolates the vane, as any validated reference's would."""
+    mon, events = _coarse_kinematic_flight(7, 6.0, twin_noise=2.5)
     failed = [e for e in events if e.event == "failed"]
     assert [(e.sensor, e.test.split(":")[0]) for e in failed] == [("alpha_vane", "twin")]
     assert 40.0 < failed[0].t <= 41.0
-    mon, events = _coarse_kinematic_flight(8, 2.0)
+    mon, events = _coarse_kinematic_flight(8, 2.0, twin_noise=2.5)
     assert not any(e.event == "failed" for e in events), events
     assert any(e.sensor == "twin" and e.event == "degraded" for e in events)
+    mon, events = _coarse_kinematic_flight(8, 2.0)
+    failed = [e for e in events if e.event == "failed"]
+    assert [(e.sensor, e.test.split(":")[0]) for e in failed] == [("alpha_vane", "twin")], events
 
 
 def test_the_twin_alone_decides_nothing_in_a_flight_condition_it_has_not_seen():
-    """Armed at wings level, the twin meets a 30 deg bank where its alpha is 6 sigmas off (its error
-    follows the condition), the kinematic reference too coarse to tell: nothing fails there while the bin
+    """Armed at wings level, a twin that predicts 2.5 times worse than it claims meets a 30 deg bank where
+    its alpha is 6 sigmas off (its error follows the condition), the kinematic reference too coarse to
+    tell: nothing fails there while the bin
     is new, nor once it has learned it; with the bin never judged (envelope_widen inf) nothing is even
     suspected."""
-    mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0))
+    mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0), twin_noise=2.5)
     assert not any(e.event == "failed" for e in events), events
-    mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0), envelope_widen=float("inf"))
+    mon, events = _coarse_kinematic_flight(9, 6.0, t1=80.0, bank_after=np.radians(30.0), twin_noise=2.5,
+                                           envelope_widen=float("inf"))
     assert not any(e.event in ("failed", "suspect") for e in events), events
 
 

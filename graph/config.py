@@ -168,7 +168,8 @@ class MonitorConfig:
     arm_time: float = 30.0               # a channel decides nothing before this long of samples on this flight [s]
     adapt_time: float = 120.0            # time constant of the channel's mean, scale and AR(1) fit [s] (0: fixed)
     max_scale: float = 6.0               # a channel whose fitted scale exceeds this never arms: not validated [-]
-    gate_sigma: float = 4.0              # a sample beyond this |z| does not teach the normalisation [sigma]
+    gate_sigma: float = 4.0              # a sample beyond this |z| does not teach the normalisation [sigma] ...
+    gate_level: float = 3.0              # ... nor one whose level |r - m| / scale is beyond this [sigma]
     phi_max: float = 0.95                # largest AR(1) coefficient of the whitening [-]
     # the kinematic channel: each Pitot and vane against GPS velocity minus a slowly varying wind
     kinematic: bool = True
@@ -225,7 +226,7 @@ class MonitorConfig:
         require(self.accommodation in ("exclude", "modulate"), "accommodation", self.accommodation,
                 "exclude or modulate")
         for name in ("floating_window", "kinematic_sigma", "kinematic_scale", "wind_time", "refute_sigma",
-                     "gate_sigma", "max_scale", "static_drift_time",
+                     "gate_sigma", "gate_level", "max_scale", "static_drift_time",
                      "envelope_bank", "envelope_gamma", "corroborate_sigma",
                      "twin_trust_fit", "twin_alone_sigma", "twin_validated_fit"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")

@@ -448,8 +448,10 @@ class Channel:
         if not verdict.armed and self.adaptive:
             accept = accept or verdict.fired is not None or verdict.hard
         # the gate takes the innovation's level as well as its whitened step: a strongly autocorrelated
-        # channel whitens a step into a small z, and learning the step would widen the channel to it
-        gated = abs(verdict.z) < self.cfg.gate_sigma and abs(r - self._m_used) < self.cfg.gate_sigma * self.scale
+        # channel whitens a step into a small z, and learning the step would widen the channel to it (a
+        # 2 deg vane bias, 4 of a poor twin's sigmas, widened it by half within 1.5 s); a level gate at
+        # gate_level leaves out 0.3 % of a healthy channel's samples, too few to narrow it
+        gated = abs(verdict.z) < self.cfg.gate_sigma and abs(r - self._m_used) < self.cfg.gate_level * self.scale
         if self.adaptive and accept and (not verdict.armed or gated):
             self.n += 1
             w = 1.0 / self.n if self.n <= max(self.arm_n, 1) else 1.0 / (self.cfg.adapt_time * self.rate)
@@ -550,7 +552,6 @@ class SensorHealth:
         self._level = deque()       # isolated: the innovations' levels over the last second [sigma]
         self._spell = None          # the twin's lone accusation: [keyframes, sums of its nu, kinematic nu and sigma]
         self.output = FrozenOutput(cfg)
-        self.frozen = False         # the output frozen at the latest keyframe
 
     def channel(self, name: str) -> Channel:
         ch = self.channels.get(name)
@@ -632,7 +633,7 @@ class SensorHealth:
         #     off"), at most twice it (both references off the same way, by different amounts, in a turn: the
         #     twin's side force and the kinematics' GPS latency, is not one fault), and at least
         #     corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
-        # (in a flight condition the twin has not learned it is never trusted alone)
+        # (in a flight condition the twin has not learned, only a validated twin's clear claim decides alone)
         ch = self.channels.get(TWIN)
         seen = TWIN not in use or use[TWIN].seen
         fit = ch.fit if twin_trusted and ch is not None and ch.armed else math.inf
@@ -702,11 +703,9 @@ class SensorHealth:
         return events
 
     def learn(self, verdicts: dict[str, Verdict]) -> None:
-        # only quiet samples teach (every statistic below readmit_fraction of its threshold): a fault
-        # building up must not widen the channel that is about to see it
         ok = self.state == HEALTHY
         for n, v in verdicts.items():
-            self.channels[n].learn(v, ok and v.quiet)
+            self.channels[n].learn(v, ok and not v.fired and not v.hard)
 
     def _reset_tests(self):
         for ch in self.channels.values():

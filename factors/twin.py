@@ -68,11 +68,11 @@ class TwinModel:
         self.I_inv = np.linalg.inv(self.I)
         self.prop = aircraft.propulsion
         typ = np.array([_TYPICAL[r] for r in REGRESSORS])
-        terms, scales, self.thrust_index = [], [], None
+        terms, scales, names, self.thrust_index = [], [], [], None
         for coef, reg in corrections:
             if coef == "thrust":
                 self.thrust_index, self.thrust_scale = len(terms), uncertainty
-                terms.append((-1, -1)); scales.append(uncertainty)
+                terms.append((-1, -1)); scales.append(uncertainty); names.append("thrust")
                 continue
             j, k = COEFFICIENTS.index(coef), REGRESSORS.index(reg)
             th = self.theta[j, k]
@@ -83,8 +83,10 @@ class TwinModel:
             else:
                 continue  # a term the model does not have: nothing to correct
             if s > 0.0:
-                terms.append((j, k)); scales.append(s)
+                terms.append((j, k)); scales.append(s); names.append(f"{coef}.{reg}")
         self.corrections = tuple(corrections)
+        self.correction_names = tuple(names)   # c_i's term, "CL.alpha" (coefficient.regressor) or "thrust"
+        self.uncertainty = uncertainty
         self.n_corr = len(terms)
         self._cj = np.array([t[0] for t in terms], dtype=int)
         self._ck = np.array([t[1] for t in terms], dtype=int)

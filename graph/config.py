@@ -201,6 +201,12 @@ class MonitorConfig:
     twin_fit_limit: float = 3.0          # a twin whose channels fit this many times their shipped scales is degraded [-]
     twin_widen: float = 1.5              # each time the twin is found degraded its channels widen by this [-]
     twin_max_widen: float = 4.0          # ... up to this multiple; its rows in the graph widen alike [-]
+    # the twin's file against the flight: its learned corrections c (in units of the file's stated 1-sigma)
+    # are, if the file is right, N(0, I - P) in the directions the flight informs (P: their covariance);
+    # c' (I - P)^+ c beyond the chi-square quantile 1 - twin_file_p for twin_file_time: the file is off
+    twin_file_p: float = 1e-3            # the test's false-alarm probability for a file within its claim [-]
+    twin_file_min_info: float = 0.1      # directions whose variance the flight reduced by less are not tested [-]
+    twin_file_time: float = 5.0          # the exceedance must last this long [s]
     # the frozen-output check: a reading exactly unchanged (a stuck transducer, a logger repeating its last
     # value) for a run of samples that, at the repeat rate the sensor showed on this flight, has a
     # probability below frozen_p, and for at least frozen_min_time, isolates the sensor at once
@@ -231,9 +237,9 @@ class MonitorConfig:
                      "twin_trust_fit", "twin_alone_sigma", "twin_validated_fit"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         require(0 < self.frozen_p < 1, "frozen_p", self.frozen_p, "in (0, 1)")
-        for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell", "frozen_min_time"):
+        for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell", "frozen_min_time", "twin_file_time"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
-        for name in ("modulate_from",):
+        for name in ("modulate_from", "twin_file_p", "twin_file_min_info"):
             require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")
         for name in ("modulate_max", "twin_widen", "twin_max_widen", "envelope_widen", "twin_fit_limit", "refute_unseen_widen",
                      "static_envelope_widen"):

@@ -363,7 +363,12 @@ class Estimator:
         speed = float(np.linalg.norm(v))
         condition = (math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -float(v[2]) / speed)))
                      if speed > 1.0 else 0.0)
-        for e in self.monitor.update(kf.t, innov, held_for, condition, output_runs(kf_raw)):
+        events = self.monitor.update(kf.t, innov, held_for, condition, output_runs(kf_raw))
+        if self.cfg.use_twin and self._last_corr_cov is not None:
+            # the corrections' prior variance grows with their random walk [c^2]
+            q = self.cfg.twin_correction_rw ** 2 * (kf.t - self.monitor.t0)
+            events += self.monitor.check_file(kf.t, corr, self._last_corr_cov, 1.0 + q, self.twin.correction_names)
+        for e in events:
             log.info("t = %.2f s: %s %s (%s)", e.t, e.sensor, e.event, e.test)
         for sensor in innov:
             if self.monitor.is_fused(sensor):

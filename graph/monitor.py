@@ -787,10 +787,54 @@ class Monitor:
         self.t0 = None
         self._twin_row = None
         self._kin_refuted_at = None     # when the twin last refuted the kinematic reference [s]
+        self.file_off = False           # the twin's file found off its stated uncertainty (check_file)
+        self._file_since = None         # when the file's chi-square began to exceed its threshold [s]
+        self._file_row = None           # (statistic, threshold) of the last check_file
 
     @property
     def twin_state(self) -> str:
+        """The twin's predictions: degraded while re-arming or fitting worse than it claims."""
         return DEGRADED if self._rearming or self._poor else HEALTHY
+
+    def check_file(self, t: float, corr, corr_cov, prior_var: float = 1.0, names=()) -> list[Event]:
+        """The twin's file against this flight. Its learned corrections c are in units of the file's stated
+        1-sigma (prior N(0, prior_var I); prior_var grows with their random walk). If the file is right,
+        their estimate is N(0, A), A = prior_var I - P (P: their posterior covariance [c^2]), and
+
+            chi2 = c' A^+ c  over the directions where A's eigenvalue exceeds twin_file_min_info prior_var
+
+        follows a chi-square law with that many degrees of freedom. Beyond its 1 - twin_file_p quantile for
+        twin_file_time [s] the file is off: "twin degraded" (test: "off its file", the largest corrections
+        in sigmas), once a flight. The corrections then carry the difference: the twin's predictions are
+        judged by their own fit (twin_state), not by this. names: the corrections' terms (TwinModel)."""
+        if self.t0 is None or t - self.t0 < self.cfg.settle_time:
+            return []
+        c = np.asarray(corr, float)
+        P = np.asarray(corr_cov, float)
+        if c.size == 0 or P.shape != (c.size, c.size) or not (np.all(np.isfinite(c)) and np.all(np.isfinite(P))):
+            return []
+        lam, vec = np.linalg.eigh(prior_var * np.eye(c.size) - 0.5 * (P + P.T))
+        keep = lam > self.cfg.twin_file_min_info * prior_var
+        dof = int(keep.sum())
+        if dof == 0:
+            return []
+        z = vec[:, keep].T @ c
+        chi2 = float(np.sum(z * z / lam[keep]))
+        thr = float(stats.chi2.isf(self.cfg.twin_file_p, dof))
+        self._file_row = (chi2, thr)
+        if self.file_off or chi2 <= thr:
+            self._file_since = None
+            return []
+        if self._file_since is None:
+            self._file_since = t
+        if t - self._file_since < self.cfg.twin_file_time - 1e-9:
+            return []
+        self.file_off = True
+        worst = np.argsort(-np.abs(c))[:3]
+        terms = ", ".join(f"{names[i] if i < len(names) else i} {c[i] / np.sqrt(prior_var):+.1f}" for i in worst)
+        ev = Event(t, "twin", "degraded", f"off its file: chi2 {chi2:.0f} > {thr:.0f} on {dof} terms ({terms} sigma)")
+        self.events.append(ev)
+        return [ev]
 
     @property
     def twin_trusted(self) -> bool:
@@ -873,6 +917,8 @@ class Monitor:
                 self._degrade(t, f"kinematic disagrees: {sensor}", events)
         if self._twin_row is not None:
             self.health.append((t, "twin", "accused groups", *self._twin_row, self.twin_state))
+        if self._file_row is not None:
+            self.health.append((t, "twin", "file chi2", *self._file_row, DEGRADED if self.file_off else HEALTHY))
         was = self.twin_state
         if self._rearming and all(h.channels[TWIN].armed for h in self.sensors.values() if TWIN in h.channels):
             self._rearming = False

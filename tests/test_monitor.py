@@ -2,6 +2,7 @@
 state machine, and the twin's air velocity against truth."""
 import numpy as np
 import pytest
+from scipy import stats
 
 from airtwin.dynamics.rotations import quat_to_dcm_array
 from airtwin.factors.twin import ImuSample, TwinModel
@@ -549,3 +550,57 @@ def test_a_trusted_quiet_twin_refutes_the_kinematic_channel():
     mon, rng = _armed_monitor(11)
     events = _fly(mon, rng, 50.0, {"beta_vane": 12.0}, {"beta_vane": 12.0})
     assert [e.sensor for e in events if e.event == "failed"] == ["beta_vane"]
+
+
+def _informed(rng, n, info):
+    """A posterior covariance of n corrections with prior I after observations of information `info`."""
+    H = rng.standard_normal((3 * n, n)) * np.sqrt(info / (3 * n))
+    return np.linalg.inv(np.eye(n) + H.T @ H)
+
+
+def test_twin_file_check_false_alarm_rate_for_a_file_within_its_claim():
+    """Corrections drawn as a right file's would be, c ~ N(0, I - P), exceed the chi-square threshold with
+    the designed probability (here 5 % per keyframe, each keyframe a fresh draw)."""
+    rng = np.random.default_rng(3)
+    mon = Monitor(MonitorConfig(settle_time=0.0, twin_file_p=0.05, twin_file_time=0.0), 10.0)
+    mon.update(0.0, {})
+    hits = 0
+    for i in range(3000):
+        P = _informed(rng, 12, rng.uniform(1, 200))
+        c = np.linalg.cholesky(np.eye(12) - P + 1e-12 * np.eye(12)) @ rng.standard_normal(12)
+        mon.file_off = False
+        hits += bool(mon.check_file(0.1 * i, c, P))
+    assert hits / 3000 == pytest.approx(0.05, abs=0.012), hits
+
+
+def test_twin_file_check_reports_a_file_30_percent_off_a_20_percent_claim():
+    """A twin off by 1.5 of its stated sigmas on every term, on a well-informed flight, is reported once,
+    after twin_file_time, naming its largest corrections; a file off by 0.5 sigma is not."""
+    rng = np.random.default_rng(4)
+    n = 21
+    P = _informed(rng, n, 400.0)
+    names = tuple(f"C{i}" for i in range(n))
+    signs = rng.choice([-1.0, 1.0], n)
+    for size, expect in ((0.5, False), (1.5, True)):
+        mon = Monitor(MonitorConfig(settle_time=0.0), 10.0)
+        mon.update(0.0, {})
+        c = size * signs
+        c[7] = 3.0 * signs[7]
+        ev = [e for k in range(1, 100) for e in mon.check_file(0.1 * k, c, P, 1.0, names)]
+        assert mon.file_off is expect
+        if expect:
+            assert len(ev) == 1 and ev[0].sensor == "twin" and ev[0].event == "degraded"
+            assert ev[0].t == pytest.approx(0.1 + MonitorConfig().twin_file_time, abs=0.11)
+            assert f"C7 {3.0 * signs[7]:+.1f}" in ev[0].test
+        else:
+            assert not ev
+
+
+def test_twin_file_check_ignores_what_the_flight_does_not_inform():
+    """A correction the flight leaves at its prior variance is not tested, however large its value."""
+    P = np.eye(4) * 0.01
+    P[3, 3] = 0.99
+    mon = Monitor(MonitorConfig(settle_time=0.0, twin_file_time=0.0), 10.0)
+    mon.update(0.0, {})
+    assert mon.check_file(1.0, np.array([0.1, -0.2, 0.1, 50.0]), P) == []
+    assert mon._file_row[1] == pytest.approx(stats.chi2.isf(1e-3, 3))  # 3 informed directions

@@ -380,7 +380,7 @@ class Estimator:
         """The GPS velocity prior and the stacked keyframe factor of keyframe k."""
         mon = self.monitor
         rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
-                                  mon.twin_inflation if mon is not None else 1.0)
+                                  mon.twin_row_inflation if mon is not None else 1.0)
         for r in rows:
             if isinstance(r, TwinRow):
                 self._twin_samples[k] = r.sample

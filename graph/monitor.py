@@ -69,6 +69,13 @@ def output_runs(kf) -> dict:
     return {names.get(col) or pitot_sensor_name(col): v for col, v in kf.unchanged.items()}
 
 
+#: the air-data kind each twin row mostly carries (force X, Y, Z; moment L, M, N): the X force (thrust minus
+#: drag) the airspeed, the lift and pitching moment alpha, the side force, rolling and yawing moments beta.
+#: A twin that predicts one kind worse than it claims has those rows widened, not all six (its thrust and
+#: drag off, its lift may still help alpha)
+TWIN_ROW_KIND = ("pitot", "beta", "alpha", "beta", "alpha", "beta")
+
+
 def sensor_kind(sensor: str) -> str:
     return "pitot" if sensor.startswith("pitot") else sensor.split("_")[0]
 
@@ -855,9 +862,16 @@ class Monitor:
 
     @property
     def twin_inflation(self) -> float:
-        """The sigma multiple of the graph's twin rows [-]: how far its channels have been widened, or how
-        much worse than it claims it predicts the air data (at most twin_max_widen)."""
-        return min(max([self.twin_widen, *self._poor.values()]), self.cfg.twin_max_widen)
+        """The largest sigma multiple of the graph's twin rows [-] (twin_row_inflation)."""
+        return max(self.twin_row_inflation)
+
+    @property
+    def twin_row_inflation(self) -> tuple[float, ...]:
+        """The sigma multiple of each of the graph's twin rows (force X, Y, Z, moment L, M, N) [-]: how far
+        its channels have been widened, or how much worse than it claims it predicts the air-data kind that
+        row carries (TWIN_ROW_KIND), at most twin_max_widen."""
+        cap = self.cfg.twin_max_widen
+        return tuple(min(max(self.twin_widen, self._poor.get(kind, 1.0)), cap) for kind in TWIN_ROW_KIND)
 
     def condition_key(self, condition) -> tuple | None:
         """The flight condition's bin: bank angle and flight-path angle [rad] in envelope_bank and

@@ -98,10 +98,11 @@ class KeyframeRows:
                          tuple(self.inst.arm["imu"]), prop_speed=kf.prop_speed or ())
 
     def air_rows(self, kf: Keyframe, speed_hint: float, fused: Callable[[str], bool],
-                 inflation: Callable[[str], float] | None = None, twin_inflation: float = 1.0) -> list[Row]:
+                 inflation: Callable[[str], float] | None = None, twin_inflation=1.0) -> list[Row]:
         """The Pitot, vane and twin rows of kf (fused(sensor): is that sensor's data used now? inflation
         (sensor): its rows' sigma multiple, the fault monitor's covariance modulation; twin_inflation: the
-        twin rows' sigma multiple, a twin the monitor found degraded)."""
+        twin rows' sigma multiple, a twin the monitor found degraded: one for all six, or per row (force X, Y,
+        Z, moment L, M, N))."""
         cfg, arm, rows = self.cfg, self.inst.arm, []
         inflate = inflation or (lambda sensor: 1.0)
         if not speed_hint >= cfg.min_airspeed:
@@ -124,10 +125,10 @@ class KeyframeRows:
                 rows.append(VaneRow(kf.beta, "beta", 1.0 + self.inst.sidewash, wr, s * inflate("beta_vane")))
         if (cfg.use_twin and kf.controls is not None and p is not None and T is not None
                 and not (self.needs_prop_speed and kf.prop_speed is None)):
-            k = twin_inflation
+            k = (twin_inflation,) * 6 if np.isscalar(twin_inflation) else tuple(twin_inflation)
             rows.append(TwinRow(self.imu_sample(kf, kf.f_imu, p / (R_AIR * T)),
-                                tuple(x * k for x in cfg.twin_force_sigma),
-                                tuple(x * k for x in cfg.twin_moment_sigma) if cfg.use_moment else None))
+                                tuple(x * f for x, f in zip(cfg.twin_force_sigma, k[:3])),
+                                tuple(x * f for x, f in zip(cfg.twin_moment_sigma, k[3:])) if cfg.use_moment else None))
         return rows
 
     def navigation_rows(self, kf: Keyframe, static_fused: bool) -> list[Row]:

@@ -320,6 +320,10 @@ def test_a_channel_arms_on_the_flights_own_scale():
     # and a twin that predicts four times worse than it claims (twin_fit_limit 3) is reported so, its rows widened
     assert mon.sensors["pitot_1"].channels["twin"].fit > cfg.twin_fit_limit
     assert any(e.sensor == "twin" and e.event == "degraded" for e in ev) and mon.twin_inflation > 3.0
+    # only the rows that carry the airspeed (the X force) widen: a twin off on the Pitot may still help alpha
+    widened = mon.twin_row_inflation
+    assert widened[0] == pytest.approx(min(mon.sensors["pitot_1"].channels["twin"].fit, cfg.twin_max_widen))
+    assert widened[1:] == (1.0,) * 5
 
 
 def test_the_long_run_factor_reads_a_slow_wander_as_noise_not_bias():

@@ -772,7 +772,7 @@ class Monitor:
     widen by twin_widen and arm again on this flight's statistics (until then the kinematic channel alone
     decides), and the graph's twin rows widen alike (twin_inflation); "readmitted" when they have armed.
     A twin whose armed channels fit its air data more than twin_fit_limit times wider than its shipped
-    scales is degraded too (it predicts worse than it claims), and its rows widen by that fit.
+    scales is degraded too (it predicts worse than it claims), and the rows carrying that kind widen by that fit.
     """
 
     def __init__(self, cfg: MonitorConfig = MonitorConfig(), rate: float = 10.0, record_innovations: bool = False):
@@ -1028,7 +1028,8 @@ class Monitor:
     def _check_fit(self, t: float, events: list, was: str) -> None:
         """A twin whose armed channels of a sensor kind fit its air data twin_fit_limit times wider than its
         shipped scales predicts that kind worse than it claims: degraded (its word on that kind no longer
-        decides alone), and its rows widen by that fit (back below 0.8 of the limit: healthy again)."""
+        decides alone), and the rows carrying that kind widen by that fit (twin_row_inflation; back below 0.8
+        of the limit: healthy again)."""
         fits: dict[str, tuple] = {}
         for s, h in self.sensors.items():
             if TWIN in h.channels and h.channels[TWIN].armed and h.state == HEALTHY and h.kind != "static":

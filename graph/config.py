@@ -136,6 +136,8 @@ class MonitorConfig:
     false_alarms_per_hour: float = 1e-3  # designed false-alarm rate of a healthy sensor, shared by its 5 tests [1/h]
     settle_time: float = 30.0            # no test before the estimator has run this long (start-up) [s]
     hard_sigma: float = 8.0              # instant |z| beyond this isolates at once [sigma]
+    accumulate_clip: float = 4.0         # the accumulating tests (window, GLRT, CUSUM, EWMA) take z clipped to
+                                         # +- this: one outlier is the instant test's, a sustained shift theirs [sigma]
     confirm_time: float = 0.3            # a suspicion this long becomes a failure [s]
     hold_time: float = 3.0               # all tests quiet this long before re-admission [s]
     readmit_fraction: float = 0.5        # "quiet": every statistic below this fraction of its threshold
@@ -192,6 +194,8 @@ class MonitorConfig:
     twin_trust_fit: float = 4.0          # ... one that fits it within this multiple is trusted on it: its word
                                          # alone decides ... [-]
     twin_alone_sigma: float = 3.0        # ... where it claims an offset of this many of its sigmas [sigma]
+    twin_alone_keyframes: int = 2        # the twin's word alone decides only once it has held this many keyframes
+                                         # running (one keyframe's glitch in its inputs moves its solution, not the sensor) [-]
     twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
     corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the
@@ -220,13 +224,15 @@ class MonitorConfig:
     def __post_init__(self):
         require(0 < self.false_alarms_per_hour < 3600, "false_alarms_per_hour", self.false_alarms_per_hour,
                 "in (0, 3600)")
-        for name in ("hard_sigma", "window", "readmit_sigma", "readmit_level", "held_ramp", "cusum_shift"):
+        for name in ("hard_sigma", "accumulate_clip", "window", "readmit_sigma", "readmit_level", "held_ramp", "cusum_shift"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         for name in ("confirm_time", "hold_time", "settle_time", "static_sigma_floor", "twin_confirm_time"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         require(0 < self.readmit_fraction <= 1, "readmit_fraction", self.readmit_fraction, "in (0, 1]")
         require(0 < self.ewma_lambda < 1, "ewma_lambda", self.ewma_lambda, "in (0, 1)")
         require(self.held_scale >= 1, "held_scale", self.held_scale, ">= 1")
+        require(isinstance(self.twin_alone_keyframes, int) and self.twin_alone_keyframes >= 1, "twin_alone_keyframes",
+                self.twin_alone_keyframes, "a whole number >= 1")
         require(len(self.tests) > 0 and all(t in MONITOR_TESTS for t in self.tests), "tests", self.tests,
                 f"a non-empty list of {', '.join(MONITOR_TESTS)}")
         require(self.accommodation in ("exclude", "modulate"), "accommodation", self.accommodation,

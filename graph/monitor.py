@@ -69,6 +69,9 @@ def output_runs(kf) -> dict:
     return {names.get(col) or pitot_sensor_name(col): v for col, v in kf.unchanged.items()}
 
 
+#: the tests that judge one keyframe's z against a band (the others accumulate, and take z clipped)
+OUTLIER_TESTS = ("instant", "floating")
+
 #: the air-data kind each twin row mostly carries (force X, Y, Z; moment L, M, N): the X force (thrust minus
 #: drag) the airspeed, the lift and pitching moment alpha, the side force, rolling and yawing moments beta.
 #: A twin that predicts one kind worse than it claims has those rows widened, not all six (its thrust and
@@ -427,8 +430,9 @@ class Channel:
             held *= self.widen_unseen
         z = self._e / (self.sigma_e() * held)
         fired, quiet, ratio, worst = None, True, 0.0, ("", 0.0, 1.0)
+        zc = max(-cfg.accumulate_clip, min(cfg.accumulate_clip, z))   # one glitch must not fill a 3 s window
         for test in self.tests:
-            st = test.update(z)
+            st = test.update(z if test.name in OUTLIER_TESTS else zc)
             self.last[test.name] = (st, test.threshold)
             q = st / test.threshold
             if q > ratio:
@@ -640,7 +644,9 @@ class SensorHealth:
         #     off"), at most twice it (both references off the same way, by different amounts, in a turn: the
         #     twin's side force and the kinematics' GPS latency, is not one fault), and at least
         #     corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
-        # (in a flight condition the twin has not learned, only a validated twin's clear claim decides alone)
+        # (in a flight condition the twin has not learned, only a validated twin's clear claim decides alone);
+        # either way its word alone must have held twin_alone_keyframes running: a fault outlives a keyframe,
+        # a glitch of the twin's inputs (a control step, an IMU spike) moves its solution for one
         ch = self.channels.get(TWIN)
         seen = TWIN not in use or use[TWIN].seen
         fit = ch.fit if twin_trusted and ch is not None and ch.armed else math.inf
@@ -657,7 +663,8 @@ class SensorHealth:
             self._spell[2] += use[TWIN].sigma
             self._spell[3] += k.offset if k is not None else 0.0
             self._spell[4] += k.sigma if k is not None else 0.0
-            alone = validated or (trusted and abs(self._spell[1]) >= cfg.twin_alone_sigma * self._spell[2])
+            alone = self._spell[0] >= cfg.twin_alone_keyframes and (
+                validated or (trusted and abs(self._spell[1]) >= cfg.twin_alone_sigma * self._spell[2]))
         else:
             self._spell = None
         twin_only = twin_only and not alone   # a trusted twin's clear claim decides as any reference's

@@ -86,7 +86,6 @@ class TwinModel:
                 terms.append((j, k)); scales.append(s); names.append(f"{coef}.{reg}")
         self.corrections = tuple(corrections)
         self.correction_names = tuple(names)   # c_i's term, "CL.alpha" (coefficient.regressor) or "thrust"
-        self.uncertainty = uncertainty
         self.n_corr = len(terms)
         self._cj = np.array([t[0] for t in terms], dtype=int)
         self._ck = np.array([t[1] for t in terms], dtype=int)

@@ -35,6 +35,7 @@ import math
 from array import array
 from collections import deque
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import stats
@@ -77,6 +78,12 @@ OUTLIER_TESTS = ("instant", "floating")
 #: A twin that predicts one kind worse than it claims has those rows widened, not all six (its thrust and
 #: drag off, its lift may still help alpha)
 TWIN_ROW_KIND = ("pitot", "beta", "alpha", "beta", "alpha", "beta")
+
+
+@lru_cache(maxsize=64)
+def _chi2_isf(p: float, dof: int) -> float:
+    """The chi-square quantile exceeded with probability p (the file check asks it every keyframe)."""
+    return float(stats.chi2.isf(p, dof))
 
 
 def sensor_kind(sensor: str) -> str:
@@ -834,7 +841,7 @@ class Monitor:
             return []
         z = vec[:, keep].T @ c
         chi2 = float(np.sum(z * z / lam[keep]))
-        thr = float(stats.chi2.isf(self.cfg.twin_file_p, dof))
+        thr = _chi2_isf(self.cfg.twin_file_p, dof)
         self._file_row = (chi2, thr)
         if self.file_off or chi2 <= thr:
             self._file_since = None

@@ -179,6 +179,11 @@ class MonitorConfig:
     kinematic_scale: float = 0.5         # floor of the kinematic channels' fitted scale [-]
     wind_time: float = 20.0              # time constant of the kinematic reference's wind [s]
     wind_drift: float = 0.1              # the mean wind's drift while that wind is held [m/s/sqrt(s)]
+    # a GPS receiver's velocity lags by its latency tau, off by -tau a (a: the acceleration, NED); a log that
+    # states the receiver's delay has it compensated (graph.keyframes), one that does not leaves tau unknown:
+    # the reference's covariance then holds (kinematic_latency a)(kinematic_latency a)^T (a turn's 5 m/s^2
+    # and 0.25 s are 1.3 m/s, 1.4 deg of sideslip at 55 m/s)
+    kinematic_latency: float = 0.3       # [s]
     # the twin's validated envelope: its error follows the flight condition (a turn, a climb), so its
     # channels keep a mean per condition bin, learned once seen this long, and judge a bin not seen yet
     # with the flight's mean and envelope_widen times the scale, never trusted alone there (inf: do not
@@ -243,7 +248,7 @@ class MonitorConfig:
                      "twin_trust_fit", "twin_alone_sigma", "twin_validated_fit"):
             require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         require(0 < self.frozen_p < 1, "frozen_p", self.frozen_p, "in (0, 1)")
-        for name in ("arm_time", "adapt_time", "wind_drift", "envelope_dwell", "frozen_min_time", "twin_file_time"):
+        for name in ("arm_time", "adapt_time", "wind_drift", "kinematic_latency", "envelope_dwell", "frozen_min_time", "twin_file_time"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
         for name in ("modulate_from", "twin_file_p", "twin_file_min_info"):
             require(0 < getattr(self, name) <= 1, name, getattr(self, name), "in (0, 1]")

@@ -57,6 +57,7 @@ from airtwin.graph.keyframes import (
     Keyframe,
     build_keyframes,
     check_prop_speeds,
+    gps_delay,
     imu_period,
     imu_stream,
     log_frame,
@@ -113,7 +114,8 @@ class Estimator:
         """A new pass: counters, outputs, the monitor's state and the sensors it held out start afresh."""
         self.counters = {"numerical_failures": 0, "restarts": 0, "keyframes": 0}
         self.rows = KeyframeRows(self.cfg, self.installation, self._needs_prop, self.frame.alt0, self.counters)
-        self._innovations = (Innovations(self.rows, self.twin, self.frame.alt0, self.monitor.cfg, self.counters)
+        self._innovations = (Innovations(self.rows, self.twin, self.frame.alt0, self.monitor.cfg, self.counters,
+                                         0.0 if gps_delay(self.log.meta) > 0 else self.monitor.cfg.kinematic_latency)
                              if self.monitor is not None else None)
         if self.monitor is not None:
             self.monitor.reset()

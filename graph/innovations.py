@@ -5,12 +5,15 @@ twin: the twin predicts the air-relative velocity from the IMU and the predicted
 (graph.monitor.twin_air_velocity), and each Pitot probe and vane is compared with it.
 
 kinematic (no aircraft model): the air velocity is the predicted ground velocity minus a slowly varying
-wind, u = R^T (v - w_slow), with covariance (sigma_g^2 + q^2 t_held) I: w_slow follows the smoother's wind
-through a first-order lag of time constant wind_time while every air-data sensor is healthy, and is held
-otherwise (its uncertainty growing at the mean wind's drift q); sigma_g is the gusts' air velocity it
-cannot know (kinematic_sigma; the channel's scale adapts to the flight's). A bias or blockage makes the
-implied wind jump or drift faster than an air mass does. The Pitots and vanes are compared with u through
-the same rows as against the twin (graph.monitor.pitot_innovation, vane_innovation).
+wind, u = R^T (v - w_slow), with covariance (sigma_g^2 + q^2 t_held) I + tau^2 a_b a_b^T: w_slow follows
+the smoother's wind through a first-order lag of time constant wind_time while every air-data sensor is
+healthy, and is held otherwise (its uncertainty growing at the mean wind's drift q); sigma_g is the gusts'
+air velocity it cannot know (kinematic_sigma; the channel's scale adapts to the flight's); a_b = f + R^T g
+is the acceleration (body) and tau the GPS latency the log does not state (kinematic_latency): in a turn
+the predicted velocity lags the aircraft's by tau a, a sideslip a coordinated turn does not have. A bias
+or blockage makes the implied wind jump or drift faster than an air mass does. The Pitots and vanes are
+compared with u through the same rows as against the twin (graph.monitor.pitot_innovation,
+vane_innovation).
 
 Static port: its pressure altitude against the predicted altitude (GPS and IMU) plus the learned barometer
 bias (its kinematic channel).
@@ -22,6 +25,7 @@ import math
 import numpy as np
 
 from airtwin.dynamics.atmosphere import R_AIR, pressure_altitude
+from airtwin.dynamics.earth import G0
 from airtwin.factors.kinematics import cross
 from airtwin.factors.twin import TwinModel
 from airtwin.graph.config import MonitorConfig
@@ -64,10 +68,14 @@ class SlowWind:
 
 class Innovations:
     """Innovations {sensor: {channel: (nu, S)}} of a keyframe's air-data sensors and static port; counters:
-    the run's counters (shared): keyframes with air data the twin could not judge, by reason."""
+    the run's counters (shared): keyframes with air data the twin could not judge, by reason; latency: the
+    GPS latency the kinematic reference cannot know [s] (0 where the log states the receiver's delay, which
+    the keyframes compensate)."""
 
-    def __init__(self, rows: KeyframeRows, twin: TwinModel, alt0: float, mcfg: MonitorConfig, counters: dict):
+    def __init__(self, rows: KeyframeRows, twin: TwinModel, alt0: float, mcfg: MonitorConfig, counters: dict,
+                 latency: float = 0.0):
         self.rows, self.twin, self.alt0, self.mcfg, self.counters = rows, twin, alt0, mcfg, counters
+        self.latency = latency
         self.wind = SlowWind(mcfg.wind_time, mcfg.wind_drift)
 
     def air_data(self, kf: Keyframe, R, v, wind, bias, corr, speed_hint: float, corr_cov=None,
@@ -90,7 +98,11 @@ class Innovations:
             return out
         if self.mcfg.kinematic:
             u = R.T @ (np.asarray(v) - self.wind.w)
-            self._compare(kf, u, np.eye(3) * (self.mcfg.kinematic_sigma ** 2 + self.wind.var(kf.t)), T, KINEMATIC, out)
+            P = np.eye(3) * (self.mcfg.kinematic_sigma ** 2 + self.wind.var(kf.t))
+            if self.latency > 0 and kf.f_imu is not None:
+                d = self.latency * (np.asarray(kf.f_imu) - bias.accelerometer() + R.T @ np.array([0.0, 0.0, G0]))
+                P = P + np.outer(d, d)   # in the body frame: R^T (tau a) = tau (f + R^T g)
+            self._compare(kf, u, P, T, KINEMATIC, out)
         if self.rows.cfg.use_twin:
             why = ("no controls" if kf.controls is None
                    else "no propeller speed" if self.rows.needs_prop_speed and kf.prop_speed is None else None)

@@ -1,5 +1,7 @@
 """graph.monitor: the tests' false-alarm rates against their design, detection of a bias, the decision
 state machine, and the twin's air velocity against truth."""
+import math
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -632,3 +634,47 @@ def test_a_validated_twins_one_keyframe_glitch_isolates_nothing_a_fault_one_keyf
         events += step(float(t), 12.0)
     failed = [e for e in events if e.event == "failed"]
     assert [(e.sensor, e.t) for e in failed] == [("beta_vane", 60.1)] and failed[0].test == "twin:instant"
+
+
+def _turn_innovation(bank: float, lag: float, latency: float):
+    """(nu, S) of the beta vane's kinematic channel in a level coordinated turn (heading north, bank
+    [rad], 55 m/s, no wind, no sideslip) whose predicted velocity lags the aircraft's by lag [s]."""
+    import gtsam
+
+    from airtwin.dynamics.earth import G0
+    from airtwin.graph.config import EstimatorConfig
+    from airtwin.graph.innovations import Innovations
+    from airtwin.graph.keyframes import Keyframe
+    from airtwin.graph.rows import Installation, KeyframeRows
+
+    V, g = 55.0, np.array([0.0, 0.0, G0])
+    c, s = math.cos(bank), math.sin(bank)
+    R = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])    # body to NED: roll only
+    a = np.array([0.0, G0 * math.tan(bank), 0.0])                  # centripetal, to the right
+    v = np.array([V, 0.0, 0.0]) - lag * a
+    rate = a[1] / V
+    kf = Keyframe(t=0.0, imu_index=0, alpha=0.0, beta=0.0, n_vanes=1, p=95000.0, n_baro=1,
+                  f_imu=R.T @ (a - g), omega=R.T @ np.array([0.0, 0.0, rate]), omega_dot=np.zeros(3))
+    cfg = EstimatorConfig(use_twin=False)
+    counters: dict = {}
+    rows = KeyframeRows(cfg, Installation.from_meta({}), False, 0.0, counters)
+    inn = Innovations(rows, None, 0.0, MonitorConfig(), counters, latency)
+    out = inn.air_data(kf, R, v, np.zeros(3), gtsam.imuBias.ConstantBias(), None, V)
+    return out["beta_vane"]["kinematic"]
+
+
+def test_the_kinematic_reference_allows_for_a_gps_latency_the_log_does_not_state():
+    """A GPS that lags by tau leaves the predicted velocity off by tau a; in a 30 deg banked turn at 55 m/s
+    that is a sideslip of tau g sin(bank) / V (1.3 deg for 0.25 s) the vane does not read. With a latency of
+    0.3 s allowed for, the innovation's variance grows by (0.3 g sin(bank) / V)^2 and the lag lies within one
+    sigma; in straight flight (a = 0) the allowance adds nothing."""
+    from airtwin.dynamics.earth import G0
+    bank, V = math.radians(30.0), 55.0
+    nu0, S0 = _turn_innovation(bank, 0.25, 0.0)
+    nu, S = _turn_innovation(bank, 0.25, 0.3)
+    assert abs(nu) == pytest.approx(0.25 * G0 * math.sin(bank) / V, rel=0.05) and nu == nu0
+    assert S - S0 == pytest.approx((0.3 * G0 * math.sin(bank) / V) ** 2, rel=0.05)
+    assert abs(nu) / math.sqrt(S) < 1.0 < abs(nu0) / math.sqrt(S0)
+    _, S_level = _turn_innovation(0.0, 0.25, 0.3)
+    _, S_level0 = _turn_innovation(0.0, 0.25, 0.0)
+    assert S_level == pytest.approx(S_level0, rel=1e-9)

@@ -200,7 +200,8 @@ class MonitorConfig:
                                          # alone decides ... [-]
     twin_alone_sigma: float = 3.0        # ... where it claims an offset of this many of its sigmas [sigma]
     twin_alone_keyframes: int = 2        # the twin's word alone decides only once it has held this many keyframes
-                                         # running (one keyframe's glitch in its inputs moves its solution, not the sensor) [-]
+                                         # running, its claimed offset of one sign (one keyframe's glitch in its inputs
+                                         # moves its solution, a manoeuvre's transient swings it both ways; a fault holds) [-]
     twin_confirm_time: float = 1.0       # the twin's word alone confirms a failure after this long [s]
     corroborate_sigma: float = 1.5       # ... and the kinematic channel must see the offset by this many of its sigmas [sigma]
     refute_sigma: float = 3.0            # the kinematic channel refutes the twin's claim against a sensor when the

@@ -652,8 +652,10 @@ class SensorHealth:
         #     twin's side force and the kinematics' GPS latency, is not one fault), and at least
         #     corroborate_sigma of its own sigmas (a gust or a vane's lag must not pass)
         # (in a flight condition the twin has not learned, only a validated twin's clear claim decides alone);
-        # either way its word alone must have held twin_alone_keyframes running: a fault outlives a keyframe,
-        # a glitch of the twin's inputs (a control step, an IMU spike) moves its solution for one
+        # either way its word alone must have held twin_alone_keyframes running, claiming an offset of one
+        # sign: a fault outlives a keyframe and keeps its sign, a glitch of the twin's inputs (a control
+        # step, an IMU spike) moves its solution for one, and a poorly learned control derivative swings it
+        # both ways through a manoeuvre's transient
         ch = self.channels.get(TWIN)
         seen = TWIN not in use or use[TWIN].seen
         fit = ch.fit if twin_trusted and ch is not None and ch.armed else math.inf
@@ -664,6 +666,8 @@ class SensorHealth:
         alone = False
         if twin_only and TWIN in use:
             k = verdicts.get(KINEMATIC)
+            if self._spell and use[TWIN].offset * self._spell[1] < 0:
+                self._spell = None
             self._spell = self._spell or [0, 0.0, 0.0, 0.0, 0.0]
             self._spell[0] += 1
             self._spell[1] += use[TWIN].offset

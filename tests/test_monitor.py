@@ -613,23 +613,30 @@ def test_twin_file_check_ignores_what_the_flight_does_not_inform():
 
 
 def test_a_validated_twins_one_keyframe_glitch_isolates_nothing_a_fault_one_keyframe_later():
-    """The twin validated (unit scale, as it claims), the kinematic reference five times wider (no refuting
+    """The twin validated (unit scale, as it claims), the kinematic reference ten times wider (no refuting
     it). One keyframe 12 twin sigmas off (a control step through the twin's inputs): a suspicion, cleared,
-    and the window tests, fed z clipped to accumulate_clip, do not fill with it. The same offset held: the
-    sensor isolated one keyframe after it starts (twin_alone_keyframes 2)."""
+    and the window tests, fed z clipped to accumulate_clip, do not fill with it. Four keyframes of 12 sigmas
+    alternating in sign: nothing isolated. The same offset held: the sensor isolated one keyframe after it
+    starts (twin_alone_keyframes 2)."""
     cfg = MonitorConfig(settle_time=0.0, arm_time=20.0, whiten_scale={"pitot": 1.0, "alpha": 1.0, "beta": 1.0},
                         kinematic_scale=1.0)
     mon, rng = Monitor(cfg, 10.0), np.random.default_rng(11)
 
     def step(t, beta_off=0.0):
         return mon.update(t, {s: {"twin": (rng.normal() + (beta_off if s == "beta_vane" else 0.0), 1.0),
-                                  "kinematic": (5.0 * rng.normal(), 25.0)} for s in AIR})
+                                  "kinematic": (10.0 * rng.normal(), 100.0)} for s in AIR})
     events = []
-    for t in np.round(np.arange(0.0, 60.0, 0.1), 6):
+    for t in np.round(np.arange(0.0, 49.95, 0.1), 6):
         events += step(float(t), 12.0 if t == 45.0 else 0.0)
     assert mon.sensors["beta_vane"].channels["twin"].fit < cfg.twin_validated_fit
     assert not any(e.event == "failed" for e in events), events
     assert [(e.t, e.event) for e in events if e.sensor == "beta_vane"] == [(45.0, "suspect"), (45.1, "cleared")]
+    # a manoeuvre's transient through a poorly learned control derivative: 12 sigmas, then the other way,
+    # four keyframes running: it holds, but not its sign
+    swing = {50.0: 12.0, 50.1: -12.0, 50.2: 12.0, 50.3: -12.0}
+    for t in np.round(np.arange(50.0, 60.0, 0.1), 6):
+        events += step(float(t), swing.get(float(t), 0.0))
+    assert not any(e.event == "failed" for e in events), events
     for t in np.round(np.arange(60.0, 62.0, 0.1), 6):
         events += step(float(t), 12.0)
     failed = [e for e in events if e.event == "failed"]

@@ -644,8 +644,8 @@ class SensorHealth:
         # its accusation must last twin_confirm_time, and then decides if
         #   - the twin is trusted on this sensor (not re-arming; fitting it within twin_validated_fit, or
         #     within twin_trust_fit in a condition it has learned) and claims an offset of twin_alone_sigma
-        #     of its own sigmas, envelope_widen times them in a condition it has not learned (a twin's error
-        #     that follows the flight condition is a sigma or two, a failure more), or
+        #     of its own sigmas (a twin's error that follows the flight condition is a sigma or two, a
+        #     failure more), or
         #   - the kinematic channel, where armed, sees at least half of the offset the twin claims (the
         #     midpoint between "the sensor is off by what the twin says" and "the sensor is right, the twin is
         #     off"), at most twice it (both references off the same way, by different amounts, in a turn: the
@@ -671,8 +671,7 @@ class SensorHealth:
             self._spell = self._spell or [0, 0.0, 0.0, 0.0, 0.0]
             self._spell[0] += 1
             self._spell[1] += use[TWIN].offset
-            # in a flight condition the twin has not learned its sigma is widened there as its z is
-            self._spell[2] += use[TWIN].sigma * (1.0 if use[TWIN].seen else ch.widen_unseen)
+            self._spell[2] += use[TWIN].sigma
             self._spell[3] += k.offset if k is not None else 0.0
             self._spell[4] += k.sigma if k is not None else 0.0
             alone = self._spell[0] >= cfg.twin_alone_keyframes and (

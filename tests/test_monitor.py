@@ -544,17 +544,6 @@ def test_the_twin_alone_decides_nothing_in_a_flight_condition_it_has_not_seen():
     assert not any(e.event in ("failed", "suspect") for e in events), events
 
 
-def test_a_trusted_twins_claim_where_it_has_not_flown_is_weighed_with_its_widened_sigma():
-    """A twin that predicts as it claims meets a 30 deg bank it has not flown (its sigmas there widened by
-    envelope_widen, 2), the kinematic reference too coarse to tell: a claim of 4 of its sigmas (2 of the
-    widened ones) isolates nothing; one of 10 isolates the alpha vane on the twin's word."""
-    mon, events = _coarse_kinematic_flight(12, 4.0, t1=50.0, bank_after=np.radians(30.0))
-    assert not any(e.event == "failed" for e in events), events
-    mon, events = _coarse_kinematic_flight(12, 10.0, t1=50.0, bank_after=np.radians(30.0))
-    failed = [e for e in events if e.event == "failed"]
-    assert [(e.sensor, e.test.split(":")[0]) for e in failed] == [("alpha_vane", "twin")], events
-
-
 def test_a_trusted_quiet_twin_refutes_the_kinematic_channel():
     """The kinematic reference puts the beta vane 12 sigmas off (its wind dragged by an undetected slow
     Pitot fault, rotated onto the sideslip in a turn) while the twin, armed and quiet, puts it where it

@@ -182,7 +182,7 @@ class MonitorConfig:
     # a GPS receiver's velocity lags by its latency tau, off by -tau a (a: the acceleration, NED); a log that
     # states the receiver's delay has it compensated (graph.keyframes), one that does not leaves tau unknown:
     # the reference's covariance then holds (kinematic_latency a)(kinematic_latency a)^T (a turn's 5 m/s^2
-    # and 0.25 s are 1.3 m/s, 1.4 deg of sideslip at 55 m/s)
+    # and 0.25 s are 1.3 m/s, 1.3 deg of sideslip at 55 m/s)
     kinematic_latency: float = 0.3       # [s]
     # the twin's validated envelope: its error follows the flight condition (a turn, a climb), so its
     # channels keep a mean per condition bin, learned once seen this long, and judge a bin not seen yet

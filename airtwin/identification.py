@@ -40,10 +40,11 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, regressors
+from airtwin.dynamics.aircraft import COEFFICIENTS, REGRESSORS, Aircraft, ModelError, regressors
 from airtwin.dynamics.atmosphere import R_AIR, Atmosphere, pressure_altitude
 from airtwin.dynamics.earth import G0
 from airtwin.errors import FlightLogError, IdentifyError
+from airtwin.factors.twin import TYPICAL_REGRESSORS
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.graph.keyframes import (
@@ -75,6 +76,15 @@ class IdentifyConfig:
     min_t: float = 3.0                  # |theta| / sigma below this: not identified from these data
     max_correlation: float = 0.95       # two parameters' estimates correlated beyond this: not separable
     exclude: tuple[tuple[float, float], ...] = ()   # (t0, t1) windows of every log left out [s]
+    # the prior aircraft's coefficients as a priori information (prior-weighted least squares): each term's
+    # 1-sigma is the prior file's aero_sigma where it has one, else this share of its value (an intercept:
+    # of its coefficient's other terms at typical flight values); None: the data alone
+    prior_uncertainty: float | None = 0.3
+    min_information: float = 0.5        # a term whose variance the data reduced by less than this share of
+                                        # the prior's is not identified by them: it stays near the prior [-]
+    model_error_time: float = 30.0      # the residuals' autocorrelation counted in the model error up to [s]
+    # the engine's lag from the throttle lever to the thrust: the one of these whose X force fits best [s]
+    engine_lags: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
 
 
 @dataclass
@@ -96,6 +106,15 @@ class Fit:
     modelled: dict[str, np.ndarray]
     warnings: list[str]
     compensated: bool = False  # bias-compensated for the regressors' noise (else plain least squares)
+    prior: np.ndarray | None = None        # the prior's values (None: the data alone)
+    prior_sigma: np.ndarray | None = None  # their 1-sigma (inf: no prior on the term)
+    information: np.ndarray | None = None  # per term, the share of the posterior information the data hold [-]
+
+    def identified(self, min_information: float) -> np.ndarray:
+        """Per term: True where the data, not the prior, determine it (information share >= min_information)."""
+        if self.information is None:
+            return np.ones(len(self.names), dtype=bool)
+        return self.information >= min_information
 
 
 @dataclass
@@ -112,7 +131,12 @@ class Samples:
     moment: np.ndarray       # aerodynamic moment about the CG, body (n, 3) [N m]
     thrust_r: np.ndarray     # (n, k): thrust = theta . thrust_r, theta the propulsion's TERMS [N per unit theta]
     segment: np.ndarray      # log index, so autocorrelations stay inside one log
+    engine_lag: np.ndarray | None = None   # (n,): the engine lag the log's thrust rows were built with [s]
     draws: list = dataclasses.field(default_factory=list)  # the same rows with the sensors' noise drawn again
+
+    def __post_init__(self):
+        if self.engine_lag is None:
+            self.engine_lag = np.zeros(len(self.t))
 
 
 def identify_logs(logs: list, prior: Aircraft, cfg: IdentifyConfig = IdentifyConfig(), on_log=None):
@@ -164,6 +188,8 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
             continue
         usable[i] = True
     streams = {k: log_.streams[k] for k in ("imu", "vanes", "controls", "engine") if k in log_.streams}
+    lag = _engine_lag(streams, log_, kfs, est.installation, c, aircraft, cfg, usable)
+    streams["controls"] = _engine_controls(streams["controls"], aircraft, lag)
     rows = _rows(streams, log_.meta, kfs, est.installation, c, aircraft, cfg, usable)
     keep = usable & rows.pop("finite")
     nonfinite = int((usable & ~keep).sum())
@@ -189,8 +215,40 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
             pert["controls"]["throttle"] = np.clip(pert["controls"]["throttle"], 0.0, 1.0)
         r = _rows(pert, log_.meta, kfs, est.installation, c, aircraft, cfg, usable)
         r.pop("finite")
-        draws.append(Samples(tk, *(r[k][keep] for k in _ROW_FIELDS), seg))
-    return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, draws=draws)
+        draws.append(Samples(tk, *(r[k][keep] for k in _ROW_FIELDS), seg, np.full(len(tk), lag)))
+    return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, np.full(len(tk), lag), draws=draws)
+
+
+def _engine_controls(ctl: dict, aircraft: Aircraft, lag: float) -> dict:
+    """The controls stream with its throttle replaced by the engine's through a first-order lag [s]."""
+    if lag <= 0.0:
+        return ctl
+    prop = dataclasses.replace(aircraft.propulsion, engine_lag=lag)
+    return {**ctl, "throttle": prop.engine_throttles(np.asarray(ctl["t"]), np.asarray(ctl["throttle"]))}
+
+
+def _engine_lag(streams, log_, kfs, inst, c, aircraft: Aircraft, cfg: IdentifyConfig, usable) -> float:
+    """The engine lag (of cfg.engine_lags) [s] with which the CL, CD and thrust rows fit the X force best
+    (plain least squares on the rows of every usable keyframe). The throttle's lag shows only where the
+    throttle moves: with a steady one every candidate fits alike and the first (no lag) is kept."""
+    if len(cfg.engine_lags) <= 1 or aircraft.propulsion.kind == "propeller":   # measured speeds need no lag
+        return float(cfg.engine_lags[0]) if cfg.engine_lags else 0.0
+    best = None
+    for lag in cfg.engine_lags:
+        trial = {**streams, "controls": _engine_controls(streams["controls"], aircraft, lag)}
+        r = _rows(trial, log_.meta, kfs, inst, c, aircraft, cfg, usable)
+        ok = usable & r["finite"]
+        if ok.sum() < 50:
+            return 0.0
+        s = Samples(r["V"][ok] * 0.0, *(r[k][ok] for k in _ROW_FIELDS), np.zeros(int(ok.sum())), np.zeros(int(ok.sum())))
+        _, _, A, y, _ = _design(s, aircraft)[0]
+        Af, yf = A.reshape(-1, A.shape[2]), y.reshape(-1)
+        theta = np.linalg.lstsq(Af, yf, rcond=None)[0]
+        rms = float(np.sqrt(np.mean((y[:, 1] - A[:, 1] @ theta) ** 2)))
+        if best is None or rms < 0.99 * best[1]:   # a longer lag must earn its place
+            best = (float(lag), rms)
+    log.info("%s: engine lag %.1f s (X force residual %.4g)", log_.folder, best[0], best[1])
+    return best[0]
 
 
 MIN_INFORMATION_LEFT = 0.2  # the compensated normal matrix keeps at least this share of the least direction's
@@ -444,81 +502,166 @@ def _coloured_cov(A: np.ndarray, r: np.ndarray, segment: np.ndarray, lags: int,
 
 
 def _noise_moments(A: np.ndarray, y: np.ndarray, draws: list) -> tuple[np.ndarray, np.ndarray] | None:
-    """Per row i, the regressors' noise moments E[dA_i^T dA_i] (n, p, p) and E[dA_i^T dy_i] (n, p), as the
-    mean over the noise draws of (A_k - A, y_k - y): a second draw of the sensors' noise has the first's
+    """Per row i and row type j, the regressors' noise moments E[dA_ij^T dA_ij] (n, m, p, p) and E[dA_ij dy_ij]
+    (n, m, p), as the mean over the noise draws of (A_k - A, y_k - y): a second draw of the sensors' noise has the first's
     covariance. None without draws."""
     if not draws:
         return None
-    DAA = np.zeros((A.shape[0], A.shape[2], A.shape[2]))
-    DAy = np.zeros((A.shape[0], A.shape[2]))
+    DAA = np.zeros((A.shape[0], A.shape[1], A.shape[2], A.shape[2]))
+    DAy = np.zeros((A.shape[0], A.shape[1], A.shape[2]))
     for Ak, yk in draws:
         dA, dy = Ak - A, yk - y
-        DAA += np.einsum("nmp,nmq->npq", dA, dA)
-        DAy += np.einsum("nmp,nm->np", dA, dy)
+        DAA += np.einsum("nmp,nmq->nmpq", dA, dA)
+        DAy += np.einsum("nmp,nm->nmp", dA, dy)
     return DAA / len(draws), DAy / len(draws)
 
 
-def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float, noise=None):
-    """Least squares over blocks (A: (n, m, p), y: (n, m)), bias-compensated for the regressors' noise when
-    its moments are given (noise = (E[dA^T dA], E[dA^T dy]) per row; Soderstrom, "Errors-in-variables methods
-    in system identification", 2018, ch. 7):
+def _long_run_ratio(r: np.ndarray, segment: np.ndarray, lags: int) -> float:
+    """The residuals' long-run variance over their variance, 1 + 2 sum_k w_k rho_k (Bartlett weights, lags
+    up to `lags`, within each segment; r: (n, m), the mean over the m row types): how many times fewer
+    independent rows a coloured residual is worth. Never below 1."""
+    num = den = 0.0
+    for seg in np.unique(segment):
+        rs = r[segment == seg]
+        N = len(rs)
+        c0 = float(np.sum(rs * rs))
+        s_ = c0
+        for k in range(1, min(lags, N - 1) + 1):
+            s_ += 2.0 * (1.0 - k / (lags + 1.0)) * float(np.sum(rs[:N - k] * rs[k:]))
+        num, den = num + s_, den + c0
+    return max(1.0, num / den) if den > 0 else 1.0
 
-        theta = (A^T A - sum_i E[dA_i^T dA_i])^-1 (A^T y - sum_i E[dA_i^T dy_i])
 
-    Without it, noise in a regressor biases its coefficient toward zero by its noise variance over the
-    regressor's variance left unexplained by the others (vane noise of 0.04 deg took Cl_beta 1-2 % off).
-    Rows beyond outlier_sigma are dropped and the fit repeated, at most twice (a row dropped once may come
-    back). A parameter no row excites is an IdentifyError naming its column index."""
-    def lsq(keep):
-        nonlocal noise
-        Af, yf = A[keep].reshape(-1, A.shape[2]), y[keep].reshape(-1)
-        M, v = Af.T @ Af, Af.T @ yf
-        if noise is not None:
-            Mc = M - noise[0][keep].sum(axis=0)
+def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float, noise=None,
+           prior=None):
+    """Weighted least squares over blocks (A: (n, m, p), y: (n, m)), each row type j weighted by its residual
+    variance s_j^2, bias-compensated for the regressors' noise when its moments are given (noise = (E[dA^T
+    dA], E[dA^T dy]) per row and row type; Soderstrom, "Errors-in-variables methods in system
+    identification", 2018, ch. 7), with the prior as a priori information when given (prior = (theta_p,
+    sigma_p), sigma_p inf where there is none; Morelli and Klein, "Aircraft System Identification", 2006,
+    ch. 5):
+
+        M = sum_i A_i^T W A_i - sum_i E[dA_i^T W dA_i],   v = sum_i A_i^T W y_i - sum_i E[dA_i^T W dy_i]
+        theta = (M / kappa + P^-1)^-1 (v / kappa + P^-1 theta_p)
+
+    with W = diag(1 / s_j^2), P = diag(sigma_p^2), and kappa the residuals' long-run variance ratio (a
+    coloured residual carries kappa times less information than white rows would): the prior weighs against
+    what the data really hold. A term the data do not excite stays at the prior with the prior's sigma;
+    collinear terms are resolved by it. Without the compensation, noise in a regressor biases its coefficient
+    toward zero by its noise variance over the regressor's variance left unexplained by the others (vane
+    noise of 0.04 deg took Cl_beta 1-2 % off). Rows beyond outlier_sigma residual sigmas are dropped and the
+    fit repeated, at most twice (a row dropped once may come back). Without a prior, a parameter no row
+    excites is an IdentifyError naming its column index.
+
+    Returns theta, its covariance (the sandwich H^-1 (S / kappa^2 + P^-1) H^-1 with S the long-run covariance
+    of the weighted scores, H = M / kappa + P^-1), the white-residual covariance (M + P^-1)^-1, the rows kept,
+    whether the compensation was applied, and per term the share of the posterior information the data hold."""
+    n, m, p = A.shape
+    if prior is not None:
+        theta_p = np.asarray(prior[0], dtype=float)
+        info_p = np.where(np.isfinite(prior[1]), 1.0 / np.square(np.asarray(prior[1], dtype=float)), 0.0)
+    else:
+        theta_p, info_p = np.zeros(p), np.zeros(p)
+    use_noise = noise is not None
+
+    def normal(keep, scale):
+        """(M, v) of the rows kept, weighted by 1 / scale^2 per row type, compensated when use_noise."""
+        nonlocal use_noise
+        w = 1.0 / np.square(scale)
+        Ak, yk = A[keep], y[keep]
+        M = np.einsum("nmp,m,nmq->pq", Ak, w, Ak)
+        v = np.einsum("nmp,m,nm->p", Ak, w, yk)
+        if use_noise:
+            Mc = M - np.einsum("nmpq,m->pq", noise[0][keep], w)
             # the compensation must leave most of each direction's information: an overestimated noise (a
             # second-difference estimate on a rough signal) would make M indefinite and the fit wild
-            d = 1.0 / np.sqrt(np.diag(M))
+            d = 1.0 / np.sqrt(np.maximum(np.diag(M), 1e-300))
             if np.linalg.eigvalsh((Mc * d[:, None]) * d[None, :]).min() < MIN_INFORMATION_LEFT * \
                     np.linalg.eigvalsh((M * d[:, None]) * d[None, :]).min():
                 log.warning("the regressors' noise is too large a part of their spread for the "
                             "errors-in-variables compensation: plain least squares instead (biased toward zero)")
-                noise = None
+                use_noise = False
             else:
-                M, v = Mc, v - noise[1][keep].sum(axis=0)
-        return np.linalg.solve(M, v), M
+                M, v = Mc, v - np.einsum("nmp,m->p", noise[1][keep], w)
+        return M, v
 
-    keep = np.ones(len(y), dtype=bool)
-    Af = A.reshape(-1, A.shape[2])
-    if np.linalg.matrix_rank(Af) < Af.shape[1]:
-        dead = [j for j in range(Af.shape[1]) if not np.any(Af[:, j])]
+    def solve(keep, scale, kappa):
+        M, v = normal(keep, scale)
+        H = M / kappa + np.diag(info_p)
+        return np.linalg.solve(H, v / kappa + info_p * theta_p), M, H
+
+    Af = A.reshape(-1, p)
+    dead = [j for j in range(p) if not np.any(Af[:, j]) and info_p[j] == 0.0]
+    if dead or (not info_p.all() and np.linalg.matrix_rank(Af[:, info_p == 0.0]) < int((info_p == 0.0).sum())):
         raise IdentifyError("the data do not excite every term of the model (rank-deficient regression"
                             + (f"; columns {dead} are all zero" if dead else "") + "): fly more inputs, or "
                             "leave the term out of the prior aircraft")
-    for _ in range(2):
-        theta, _ = lsq(keep)
+    keep = np.ones(n, dtype=bool)
+    # row scales: a first pass at a tenth of each row type's spread (R^2 about 0.99), then the residuals'
+    scale = np.maximum(0.1 * np.sqrt(np.mean(y * y, axis=0)), 1e-12)
+    kappa = 1.0
+    for it in range(4):
+        theta, _, _ = solve(keep, scale, kappa)
         res = y - A @ theta
-        s = np.sqrt(np.mean(res[keep] ** 2, axis=0))
-        new = np.all(np.abs(res) <= outlier_sigma * s, axis=1)
-        if np.array_equal(new, keep):
+        scale = np.maximum(np.sqrt(np.mean(res[keep] ** 2, axis=0)), 1e-12)
+        kappa = _long_run_ratio(res[keep] / scale, segment[keep], lags)
+        new = np.all(np.abs(res) <= outlier_sigma * scale, axis=1)
+        if it >= 1 and np.array_equal(new, keep):
             break
-        keep = new
-    Af = A[keep].reshape(-1, A.shape[2])
-    if np.linalg.matrix_rank(Af) < Af.shape[1]:
+        keep = new if it < 3 else keep
+    Ak = A[keep].reshape(-1, p)
+    if not info_p.all() and np.linalg.matrix_rank(Ak[:, info_p == 0.0]) < int((info_p == 0.0).sum()):
         raise IdentifyError("the rows left after dropping outliers do not excite every term of the model: "
                             "fly more inputs, or leave the term out of the prior aircraft")
-    theta, M = lsq(keep)
-    Minv = np.linalg.inv(M)
-    res = (y - A @ theta)[keep]
-    dof = max(res.size - len(theta), 1)
-    cov_ols = Minv * float(res.reshape(-1) @ res.reshape(-1)) / dof
-    cov = _coloured_cov(A[keep], res, segment[keep], lags, Minv)
-    return theta, cov, cov_ols, keep, noise is not None
+    theta, M, H = solve(keep, scale, kappa)
+    res = (y - A @ theta)[keep] / scale
+    Hinv = np.linalg.inv(H)
+    # S, the weighted scores' long-run covariance: _coloured_cov with the identity as the outer matrices
+    S = _coloured_cov(A[keep] / scale[None, :, None], res, segment[keep], lags, np.eye(p))
+    cov = Hinv @ (S / kappa ** 2 + np.diag(info_p)) @ Hinv
+    cov = 0.5 * (cov + cov.T)
+    dof = max(res.size - p, 1)
+    cov_ols = np.linalg.inv(M * dof / float(res.reshape(-1) @ res.reshape(-1)) + np.diag(info_p))
+    # the data's share of each term's posterior information: 1 - posterior variance / prior variance
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(info_p > 0, 1.0 - np.diag(cov) * info_p, 1.0)
+    return theta, cov, cov_ols, keep, use_noise, np.clip(share, 0.0, 1.0)
 
 
-def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate: float, draws=()) -> Fit:
+def _prior(names: list[str], aircraft: Aircraft, cfg: IdentifyConfig):
+    """(theta_p, sigma_p) of the named terms from the prior aircraft, or None (cfg.prior_uncertainty None):
+    the file's value; its 1-sigma from aero_sigma, else prior_uncertainty x |value| (an intercept: x the
+    larger of |value| and its coefficient's other terms at typical flight values, so that a trim the file
+    does not give can still be taken from the data; a propulsion term: x |value|)."""
+    if cfg.prior_uncertainty is None:
+        return None
+    u = cfg.prior_uncertainty
+    th, sg = np.zeros(len(names)), np.zeros(len(names))
+    for i, nm in enumerate(names):
+        c, r = nm.split(".")
+        if c == "propulsion":   # the power map's extra terms (0 in a plain prior) relative to its efficiency
+            th[i] = float(getattr(aircraft.propulsion, r))
+            sg[i] = u * (abs(th[i]) if r not in ("efficiency2", "efficiency_speed") else
+                         max(abs(th[i]), abs(aircraft.propulsion.efficiency)))
+            continue
+        th[i] = aircraft.coefficient(c, r)
+        given = aircraft.aero_sigma.get(c, {}).get(r)
+        if given is not None and given > 0:
+            sg[i] = float(given)
+        elif r == "1":
+            others = sum(abs(aircraft.coefficient(c, k)) * TYPICAL_REGRESSORS[k] for k in REGRESSORS if k != "1")
+            sg[i] = u * max(abs(th[i]), others)
+        else:
+            sg[i] = u * abs(th[i])
+    sg[~(sg > 0)] = np.inf  # a term the prior can say nothing about: the data alone
+    return th, sg
+
+
+def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate: float, draws=(),
+         prior=None) -> Fit:
     noise = _noise_moments(A, y, list(draws))
-    theta, cov, cov_ols, keep, compensated = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))), cfg.outlier_sigma,
-                                       noise)
+    theta, cov, cov_ols, keep, compensated, share = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))),
+                                                           cfg.outlier_sigma, noise, prior)
     sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))  # never below the white-residual figure
     d = np.sqrt(np.diag(cov))
     corr = cov / np.outer(d, d)
@@ -530,7 +673,12 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
         measured[rn], modelled[rn] = y[:, j], model[:, j]
     warnings = []
     for i, nm in enumerate(names):
-        if abs(theta[i]) < cfg.min_t * sig[i]:
+        if prior is not None and np.isfinite(prior[1][i]):
+            if share[i] < cfg.min_information:
+                warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified by these data (they hold "
+                                f"{share[i]:.0%} of its information); it stays near the prior's "
+                                f"{prior[0][i]:.4g} +- {prior[1][i]:.2g}")
+        elif abs(theta[i]) < cfg.min_t * sig[i]:
             warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: within {cfg.min_t:g} sigma of zero, not "
                             "identifiable from these data (more excitation on its axis, or leave it out)")
         for j in range(i + 1, len(names)):
@@ -538,7 +686,9 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                 warnings.append(f"{nm} and {names[j]}: estimates correlated {corr[i, j]:+.3f}: the data do not "
                                 "separate them")
     return Fit(equation, names, theta, sig, np.sqrt(np.diag(cov_ols)), corr, r2, int(keep.sum()),
-               int((~keep).sum()), s.t, measured, modelled, warnings, compensated)
+               int((~keep).sum()), s.t, measured, modelled, warnings, compensated,
+               prior=None if prior is None else prior[0], prior_sigma=None if prior is None else prior[1],
+               information=share if prior is not None else None)
 
 
 def _design(s: Samples, aircraft: Aircraft) -> list[tuple[str, list[str], np.ndarray, np.ndarray, list[str]]]:
@@ -581,7 +731,8 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
         rate = 1.0 / float(np.median(d)) if len(d) else 10.0
     designs = _design(samples, aircraft)
     drawn = [_design(dr, aircraft) for dr in samples.draws] if compensate else []
-    fits = [_fit(eq, names, A, y, rows, samples, cfg, rate, [(dd[j][2], dd[j][3]) for dd in drawn])
+    fits = [_fit(eq, names, A, y, rows, samples, cfg, rate, [(dd[j][2], dd[j][3]) for dd in drawn],
+                 _prior(names, aircraft, cfg))
             for j, (eq, names, A, y, rows) in enumerate(designs)]
     aero, aero_sigma = {}, {}
     prop = aircraft.propulsion
@@ -595,10 +746,33 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
             c, r = nm.split(".")
             aero.setdefault(c, {})[r] = float(th)
             aero_sigma.setdefault(c, {})[r] = float(sg)
+    prop = dataclasses.replace(prop, engine_lag=float(np.median(samples.engine_lag)) if len(samples.engine_lag) else 0.0)
     ident = dataclasses.replace(aircraft, aero=aero, aero_sigma=aero_sigma, propulsion=prop,
                                 uncertain=tuple(e for e in aircraft.uncertain
-                                                if e.split(".")[1] in aero.get(e.split(".")[0], {})))
+                                                if e.split(".")[1] in aero.get(e.split(".")[0], {})),
+                                model_error=model_error(fits, samples, aircraft, rate, cfg))
     return ident, fits
+
+
+def model_error(fits: list[Fit], samples: Samples, aircraft: Aircraft, rate: float,
+                cfg: IdentifyConfig = IdentifyConfig()) -> ModelError:
+    """The twin's rows' white-equivalent 1-sigma per keyframe (dynamics.aircraft.ModelError) from the fits'
+    residuals, in the rows' units: force r qbar S / m [m/s^2], moment r qbar S (b, c, b) / (Ixx, Iyy, Izz)
+    [rad/s^2]; sigma = sqrt(mean(r^2) x the residual's long-run variance ratio up to model_error_time)."""
+    m, g = aircraft.mass, aircraft.geometry
+    qS = samples.qbar * g.S
+    unit = {"X force": qS / m.mass, "Z force": qS / m.mass, "CY": qS / m.mass, "Cl": qS * g.b / m.Ixx,
+            "Cm": qS * g.c / m.Iyy, "Cn": qS * g.b / m.Izz}
+    lags = max(1, int(round(cfg.model_error_time * rate)))
+    out = {}
+    for fit in fits:
+        for rn in fit.measured:
+            r = (fit.measured[rn] - fit.modelled[rn]) * unit[rn]
+            ok = np.isfinite(r)
+            r = r[ok] - np.mean(r[ok])   # a constant offset is the corrections' to learn, not noise
+            out[rn] = math.sqrt(float(np.mean(r * r)) * _long_run_ratio(r[:, None], samples.segment[ok], lags))
+    return ModelError(force=(out["X force"], out["CY"], out["Z force"]), moment=(out["Cl"], out["Cm"], out["Cn"]),
+                      keyframe_rate=float(rate))
 
 
 def _fitted_propulsion(prop, fitted: dict[str, float], fit: Fit):
@@ -608,6 +782,13 @@ def _fitted_propulsion(prop, fitted: dict[str, float], fit: Fit):
     low for the thrust the data show: the product eta P_max is what the fit knows, so P_max is scaled
     instead (warned)."""
     field, value = prop.TERMS[prop.kind][0], fitted[prop.TERMS[prop.kind][0]]
+    if prop.kind == "power":   # a fitted map: its terms are effective values; full throttle must give thrust
+        try:
+            return dataclasses.replace(prop, **fitted)
+        except ValueError:
+            fit.warnings.append(f"propulsion: the fitted map ({', '.join(f'{k} {v:.3g}' for k, v in fitted.items())}) "
+                                "gives no thrust at full throttle: the prior's kept")
+            return prop
     if value <= 0.0:
         fit.warnings.append(f"propulsion.{field} fitted as {value:.4g} (<= 0): the prior's "
                             f"{' and '.join(fitted)} kept; the flight does not show the thrust (throttle too steady?)")
@@ -640,6 +821,9 @@ def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: 
         "aero_sigma": {c: dict(t) for c, t in a.aero_sigma.items()},
         "controls": _controls_dict(a),
     }
+    if a.model_error is not None:
+        data["model_error"] = {"force": list(a.model_error.force), "moment": list(a.model_error.moment),
+                               "keyframe_rate": a.model_error.keyframe_rate}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(tomli_w.dumps(data))
     return path

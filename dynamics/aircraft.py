@@ -27,6 +27,7 @@ no engine model, no throttle curve and no engine lag. Every kind is linear in it
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -75,7 +76,10 @@ class Geometry:
 class Propulsion:
     """Propulsion model, one of three kinds (thrust along body x through the CG, sigma = rho / rho0):
 
-    "power":     T = eta * throttle * power_max * lapse(sigma) / max(V, v_min)        [N]  (piston + propeller)
+    "power":     T = power_max lapse(sigma) [(eta x + eta2 x^2) / max(V, v_min) + eta_v x / v_min]   [N]
+                 (piston + propeller), x the engine's throttle: the lever through a first-order lag of
+                 engine_lag; eta2 (the throttle-to-power map's curvature) and eta_v (the propulsive
+                 efficiency rising with speed) are 0 for the plain rated-power model
     "thrust":    T = throttle * thrust_max * lapse(sigma)                               [N]  (data sets that give Tmax)
     "propeller": T = sum_i rho D^4 (ct0 n_i^2 + ct1 n_i V / D),  n_i = prop_speed_i / 2 pi [rev/s]
                  (fixed pitch, or a variable-pitch one on its stop; C_T(J) = ct0 + ct1 J; needs the measured
@@ -93,10 +97,14 @@ class Propulsion:
     ct1: float = 0.0            # C_T slope in the advance ratio J [-] ("propeller"; < 0 for a real propeller,
                                 # though fitted with the J^2 term folded into the drag it is an effective value)
     engines: int = 1            # number of propellers ("propeller": the engine stream has one speed per engine)
+    efficiency2: float = 0.0    # eta2, the throttle's square [-] ("power")
+    efficiency_speed: float = 0.0   # eta_v, thrust that does not fall as 1 / V [-] ("power")
+    engine_lag: float = 0.0     # first-order lag from the throttle lever to the thrust [s] (every kind)
 
     KINDS = ("power", "thrust", "propeller")
     #: the fitted parameters of each kind: T = sum_k theta_k * thrust_regressors(...)_k
-    TERMS = {"power": ("efficiency",), "thrust": ("thrust_max",), "propeller": ("ct0", "ct1")}
+    TERMS = {"power": ("efficiency", "efficiency2", "efficiency_speed"), "thrust": ("thrust_max",),
+             "propeller": ("ct0", "ct1")}
 
     def __post_init__(self):
         if self.kind not in self.KINDS:
@@ -109,10 +117,40 @@ class Propulsion:
             raise ValueError("a 'propeller' propulsion model needs diameter > 0 and ct0 > 0")
         if not (isinstance(self.engines, int) and self.engines >= 1):
             raise ValueError(f"engines must be a whole number >= 1, got {self.engines!r}")
-        if not 0 < self.efficiency <= 1 or self.v_min <= 0:
-            raise ValueError("need 0 < efficiency <= 1 and v_min > 0")
+        if self.v_min <= 0 or not self.engine_lag >= 0:
+            raise ValueError("need v_min > 0 and engine_lag >= 0")
+        if self.efficiency2 == 0.0 and self.efficiency_speed == 0.0:
+            if not 0 < self.efficiency <= 1:
+                raise ValueError("need 0 < efficiency <= 1")
+        elif not (self.efficiency + self.efficiency2 + self.efficiency_speed > 0
+                  and all(math.isfinite(x) for x in (self.efficiency, self.efficiency2, self.efficiency_speed))):
+            # a fitted map: its terms are effective values; full throttle must still give thrust
+            raise ValueError("efficiency + efficiency2 + efficiency_speed must be > 0 (thrust at full throttle)")
         if self.lapse not in ("gagg-ferrar", "density", "none"):
             raise ValueError(f"lapse must be 'gagg-ferrar', 'density' or 'none', got {self.lapse!r}")
+
+    def engine_throttle(self, x_prev: float, throttle: float, dt: float) -> float:
+        """One step of dt [s] of the engine's throttle x [0..1] toward the lever held at `throttle` over the
+        step: x + (1 - exp(-dt / engine_lag)) (throttle - x), exact; the lever itself without a lag."""
+        if self.engine_lag <= 0.0:
+            return throttle
+        return x_prev + (1.0 - math.exp(-max(dt, 0.0) / self.engine_lag)) * (throttle - x_prev)
+
+    def engine_throttles(self, t: np.ndarray, throttle: np.ndarray) -> np.ndarray:
+        """engine_throttle over a stream of lever samples at times t [s], each held until the next (starting
+        settled); a non-finite sample is held over."""
+        throttle = np.asarray(throttle, dtype=float)
+        if self.engine_lag <= 0.0 or len(throttle) == 0:
+            return throttle.copy()
+        out = np.empty_like(throttle)
+        x = held = throttle[0]
+        for i in range(len(throttle)):
+            if i:
+                x = self.engine_throttle(x, held, float(t[i] - t[i - 1]))
+            if np.isfinite(throttle[i]):
+                held = throttle[i]
+            out[i] = x
+        return out
 
     @property
     def needs_prop_speed(self) -> bool:
@@ -128,7 +166,8 @@ class Propulsion:
         """(r, dr/dV): the regressors (len(TERMS[kind]),) with T = theta() . r [N], and their slopes in V
         [per m/s] at fixed throttle or propeller speed.
 
-        power: r = throttle P_max lapse / max(V, v_min) [W s/m]; thrust: r = throttle lapse [-];
+        power: r = P_max lapse (x / V*, x^2 / V*, x / v_min) [W s/m], V* = max(V, v_min), x the engine's
+        throttle (the lever lagged by engine_lag: the caller's); thrust: r = throttle lapse [-];
         propeller: r = rho D^3 (D sum n_i^2, V sum n_i) [N] per unit C_T, n_i in rev/s."""
         if self.kind == "propeller":
             if prop_speed is None or len(prop_speed) == 0:
@@ -141,10 +180,11 @@ class Propulsion:
         lapse = self._lapse(rho)
         if self.kind == "thrust":
             return np.array([throttle * lapse]), np.zeros(1)
-        if tas > self.v_min:
-            r = throttle * self.power_max * lapse / tas
-            return np.array([r]), np.array([-r / tas])
-        return np.array([throttle * self.power_max * lapse / self.v_min]), np.zeros(1)
+        k = self.power_max * lapse
+        x, vs = throttle, max(tas, self.v_min)
+        r = np.array([k * x / vs, k * x * x / vs, k * x / self.v_min])
+        dr = np.array([-r[0] / tas, -r[1] / tas, 0.0]) if tas > self.v_min else np.zeros(3)
+        return r, dr
 
     def theta(self) -> np.ndarray:
         """The kind's parameters, in TERMS order."""
@@ -158,13 +198,21 @@ class Propulsion:
         lapse = self._lapse(rho)
         if self.kind == "thrust":
             return throttle * self.thrust_max * lapse
-        return self.efficiency * throttle * self.power_max * lapse / (tas if tas > self.v_min else self.v_min)
+        T = self.efficiency * throttle * self.power_max * lapse / (tas if tas > self.v_min else self.v_min)
+        if self.efficiency2 or self.efficiency_speed:
+            x = throttle
+            T += self.power_max * lapse * (self.efficiency2 * x * x / max(tas, self.v_min)
+                                           + self.efficiency_speed * x / self.v_min)
+        return T
 
     def thrust_and_slope(self, throttle: float, tas: float, rho: float, prop_speed=None) -> tuple[float, float]:
         """T [N] and dT/dV [N/(m/s)] at fixed throttle (or fixed propeller speeds)."""
         if self.kind != "propeller":  # the simulator's own expressions, bit for bit
             T = self.thrust(throttle, tas, rho)
-            return T, (-T / tas if self.kind == "power" and tas > self.v_min else 0.0)
+            if self.kind != "power" or tas <= self.v_min:
+                return T, 0.0
+            # the 1 / V part's slope; the eta_v part does not change with speed
+            return T, -(T - self.power_max * self._lapse(rho) * self.efficiency_speed * throttle / self.v_min) / tas
         r, dr = self.thrust_regressors(throttle, tas, rho, prop_speed)
         th = self.theta()
         return float(th @ r), float(th @ dr)
@@ -209,6 +257,29 @@ class Controls:
 
 
 @dataclass(frozen=True)
+class ModelError:
+    """How far the aerodynamic and thrust model is off the aircraft it stands for, as a fit to flight data
+    measured it (airtwin identify): each of the twin's rows' white-equivalent 1-sigma per keyframe at
+    keyframe_rate, sqrt(var(r) x long-run variance ratio of r), r the fit's residual. A model error that
+    persists for tau carries, per keyframe, the information of a white one 2 tau rate times larger in
+    variance: with these sigmas the twin weighs through an air-data outage what it is worth."""
+
+    force: tuple[float, float, float]    # specific force X, Y, Z [m/s^2]
+    moment: tuple[float, float, float]   # angular acceleration L, M, N [rad/s^2]
+    keyframe_rate: float = 10.0          # the rows' rate the sigmas are for [Hz]
+
+    def __post_init__(self):
+        if not all(x > 0 for x in self.force + self.moment) or not self.keyframe_rate > 0:
+            raise ValueError("model_error: every sigma and the keyframe rate must be > 0")
+
+    def at_rate(self, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """(force, moment) 1-sigma for rows at rate [Hz]: the variance per row scales with the rows per
+        correlation time."""
+        k = (rate / self.keyframe_rate) ** 0.5
+        return np.asarray(self.force) * k, np.asarray(self.moment) * k
+
+
+@dataclass(frozen=True)
 class Aircraft:
     """A complete aircraft description. `aero[coefficient][regressor]` holds the model's parameters."""
 
@@ -225,6 +296,7 @@ class Aircraft:
     reference_condition: dict[str, float] = field(default_factory=dict)  # e.g. {"tas": ..., "alt": ...}
     # 1-sigma of aero terms (an identified file gives them: airtwin identify); same layout as aero
     aero_sigma: dict[str, dict[str, float]] = field(default_factory=dict)
+    model_error: ModelError | None = None  # the model's error as a fit measured it (None: not known)
 
     def __post_init__(self):
         for coef, terms in self.aero.items():

@@ -4,8 +4,8 @@ One Python callback per keyframe is the cost lever of GTSAM's CustomFactor, so t
 keyframe's rows (Pitot probes, vanes, the twin's force and moment, GPS position, magnetometer, barometer)
 into one factor on the keyframe's keys
 
-    X pose, V velocity, W wind, B IMU bias, Z height biases [barometer, GPS] (Vector2), M hard iron / field
-    strength, C the twin's corrections
+    X pose, V velocity, W wind and mean wind (Vector6, factors.wind), B IMU bias, Z height biases
+    [barometer, GPS] (Vector2), M hard iron / field strength, C the twin's corrections
 
 Each row is the function its own factor uses (factors.air_data, factors.twin, factors.navigation), with
 its own sigma. Every air-relative row takes the same u = R^T (v - w) and gives de/du; their Jacobians
@@ -138,7 +138,7 @@ def keyframe_factor(keys: Sequence[int], rows: Sequence[Row], twin: TwinModel, a
 
     def fn(values, jac):
         pose = values.atPose3(kx)
-        R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)
+        R, v, w = pose.rotation().matrix(), values.atVector(kv), values.atVector(kw)[:3]
         u = air_velocity(R, v, w)
         e = np.empty(n_rows)
         D = np.zeros((n_rows, 3))   # de/du of the air-relative rows
@@ -175,9 +175,9 @@ def keyframe_factor(keys: Sequence[int], rows: Sequence[Row], twin: TwinModel, a
             return e, []
         Ht, Hv, Hw = air_velocity_jacobians(D, u, R)
         Hx[:, :3] += Ht
-        Hs = [Hx, Hv, Hw, Hb, Hz, Hm, Hc]
+        Hs = [Hx, Hv, np.hstack([Hw, np.zeros((n_rows, 3))]), Hb, Hz, Hm, Hc]  # the mean wind enters no row
         if scale is not None:
             for H in Hs:
                 H[robust_rows] *= scale[:, None]
         return e, Hs
-    return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 3, 6, 2, 3, n_corr], fn)
+    return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 6, 6, 2, 3, n_corr], fn)

@@ -43,7 +43,7 @@ CORRECTIONS = (("CL", "1"), ("CL", "alpha"), ("CL", "de"), ("CD", "1"), ("CD", "
                ("Cn", "1"), ("Cn", "beta"), ("Cn", "dr"), ("Cn", "rhat"), ("thrust", ""))
 
 # typical regressor magnitudes in flight: they size the correction of an intercept the file gives as 0
-_TYPICAL = {"1": 1.0, "alpha": 0.1, "alpha2": 0.01, "beta": 0.05, "phat": 0.02, "qhat": 0.01, "rhat": 0.02,
+TYPICAL_REGRESSORS = {"1": 1.0, "alpha": 0.1, "alpha2": 0.01, "beta": 0.05, "phat": 0.02, "qhat": 0.01, "rhat": 0.02,
             "alphadot_hat": 0.005, "de": 0.05, "da": 0.05, "dr": 0.05, "df": 0.1}
 
 
@@ -67,7 +67,7 @@ class TwinModel:
         self.I = np.array([[m.Ixx, 0.0, -m.Ixz], [0.0, m.Iyy, 0.0], [-m.Ixz, 0.0, m.Izz]])
         self.I_inv = np.linalg.inv(self.I)
         self.prop = aircraft.propulsion
-        typ = np.array([_TYPICAL[r] for r in REGRESSORS])
+        typ = np.array([TYPICAL_REGRESSORS[r] for r in REGRESSORS])
         terms, scales, names, self.thrust_index = [], [], [], None
         for coef, reg in corrections:
             if coef == "thrust":

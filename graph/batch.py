@@ -72,7 +72,7 @@ def keyframe_marginals(lin, graph, vals, n_keyframes: int, n_corr: int, counters
     (None: linearised at vals), or None when the chain recursion fails (counted)."""
     t1 = time.perf_counter()
     blocks = [list(keys(k)) for k in range(n_keyframes)]
-    dims = dict(zip(keys(0), (6, 3, 6, 3, 2, 3, n_corr)))
+    dims = dict(zip(keys(0), (6, 3, 6, 6, 2, 3, n_corr)))
     dims = {key: dims[blocks[0][i]] for b in blocks for i, key in enumerate(b)}
     covs = None
     try:

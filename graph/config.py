@@ -66,12 +66,18 @@ class EstimatorConfig:
     # scale from 0.01 to 1 s, vertically as much as horizontally. Twice that lets the twin's rows (at the
     # keyframe's instant) set the air velocity of each keyframe rather than the previous keyframe's wind:
     # measured on survey-20min, alpha and beta errors fall by a third and the sigmas come out honest.
+    # It is the short-time rate of the gusts (factors.wind): they revert to a slowly varying mean wind
+    # with 1-sigma wind_gust_sigma_h/_v, so their time constant is 2 sigma^2 / rate^2 (0.9 s, 0.5 s).
+    # Without air data the wind's uncertainty then stays bounded, and the vertical wind returns to the
+    # mean's, which starts at zero (wind_mean_prior_v) and drifts at wind_mean_rw_v.
     wind_rw_h: float = 3.0
     wind_rw_v: float = 3.0
-    wind_prior_sigma: float = 10.0       # [m/s]
-    # at a keyframe with neither a fused Pitot nor the twin nothing sees the wind: it drifts as an air mass
-    # does, not at the gusts' rate (which let the estimate wander off within seconds)
-    wind_rw_unobserved: float = 0.05     # [m/s/sqrt(s)]
+    wind_gust_sigma_h: float = 2.0       # [m/s]
+    wind_gust_sigma_v: float = 1.5       # [m/s]
+    wind_mean_rw_h: float = 0.1          # the mean wind's random walk [m/s/sqrt(s)] (shear met in climbs)
+    wind_mean_rw_v: float = 0.01         # [m/s/sqrt(s)]
+    wind_prior_sigma: float = 10.0       # [m/s] the horizontal wind at the start
+    wind_mean_prior_v: float = 0.5       # [m/s] the mean vertical wind at the start (near zero)
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
     gyro_noise: float = 0.002            # [rad/s] per sample
     accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
@@ -101,11 +107,12 @@ class EstimatorConfig:
         for name in ("lag", "pitot_sigma", "vane_sigma", "mag_sigma", "baro_sigma", "accel_noise", "gyro_noise",
                      "robust_k", "wind_prior_sigma", "hard_iron_prior", "twin_force_sigma", "twin_moment_sigma",
                      "gps_pos_sigma", "gps_vel_sigma", "twin_uncertainty", "integration_sigma", "baro_bias_prior",
-                     "gps_height_bias_prior", "batch_init_lag"):
+                     "gps_height_bias_prior", "batch_init_lag", "wind_rw_h", "wind_rw_v", "wind_gust_sigma_h",
+                     "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v"):
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
-        for name in ("baro_bias_rw", "gps_height_bias_rw", "wind_rw_h", "wind_rw_v", "accel_bias_rw",
-                     "gyro_bias_rw", "hard_iron_rw", "twin_correction_rw", "twin_correction_hold", "wind_rw_unobserved",
+        for name in ("baro_bias_rw", "gps_height_bias_rw", "accel_bias_rw",
+                     "gyro_bias_rw", "hard_iron_rw", "twin_correction_rw", "twin_correction_hold",
                      "pitot_sigma_floor", "vane_sigma_floor", "marginalize_every", "min_airspeed", "imu_period",
                      "batch_tolerance", "batch_iterations"):
             require(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")

@@ -33,6 +33,7 @@ for time t uses only data up to t. Batch mode refines the whole log by Gauss-New
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -50,6 +51,7 @@ from airtwin.errors import EstimatorError
 from airtwin.factors.air_data import m_estimator
 from airtwin.factors.keyframe import TwinRow, keyframe_factor, keyframe_keys
 from airtwin.factors.twin import TwinModel
+from airtwin.factors.wind import WIND, gust_time_constant, wind_factor, wind_transition
 from airtwin.graph.batch import NAN_COV, gauss_newton, keyframe_marginals
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.innovations import Innovations
@@ -89,6 +91,14 @@ class Estimator:
                              "the smoother's marginals)")
         self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
         self.n_corr = self.twin.n_corr
+        self._engine_x = None   # (the engine's throttle, the lever, t) at the last keyframe
+        # a twin whose file states its model error (identified) weighs that where it carries the air data alone
+        me = aircraft.model_error
+        self._twin_model_error = np.concatenate(me.at_rate(cfg.keyframe_rate)) if me is not None else None
+        self._gust_sigma = np.array([cfg.wind_gust_sigma_h, cfg.wind_gust_sigma_h, cfg.wind_gust_sigma_v])
+        self._gust_tau = np.array([gust_time_constant(sg, rw) for sg, rw in
+                                   zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
+        self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
         self.frame = log_frame(flight_log)
         imu = imu_stream(flight_log)
         self._needs_prop = aircraft.propulsion.needs_prop_speed
@@ -168,13 +178,6 @@ class Estimator:
         pitot = (not has_pitot) or any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot)
         vanes = (not has_vanes) or (kf.alpha is not None and self.is_fused("alpha_vane") and self.is_fused("beta_vane"))
         return bool(pitot and vanes and self.is_fused("static"))
-
-    def _wind_observed(self, kf: Keyframe) -> bool:
-        """Does keyframe kf get a row that sees the wind: a fused Pitot, or the twin?"""
-        cfg = self.cfg
-        if cfg.use_twin and kf.controls is not None:
-            return True
-        return bool(cfg.use_pitot and kf.pitot and any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot))
 
     # ------------------------------------------------------------ running
 
@@ -270,7 +273,7 @@ class Estimator:
     def _start(self) -> int:
         """Keyframe 0: its state from the first GPS fix, the accelerometer (down) and the magnetometer
         (TRIAD), wind 0, with priors; then in the smoother."""
-        kf0 = self._pending[0]
+        kf0 = self._engine(self._pending[0])
         first_gps, mag = start_fix(list(self._pending), self.log.folder, "estimator")
         R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
         pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
@@ -278,7 +281,7 @@ class Estimator:
         z0 = np.zeros(2)  # [barometer bias, GPS height bias]
         if kf0.p is not None:
             z0[0] = float(pressure_altitude(kf0.p) - (self.frame.alt0 - pos[2]))
-        pose, bias, wind, h0, c0 = (gtsam.Pose3(gtsam.Rot3(R), pos), gtsam.imuBias.ConstantBias(), np.zeros(3),
+        pose, bias, wind, h0, c0 = (gtsam.Pose3(gtsam.Rot3(R), pos), gtsam.imuBias.ConstantBias(), np.zeros(6),
                                     np.zeros(3), np.zeros(self.n_corr))
         self._pending.popleft()
         self._smoother = Smoother(self.cfg, self._lag, self.n_corr, self.mag_scale, self.counters)
@@ -297,7 +300,9 @@ class Estimator:
     def _step(self, kf: Keyframe) -> int:
         tic = time.perf_counter()
         k, prev = self._k, self._prev
-        pose, vel, bias, wind, z, h, c = self._state
+        kf = self._engine(kf)
+        pose, vel, bias, wind6, z, h, c = self._state
+        wind = wind6[WIND]
         pim = self._preintegrate(kf, bias)
         nav = pim.predict(gtsam.NavState(pose, vel), bias)
         R_nav, pd_nav = nav.pose().rotation().matrix(), float(nav.pose().translation()[2])
@@ -317,7 +322,7 @@ class Estimator:
         n_between = graph.size()
         self._sensor_factors(k, kf, graph, speed, R_nav)
         values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
-        values.insert(B(k), bias); values.insert(W(k), wind); values.insert(Z(k), z); values.insert(M(k), h)
+        values.insert(B(k), bias); values.insert(W(k), wind6); values.insert(Z(k), z); values.insert(M(k), h)
         values.insert(C(k), c)
         self._smoother.update(graph, values, k, kf.t, self._state, prev.t, n_between)
         state = self._smoother.estimate(k)
@@ -337,6 +342,22 @@ class Estimator:
             if k > 0:
                 self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
         self._state, self._prev, self._k = state, kf, k + 1
+
+    def _engine(self, kf: Keyframe) -> Keyframe:
+        """The keyframe with its throttle replaced by the engine's (Propulsion.engine_lag: the thrust
+        follows the lever through a first-order lag); as it is without a lag or controls."""
+        prop = self.twin.prop
+        if prop.engine_lag <= 0.0 or kf.controls is None or not math.isfinite(kf.controls[3]):
+            return kf
+        u = kf.controls[3]
+        if self._engine_x is None:
+            x = u
+        else:   # the lever over the step: the mean of the two keyframes' window means
+            x0, u0, t0 = self._engine_x
+            x = prop.engine_throttle(x0, 0.5 * (u0 + u), kf.t - t0)
+        self._engine_x = (x, u, kf.t)
+        c = kf.controls
+        return dataclasses.replace(kf, controls=(c[0], c[1], c[2], x, c[4]))
 
     def _preintegrate(self, kf: Keyframe, bias) -> gtsam.PreintegratedCombinedMeasurements:
         """The IMU samples from the previous keyframe to kf, preintegrated with the bias estimate."""
@@ -381,8 +402,10 @@ class Estimator:
     def _sensor_factors(self, k: int, kf: Keyframe, graph, speed_hint: float, R_pred: np.ndarray) -> None:
         """The GPS velocity prior and the stacked keyframe factor of keyframe k."""
         mon = self.monitor
+        # where the twin carries the air data alone it weighs what its model error says it is worth
+        floor = None if self._air_data_present(kf) or self._twin_model_error is None else self._twin_model_error
         rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
-                                  mon.twin_row_inflation if mon is not None else 1.0)
+                                  mon.twin_row_inflation if mon is not None else 1.0, floor)
         for r in rows:
             if isinstance(r, TwinRow):
                 self._twin_samples[k] = r.sample
@@ -398,12 +421,9 @@ class Estimator:
         cfg = self.cfg
         graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
         s = math.sqrt(max(dt, 1e-3))
-        # with neither a fused Pitot nor the twin nothing sees the wind: it is held (as an air mass drifts)
-        # rather than left to wander at the gusts' rate
-        rw = ((cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v) if self._wind_observed(kf)
-              else (cfg.wind_rw_unobserved,) * 3)
-        graph.add(gtsam.BetweenFactorVector(W(k - 1), W(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
-            np.array(rw) * s)))
+        # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
+        # wind, its estimate stays near the mean's and its uncertainty bounded
+        graph.add(wind_factor(W(k - 1), W(k), *wind_transition(self._gust_sigma, self._gust_tau, self._mean_rw, dt)))
         graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))
         # the twin's correction is learned while air data are fused and held (nearly frozen) without them
@@ -421,8 +441,9 @@ class Estimator:
         graph.add(gtsam.PriorFactorVector(V(0), vel, gtsam.noiseModel.Isotropic.Sigma(3, 0.5)))
         graph.add(gtsam.PriorFactorConstantBias(B(0), bias, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([0.1, 0.1, 0.1, 0.005, 0.005, 0.005]))))
+        w0 = cfg.wind_prior_sigma
         graph.add(gtsam.PriorFactorVector(W(0), wind, gtsam.noiseModel.Diagonal.Sigmas(
-            np.array([1.0, 1.0, 0.1]) * cfg.wind_prior_sigma)))
+            np.array([w0, w0, 0.1 * w0, w0, w0, cfg.wind_mean_prior_v]))))
         graph.add(gtsam.PriorFactorVector(Z(0), z0, gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_prior, cfg.gps_height_bias_prior]))))
         graph.add(gtsam.PriorFactorVector(C(0), c0, gtsam.noiseModel.Isotropic.Sigma(self.n_corr, 1.0)))
@@ -442,9 +463,9 @@ class Estimator:
                 if k % self.cfg.covariance_every == 0 or self._last_cov is None:
                     key_list = [X(k), V(k), W(k)] + ([C(k)] if self.monitor is not None else [])
                     full = self._smoother.joint_marginal(key_list)
-                    self._last_cov = full[:12, :12]
-                    self._last_corr_cov = full[12:, 12:] if self.monitor is not None else None
-                sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3], self._last_cov)
+                    self._last_cov = full[:12, :12]   # pose, velocity, wind (the mean wind's are 12:15)
+                    self._last_corr_cov = full[15:, 15:] if self.monitor is not None else None
+                sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3][WIND], self._last_cov)
             except (RuntimeError, IndexError, ValueError):
                 pass
         return output_row(t, state, sig, self.frame, self.mag_scale, self.twin, self._twin_samples.get(k))
@@ -467,7 +488,7 @@ class Estimator:
         for k, t in enumerate(self._times):
             cov = covs[k] if covs is not None else NAN_COV
             state = state_from(vals, k)
-            sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3], cov)
+            sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3][WIND], cov[:12, :12])
             rows.append(output_row(t, state, sig, self.frame, self.mag_scale, self.twin, self._twin_samples.get(k)))
         self.counters["batch_output_seconds"] = time.perf_counter() - t1
         self.counters["batch_linearized_at"] = lin_at

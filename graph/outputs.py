@@ -78,6 +78,7 @@ def output_row(t: float, state, sig: np.ndarray, frame, mag_scale: float, twin=N
     not computed); frame: the log's LocalFrame. With the twin and its keyframe's ImuSample, the learned
     correction as what it changes there (cfx..cmz: exact, linear in the corrections), else 0."""
     pose, vel, bias, wind, z, h, c = state
+    wind = np.asarray(wind)[:3]   # the wind state's mean wind (factors.wind) is not an output
     R = pose.rotation().matrix()
     tas, alpha, beta, _ = airspeed_angles(air_velocity(R, vel, wind))
     ypr = pose.rotation().ypr()

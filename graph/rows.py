@@ -98,11 +98,13 @@ class KeyframeRows:
                          tuple(self.inst.arm["imu"]), prop_speed=kf.prop_speed or ())
 
     def air_rows(self, kf: Keyframe, speed_hint: float, fused: Callable[[str], bool],
-                 inflation: Callable[[str], float] | None = None, twin_inflation=1.0) -> list[Row]:
+                 inflation: Callable[[str], float] | None = None, twin_inflation=1.0,
+                 twin_floor: np.ndarray | None = None) -> list[Row]:
         """The Pitot, vane and twin rows of kf (fused(sensor): is that sensor's data used now? inflation
         (sensor): its rows' sigma multiple, the fault monitor's covariance modulation; twin_inflation: the
         twin rows' sigma multiple, a twin the monitor found degraded: one for all six, or per row (force X, Y,
-        Z, moment L, M, N))."""
+        Z, moment L, M, N)); twin_floor: the least 1-sigma of the twin's six rows, its model error where it
+        carries the air data alone (None: the configured sigmas)."""
         cfg, arm, rows = self.cfg, self.inst.arm, []
         inflate = inflation or (lambda sensor: 1.0)
         if not speed_hint >= cfg.min_airspeed:
@@ -126,9 +128,11 @@ class KeyframeRows:
         if (cfg.use_twin and kf.controls is not None and p is not None and T is not None
                 and not (self.needs_prop_speed and kf.prop_speed is None)):
             k = (twin_inflation,) * 6 if np.isscalar(twin_inflation) else tuple(twin_inflation)
-            rows.append(TwinRow(self.imu_sample(kf, kf.f_imu, p / (R_AIR * T)),
-                                tuple(x * f for x, f in zip(cfg.twin_force_sigma, k[:3])),
-                                tuple(x * f for x, f in zip(cfg.twin_moment_sigma, k[3:])) if cfg.use_moment else None))
+            sig = np.array(cfg.twin_force_sigma + cfg.twin_moment_sigma) * np.asarray(k)
+            if twin_floor is not None:
+                sig = np.maximum(sig, twin_floor)
+            rows.append(TwinRow(self.imu_sample(kf, kf.f_imu, p / (R_AIR * T)), tuple(sig[:3].tolist()),
+                                tuple(sig[3:].tolist()) if cfg.use_moment else None))
         return rows
 
     def navigation_rows(self, kf: Keyframe, static_fused: bool) -> list[Row]:

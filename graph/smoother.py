@@ -2,7 +2,7 @@
 numerical failure, its estimates and its marginals.
 
 States per keyframe k (keys from gtsam.symbol_shorthand, STATE_KEYS): X(k) Pose3 (NED, body FRD), V(k)
-ground velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind NED [m/s], Z(k) the height biases
+ground velocity NED [m/s], B(k) IMU bias [acc, gyro], W(k) wind and mean wind NED [m/s] (Vector6, factors.wind), Z(k) the height biases
 [barometer, GPS] [m], M(k) magnetometer hard iron / field strength [-], C(k) the twin's coefficient
 corrections [-]. A state is the tuple of their values in that order.
 """
@@ -68,7 +68,7 @@ class Smoother:
         th = gtsam.ISAM2ThresholdMap()
         r = self.cfg.relinearize_threshold
         x = np.array([r / 5] * 3 + [r * 10] * 3)       # attitude [rad], position [m]
-        for ch, vec in (("x", x), ("v", np.full(3, r)), ("b", np.full(6, r / 5)), ("w", np.full(3, 2 * r)),
+        for ch, vec in (("x", x), ("v", np.full(3, r)), ("b", np.full(6, r / 5)), ("w", np.full(6, 2 * r)),
                         ("z", np.full(2, r * 10)), ("m", np.full(3, r / 5)), ("c", np.full(self.n_corr, r))):
             th.insert((ch, vec))
         return th
@@ -107,7 +107,7 @@ class Smoother:
         g0, v0 = gtsam.NonlinearFactorGraph(), gtsam.Values()
         j = k - 1
         fallback = {X(j): [0.02, 0.02, 0.05, 2.0, 2.0, 3.0], V(j): [0.3] * 3,
-                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 3, Z(j): [3.0, 0.5],
+                    B(j): [0.05, 0.05, 0.05, 0.002, 0.002, 0.002], W(j): [3.0] * 6, Z(j): [3.0, 0.5],
                     M(j): [200.0 / self.mag_scale] * 3, C(j): [0.05] * self.n_corr}
         noise = {}
         for key, sig in fallback.items():

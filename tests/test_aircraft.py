@@ -64,3 +64,42 @@ def test_scaled_copy_for_imperfect_twins():
     assert twin.coefficient("CL", "alpha") == pytest.approx(4.44 * 1.1)
     assert twin.mass.mass == pytest.approx(ac.mass.mass * 1.03)
     assert ac.coefficient("CL", "alpha") == 4.44  # the original is untouched
+
+
+def test_the_power_maps_thrust_its_regressors_and_its_speed_slope_agree():
+    """T = P lapse [(eta x + eta2 x^2) / V + eta_v x / v_min]: the regressors times the terms give the
+    thrust, and the slope at fixed throttle is the central difference of it (eta_v's part does not fall
+    with speed). The plain model (eta2 = eta_v = 0) must keep 0 < eta <= 1; a fitted map only a thrust at
+    full throttle."""
+    import numpy as np
+
+    from airtwin.dynamics.aircraft import Propulsion
+    p = Propulsion(power_max=1.2e5, efficiency=-1.0, efficiency2=3.0, efficiency_speed=-0.1)
+    for thr, v, rho in ((0.6, 50.0, 1.1), (0.9, 62.0, 1.0), (0.4, 12.0, 1.2)):
+        r, dr = p.thrust_regressors(thr, v, rho)
+        T, dT = p.thrust_and_slope(thr, v, rho)
+        assert float(p.theta() @ r) == pytest.approx(T, rel=1e-12) == pytest.approx(p.thrust(thr, v, rho), rel=1e-12)
+        num = (p.thrust(thr, v + 1e-4, rho) - p.thrust(thr, v - 1e-4, rho)) / 2e-4
+        assert dT == pytest.approx(num, rel=1e-6, abs=1e-6) == pytest.approx(float(p.theta() @ dr), rel=1e-9, abs=1e-9)
+    with pytest.raises(ValueError, match="full throttle"):
+        Propulsion(power_max=1e5, efficiency=-1.0, efficiency2=0.5)
+    with pytest.raises(ValueError, match="0 < efficiency <= 1"):
+        Propulsion(power_max=1e5, efficiency=1.3)
+
+
+def test_the_engine_follows_the_throttle_through_its_lag():
+    """A throttle step through a 1.5 s lag: 63 % of the way after 1.5 s, 95 % after 4.5 s, whatever the
+    sample interval; without a lag the lever itself."""
+    import numpy as np
+
+    from airtwin.dynamics.aircraft import Propulsion
+    p = Propulsion(power_max=1e5, engine_lag=1.5)
+    for dt in (0.01, 0.1):
+        t = np.arange(0.0, 6.0 + 1e-9, dt)
+        lever = np.where(t >= 1.0, 0.9, 0.5)
+        x = p.engine_throttles(t, lever)
+        at = lambda s: x[int(round(s / dt))]  # noqa: E731
+        assert at(0.5) == 0.5
+        assert (at(2.5) - 0.5) / 0.4 == pytest.approx(1 - math.exp(-1.0), abs=1e-9)
+        assert (at(5.5) - 0.5) / 0.4 == pytest.approx(1 - math.exp(-3.0), abs=1e-9)
+    assert np.array_equal(Propulsion(power_max=1e5).engine_throttles(t, lever), lever)

@@ -230,13 +230,13 @@ def windy_lost_runs(tmp_path_factory, windy_flight):
 
 
 def test_in_turbulence_the_twin_carries_the_airspeed_that_kinematics_lose(windy_lost_runs):
-    """Without air data the kinematics alone hold the last wind: gusts and turbulence become airspeed
-    error (moderate turbulence: several m/s). The twin turns the IMU's specific force back into the air-
+    """Without air data the kinematics alone hold the mean wind: gusts and turbulence become airspeed
+    error (moderate turbulence: about 2 m/s). The twin turns the IMU's specific force back into the air-
     relative velocity, gust by gust."""
     r = windy_lost_runs
     msg = ", ".join(f"{k}: TAS RMSE {v[0]:.3f}, max {v[1]:.3f} m/s" for k, v in r.items()) + " over 22..60 s"
     assert r["twin"][0] < 0.6 and r["perturbed twin"][0] < 0.8, msg
-    assert r["no twin"][0] > 2.0 and r["no twin"][0] > 4 * r["perturbed twin"][0], msg
+    assert r["no twin"][0] > 1.5 and r["no twin"][0] > 4 * r["perturbed twin"][0], msg
 
 
 def test_air_data_lost_perturbed_twin(lost_runs):

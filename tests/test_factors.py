@@ -10,6 +10,7 @@ from gtsam.symbol_shorthand import B, C, M, V, W, X, Z
 from airtwin.dynamics.aircraft import load_aircraft
 from airtwin.dynamics.atmosphere import pressure_altitude
 from airtwin.dynamics.rotations import quat_to_dcm_array
+from airtwin.factors.wind import gust_time_constant, wind_factor, wind_row, wind_transition
 from airtwin.factors.air_data import PitotMeasurement, VaneMeasurement, pitot_factor, robust, vane_factor
 from airtwin.factors.custom import checked_factor
 from airtwin.factors.kinematics import air_velocity, airspeed_angles
@@ -57,12 +58,13 @@ def numeric_jacobian(factor, values, h=1e-6):
 
 def _dim(values, key):
     ch = chr(gtsam.Symbol(key).chr())
-    if ch in "cz":  # the twin's corrections; the height biases (a double alone, a Vector2 in the smoother)
+    if ch in "czw":  # the twin's corrections; the height biases (a double alone, a Vector2 in the smoother);
+        # the wind (3 alone, the smoother's 6: wind and mean wind)
         try:
             return values.atVector(key).shape[0]
         except RuntimeError:
             return 1
-    return {"x": 6, "v": 3, "w": 3, "b": 6, "m": 3}[ch]
+    return {"x": 6, "v": 3, "b": 6, "m": 3}[ch]
 
 
 def analytic_jacobian(factor, values):
@@ -370,3 +372,57 @@ def test_propeller_thrust_is_the_propeller_equation_and_zero_error_at_truth():
     e = twin_force_factor(X(0), V(0), W(0), B(0), twin, s, UNIT3).unwhitenedError(vals)
     assert np.max(np.abs(e)) < 1e-10
     assert twin.thrust(Va, 0.5, s.rho, w)[0] > twin.thrust(Va, 0.5, s.rho, (0.9 * w[0], 0.9 * w[1]))[0] > 0
+
+
+# ------------------------------------------------------------------ the wind's process model
+
+_GUST, _TAU, _Q = np.array([2.0, 2.0, 1.5]), np.array([0.9, 0.9, 0.5]), np.array([0.1, 0.1, 0.01])
+
+
+@pytest.mark.parametrize("seed", range(N_STATES))
+def test_wind_factor_jacobians_and_zero_at_a_noiseless_step(seed):
+    rng = _rng(seed)
+    dt = rng.uniform(0.02, 0.5)
+    F, sig = wind_transition(_GUST, _TAU, _Q, dt)
+    vals = gtsam.Values()
+    w0 = np.concatenate([rng.normal(0, 5, 3), rng.normal(0, 5, 3)])
+    vals.insert(W(0), w0)
+    vals.insert(W(1), rng.normal(0, 5, 6))
+    f = wind_factor(W(0), W(1), F, sig)
+    w1 = vals.atVector(W(1))
+    e, J0, J1 = wind_row(w0, w1, F)
+    # the row's Jacobians against central differences, and the factor's linearisation against the row
+    h = 1e-6
+    num0 = np.column_stack([(wind_row(w0 + h * d, w1, F)[0] - wind_row(w0 - h * d, w1, F)[0]) / (2 * h)
+                            for d in np.eye(6)])
+    num1 = np.column_stack([(wind_row(w0, w1 + h * d, F)[0] - wind_row(w0, w1 - h * d, F)[0]) / (2 * h)
+                            for d in np.eye(6)])
+    assert np.allclose(J0, num0, atol=1e-8) and np.allclose(J1, num1, atol=1e-8)
+    A, b = f.linearize(vals).jacobian()
+    assert np.allclose(A, np.hstack([J0, J1]) / sig[:, None], atol=1e-9)
+    assert np.allclose(-b, e / sig, atol=1e-9)
+    assert np.isclose(f.error(vals), 0.5 * np.sum((e / sig) ** 2), rtol=1e-12)
+    # a step without noise: the gust decays by exp(-dt / tau) toward the mean, the mean stays
+    gust = w0[:3] - w0[3:]
+    truth = gtsam.Values()
+    truth.insert(W(0), w0)
+    truth.insert(W(1), np.concatenate([w0[3:] + np.exp(-dt / _TAU) * gust, w0[3:]]))
+    assert f.error(truth) < 1e-20
+
+
+def test_the_gust_stays_bounded_and_walks_at_its_rate_while_the_mean_drifts():
+    """Propagated through 10 minutes of 0.1 s steps, the gust's variance tends to sigma_g^2 (bounded: a
+    random walk of the same short-time rate would reach rate^2 t, 5400 m^2/s^2), the mean's grows as q^2 t;
+    over a short step the wind walks at sigma_g sqrt(2 / tau) per sqrt(s) (3 m/s/sqrt(s) here)."""
+    dt, n = 0.1, 6000
+    F, sig = wind_transition(_GUST, _TAU, _Q, dt)
+    Q = np.diag(sig ** 2)
+    P = np.zeros((6, 6))
+    for _ in range(n):
+        P = F @ P @ F.T + Q
+    G = np.hstack([np.eye(3), -np.eye(3)])          # the gust, wind - mean
+    assert np.allclose(np.diag(G @ P @ G.T), _GUST ** 2, rtol=0.02)
+    assert np.allclose(np.diag(P)[3:], _Q ** 2 * n * dt, rtol=1e-9)
+    small = wind_transition(_GUST, _TAU, _Q, 0.001)[1]
+    assert np.allclose(small[:3] / np.sqrt(0.001), _GUST * np.sqrt(2.0 / _TAU), rtol=0.01)
+    assert np.allclose(gust_time_constant(2.0, 3.0), 2.0 * 4.0 / 9.0)

@@ -21,9 +21,10 @@ from airtwin.identification import (
 NAVION = load_aircraft("navion-nelson")
 
 
-def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0):
+def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0, zero=()):
     """Data the model itself generates at random flight conditions (independent regressors), with AR(1)
-    noise of coefficient standard deviation `noise` on every dependent row."""
+    noise of coefficient standard deviation `noise` on every dependent row; the regressors named in zero
+    never move (no such input in the flight)."""
     g, m = aircraft.geometry, aircraft.mass.mass
     V = rng.uniform(40, 65, n)
     alpha, beta = rng.normal(0.03, 0.03, n), rng.normal(0, 0.03, n)
@@ -32,6 +33,8 @@ def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0):
     phi[:, 1], phi[:, 2], phi[:, 3] = alpha, alpha ** 2, beta
     phi[:, 4:8] = rng.normal(0, 0.01, (n, 4))
     phi[:, 8:11] = rng.normal(0, 0.03, (n, 3))
+    for r in zero:
+        phi[:, REGRESSORS.index(r)] = 0.0
     qbar = 0.5 * 1.1 * V ** 2
     qS = qbar * g.S
     C = phi @ aircraft.theta().T                               # (n, 6): CL CD CY Cl Cm Cn
@@ -94,7 +97,7 @@ def test_the_coloured_residual_covariance_is_honest_and_the_ordinary_one_is_not(
         # slowly varying regressors, as in flight (white ones would hide the correlation)
         s.phi[:, 3] = np.convolve(rng.normal(0, 0.1, 1500 + 49), np.ones(50) / 50, "valid")
         s = _rebuild_cy(s, rng, noise=0.004, rho_ar=0.95)
-        _, fits = identify(s, NAVION, IdentifyConfig(max_lag=10.0, outlier_sigma=10.0))
+        _, fits = identify(s, NAVION, IdentifyConfig(max_lag=10.0, outlier_sigma=10.0, prior_uncertainty=None))
         cy = next(f for f in fits if f.equation == "CY")
         i = cy.names.index("CY.beta")
         err = cy.theta[i] - NAVION.coefficient("CY", "beta")
@@ -145,8 +148,13 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     for term in ("CL.1", "CL.alpha", "Cm.alpha", "Cm.de", "CY.beta", "Cl.beta", "Cn.beta"):  # the seven
         c, r = term.split(".")
         assert ident.coefficient(c, r) == pytest.approx(NAVION.coefficient(c, r), rel=0.05), term
-    assert ident.propulsion.efficiency == pytest.approx(NAVION.propulsion.efficiency, rel=0.05)
+    me = ident.model_error   # the fit's residuals, as the estimator will weigh the twin in an outage
+    assert me is not None and all(0 < x < 0.5 for x in me.force + me.moment)
     report = (tmp_path / "id-fit" / "fit.md").read_text()
+    # thrust less drag: at one speed the power map's terms trade with the drag's intercept (warned), but
+    # together they fit the X force (its R^2 in the report's equation table)
+    x_r2 = float(report.split("X force ")[1].split()[0].rstrip(",|"))
+    assert x_r2 > 0.99
     assert "| CY.beta |" in report and "Excitation warnings" in report
     assert report.count("bias-compensated") == 5   # the sensors' noise known from meta.toml: every equation
     assert (tmp_path / "id-fit" / "fit.png").stat().st_size > 20000
@@ -170,7 +178,7 @@ def test_bias_compensation_removes_the_errors_in_variables_bias_and_its_sigma_is
             d[:, 3] += rng.normal(0, 0.009, len(s.t))
             draws.append(dataclasses.replace(s, phi=d))
         s = dataclasses.replace(s, phi=noisy, draws=draws)
-        cfg = IdentifyConfig(outlier_sigma=10.0)
+        cfg = IdentifyConfig(outlier_sigma=10.0, prior_uncertainty=None)
         cy = next(f for f in identify(s, NAVION, cfg)[1] if f.equation == "CY")
         cy0 = next(f for f in identify(s, NAVION, cfg, compensate=False)[1] if f.equation == "CY")
         i = cy.names.index("CY.beta")
@@ -269,3 +277,26 @@ def test_window_data_undoes_the_vanes_lever_arm_upwash_and_lag():
     assert np.max(np.abs(w["alpha"] - truth_a)) < 2e-4     # against 0.005 rad of boom effect and 0.0025 of upwash
     assert np.max(np.abs(w["beta"] - truth_b)) < 2e-4
     assert w["omega_dot"][:, 1] == pytest.approx((q(tk + 0.05) - q(tk - 0.05)) / 0.1, abs=1e-3)
+
+
+def test_a_term_the_data_do_not_excite_stays_at_the_prior_and_the_fit_says_so():
+    """No elevator input at all: CL.de and Cm.de are not in the data. From the data alone that is a
+    rank-deficient regression (refused); with the prior as a priori information they stay at the prior's
+    values with the prior's sigma, the fit warns that the data hold none of their information, and the
+    excited terms still come from the data (the prior here is 20 % off on every one of them)."""
+    from airtwin.errors import IdentifyError
+    s = _samples(NAVION, 600, np.random.default_rng(4), noise=0.002, zero=("de",))
+    prior = NAVION.scaled({f"{c}.{r}": 1.2 for c in COEFFICIENTS for r in structure(NAVION)[c] if r != "1"})
+    with pytest.raises(IdentifyError, match="do not excite"):
+        identify(s, prior, IdentifyConfig(prior_uncertainty=None))
+    ident, fits = identify(s, prior, IdentifyConfig(prior_uncertainty=0.3))
+    for c in ("CL", "Cm"):
+        fit = next(f for f in fits if f.equation.startswith(c))
+        i = fit.names.index(f"{c}.de")
+        assert fit.theta[i] == pytest.approx(prior.coefficient(c, "de"), rel=1e-3)
+        assert fit.sigma[i] == pytest.approx(0.3 * abs(prior.coefficient(c, "de")), rel=0.05)
+        assert fit.information[i] < 0.01
+        assert any(w.startswith(f"{c}.de = ") and "not identified by these data" in w for w in fit.warnings)
+    # an excited term: the data's, not the prior's 20 % off
+    assert ident.coefficient("Cm", "alpha") == pytest.approx(NAVION.coefficient("Cm", "alpha"), rel=0.02)
+    assert ident.coefficient("CL", "alpha") == pytest.approx(NAVION.coefficient("CL", "alpha"), rel=0.02)

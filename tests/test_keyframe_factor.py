@@ -45,6 +45,9 @@ def _values(rng, est, k):
     vals.insert(C(k), rng.normal(0, 1.0, est.n_corr))
     vals.erase(Z(k))
     vals.insert(Z(k), rng.normal(0, 5, 2))  # the smoother's height biases: [barometer, GPS]
+    w = vals.atVector(W(k))
+    vals.erase(W(k))
+    vals.insert(W(k), np.concatenate([w, w + rng.normal(0, 2, 3)]))  # the smoother's [wind, mean wind]
     return vals
 
 
@@ -89,7 +92,7 @@ def test_keyframe_factor_rows_equal_the_standalone_factors(estimator, keyframes,
     single = gtsam.Values()
     for key in (X(k), V(k), W(k), B(k), M(k), C(k)):
         single.insert(key, vals.atPose3(key) if key == X(k) else vals.atConstantBias(key) if key == B(k)
-                      else vals.atVector(key))
+                      else vals.atVector(key)[:3] if key == W(k) else vals.atVector(key))
     z = vals.atVector(Z(k))
     pitot, alpha, beta, twin, mag, baro, gps = rows
     unit1, unit3 = gtsam.noiseModel.Unit.Create(1), gtsam.noiseModel.Unit.Create(3)

@@ -14,6 +14,7 @@ A campaign file (TOML):
     twin_error = true                 # the twin is the aircraft 10-20 % off (seeded); false: exact
     baselines = false                 # also run the paper's EKF and the PX4- and ArduPilot-style checks
     outage = 60.0                     # optional [s]: every air-data stream (Pitots, vanes) ends here
+    fault_monitor = true              # false: the estimator without the fault monitor (outage studies)
     [[faults]]
     spec = "pitot:bias@120:magnitude={m}"   # sensors.faults syntax, {m} replaced by each magnitude
     magnitudes = [1.0, 3.0, 10.0]
@@ -104,12 +105,13 @@ from airtwin.errors import AirtwinError, JSBSimError
 from airtwin.graph.config import EstimatorConfig, MonitorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.graph.monitor import Monitor, pitot_sensor_name
-from airtwin.identification import IdentifyConfig, identify_logs, write_aircraft
+from airtwin.identification import IdentifyConfig, write_aircraft
 from airtwin.metrics import estimate_errors
 from airtwin.sensors.faults import parse_fault
 from airtwin.sensors.formats.flightlog import read_log, read_meta, write_flight, write_meta
 from airtwin.sensors.pitot import tas_from_qc
 from airtwin.sensors.suite import load_suite, measure_flight
+from airtwin.twin_validation import identify_validated
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 TWIN_SENSOR = "twin"      # the monitor's events about the twin itself (event "degraded"): not a sensor's failure
@@ -123,7 +125,12 @@ NAV_METRICS = ("vel_rmse", "att_rmse_deg", "alt_rmse")  # |v| error [m/s], roll/
 OUTAGE_SOURCES = {"airtwin": ("tas", "alpha", "beta"), "no_twin": ("tas", "alpha", "beta"),
                   "gs_minus_wind": ("tas",), "pitch_table": ("tas",), "thrust_table": ("tas",)}
 OUTAGE_COLUMNS = tuple(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")
-                       for src, qs in OUTAGE_SOURCES.items() for q in qs)
+                       for src, qs in OUTAGE_SOURCES.items() for q in qs) + (
+    # the truth's share inside airtwin's 2-sigma; ground speed less airtwin's wind frozen at the loss (on its
+    # own navigation: no baseline needed); what the identified twin's validation predicted
+    "outage_airtwin_tas_in_2sigma", "outage_airtwin_alpha_in_2sigma", "outage_airtwin_beta_in_2sigma",
+    "outage_frozen_wind_tas_rmse", "twin_validation_tas_rmse", "twin_validation_alpha_rmse_deg",
+    "twin_validation_beta_rmse_deg")
 OUTAGE_KIND = "air_data:outage"
 BASELINES = ("px4", "ardupilot")
 RESULT_COLUMNS = ("run", "case", "scenario", "model", "turbulence", "seed", "twin", "twin_aircraft", "fault",
@@ -164,6 +171,7 @@ class Campaign:
     baselines: bool = False                    # also the paper's EKF and the autopilots' airspeed checks
     outage: float | None = None                # [s] all air data (Pitots, vanes) end here in every run
     monitor: dict[str, Any] = field(default_factory=dict)   # graph.config.MonitorConfig fields
+    fault_monitor: bool = True                 # false: no fault monitor in the runs (its events none)
     engine: Literal["airtwin", "jsbsim"] = "airtwin"
     models: tuple[str, ...] = ()               # JSBSim aircraft (engine jsbsim), a run dimension
     twins: tuple[str, ...] = ()                # twin kinds (TWIN_KINDS, "prior:NAME"), a run dimension
@@ -209,7 +217,7 @@ class Campaign:
                 out.append({"case": case, "scenario": scen, "turbulence": tb, "seed": int(seed), "fault": spec,
                             "magnitude": m, "duration": self.duration, "sensors": self.sensors,
                             "pitot_count": self.pitot_count, "baselines": self.baselines, "outage": self.outage,
-                            "monitor": dict(self.monitor), "engine": self.engine, "model": model, "twin": twin,
+                            "monitor": dict(self.monitor), "fault_monitor": self.fault_monitor, "engine": self.engine, "model": model, "twin": twin,
                             "prior": self.prior_of(twin, model),
                             "identify_prior": self.identification_prior(model) if twin == "identified" else None,
                             "identify_duration": self.identify_duration, "plan": self.plan, "wind": self.wind,
@@ -489,7 +497,7 @@ def _identify(train: dict, path: Path, label: str) -> dict:
     t1 = time.perf_counter()
     _, log = measure_and_log(flight, train, [])
     prior = load_aircraft(train["identify_prior"]) if train["identify_prior"] else loggable(flight.aircraft, train)
-    ident, fits = identify_logs([log], prior, IdentifyConfig())
+    ident, fits, _, _ = identify_validated([log], prior, IdentifyConfig())
     part = path.with_suffix(f".{os.getpid()}.part")
     write_aircraft(part, ident, fits, [f"{label} (the campaign's identification flight)"])
     os.replace(part, path)
@@ -539,7 +547,7 @@ def run_one(spec: dict) -> dict:
     twin, cfg, twin_info = make_twin(spec, flight, spec.get("cache"))
     mon = Monitor(build(MonitorConfig, spec["monitor"], "campaign monitor settings"), cfg.keyframe_rate)
     t_est = time.perf_counter()
-    est = Estimator(log, twin, cfg, monitor=mon).run()
+    est = Estimator(log, twin, cfg, monitor=mon if spec.get("fault_monitor", True) else None).run()
     t_est = time.perf_counter() - t_est
 
     tr = flight.truth
@@ -621,6 +629,9 @@ def run_one(spec: dict) -> dict:
     res["tas_max_error_after"] = float(np.max(np.abs(err[after]))) if after.any() else None
     if outage is not None:
         res.update(_outage_scores({"airtwin": c}, tr, outage))
+        res.update(_outage_honesty(c, tr, outage))
+        for q in ("tas_rmse", "alpha_rmse_deg", "beta_rmse_deg"):
+            res[f"twin_validation_{q}"] = twin.validation.get(q) if twin_info.get("twin_aircraft") else None
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
             nav = NavEkf(log).run().columns
@@ -673,6 +684,26 @@ def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
         series[src] = [None if not np.isfinite(x) else round(float(x), 4) for x in e]
         series["t"] = [float(x) for x in grid]
     out["outage_series"] = series
+    return out
+
+
+def _outage_honesty(est: dict, truth: dict, t_loss: float) -> dict:
+    """From t_loss [s] on: the share of keyframes whose truth lies within airtwin's 2-sigma, per TAS, alpha,
+    beta; and the TAS RMSE [m/s] of ground speed less airtwin's wind frozen at the loss (the fallback a
+    twin must beat), on airtwin's own navigation."""
+    t = np.asarray(est["t"])
+    sel = t >= t_loss
+    out = {}
+    for q in ("tas", "alpha", "beta"):
+        e = _errors_at(truth, t, est[q], q)[sel]
+        s = np.asarray(est[q + "_sigma"])[sel]
+        ok = np.isfinite(e) & np.isfinite(s)
+        out[f"outage_airtwin_{q}_in_2sigma"] = float(np.mean(np.abs(e[ok]) <= 2 * s[ok])) if ok.any() else None
+    i0 = max(int(np.searchsorted(t, t_loss)) - 1, 0)
+    w = np.array([est["wn"][i0], est["we"][i0], est["wd"][i0]])
+    gs = np.linalg.norm(np.column_stack([est["vn"], est["ve"], est["vd"]])[sel] - w, axis=1)
+    e = _errors_at(truth, t[sel], gs, "tas")
+    out["outage_frozen_wind_tas_rmse"] = float(np.sqrt(np.mean(e * e))) if len(e) else None
     return out
 
 
@@ -859,6 +890,15 @@ def outage_markdown(rows: list[dict]) -> list[str]:
             if v[0] is None:
                 continue
             lines.append(f"| {OUTAGE_LABELS[src]} | " + " | ".join("-" if x is None else f"{x:.3f}" for x in v) + " |")
+        cov = [r.get(f"outage_airtwin_{q}_in_2sigma") for q in ("tas", "alpha", "beta")]
+        if cov[0] is not None:
+            lines += ["", "airtwin's truth inside 2 sigma (TAS, alpha, beta): "
+                      + ", ".join("-" if x is None else f"{x:.0%}" for x in cov)
+                      + f"; ground speed less airtwin's wind frozen at the loss: TAS "
+                      f"{r.get('outage_frozen_wind_tas_rmse') or float('nan'):.3f} m/s"]
+        if r.get("twin_validation_tas_rmse") is not None:
+            lines += ["", f"the identified twin's validation predicted TAS {r['twin_validation_tas_rmse']:.3f} m/s, "
+                          f"alpha {r['twin_validation_alpha_rmse_deg']:.3f}, beta {r['twin_validation_beta_rmse_deg']:.3f} deg"]
         gs = r.get("outage_gs_minus_wind_tas_rmse")
         if gs is not None and r["outage_airtwin_tas_rmse"]:
             lines += ["", (f"airtwin's TAS error is {gs / r['outage_airtwin_tas_rmse']:.1f} x smaller than groundspeed "

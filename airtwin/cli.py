@@ -256,8 +256,9 @@ def _window(text: str) -> tuple[float, float]:
 
 def cmd_identify(args) -> int:
     from airtwin.dynamics.aircraft import load_aircraft
-    from airtwin.identification import IdentifyConfig, fit_report, identify_logs, write_aircraft
+    from airtwin.identification import IdentifyConfig, excitation_summary, fit_report, write_aircraft
     from airtwin.sensors.formats.flightlog import read_log
+    from airtwin.twin_validation import identify_validated
 
     logs = [read_log(d) for d in args.logdirs]
     name = args.aircraft or logs[0].meta.get("aircraft", {}).get("name")
@@ -265,14 +266,21 @@ def cmd_identify(args) -> int:
         raise ConfigError(str(args.logdirs[0]), "aircraft", "the log does not name its aircraft: give --aircraft "
                                                             "(its mass, inertia, geometry and model structure)")
     prior = load_aircraft(name)
-    ident, fits = identify_logs(logs, prior, IdentifyConfig(exclude=tuple(args.exclude or ())), on_log=lambda lg: print(
-        f"{lg.folder}: the air data without the twin (batch smoother) ...", flush=True))
+    validate = [read_log(d) for d in args.validate] if args.validate else None
+    if validate or not args.no_validate:
+        print("validation: " + ("the flights given with --validate" if validate else
+                                "the end of the log held out" if len(logs) == 1 else "the last log held out")
+              + ", an air-data loss replayed on it with the twin (--no-validate to skip)", flush=True)
+    ident, fits, vals, scale = identify_validated(
+        logs, prior, IdentifyConfig(exclude=tuple(args.exclude or ())), validate=validate,
+        holdout=0.0 if args.no_validate else 0.3,
+        on_log=lambda lg: print(f"{lg.folder}: the air data without the twin (batch smoother) ...", flush=True))
     if args.name:
         ident = dataclasses.replace(ident, name=args.name)
     out = write_aircraft(args.output, ident, fits, [str(d) for d in args.logdirs])
     truth = load_aircraft(args.truth) if args.truth else None
     rep_dir = Path(args.report) if args.report else out.with_name(out.stem + "-fit")
-    fit_report(fits, truth, rep_dir)
+    fit_report(fits, truth, rep_dir, vals)
     print("| parameter | estimate | 1-sigma |\n|---|---|---|")
     for fit in fits:
         for nm, th, sg in zip(fit.names, fit.theta, fit.sigma):
@@ -282,6 +290,13 @@ def cmd_identify(args) -> int:
               + f" over {fit.rows} keyframes ({fit.dropped} outliers dropped)")
     for w in (w for fit in fits for w in fit.warnings):
         print(f"warning: {w}")
+    for a in excitation_summary(fits):
+        print(f"unexcited: {a}")
+    for v in vals:
+        print(f"validation: {v.line()}")
+    if vals:
+        print(f"validation: the twin's model error scaled by {scale[0]:.2f} (longitudinal) and {scale[1]:.2f} "
+              "(lateral) so that its outage sigmas cover what the replay measured")
     print(f"wrote {out} and {rep_dir}/fit.md, fit.png")
     return 0
 
@@ -481,6 +496,10 @@ def build_parser() -> argparse.ArgumentParser:
     idp.add_argument("--name", help="name of the identified aircraft (default: the prior's)")
     idp.add_argument("--truth", help="an aircraft to compare with in the fit report (simulated logs)")
     idp.add_argument("--report", help="fit report folder (default: next to the output, <name>-fit/)")
+    idp.add_argument("--validate", action="append", metavar="LOGDIR",
+                     help="another flight to replay an air-data loss on with the twin (repeatable); default: the "
+                          "last log held out, or with one log its last 30 %%")
+    idp.add_argument("--no-validate", action="store_true", help="skip the validation (faster)")
     idp.set_defaults(func=cmd_identify)
 
     ls = sub.add_parser("list", help="list the shipped aircraft and scenarios")

@@ -110,12 +110,6 @@ class Fit:
     prior_sigma: np.ndarray | None = None  # their 1-sigma (inf: no prior on the term)
     information: np.ndarray | None = None  # per term, the share of the posterior information the data hold [-]
 
-    def identified(self, min_information: float) -> np.ndarray:
-        """Per term: True where the data, not the prior, determine it (information share >= min_information)."""
-        if self.information is None:
-            return np.ones(len(self.names), dtype=bool)
-        return self.information >= min_information
-
 
 @dataclass
 class Samples:
@@ -801,6 +795,47 @@ def _fitted_propulsion(prop, fitted: dict[str, float], fit: Fit):
     return dataclasses.replace(prop, **fitted)
 
 
+#: the axis a term is excited on, and the manoeuvre that excites it (flight-test practice: doublets sized
+#: for a few degrees of response, repeated, at more than one speed where speed matters)
+AXES = {"pitch": "elevator doublets of +-2 to 3 deg, 1 s each way, three of them at each of two speeds 10 m/s apart",
+        "roll": "aileron doublets of +-5 deg, 1 s each way, three of them",
+        "yaw": "rudder doublets of +-5 deg, 1 s each way, three of them",
+        "drag and thrust": "throttle steps of +-20 % held 30 s each, or a 10 m/s speed change held a minute, level"}
+
+
+def term_axis(name: str) -> str:
+    """The axis (AXES) of a fitted term 'coefficient.regressor' or 'propulsion.field'."""
+    c, r = name.split(".")
+    if c in ("CD", "propulsion"):
+        return "drag and thrust"
+    if r in ("da",) or c == "Cl":
+        return "roll"
+    if r in ("dr",) or c in ("CY", "Cn"):
+        return "yaw"
+    return "pitch"
+
+
+def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) -> list[str]:
+    """Per axis whose terms the data did not identify (information share below cfg.min_information): the
+    terms, and the manoeuvre that would fix it, with how much more excitation it needs (the data's
+    information grows with the input's amplitude squared times its duration; to hold 90 % of a term's
+    information the data need 9 (1 - s) / s times what gave them the share s)."""
+    by_axis: dict[str, list[tuple[str, float]]] = {}
+    for fit in fits:
+        if fit.information is None:
+            continue
+        for nm, s in zip(fit.names, fit.information):
+            if s < cfg.min_information:
+                by_axis.setdefault(term_axis(nm), []).append((nm, float(s)))
+    out = []
+    for axis, terms in by_axis.items():
+        worst = min(s for _, s in terms)
+        more = 9.0 * (1.0 - worst) / max(worst, 1e-3)
+        out.append(f"{axis}: not excited enough for {', '.join(f'{nm} ({s:.0%})' for nm, s in terms)}; fly "
+                   f"{AXES[axis]}" + (f" (about {more:.0f} times this flight's excitation there)" if more < 1000 else ""))
+    return out
+
+
 def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: list[str]) -> Path:
     """The identified aircraft as an aircraft TOML file (docs/aircraft.md): the prior's mass, geometry,
     controls; the fitted aero with aero_sigma; provenance in description and notes."""
@@ -809,11 +844,16 @@ def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: 
     fit_lines = [f"{fit.equation}: R^2 " + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
                  + f", {fit.rows} keyframes ({fit.dropped} dropped as outliers)" for fit in fits]
     warn = [w for fit in fits for w in fit.warnings]
+    axes = excitation_summary(fits)
+    val = ([f"validation (a replayed loss of all air data): TAS RMSE {a.validation['tas_rmse']:.2f} m/s, alpha "
+            f"{a.validation['alpha_rmse_deg']:.2f} deg, beta {a.validation['beta_rmse_deg']:.2f} deg over "
+            f"{a.validation['duration_s'] / 60:.1f} min"] if a.validation else [])
     data = {
         "name": a.name, "description": f"identified by airtwin identify from {', '.join(sources)}",
         "source": f"least squares on {sum(f.rows for f in fits[:1])} keyframes; prior structure and mass from "
                   f"{a.name}",
-        "notes": "\n".join(fit_lines + (["excitation warnings:"] + warn if warn else [])) + "\n",
+        "notes": "\n".join(fit_lines + val + (["unexcited axes:"] + axes if axes else [])
+                           + (["excitation warnings:"] + warn if warn else [])) + "\n",
         "uncertain": list(a.uncertain), "reference_condition": dict(a.reference_condition),
         "mass": dataclasses.asdict(a.mass), "geometry": dataclasses.asdict(a.geometry),
         "propulsion": dataclasses.asdict(a.propulsion),
@@ -821,6 +861,8 @@ def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: 
         "aero_sigma": {c: dict(t) for c, t in a.aero_sigma.items()},
         "controls": _controls_dict(a),
     }
+    if a.validation:
+        data["validation"] = dict(a.validation)
     if a.model_error is not None:
         data["model_error"] = {"force": list(a.model_error.force), "moment": list(a.model_error.moment),
                                "keyframe_rate": a.model_error.keyframe_rate}
@@ -836,9 +878,10 @@ def _controls_dict(a: Aircraft) -> dict:
     return out
 
 
-def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path) -> Path:
-    """fit.md and fit.png beside the aircraft file: parameters with sigma (and truth when known), R^2, warnings,
-    measured against modelled rows over time."""
+def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=()) -> Path:
+    """fit.md and fit.png beside the aircraft file: parameters with sigma (and truth when known), R^2, the
+    unexcited axes and what to fly, warnings, the validation's replayed air-data losses, measured against
+    modelled rows over time."""
     out.mkdir(parents=True, exist_ok=True)
     plot_fit(fits, out / "fit.png")
     lines = ["# Identification fit", "", "| parameter | estimate | 1-sigma | OLS sigma | " + ("truth | error | error / sigma |"
@@ -857,7 +900,12 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path) -> Path:
                      + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
                      + (" | bias-compensated |" if fit.compensated else " | plain least squares |"))
     warn = [w for fit in fits for w in fit.warnings]
+    axes = excitation_summary(fits)
+    lines += ["", "## Unexcited axes", ""] + ([f"- {a}" for a in axes] if axes else ["none: the data identify every term"])
     lines += ["", "## Excitation warnings", ""] + ([f"- {w}" for w in warn] if warn else ["none"])
+    if validations:
+        lines += ["", "## Validation: all air data lost, replayed on a flight the fit did not use", ""]
+        lines += [f"- {v.line()}" for v in validations]
     lines += ["", "![measured against the identified model](fit.png)", ""]
     (out / "fit.md").write_text("\n".join(lines))
     return out / "fit.md"

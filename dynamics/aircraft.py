@@ -297,6 +297,10 @@ class Aircraft:
     # 1-sigma of aero terms (an identified file gives them: airtwin identify); same layout as aero
     aero_sigma: dict[str, dict[str, float]] = field(default_factory=dict)
     model_error: ModelError | None = None  # the model's error as a fit measured it (None: not known)
+    # what airtwin identify's replayed air-data loss measured (informational): tas_rmse [m/s], alpha_rmse_deg,
+    # beta_rmse_deg, tas_max [m/s], duration_s, frozen_wind_tas_rmse [m/s], flights, and the scales of the
+    # model error the replay calibrated: model_error_scale_longitudinal, model_error_scale_lateral
+    validation: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self):
         for coef, terms in self.aero.items():

@@ -234,7 +234,8 @@ def _engine_lag(streams, log_, kfs, inst, c, aircraft: Aircraft, cfg: IdentifyCo
         ok = usable & r["finite"]
         if ok.sum() < 50:
             return 0.0
-        s = Samples(r["V"][ok] * 0.0, *(r[k][ok] for k in _ROW_FIELDS), np.zeros(int(ok.sum())), np.zeros(int(ok.sum())))
+        n = int(ok.sum())
+        s = Samples(np.arange(n, dtype=float), *(r[k][ok] for k in _ROW_FIELDS), np.zeros(n), np.zeros(n))
         _, _, A, y, _ = _design(s, aircraft)[0]
         Af, yf = A.reshape(-1, A.shape[2]), y.reshape(-1)
         theta = np.linalg.lstsq(Af, yf, rcond=None)[0]

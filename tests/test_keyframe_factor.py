@@ -130,3 +130,17 @@ def test_the_robust_kernel_scales_only_the_air_data_rows(estimator, keyframes):
     assert np.allclose(e[:3], plain[:3] * np.sqrt(w), rtol=1e-9)
     assert np.allclose(e[3:], plain[3:], rtol=1e-12)
     assert np.any(w < 1.0)  # the random state puts some air-data row beyond the kernel's threshold
+
+
+def test_where_the_twin_carries_the_air_data_alone_its_rows_weigh_its_model_error(estimator, keyframes):
+    """An identified twin's model error (Aircraft.model_error, white-equivalent per keyframe) is the least
+    sigma of its six rows where it carries the air data alone; the configured sigmas stay where they are
+    larger, and without a floor the rows are as configured."""
+    kf = keyframes[12]
+    cfg = estimator.cfg
+    plain = next(r for r in estimator.rows.air_rows(kf, 53.0, estimator.is_fused) if isinstance(r, TwinRow))
+    assert plain.sigma_force == cfg.twin_force_sigma and plain.sigma_moment == cfg.twin_moment_sigma
+    floor = np.array([0.2, 0.01, 0.7, 0.08, 0.16, 0.01])
+    wide = next(r for r in estimator.rows.air_rows(kf, 53.0, estimator.is_fused, twin_floor=floor)
+                if isinstance(r, TwinRow))
+    assert wide.sigmas == pytest.approx(tuple(np.maximum(floor, cfg.twin_force_sigma + cfg.twin_moment_sigma)))

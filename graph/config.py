@@ -74,14 +74,8 @@ class EstimatorConfig:
     wind_rw_v: float = 3.0
     wind_gust_sigma_h: float = 2.0       # [m/s]
     wind_gust_sigma_v: float = 1.5       # [m/s]
-    wind_mean_rw_h: float = 0.05         # the mean wind's random walk [m/s/sqrt(s)]
+    wind_mean_rw_h: float = 0.1          # the mean wind's random walk [m/s/sqrt(s)] (shear met in climbs)
     wind_mean_rw_v: float = 0.01         # [m/s/sqrt(s)]
-    wind_shear: float = 0.005            # the mean wind's 1-sigma change per metre of height change [1/s]
-    # where nothing sees the wind, its gusts are those of the flight so far: the rms of the estimated gust
-    # while air data were fused (time constant wind_gust_learn_time), within wind_gust_sigma_min and the
-    # configured sigma
-    wind_gust_learn_time: float = 120.0  # [s]
-    wind_gust_sigma_min: float = 0.3     # [m/s]
     wind_prior_sigma: float = 10.0       # [m/s] the horizontal wind at the start
     wind_mean_prior_v: float = 0.5       # [m/s] the mean vertical wind at the start (near zero)
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
@@ -114,11 +108,10 @@ class EstimatorConfig:
                      "robust_k", "wind_prior_sigma", "hard_iron_prior", "twin_force_sigma", "twin_moment_sigma",
                      "gps_pos_sigma", "gps_vel_sigma", "twin_uncertainty", "integration_sigma", "baro_bias_prior",
                      "gps_height_bias_prior", "batch_init_lag", "wind_rw_h", "wind_rw_v", "wind_gust_sigma_h",
-                     "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v",
-                     "wind_gust_learn_time", "wind_gust_sigma_min"):
+                     "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v"):
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
-        for name in ("baro_bias_rw", "gps_height_bias_rw", "accel_bias_rw", "wind_shear",
+        for name in ("baro_bias_rw", "gps_height_bias_rw", "accel_bias_rw",
                      "gyro_bias_rw", "hard_iron_rw", "twin_correction_rw", "twin_correction_hold",
                      "pitot_sigma_floor", "vane_sigma_floor", "marginalize_every", "min_airspeed", "imu_period",
                      "batch_tolerance", "batch_iterations"):

@@ -99,7 +99,6 @@ class Estimator:
         self._gust_tau = np.array([gust_time_constant(sg, rw) for sg, rw in
                                    zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
         self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
-        self._gust_ms = None   # the estimated gust's mean square per axis while air data are fused [m^2/s^2]
         self.frame = log_frame(flight_log)
         imu = imu_stream(flight_log)
         self._needs_prop = aircraft.propulsion.needs_prop_speed
@@ -319,8 +318,7 @@ class Estimator:
             self._monitor_step(kf, kf_raw, R_nav, nav.velocity(), wind, bias, c, speed, pd_nav, float(z[0]))
             if (kf_raw.p is not None and not self.is_fused("static")) != static_out:  # decided just now
                 kf = kf_raw if static_out else self.rows.static_substitute(kf_raw, pd_nav, float(z[0]))
-        self._between_factors(k, kf_raw, kf.t - prev.t, graph, pim,
-                              float(nav.pose().translation()[2] - pose.translation()[2]))
+        self._between_factors(k, kf_raw, kf.t - prev.t, graph, pim)
         n_between = graph.size()
         self._sensor_factors(k, kf, graph, speed, R_nav)
         values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
@@ -343,13 +341,6 @@ class Estimator:
             self.outputs.set(k, self._output(k, t, state))
             if k > 0:
                 self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
-        if self._air_data_present(kf):   # the gusts of the flight: the estimated wind less the mean wind
-            g = np.asarray(state[3][WIND]) - np.asarray(state[3][3:])
-            if self._gust_ms is None:
-                self._gust_ms = g * g
-            else:
-                a = min(1.0, (t - self._prev.t) / self.cfg.wind_gust_learn_time) if self._prev is not None else 1.0
-                self._gust_ms = self._gust_ms + a * (g * g - self._gust_ms)
         self._state, self._prev, self._k = state, kf, k + 1
 
     def _engine(self, kf: Keyframe) -> Keyframe:
@@ -426,22 +417,13 @@ class Estimator:
             graph.add(keyframe_factor(keyframe_keys(k), rows, self.twin, self.frame.alt0, self._m_ned,
                                       self.mag_scale, self._kernel))
 
-    def _between_factors(self, k: int, kf: Keyframe, dt: float, graph, pim, dh: float) -> None:
-        """The IMU, wind-process and random-walk factors from keyframe k-1 to k (dt [s], dh: the height
-        change [m], which moves the mean wind through the shear)."""
+    def _between_factors(self, k: int, kf: Keyframe, dt: float, graph, pim) -> None:
         cfg = self.cfg
         graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
         s = math.sqrt(max(dt, 1e-3))
         # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
         # wind, its estimate stays near the mean's and its uncertainty bounded
-        sigma, tau = self._gust_sigma, self._gust_tau
-        if not self._air_data_present(kf) and self._gust_ms is not None:
-            # nothing sees the wind: its gusts are the flight's so far (the walk's short-time rate kept)
-            sigma = np.clip(np.sqrt(self._gust_ms), cfg.wind_gust_sigma_min, self._gust_sigma)
-            tau = 2.0 * sigma * sigma / np.array([cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v]) ** 2
-        F, sig = wind_transition(sigma, tau, self._mean_rw, dt)
-        sig[3:] = np.sqrt(sig[3:] ** 2 + (cfg.wind_shear * dh) ** 2)   # the mean wind with height
-        graph.add(wind_factor(W(k - 1), W(k), F, sig))
+        graph.add(wind_factor(W(k - 1), W(k), *wind_transition(self._gust_sigma, self._gust_tau, self._mean_rw, dt)))
         graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))
         # the twin's correction is learned while air data are fused and held (nearly frozen) without them

@@ -882,8 +882,9 @@ def outage_markdown(rows: list[dict]) -> list[str]:
     for r in rows:
         if r.get("outage_airtwin_tas_rmse") is None:
             continue
-        lines += ["", (f"All air data lost ({r['kind']}, {r['runs']} runs): RMSE from the loss to the end, median "
-                       "over the runs:"), "",
+        who = ", ".join(str(r[k]) for k in ("model", "twin") if r.get(k))
+        lines += ["", (f"All air data lost ({r['kind']}{', ' + who if who else ''}, {r['runs']} runs): RMSE from the "
+                       "loss to the end, median over the runs:"), "",
                   "| airspeed source | TAS [m/s] | alpha [deg] | beta [deg] |", "|---|---|---|---|"]
         for src in OUTAGE_SOURCES:
             v = [r.get(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")) for q in ("tas", "alpha", "beta")]

@@ -111,7 +111,7 @@ from airtwin.sensors.faults import parse_fault
 from airtwin.sensors.formats.flightlog import read_log, read_meta, write_flight, write_meta
 from airtwin.sensors.pitot import tas_from_qc
 from airtwin.sensors.suite import load_suite, measure_flight
-from airtwin.twin_validation import identify_validated
+from airtwin.twin_validation import identify_validated, without_air_data
 
 FAULT_CLEAR_GRACE = 15.0  # [s] after a fault's end, a failure of the sensor it touched is a false alarm
 TWIN_SENSOR = "twin"      # the monitor's events about the twin itself (event "degraded"): not a sensor's failure
@@ -654,11 +654,9 @@ def run_one(spec: dict) -> dict:
 
 
 def cut_air_data(log, t_loss: float) -> None:
-    """All air data lost from t_loss [s]: the Pitot and vane streams end there (in place)."""
-    for s in ("pitot", "vanes"):
-        if s in log.streams:
-            keep = log.streams[s]["t"] < t_loss
-            log.streams[s] = {k: v[keep] for k, v in log.streams[s].items()}
+    """All air data lost from t_loss [s]: the Pitot and vane streams end there (in place; twin_validation's
+    without_air_data gives a copy)."""
+    log.streams = without_air_data(log, t_loss).streams
 
 
 def _errors_at(truth: dict, t: np.ndarray, values: np.ndarray, q: str) -> np.ndarray:

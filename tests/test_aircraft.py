@@ -71,8 +71,6 @@ def test_the_power_maps_thrust_its_regressors_and_its_speed_slope_agree():
     thrust, and the slope at fixed throttle is the central difference of it (eta_v's part does not fall
     with speed). The plain model (eta2 = eta_v = 0) must keep 0 < eta <= 1; a fitted map only a thrust at
     full throttle."""
-    import numpy as np
-
     from airtwin.dynamics.aircraft import Propulsion
     p = Propulsion(power_max=1.2e5, efficiency=-1.0, efficiency2=3.0, efficiency_speed=-0.1)
     for thr, v, rho in ((0.6, 50.0, 1.1), (0.9, 62.0, 1.0), (0.4, 12.0, 1.2)):

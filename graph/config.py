@@ -78,6 +78,15 @@ class EstimatorConfig:
     wind_mean_rw_v: float = 0.01         # [m/s/sqrt(s)]
     wind_prior_sigma: float = 10.0       # [m/s] the horizontal wind at the start
     wind_mean_prior_v: float = 0.5       # [m/s] the mean vertical wind at the start (near zero)
+    # where nothing sees the wind, its gusts are those of the flight so far: the rms of the estimated gust
+    # (wind less mean wind) while air data were fused after the first wind_gust_settle seconds (the wind
+    # estimate's settling), averaged over up to wind_gust_learn_time, kept within
+    # wind_gust_sigma_min and the configured sigmas; their time constant stays the configured one. The
+    # configured sigmas are those of moderate turbulence: in light turbulence they let the twin's rows
+    # pull the wind 2 m/s where it holds within 0.5.
+    wind_gust_learn_time: float = 120.0  # [s]
+    wind_gust_settle: float = 10.0       # [s]
+    wind_gust_sigma_min: float = 0.3     # [m/s]
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
     gyro_noise: float = 0.002            # [rad/s] per sample
     accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
@@ -108,7 +117,8 @@ class EstimatorConfig:
                      "robust_k", "wind_prior_sigma", "hard_iron_prior", "twin_force_sigma", "twin_moment_sigma",
                      "gps_pos_sigma", "gps_vel_sigma", "twin_uncertainty", "integration_sigma", "baro_bias_prior",
                      "gps_height_bias_prior", "batch_init_lag", "wind_rw_h", "wind_rw_v", "wind_gust_sigma_h",
-                     "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v"):
+                     "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v",
+                     "wind_gust_learn_time", "wind_gust_sigma_min", "wind_gust_settle"):
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
         for name in ("baro_bias_rw", "gps_height_bias_rw", "accel_bias_rw",

@@ -51,7 +51,7 @@ from airtwin.errors import EstimatorError
 from airtwin.factors.air_data import m_estimator
 from airtwin.factors.keyframe import TwinRow, keyframe_factor, keyframe_keys
 from airtwin.factors.twin import TwinModel
-from airtwin.factors.wind import WIND, gust_time_constant, wind_factor, wind_transition
+from airtwin.factors.wind import MEAN, WIND, gust_time_constant, wind_factor, wind_transition
 from airtwin.graph.batch import NAN_COV, gauss_newton, keyframe_marginals
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.innovations import Innovations
@@ -99,6 +99,9 @@ class Estimator:
         self._gust_tau = np.array([gust_time_constant(sg, rw) for sg, rw in
                                    zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
         self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
+        self._gust_ms = None   # the estimated gust's mean square per axis while air data are fused [m^2/s^2]
+        self._gust_n = 0       # ... over so many keyframes
+        self._t0 = math.inf    # the first keyframe's time [s]
         self.frame = log_frame(flight_log)
         imu = imu_stream(flight_log)
         self._needs_prop = aircraft.propulsion.needs_prop_speed
@@ -274,6 +277,7 @@ class Estimator:
         """Keyframe 0: its state from the first GPS fix, the accelerometer (down) and the magnetometer
         (TRIAD), wind 0, with priors; then in the smoother."""
         kf0 = self._engine(self._pending[0])
+        self._t0 = min(self._t0, kf0.t)
         first_gps, mag = start_fix(list(self._pending), self.log.folder, "estimator")
         R = triad(-kf0.f_imu, mag, np.array([0.0, 0.0, 1.0]), self.mag_dir)
         pos = first_gps.gps["ned"] - first_gps.gps["vel"] * (first_gps.t - kf0.t)
@@ -341,6 +345,13 @@ class Estimator:
             self.outputs.set(k, self._output(k, t, state))
             if k > 0:
                 self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
+        if k > 0 and t - self._t0 >= self.cfg.wind_gust_settle and self._air_data_present(kf):
+            # the flight's gusts: the estimated wind less the mean wind, a running mean of their squares
+            # over up to wind_gust_learn_time
+            g = np.asarray(state[3][WIND]) - np.asarray(state[3][MEAN])
+            self._gust_n += 1
+            a = max(1.0 / self._gust_n, min(1.0, (t - self._prev.t) / self.cfg.wind_gust_learn_time))
+            self._gust_ms = g * g if self._gust_ms is None else self._gust_ms + a * (g * g - self._gust_ms)
         self._state, self._prev, self._k = state, kf, k + 1
 
     def _engine(self, kf: Keyframe) -> Keyframe:
@@ -423,7 +434,11 @@ class Estimator:
         s = math.sqrt(max(dt, 1e-3))
         # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
         # wind, its estimate stays near the mean's and its uncertainty bounded
-        graph.add(wind_factor(W(k - 1), W(k), *wind_transition(self._gust_sigma, self._gust_tau, self._mean_rw, dt)))
+        sigma = self._gust_sigma
+        if self._gust_ms is not None and not self._air_data_present(kf):
+            # nothing sees the wind: its gusts are the flight's so far, with the configured time constant
+            sigma = np.clip(np.sqrt(self._gust_ms), cfg.wind_gust_sigma_min, self._gust_sigma)
+        graph.add(wind_factor(W(k - 1), W(k), *wind_transition(sigma, self._gust_tau, self._mean_rw, dt)))
         graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))
         # the twin's correction is learned while air data are fused and held (nearly frozen) without them

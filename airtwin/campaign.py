@@ -29,6 +29,7 @@ A generalization set (aircraft, flights and instruments the monitor was not tune
     priors = {c172p = "jsbsim-c172x-power"}   # per JSBSim model, the prior of the twin "prior"
     identify_prior = "jsbsim-c172p-power"     # the identification's prior (default below)
     identify_duration = 300.0         # [s] the identification flight
+    identify_scenario = "identification"   # that designed flight instead of a routine one
     plan = "random"                   # "scenario" (default) or a seeded routine plan (dynamics.routine)
     wind = "random"                   # "scenario" (default) or a seeded mean wind 5-15 m/s with shear
     sensor_table = false              # default true; false: meta.toml without its [sensors] tables
@@ -178,6 +179,7 @@ class Campaign:
     priors: dict[str, str] = field(default_factory=dict)   # JSBSim model -> aircraft file, the twin "prior"
     identify_prior: str | None = None          # the identification's prior; default: the run's prior twin's
     identify_duration: float = 300.0           # [s] the identification flight
+    identify_scenario: str | None = None       # a designed identification flight (a scenario, as it is)
     plan: Literal["scenario", "random"] = "scenario"
     wind: Literal["scenario", "random"] = "scenario"
     sensor_table: bool = True                  # false: the log without meta.toml's [sensors] (as converted)
@@ -220,7 +222,9 @@ class Campaign:
                             "monitor": dict(self.monitor), "fault_monitor": self.fault_monitor, "engine": self.engine, "model": model, "twin": twin,
                             "prior": self.prior_of(twin, model),
                             "identify_prior": self.identification_prior(model) if twin == "identified" else None,
-                            "identify_duration": self.identify_duration, "plan": self.plan, "wind": self.wind,
+                            "identify_duration": self.identify_duration,
+                            "identify_scenario": self.identify_scenario if twin == "identified" else None,
+                            "plan": self.plan, "wind": self.wind,
                             "sensor_table": self.sensor_table, "prop_speed": self.prop_speed})
         for i, r in enumerate(out):
             r["run"] = f"{i:04d}"
@@ -315,6 +319,11 @@ def _check_twins(camp: Campaign, path: str, twin_error_given: bool) -> None:
         _check_prior(camp.aircraft_file(camp.identify_prior), path, "identify_prior", camp.prop_speed)
     if not camp.identify_duration >= 60.0:
         raise ConfigError(path, "identify_duration", f"must be at least 60 s, got {camp.identify_duration:g}")
+    if camp.identify_scenario is not None:
+        try:
+            load_scenario(camp.identify_scenario)
+        except ConfigError as exc:
+            raise ConfigError(path, "identify_scenario", str(exc)) from None
 
 
 def _check_prior(name: str, path: str, where: str, prop_speed: bool) -> None:
@@ -349,15 +358,15 @@ def run_safe(spec: dict) -> dict:
                 "twin_degraded": 0, "flight_s": 0.0, "monitored_s": 0.0, "event_list": []}
 
 
-def run_scenario(spec: dict, training: bool = False) -> Scenario:
+def run_scenario(spec: dict) -> Scenario:
     """The run's scenario: its seed, duration (plan cut to it), turbulence, and the routine plan and random
-    wind where the spec asks for them (always the routine plan for an identification flight: training)."""
+    wind where the spec asks for them (an identification flight's spec: training_spec)."""
     sc = load_scenario(spec["scenario"])
     sc = dataclasses.replace(sc, seed=spec["seed"])
     if spec["duration"]:
         d = float(spec["duration"])
         sc = dataclasses.replace(sc, duration=d, plan=tuple(s for s in sc.plan if s.t <= d))
-    if spec.get("plan") == "random" or training:
+    if spec.get("plan") == "random":
         sc = dataclasses.replace(sc, plan=routine_plan(sc.seed, sc.duration, sc.initial))
     if spec.get("wind") == "random":
         sc = dataclasses.replace(sc, wind=random_wind(sc.seed, sc.initial.alt - sc.initial.ground_alt))
@@ -452,14 +461,18 @@ def make_twin(spec: dict, flight, cache: str | Path | None = None) -> tuple[Airc
 
 
 def training_spec(spec: dict) -> dict:
-    """The identification flight of a run: another routine flight (plan always random) of the same aircraft,
-    scenario, wind mode and instruments, of seed + TRAINING_SEED_OFFSET, identify_duration long, in
-    TRAINING_TURBULENCE, fault-free."""
+    """The identification flight of a run, fault-free, of seed + TRAINING_SEED_OFFSET, identify_duration
+    long, in TRAINING_TURBULENCE, with the run's aircraft and instruments: another routine flight (plan
+    always random) of the run's scenario and wind mode; or, where the spec names an identify_scenario, that
+    designed flight as it is (its plan and wind)."""
     keep = ("engine", "model", "scenario", "sensors", "pitot_count", "sensor_table", "prop_speed", "wind",
             "identify_prior")
-    return {**{k: spec.get(k) for k in keep}, "seed": spec["seed"] + TRAINING_SEED_OFFSET,
-            "duration": spec.get("identify_duration", 300.0), "turbulence": TRAINING_TURBULENCE, "plan": "random",
-            "version": __version__}
+    train = {**{k: spec.get(k) for k in keep}, "seed": spec["seed"] + TRAINING_SEED_OFFSET,
+             "duration": spec.get("identify_duration", 300.0), "turbulence": TRAINING_TURBULENCE, "plan": "random",
+             "version": __version__}
+    if spec.get("identify_scenario"):
+        train.update(scenario=spec["identify_scenario"], plan="scenario", wind="scenario")
+    return train
 
 
 def identified_twin(spec: dict, cache: str | Path | None = None) -> tuple[Aircraft, dict]:
@@ -493,7 +506,7 @@ def _identify(train: dict, path: Path, label: str) -> dict:
     runs in parallel may write the same); returns the wall times [s]: in all, the flight's, and the rest's
     (sensors, log folder, the estimator's pass without the twin, the fit)."""
     t0 = time.perf_counter()
-    flight = fly(run_scenario(train, training=True), train)
+    flight = fly(run_scenario(train), train)
     t1 = time.perf_counter()
     _, log = measure_and_log(flight, train, [])
     prior = load_aircraft(train["identify_prior"]) if train["identify_prior"] else loggable(flight.aircraft, train)

@@ -254,6 +254,8 @@ class Estimator:
         else:
             est = self.outputs.estimate()
         est.info.update(self.counters)
+        # the gusts' 1-sigma NED [m/s] learned while air data were fused (what an outage's wind uses)
+        est.info["wind_gust_sigma"] = None if self._gust_ms is None else [float(x) for x in np.sqrt(self._gust_ms)]
         if self.monitor is not None:
             est.monitor = self.monitor
             est.info["monitor_events"] = len(self.monitor.events)

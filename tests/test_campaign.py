@@ -377,8 +377,8 @@ def test_an_identified_twin_comes_from_another_flight_and_is_shared(tmp_path):
                                         'identify_duration = 60.0\nduration = 60.0')).runs()[0]
     train = training_spec(spec)
     assert train["seed"] != spec["seed"] and train["sensor_table"] is False and train["prop_speed"] is False
-    assert run_scenario(train, training=True).plan != run_scenario(spec).plan
-    assert run_scenario(train, training=True).wind != run_scenario(spec).wind
+    assert run_scenario(train).plan != run_scenario(spec).plan
+    assert run_scenario(train).wind != run_scenario(spec).wind
     twin, info = identified_twin(spec, tmp_path / "cache")
     prior = load_aircraft("jsbsim-c172p-power")
     assert twin.mass == prior.mass and twin.geometry == prior.geometry and twin.propulsion.kind == "power"

@@ -239,6 +239,25 @@ def test_in_turbulence_the_twin_carries_the_airspeed_that_kinematics_lose(windy_
     assert r["no twin"][0] > 1.5 and r["no twin"][0] > 4 * r["perturbed twin"][0], msg
 
 
+def test_an_outage_takes_the_gusts_of_the_flight_so_far(online40, truth40, tmp_path_factory, windy_flight):
+    """The gusts' sigma an outage uses is learned from the estimated wind while air data are fused: near
+    the truth's gust rms (wind less its 20 s running mean), in moderate turbulence as in still air."""
+    def truth_gust_rms(tr):
+        t, w = tr["t"], np.column_stack([tr["wn"], tr["we"], tr["wd"]])
+        n = int(round(20.0 / np.median(np.diff(t))))
+        mean = np.column_stack([np.convolve(w[:, i], np.ones(n) / n, mode="same") for i in range(3)])
+        return np.sqrt(np.mean((w - mean)[(t > 10.0) & (t < t[-1] - 10.0)] ** 2, axis=0))
+
+    log = read_log(write_flight(tmp_path_factory.mktemp("windy"), windy_flight,
+                                measure_flight(windy_flight, load_suite("realistic"), [], seed=1)))
+    windy = Estimator(log, windy_flight.aircraft, EstimatorConfig()).run(t_end=45.0)
+    for est, tr in ((windy, log.streams["truth"]), (online40, truth40)):
+        learned, truth = np.array(est.info["wind_gust_sigma"]), truth_gust_rms(tr)
+        # within 1.6 times, and 0.2 m/s of estimation noise (still air)
+        assert np.all(learned <= 1.6 * truth + 0.2) and np.all(learned >= truth / 1.6), (learned, truth)
+    assert np.all(np.array(windy.info["wind_gust_sigma"])[:2] > 2 * np.array(online40.info["wind_gust_sigma"])[:2])
+
+
 def test_air_data_lost_perturbed_twin(lost_runs):
     msg = ", ".join(f"{k}: max |TAS error| {v:.3f} m/s" for k, v in lost_runs.items()) + " over 25..40 s"
     assert lost_runs["perturbed twin"] < 1.5, msg

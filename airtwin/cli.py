@@ -294,6 +294,8 @@ def cmd_identify(args) -> int:
         print(f"unexcited: {a}")
     for v in vals:
         print(f"validation: {v.line()}")
+    for v in (v for v in vals if v.verdict()):
+        print(f"warning: {v.verdict()}")
     if vals:
         print(f"validation: the twin's model error scaled by {scale[0]:.2f} (longitudinal) and {scale[1]:.2f} "
               "(lateral) so that its outage sigmas cover what the replay measured")

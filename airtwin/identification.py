@@ -907,6 +907,7 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
     if validations:
         lines += ["", "## Validation: all air data lost, replayed on a flight the fit did not use", ""]
         lines += [f"- {v.line()}" for v in validations]
+        lines += [f"- **{v.verdict()}**" for v in validations if v.verdict()]
     lines += ["", "![measured against the identified model](fit.png)", ""]
     (out / "fit.md").write_text("\n".join(lines))
     return out / "fit.md"

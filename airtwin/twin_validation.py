@@ -59,6 +59,15 @@ class TwinValidation:
                 f"{self.alpha_in_2sigma:.0%} / {self.beta_in_2sigma:.0%}; ground speed less the frozen wind "
                 f"{self.frozen_wind_tas_rmse:.2f} m/s")
 
+    def verdict(self) -> str | None:
+        """A warning when the twin did not beat the kinematic fallback on this replay; else None."""
+        if not self.tas_rmse >= self.frozen_wind_tas_rmse:
+            return None
+        return (f"{self.folder}: on the replayed loss the twin's TAS ({self.tas_rmse:.2f} m/s RMSE) is no better "
+                f"than ground speed less the wind frozen at the loss ({self.frozen_wind_tas_rmse:.2f} m/s): where "
+                "the wind holds, the twin adds nothing to it (the estimator weighs the two; a longer or more "
+                "varied identification flight would help: see the unexcited axes)")
+
 
 def without_air_data(log_, t_loss: float):
     """A copy of the log whose Pitot and vane streams end at t_loss [s] (the log itself unchanged)."""

@@ -168,6 +168,13 @@ class Estimator:
         from now on the log has them (the twin's learning then waits for their sensors too)."""
         self.streams |= set(names)
 
+    def _wind_seen(self, kf: Keyframe) -> bool:
+        """Does an air-data row see the wind at keyframe kf: a fused Pitot, or fused vanes?"""
+        cfg = self.cfg
+        pitot = cfg.use_pitot and any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot)
+        vanes = cfg.use_vanes and kf.alpha is not None and (self.is_fused("alpha_vane") or self.is_fused("beta_vane"))
+        return bool(pitot or vanes)
+
     def _air_data_present(self, kf: Keyframe) -> bool:
         """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the
         vanes fused (when the log has vanes) and the static port trusted. With part of it gone the
@@ -437,7 +444,7 @@ class Estimator:
         # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
         # wind, its estimate stays near the mean's and its uncertainty bounded
         sigma = self._gust_sigma
-        if self._gust_ms is not None and not self._air_data_present(kf):
+        if self._gust_ms is not None and not self._wind_seen(kf):
             # nothing sees the wind: its gusts are the flight's so far, with the configured time constant
             sigma = np.clip(np.sqrt(self._gust_ms), cfg.wind_gust_sigma_min, self._gust_sigma)
         graph.add(wind_factor(W(k - 1), W(k), *wind_transition(sigma, self._gust_tau, self._mean_rw, dt)))

@@ -324,3 +324,15 @@ def test_the_replay_calibrates_the_model_error_per_axis_within_its_range():
     assert out.model_error.moment == pytest.approx((0.2, 0.16, 0.1))
     assert calibrated(twin, [val((0.01, 0.02, 9.0))])[1] == (0.25, 4.0)
     assert calibrated(twin, []) == (twin, (1.0, 1.0))
+
+
+def test_the_validation_says_so_when_the_twin_does_not_beat_the_frozen_wind():
+    """A replay whose twin TAS error is no smaller than ground speed less the frozen wind gets a warning
+    naming both figures; a twin that beats it, none."""
+    from airtwin.twin_validation import TwinValidation
+
+    def val(tas, frozen):
+        return TwinValidation("f", 60.0, 300.0, tas, 1.5, 0.1, 0.2, 0.95, 0.95, 0.95, frozen, (1.0, 1.0, 1.0))
+    assert val(0.5, 1.0).verdict() is None
+    w = val(0.97, 0.84).verdict()
+    assert w is not None and "0.97 m/s" in w and "0.84 m/s" in w

@@ -297,6 +297,9 @@ def cmd_identify(args) -> int:
     for v in (v for v in vals if v.verdict()):
         print(f"warning: {v.verdict()}")
     if vals:
+        own = ident.validation.get("gust_from_flight", 0.0) > 0.5
+        print("validation: without air data the wind's gusts are " + ("the flight's own (rms while air data were "
+              "fused)" if own else "the configured ones") + ": the replay's better of the two")
         print(f"validation: the twin's model error scaled by {scale[0]:.2f} (longitudinal) and {scale[1]:.2f} "
               "(lateral) so that its outage sigmas cover what the replay measured")
     print(f"wrote {out} and {rep_dir}/fit.md, fit.png")

@@ -78,12 +78,16 @@ class EstimatorConfig:
     wind_mean_rw_v: float = 0.01         # [m/s/sqrt(s)]
     wind_prior_sigma: float = 10.0       # [m/s] the horizontal wind at the start
     wind_mean_prior_v: float = 0.5       # [m/s] the mean vertical wind at the start (near zero)
-    # where nothing sees the wind, its gusts are those of the flight so far: the rms of the estimated gust
+    # where nothing sees the wind (wind_gust_from_flight true; None: as the twin's validation chose, else
+    # false), its gusts are those of the flight so far: the rms of the estimated gust
     # (wind less mean wind) while air data were fused after the first wind_gust_settle seconds (the wind
     # estimate's settling), averaged over up to wind_gust_learn_time, kept within
     # wind_gust_sigma_min and the configured sigmas; their time constant stays the configured one. The
-    # configured sigmas are those of moderate turbulence: in light turbulence they let the twin's rows
-    # pull the wind 2 m/s where it holds within 0.5.
+    # configured sigmas are those of moderate turbulence: in light turbulence they let a twin identified
+    # on a routine flight pull the wind 2 m/s where it held within 0.5; but a twin identified on a designed
+    # flight tracks the gusts better with them (its model error, white-equivalent, overstates its error at
+    # the gusts' time scales). So the validation replays both and keeps the better.
+    wind_gust_from_flight: bool | None = None
     wind_gust_learn_time: float = 120.0  # [s]
     wind_gust_settle: float = 10.0       # [s]
     wind_gust_sigma_min: float = 0.3     # [m/s]

@@ -75,6 +75,14 @@ from airtwin.sensors.formats.flightlog import FlightLog
 log = logging.getLogger("airtwin.graph")
 
 
+def gust_from_flight(cfg: EstimatorConfig, twin: Aircraft | None) -> bool:
+    """Are the gusts' sigmas the flight's own where nothing sees the wind? cfg.wind_gust_from_flight when
+    given; else the twin's validation's choice (its replay flew both); else (no twin, no validation) no."""
+    if cfg.wind_gust_from_flight is not None:
+        return bool(cfg.wind_gust_from_flight)
+    return bool(twin is not None and twin.validation and twin.validation.get("gust_from_flight", 0.0) > 0.5)
+
+
 class Estimator:
     """The estimator over one flight log (its meta.toml, frame, IMU rate and streams; the keyframes are
     pushed, or built from the log by run()).
@@ -100,6 +108,9 @@ class Estimator:
                                    zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
         self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
         self._gust_ms = None   # the estimated gust's mean square per axis while air data are fused [m^2/s^2]
+        # where nothing sees the wind, the flight's gusts (EstimatorConfig.wind_gust_from_flight; by default
+        # as the twin's validation chose: Aircraft.validation["gust_from_flight"])
+        self._gust_from_flight = gust_from_flight(cfg, aircraft if cfg.use_twin else None)
         self._gust_n = 0       # ... over so many keyframes
         self._t0 = math.inf    # the first keyframe's time [s]
         self.frame = log_frame(flight_log)
@@ -444,7 +455,7 @@ class Estimator:
         # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
         # wind, its estimate stays near the mean's and its uncertainty bounded
         sigma = self._gust_sigma
-        if self._gust_ms is not None and not self._wind_seen(kf):
+        if self._gust_from_flight and self._gust_ms is not None and not self._wind_seen(kf):
             # nothing sees the wind: its gusts are the flight's so far, with the configured time constant
             sigma = np.clip(np.sqrt(self._gust_ms), cfg.wind_gust_sigma_min, self._gust_sigma)
         graph.add(wind_factor(W(k - 1), W(k), *wind_transition(sigma, self._gust_tau, self._mean_rw, dt)))

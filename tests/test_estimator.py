@@ -258,6 +258,16 @@ def test_an_outage_takes_the_gusts_of_the_flight_so_far(online40, truth40, tmp_p
     assert np.all(np.array(windy.info["wind_gust_sigma"])[:2] > 2 * np.array(online40.info["wind_gust_sigma"])[:2])
 
 
+def test_the_flights_gusts_are_used_as_the_config_or_else_the_twins_validation_says():
+    from airtwin.graph.estimator import gust_from_flight
+    ac = _short_flight(1.0).aircraft
+    chose = dataclasses.replace(ac, validation={"gust_from_flight": 1.0})
+    assert gust_from_flight(EstimatorConfig(), ac) is False          # no validation: the configured gusts
+    assert gust_from_flight(EstimatorConfig(), chose) is True
+    assert gust_from_flight(EstimatorConfig(wind_gust_from_flight=False), chose) is False
+    assert gust_from_flight(EstimatorConfig(wind_gust_from_flight=True), None) is True
+
+
 def test_air_data_lost_perturbed_twin(lost_runs):
     msg = ", ".join(f"{k}: max |TAS error| {v:.3f} m/s" for k, v in lost_runs.items()) + " over 25..40 s"
     assert lost_runs["perturbed twin"] < 1.5, msg

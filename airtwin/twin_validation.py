@@ -172,7 +172,7 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
             return ident, fits, [], (1.0, 1.0)
         twin = identify_logs(logs, prior, dataclasses.replace(cfg, exclude=tuple(cfg.exclude) + ((t_h, end + 1.0),)))[0]
         targets = [(logs[0], t_h)]
-    vals, from_flight = _replays(targets, twin)
+    vals, from_flight, scores = _replays(targets, twin)
     ident, k = calibrated(ident, vals)
     table = {"flights": float(len(vals)), "duration_s": float(np.mean([v.duration for v in vals])),
              "tas_rmse": float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in vals]))),
@@ -181,14 +181,16 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
              "tas_max": float(max(v.tas_max for v in vals)),
              "frozen_wind_tas_rmse": float(np.sqrt(np.mean([v.frozen_wind_tas_rmse ** 2 for v in vals]))),
              "model_error_scale_longitudinal": k[0], "model_error_scale_lateral": k[1],
-             "gust_from_flight": float(from_flight)}
+             "gust_from_flight": float(from_flight), "tas_rmse_configured_gusts": scores[False],
+             "tas_rmse_flight_gusts": scores[True]}
     return dataclasses.replace(ident, validation=table), fits, vals, k
 
 
-def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool]:
-    """(the replays, whether the outage's gusts are the flight's own): each target's loss replayed twice,
-    with the configured gusts and with the flight's (EstimatorConfig.wind_gust_from_flight), against one
-    reference; the wind model with the smaller TAS error over all replays is kept, and its replays."""
+def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool, dict]:
+    """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}): each
+    target's loss replayed twice, with the configured gusts and with the flight's
+    (EstimatorConfig.wind_gust_from_flight), against one reference; the wind model with the smaller TAS
+    error over all replays is kept, and its replays."""
     runs = {}
     for flag in (False, True):
         cfg = EstimatorConfig(wind_gust_from_flight=flag)
@@ -199,6 +201,6 @@ def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool]
             runs.setdefault("ref", {})[id(lg)] = ref
             out.append(val)
         runs[flag] = out
-    score = {flag: float(np.mean([v.tas_rmse ** 2 for v in runs[flag]])) for flag in (False, True)}
+    score = {flag: float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in runs[flag]]))) for flag in (False, True)}
     best = score[True] < score[False]
-    return runs[best], best
+    return runs[best], best, score

@@ -191,16 +191,13 @@ def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool,
     target's loss replayed twice, with the configured gusts and with the flight's
     (EstimatorConfig.wind_gust_from_flight), against one reference; the wind model with the smaller TAS
     error over all replays is kept, and its replays."""
-    runs = {}
+    runs, refs = {}, [None] * len(targets)   # the references have air data: the same for both
     for flag in (False, True):
         cfg = EstimatorConfig(wind_gust_from_flight=flag)
-        out = []
-        for lg, t0 in targets:
-            ref = runs.get("ref", {}).get(id(lg))
-            val, ref = validate_twin(lg, twin, t0, ref, cfg)
-            runs.setdefault("ref", {})[id(lg)] = ref
-            out.append(val)
-        runs[flag] = out
+        runs[flag] = []
+        for i, (lg, t0) in enumerate(targets):
+            val, refs[i] = validate_twin(lg, twin, t0, refs[i], cfg)
+            runs[flag].append(val)
     score = {flag: float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in runs[flag]]))) for flag in (False, True)}
     best = score[True] < score[False]
     return runs[best], best, score

@@ -108,10 +108,10 @@ class Estimator:
                                    zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
         self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
         self._gust_ms = None   # the estimated gust's mean square per axis while air data are fused [m^2/s^2]
+        self._gust_n = 0       # ... over so many keyframes
         # where nothing sees the wind, the flight's gusts (EstimatorConfig.wind_gust_from_flight; by default
         # as the twin's validation chose: Aircraft.validation["gust_from_flight"])
         self._gust_from_flight = gust_from_flight(cfg, aircraft if cfg.use_twin else None)
-        self._gust_n = 0       # ... over so many keyframes
         self._t0 = math.inf    # the first keyframe's time [s]
         self.frame = log_frame(flight_log)
         imu = imu_stream(flight_log)

@@ -21,15 +21,15 @@ claims. alphadot_hat and the intercepts are not compared; CD's slope is CD.alpha
 """
 import argparse
 import math
-import os
 import re
 
 import numpy as np
 from _machine import machine
 
 from airtwin.dynamics.aircraft import load_aircraft
+from airtwin.dynamics.earth import G0
+from airtwin.dynamics.jsbsim_engine import FT, LBF, PSF, SLUG_FT2, _fdm
 
-FT, LBF, PSF, SLUG_FT2 = 0.3048, 4.4482216152605, 47.880258889, 1.3558179483
 COEFS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
 STATES = (("alpha", "ic/alpha-deg"), ("beta", "ic/beta-deg"), ("phat", "ic/p-rad_sec"), ("qhat", "ic/q-rad_sec"),
           ("rhat", "ic/r-rad_sec"))
@@ -38,14 +38,7 @@ CONTROLS = (("de", "fcs/elevator-cmd-norm"), ("da", "fcs/aileron-cmd-norm"), ("d
 
 def jsbsim_derivatives(model: str, alt: float, tas: float) -> tuple[dict, dict]:
     """({(coefficient, regressor): value}, {mass [kg], Ixx, Iyy, Izz [kg m^2], alpha [rad]})."""
-    import jsbsim
-
-    jsbsim.FGJSBBase().debug_lvl = 0
-    f = jsbsim.FGFDMExec(None)
-    f.set_debug_level(0)
-    f.load_model(model)
-    f.set_output_filename(0, os.devnull)
-    f.set_dt(1.0 / 120.0)
+    f = _fdm(model, 1.0 / 120.0)
     f["ic/h-sl-ft"], f["ic/vt-fps"], f["ic/psi-true-deg"] = alt / FT, tas / FT, 0.0
     f.run_ic()
     f["propulsion/set-running"] = -1
@@ -110,7 +103,7 @@ def jsbsim_derivatives(model: str, alt: float, tas: float) -> tuple[dict, dict]:
         dc = (at(prop, d) - at(prop, -d)) / (2 * d) / scale
         for j, cf in enumerate(COEFS):
             out[(cf, reg)] = float(dc[j])
-    props = {"mass": f["inertia/weight-lbs"] * LBF / 9.80665, "Ixx": f["inertia/ixx-slugs_ft2"] * SLUG_FT2,
+    props = {"mass": f["inertia/weight-lbs"] * LBF / G0, "Ixx": f["inertia/ixx-slugs_ft2"] * SLUG_FT2,
              "Iyy": f["inertia/iyy-slugs_ft2"] * SLUG_FT2, "Izz": f["inertia/izz-slugs_ft2"] * SLUG_FT2, "alpha": alpha0}
     return out, props
 

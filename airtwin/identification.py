@@ -25,7 +25,11 @@ residuals of a flight are coloured (turbulence, model error), so the ordinary si
 small; they are corrected for the residuals' autocorrelation (Morelli & Klein, "Aircraft System
 Identification", 2006, ch. 5: Cov = M^-1 [sum_k X^T R_k X shifted by k] M^-1, lags up to `max_lag`, with
 Bartlett weights so that it stays positive semi-definite: Newey-West). Keyframes whose residual is beyond
-`outlier_sigma` after a first fit are dropped (counted) and the fit repeated. A parameter whose estimate
+`outlier_sigma` after a first fit are dropped (counted) and the fit repeated, unless their leverage is beyond
+`outlier_leverage` times the mean (the manoeuvres). Each claim is checked on parts of the data (the fast
+content, the manoeuvres: _checks, _checked); where a part disagrees, the term's sigma is widened by the
+difference, and a term whose data no longer hold most of its information with that sigma is an effective
+value for the flight, not the aircraft's coefficient (named as such in the report). A parameter whose estimate
 is within `min_t` sigmas of zero, or whose regressor is correlated with another's beyond
 `max_correlation`, is reported as not identifiable from these data (excitation warnings).
 """
@@ -71,7 +75,8 @@ class IdentifyConfig:
     window: float = 0.1                 # every signal is averaged over this window about its keyframe [s]
     noise_draws: int = 4                # redraws of the sensors' noise, for the errors-in-variables correction
     noise_seed: int = 0
-    outlier_sigma: float = 4.0          # after a first fit, rows beyond this many residual sigmas are dropped
+    outlier_sigma: float = 4.0          # after a first fit, rows beyond this many residual sigmas are dropped,
+    outlier_leverage: float = 3.0       # but not those with more than this many times the mean leverage [-]
     max_lag: float = 3.0                # residual autocorrelation lags in the covariance correction [s]
     min_t: float = 3.0                  # |theta| / sigma below this: not identified from these data
     max_correlation: float = 0.95       # two parameters' estimates correlated beyond this: not separable
@@ -85,6 +90,11 @@ class IdentifyConfig:
     model_error_time: float = 30.0      # the residuals' autocorrelation counted in the model error up to [s]
     # the engine's lag from the throttle lever to the thrust: the one of these whose X force fits best [s]
     engine_lags: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
+    # the claims' check (_checked): each equation refitted on parts of its data, every row kept
+    check_band: float = 1.0             # the fast part: each signal less its centred mean over this window [s]
+    check_manoeuvres: float = 0.03      # the manoeuvres: this share of the rows with the most leverage [-]
+    check_sigma: float = 3.0            # a part that differs from the whole by more than this many of their
+                                        # combined sigmas shows a model error the sigma must carry [-]
 
 
 @dataclass
@@ -109,6 +119,10 @@ class Fit:
     prior: np.ndarray | None = None        # the prior's values (None: the data alone)
     prior_sigma: np.ndarray | None = None  # their 1-sigma (inf: no prior on the term)
     information: np.ndarray | None = None  # per term, the share of the posterior information the data hold [-]
+    sigma_fit: np.ndarray | None = None    # the 1-sigma before the claims' check (sigma: after it)
+    checks: dict[str, tuple] = dataclasses.field(default_factory=dict)  # part: (theta, sigma, information share)
+    effective: tuple[str, ...] = ()        # terms whose parts disagree beyond what the data hold: effective
+                                           # values for this flight, not the aircraft's coefficients
 
 
 @dataclass
@@ -527,8 +541,16 @@ def _long_run_ratio(r: np.ndarray, segment: np.ndarray, lags: int) -> float:
     return max(1.0, num / den) if den > 0 else 1.0
 
 
+def _leverage(A: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Per row block i, h_i = sum_j a_ij^T M^-1 a_ij w_j with M = sum a^T W a, W = diag(1 / scale^2) (A:
+    (n, m, p)): the row's pull on the estimate; their sum is p, their mean p / n."""
+    w = 1.0 / np.square(scale)
+    M = np.einsum("nmp,m,nmq->pq", A, w, A)
+    return np.einsum("nmp,pq,nmq,m->n", A, np.linalg.pinv(M), A, w)
+
+
 def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float, noise=None,
-           prior=None):
+           prior=None, max_leverage: float = math.inf):
     """Weighted least squares over blocks (A: (n, m, p), y: (n, m)), each row type j weighted by its residual
     variance s_j^2, bias-compensated for the regressors' noise when its moments are given (noise = (E[dA^T
     dA], E[dA^T dy]) per row and row type; Soderstrom, "Errors-in-variables methods in system
@@ -545,7 +567,8 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
     collinear terms are resolved by it. Without the compensation, noise in a regressor biases its coefficient
     toward zero by its noise variance over the regressor's variance left unexplained by the others (vane
     noise of 0.04 deg took Cl_beta 1-2 % off). Rows beyond outlier_sigma residual sigmas are dropped and the
-    fit repeated, at most twice (a row dropped once may come back). Without a prior, a parameter no row
+    fit repeated, at most twice (a row dropped once may come back), but never a row whose leverage is beyond
+    max_leverage times the mean (a manoeuvre's). Without a prior, a parameter no row
     excites is an IdentifyError naming its column index.
 
     Returns theta, its covariance (the sandwich H^-1 (S / kappa^2 + P^-1) H^-1 with S the long-run covariance
@@ -600,7 +623,9 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
         res = y - A @ theta
         scale = np.maximum(np.sqrt(np.mean(res[keep] ** 2, axis=0)), 1e-12)
         kappa = _long_run_ratio(res[keep] / scale, segment[keep], lags)
-        new = np.all(np.abs(res) <= outlier_sigma * scale, axis=1)
+        # a manoeuvre's rows (leverage beyond max_leverage times the mean) are never dropped: a model the
+        # bulk of the flight has biased misses them most, and without them the bias would be all it knows
+        new = np.all(np.abs(res) <= outlier_sigma * scale, axis=1) | (_leverage(A, scale) > max_leverage * p / n)
         if it >= 1 and np.array_equal(new, keep):
             break
         keep = new if it < 3 else keep
@@ -656,7 +681,7 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
          prior=None) -> Fit:
     noise = _noise_moments(A, y, list(draws))
     theta, cov, cov_ols, keep, compensated, share = _solve(A, y, s.segment, max(1, int(round(cfg.max_lag * rate))),
-                                                           cfg.outlier_sigma, noise, prior)
+                                                           cfg.outlier_sigma, noise, prior, cfg.outlier_leverage)
     sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))  # never below the white-residual figure
     d = np.sqrt(np.diag(cov))
     corr = cov / np.outer(d, d)
@@ -666,9 +691,32 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
         yy, mm = y[keep, j], model[keep, j]
         r2[rn] = float(1.0 - np.sum((yy - mm) ** 2) / max(np.sum((yy - yy.mean()) ** 2), 1e-30))
         measured[rn], modelled[rn] = y[:, j], model[:, j]
+    checks = _checks(A, y, s, cfg, rate, draws, prior)
+    sig_fit = sig.copy()
+    # an intercept is the flight's trim, not an aircraft coefficient (and moves with the slopes): not checked
+    slopes = np.array([not nm.endswith(".1") for nm in names])
+    sig, disagree = _checked(theta, sig, checks, cfg, slopes)
+    if prior is not None:   # the data's share of a disagreeing term's information, with its checked sigma
+        for i in disagree:
+            if np.isfinite(prior[1][i]):
+                share[i] = float(np.clip(1.0 - (sig[i] / prior[1][i]) ** 2, 0.0, 1.0))
     warnings = []
+    effective = []
     for i, nm in enumerate(names):
-        if prior is not None and np.isfinite(prior[1][i]):
+        if i in disagree:
+            part, th_k = disagree[i]
+            held = share[i] >= cfg.min_information if prior is not None and np.isfinite(prior[1][i]) else \
+                abs(theta[i]) >= cfg.min_t * sig[i]
+            said = (f"the whole flight gives it +- {sig_fit[i]:.2g}, its {part} alone {th_k:.4g}")
+            if held:
+                warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: {said}; the sigma is widened by the difference")
+            else:
+                effective.append(nm)
+                warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified as the aircraft's coefficient: "
+                                f"{said}; an effective value for this flight, where the model misses what moves "
+                                "the term (turbulence turning the air, the autopilot's feedback, unmodelled slow "
+                                "moments)")
+        elif prior is not None and np.isfinite(prior[1][i]):
             if share[i] < cfg.min_information:
                 warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified by these data (they hold "
                                 f"{share[i]:.0%} of its information); it stays near the prior's "
@@ -683,7 +731,99 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
     return Fit(equation, names, theta, sig, np.sqrt(np.diag(cov_ols)), corr, r2, int(keep.sum()),
                int((~keep).sum()), s.t, measured, modelled, warnings, compensated,
                prior=None if prior is None else prior[0], prior_sigma=None if prior is None else prior[1],
-               information=share if prior is not None else None)
+               information=share if prior is not None else None, sigma_fit=sig_fit, checks=checks,
+               effective=tuple(effective))
+
+
+#: the parts of a flight's data the claims are checked on, and what each is (for the report)
+CHECK_PARTS = {"fast": "fast content (each signal less its mean over a second)",
+               "manoeuvres": "manoeuvres (the rows with the most leverage)"}
+
+
+def _high_pass(X: np.ndarray, t: np.ndarray, segment: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """(X less its centred moving mean over `width` seconds along axis 0, the rows whose window lies whole in
+    one run of keyframes: no gap over 1.5 keyframe steps, one segment). A linear filter on both sides of
+    y = A theta + e keeps theta; it takes out the slow content (trims, slow unmodelled moments) and the
+    intercepts."""
+    X = np.asarray(X, dtype=float)
+    out, ok = np.zeros_like(X), np.zeros(len(X), dtype=bool)
+    dt = np.diff(t)
+    step = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 1.0
+    h = max(1, int(round(0.5 * width / step)))
+    brk = np.r_[True, (dt > 1.5 * step) | (np.diff(segment) != 0)]
+    run = np.cumsum(brk)
+    for r in np.unique(run):
+        i = np.flatnonzero(run == r)
+        n = len(i)
+        if n < 2 * h + 1:
+            continue
+        c = np.concatenate([np.zeros((1,) + X.shape[1:]), np.cumsum(X[i], axis=0)])
+        mid = np.arange(h, n - h)
+        out[i[mid]] = X[i[mid]] - (c[mid + h + 1] - c[mid - h]) / (2 * h + 1)
+        ok[i[mid]] = True
+    return out, ok
+
+
+def _checks(A, y, s: Samples, cfg: IdentifyConfig, rate: float, draws, prior) -> dict:
+    """The equation refitted on each part of its data (CHECK_PARTS), every row kept, the same prior:
+    {part: (theta, sigma, the data's share of each term's information)}. A part that cannot be fitted (too
+    few rows, a term it does not excite without a prior) is left out."""
+    lags = max(1, int(round(cfg.max_lag * rate)))
+    out = {}
+    # the fast part: every signal high-passed alike, the draws too (the noise's moments stay the filtered ones)
+    Ah, ok = _high_pass(A, s.t, s.segment, cfg.check_band)
+    yh, _ = _high_pass(y, s.t, s.segment, cfg.check_band)
+    dh = [(_high_pass(a, s.t, s.segment, cfg.check_band)[0][ok], _high_pass(b, s.t, s.segment, cfg.check_band)[0][ok])
+          for a, b in draws]
+    # the manoeuvres: leverage h_i = trace(A_i M^-1 A_i^T), the rows that would move the estimate most
+    lev = _leverage(A, np.ones(A.shape[1]))
+    k = max(int(round(cfg.check_manoeuvres * len(lev))), 10 * A.shape[2])
+    man = np.zeros(len(lev), dtype=bool)
+    man[np.argsort(lev)[-k:]] = True
+    parts = {"fast": (Ah[ok], yh[ok], s.segment[ok], dh),
+             "manoeuvres": (A[man], y[man], s.segment[man], [(a[man], b[man]) for a, b in draws])}
+    for part, (Ap, yp, sp, dp) in parts.items():
+        if len(yp) < 10 * A.shape[2]:
+            continue
+        keep = np.any(Ap.reshape(len(Ap), -1) != 0, axis=0).reshape(A.shape[1:]).any(axis=0)  # columns in the part
+        if prior is None:   # the data alone: a column the part does not have (an intercept) is left out
+            cols = np.flatnonzero(keep)
+        else:
+            cols = np.arange(A.shape[2])
+        pr = None if prior is None else (prior[0][cols], prior[1][cols])
+        try:
+            th, cov, cov_ols, _, _, share = _solve(Ap[:, :, cols], yp, sp, lags, math.inf,
+                                                   _noise_moments(Ap[:, :, cols], yp, [(a[:, :, cols], b) for a, b in dp]),
+                                                   pr)
+        except (IdentifyError, np.linalg.LinAlgError) as exc:
+            log.debug("the claims' check on the %s: %s", part, exc)
+            continue
+        theta, sigma, sh = np.full(A.shape[2], np.nan), np.full(A.shape[2], np.nan), np.zeros(A.shape[2])
+        theta[cols], sigma[cols] = th, np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))
+        sh[cols] = share
+        out[part] = (theta, sigma, sh)
+    return out
+
+
+def _checked(theta: np.ndarray, sigma: np.ndarray, checks: dict, cfg: IdentifyConfig, checked=None):
+    """The claims' check: where a part of the data that identifies a term (its share of the information at
+    least min_information) gives a value beyond check_sigma combined sigmas from the whole's, the model
+    does not hold on that term (the whole's estimate is an effective value for this flight, not the
+    aircraft's coefficient), and its sigma becomes sqrt(sigma^2 + d^2), d the largest such difference:
+    the error a reader of the coefficient must allow. Only the terms `checked` (bool per term; all when
+    None). Returns (sigma, {term index: (part, its value)})."""
+    sig, worst = sigma.copy(), {}
+    checked = np.ones(len(theta), dtype=bool) if checked is None else np.asarray(checked, dtype=bool)
+    for part, (th_k, sg_k, sh_k) in checks.items():
+        d = th_k - theta
+        bad = checked & (sh_k >= cfg.min_information) & np.isfinite(d) & \
+            (np.abs(d) > cfg.check_sigma * np.sqrt(np.square(sg_k) + np.square(sigma)))
+        for i in np.flatnonzero(bad):
+            if i not in worst or abs(d[i]) > abs(worst[i][1] - theta[i]):
+                worst[i] = (CHECK_PARTS[part].split(" (")[0], float(th_k[i]))
+    for i, (_, v) in worst.items():
+        sig[i] = math.sqrt(sigma[i] ** 2 + (v - theta[i]) ** 2)
+    return sig, worst
 
 
 def _design(s: Samples, aircraft: Aircraft) -> list[tuple[str, list[str], np.ndarray, np.ndarray, list[str]]]:
@@ -817,18 +957,23 @@ def term_axis(name: str) -> str:
 
 
 def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) -> list[str]:
-    """Per axis whose terms the data did not identify (information share below cfg.min_information): the
-    terms, and the manoeuvre that would fix it, with how much more excitation it needs (the data's
+    """Per axis with terms that are effective values only (the claims' check, _checked), and per axis whose
+    terms the data did not identify (information share below cfg.min_information): the terms, and the
+    manoeuvre that would fix it, with how much more excitation it needs (the data's
     information grows with the input's amplitude squared times its duration; to hold 90 % of a term's
     information the data need 9 (1 - s) / s times what gave them the share s)."""
     by_axis: dict[str, list[tuple[str, float]]] = {}
+    effective: dict[str, list[str]] = {}
     for fit in fits:
+        for nm in fit.effective:
+            effective.setdefault(term_axis(nm), []).append(nm)
         if fit.information is None:
             continue
         for nm, s in zip(fit.names, fit.information):
-            if s < cfg.min_information:
+            if s < cfg.min_information and nm not in fit.effective:
                 by_axis.setdefault(term_axis(nm), []).append((nm, float(s)))
-    out = []
+    out = [f"{axis}: {', '.join(terms)} effective values only (parts of the flight disagree on them); fly "
+           f"{AXES[axis]}, in calm air" for axis, terms in effective.items()]
     for axis, terms in by_axis.items():
         worst = min(s for _, s in terms)
         more = 9.0 * (1.0 - worst) / max(worst, 1e-3)
@@ -885,11 +1030,21 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
     modelled rows over time."""
     out.mkdir(parents=True, exist_ok=True)
     plot_fit(fits, out / "fit.png")
-    lines = ["# Identification fit", "", "| parameter | estimate | 1-sigma | OLS sigma | " + ("truth | error | error / sigma |"
-             if truth else ""), "|---|---|---|---|" + ("---|---|---|" if truth else "")]
+    parts = list(CHECK_PARTS)
+    lines = ["# Identification fit", "",
+             "1-sigma: the fit's (coloured residuals), widened where a part of the flight disagrees with the "
+             "whole ('effective': so much that the value is the flight's, not the aircraft's coefficient); the "
+             "parts' own estimates beside it.", "",
+             "| parameter | estimate | 1-sigma | the fit's sigma | OLS sigma | " + " | ".join(parts) + " | "
+             + ("truth | error | error / sigma |" if truth else ""),
+             "|---|---|---|---|---|" + "---|" * len(parts) + ("---|---|---|" if truth else "")]
     for fit in fits:
-        for nm, th, sg, so in zip(fit.names, fit.theta, fit.sigma, fit.sigma_ols):
-            row = f"| {nm} | {th:.5g} | {sg:.3g} | {so:.3g} |"
+        sf = fit.sigma if fit.sigma_fit is None else fit.sigma_fit
+        for i, (nm, th, sg, so) in enumerate(zip(fit.names, fit.theta, fit.sigma, fit.sigma_ols)):
+            chk = [f"{fit.checks[p][0][i]:.4g}" if p in fit.checks and np.isfinite(fit.checks[p][0][i]) else "-"
+                   for p in parts]
+            row = f"| {nm} | {th:.5g} | {sg:.3g}{' (effective)' if nm in fit.effective else ''} | {sf[i]:.3g} | " \
+                  f"{so:.3g} | " + " | ".join(chk) + " |"
             if truth is not None:
                 tv = _truth_value(truth, nm)
                 row += (f" {tv:.5g} | {(th - tv) / tv * 100 if tv else float('nan'):+.1f} % | {(th - tv) / sg:+.2f} |"

@@ -336,3 +336,63 @@ def test_the_validation_says_so_when_the_twin_does_not_beat_the_frozen_wind():
     assert val(0.5, 1.0).verdict() is None
     w = val(0.97, 0.84).verdict()
     assert w is not None and "0.97 m/s" in w and "0.84 m/s" in w
+
+
+def _trim_biased_rows(rng, n=3000, n_man=40, slope=-1.5, cancel=0.8, noise=1e-4):
+    """One moment row y = c0 + slope x: the bulk of the flight (slow x, 0.01 rms) carries an unmodelled
+    moment that cancels `cancel` of the slope's (as a closed loop trims it out); a manoeuvre (a doublet
+    of +-0.1, n_man rows) is free of it; five glitches of 0.1 (ten times the bulk's spread) sit in the bulk."""
+    t = np.arange(n) * 0.1
+    x = 0.01 * np.sin(2 * np.pi * t / 60.0) + 0.003 * rng.normal(size=n)
+    y = slope * (1.0 - cancel) * x + noise * rng.normal(size=n)
+    man = np.arange(1000, 1000 + n_man)
+    x[man] = 0.1 * np.where(np.arange(n_man) < n_man // 2, 1.0, -1.0)
+    y[man] = slope * x[man] + noise * rng.normal(size=n_man)
+    glitch = np.array([200, 700, 1500, 2200, 2800])
+    y[glitch] += 0.1 * np.sign(rng.normal(size=5))
+    A = np.stack([np.ones(n), x], axis=1)[:, None, :]
+    return t, A, y[:, None], man, glitch
+
+
+def test_a_manoeuvre_is_never_dropped_as_an_outlier_but_a_glitch_is():
+    """Rows whose residual the trimmed bulk makes large: the doublet's, with the most leverage, stay in the
+    fit (dropping them, as a plain residual test does, leaves only the bulk's biased slope); isolated
+    glitches with ordinary leverage are still dropped."""
+    from airtwin.identification import _solve
+    t, A, y, man, glitch = _trim_biased_rows(np.random.default_rng(3))
+    seg = np.zeros(len(t), dtype=int)
+    th_plain, _, _, keep_plain, _, _ = _solve(A, y, seg, 30, 4.0)
+    th, _, _, keep, _, _ = _solve(A, y, seg, 30, 4.0, max_leverage=3.0)
+    assert not keep_plain[man].any()                      # what the plain test did: the manoeuvre gone,
+    assert th_plain[1] == pytest.approx(-1.5 * 0.2, rel=0.1)   # the slope the bulk's trim leaves
+    assert keep[man].all() and not keep[glitch].any()
+    assert abs(th[1] + 1.5) < 0.5 * abs(th_plain[1] + 1.5)
+
+
+def test_the_claims_check_widens_a_term_its_parts_disagree_on_and_leaves_a_right_model_alone():
+    """The trimmed-bulk row: its manoeuvres alone give the slope the aircraft has; the whole flight's is an
+    effective value, and its checked sigma covers the truth (within 2 sigma) where the fit's does not. On
+    data a right model made (white noise), no term is widened."""
+    from types import SimpleNamespace
+
+    from airtwin.identification import _checked, _checks, _solve
+    cfg = IdentifyConfig()
+    t, A, y, man, glitch = _trim_biased_rows(np.random.default_rng(4))
+    s = SimpleNamespace(t=t, segment=np.zeros(len(t), dtype=int))
+    th, cov, cov_ols, _, _, _ = _solve(A, y, s.segment, 30, 4.0, max_leverage=3.0)
+    sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))
+    checks = _checks(A, y, s, cfg, 10.0, [], None)
+    assert checks["manoeuvres"][0][1] == pytest.approx(-1.5, rel=0.05)
+    wide, disagree = _checked(th, sig, checks, cfg, [False, True])
+    assert 1 in disagree and 0 not in disagree
+    assert abs(th[1] + 1.5) > 3 * sig[1] and abs(th[1] + 1.5) < 2 * wide[1]
+    # the same row made by a right model: nothing widened
+    rng = np.random.default_rng(5)
+    y_ok = -1.5 * A[:, 0, 1:2] + 1e-3 * rng.normal(size=(len(t), 1))
+    th, cov, cov_ols, _, _, _ = _solve(A, y_ok, s.segment, 30, 4.0, max_leverage=3.0)
+    sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))
+    wide, disagree = _checked(th, sig, _checks(A, y_ok, s, cfg, 10.0, [], None), cfg)
+    assert not disagree and np.array_equal(wide, sig)
+    # and through identify: a right model's flight has no effective terms and no widened sigma
+    _, fits = identify(_samples(NAVION, 1500, np.random.default_rng(6), noise=0.002), NAVION)
+    assert all(not f.effective and np.array_equal(f.sigma, f.sigma_fit) for f in fits)

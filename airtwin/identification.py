@@ -29,7 +29,8 @@ Bartlett weights so that it stays positive semi-definite: Newey-West). Keyframes
 `outlier_leverage` times the mean (the manoeuvres). Each claim is checked on parts of the data (the fast
 content, the manoeuvres: _checks, _checked); where a part disagrees, the term's sigma is widened by the
 difference, and a term whose data no longer hold most of its information with that sigma is an effective
-value for the flight, not the aircraft's coefficient (named as such in the report). A parameter whose estimate
+value for the flight, not the aircraft's coefficient (named as such in the report); so is a term that no
+part identifies alone (nothing confirms it). A parameter whose estimate
 is within `min_t` sigmas of zero, or whose regressor is correlated with another's beyond
 `max_correlation`, is reported as not identifiable from these data (excitation warnings).
 """
@@ -123,6 +124,7 @@ class Fit:
     checks: dict[str, tuple] = dataclasses.field(default_factory=dict)  # part: (theta, sigma, information share)
     effective: tuple[str, ...] = ()        # terms whose parts disagree beyond what the data hold: effective
                                            # values for this flight, not the aircraft's coefficients
+    unconfirmed: tuple[str, ...] = ()      # terms no part of the flight identifies alone: not claimed either
 
 
 @dataclass
@@ -701,7 +703,7 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
             if np.isfinite(prior[1][i]):
                 share[i] = float(np.clip(1.0 - (sig[i] / prior[1][i]) ** 2, 0.0, 1.0))
     warnings = []
-    effective = []
+    effective, unconfirmed = [], []
     for i, nm in enumerate(names):
         if i in disagree:
             part, th_k = disagree[i]
@@ -716,11 +718,16 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                                 f"{said}; an effective value for this flight, where the model misses what moves "
                                 "the term (turbulence turning the air, the autopilot's feedback, unmodelled slow "
                                 "moments)")
-        elif prior is not None and np.isfinite(prior[1][i]):
-            if share[i] < cfg.min_information:
-                warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified by these data (they hold "
-                                f"{share[i]:.0%} of its information); it stays near the prior's "
-                                f"{prior[0][i]:.4g} +- {prior[1][i]:.2g}")
+        elif prior is not None and np.isfinite(prior[1][i]) and share[i] < cfg.min_information:
+            warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified by these data (they hold "
+                            f"{share[i]:.0%} of its information); it stays near the prior's "
+                            f"{prior[0][i]:.4g} +- {prior[1][i]:.2g}")
+        elif slopes[i] and checks and not any(sh[i] >= cfg.min_information for _, _, sh in checks.values()):
+            unconfirmed.append(nm)
+            warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified as the aircraft's coefficient: "
+                            "no part of the flight alone (its fast content, its manoeuvres) holds most of its "
+                            "information, so nothing confirms it; it rests on the slow content, which an "
+                            "autopilot's trim and feedback bias")
         elif abs(theta[i]) < cfg.min_t * sig[i]:
             warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: within {cfg.min_t:g} sigma of zero, not "
                             "identifiable from these data (more excitation on its axis, or leave it out)")
@@ -732,7 +739,7 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                int((~keep).sum()), s.t, measured, modelled, warnings, compensated,
                prior=None if prior is None else prior[0], prior_sigma=None if prior is None else prior[1],
                information=share if prior is not None else None, sigma_fit=sig_fit, checks=checks,
-               effective=tuple(effective))
+               effective=tuple(effective), unconfirmed=tuple(unconfirmed))
 
 
 #: the parts of a flight's data the claims are checked on, and what each is (for the report)
@@ -957,16 +964,19 @@ def term_axis(name: str) -> str:
 
 
 def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) -> list[str]:
-    """Per axis with terms that are effective values only (the claims' check, _checked), and per axis whose
-    terms the data did not identify (information share below cfg.min_information): the terms, and the
+    """Per axis with terms that are effective values only (the claims' check, _checked) or that no part of the
+    flight confirms, and per axis whose terms the data did not identify (information share below cfg.min_information): the terms, and the
     manoeuvre that would fix it, with how much more excitation it needs (the data's
     information grows with the input's amplitude squared times its duration; to hold 90 % of a term's
     information the data need 9 (1 - s) / s times what gave them the share s)."""
     by_axis: dict[str, list[tuple[str, float]]] = {}
     effective: dict[str, list[str]] = {}
+    unconfirmed: dict[str, list[str]] = {}
     for fit in fits:
         for nm in fit.effective:
             effective.setdefault(term_axis(nm), []).append(nm)
+        for nm in fit.unconfirmed:
+            unconfirmed.setdefault(term_axis(nm), []).append(nm)
         if fit.information is None:
             continue
         for nm, s in zip(fit.names, fit.information):
@@ -974,6 +984,8 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
                 by_axis.setdefault(term_axis(nm), []).append((nm, float(s)))
     out = [f"{axis}: {', '.join(terms)} effective values only (parts of the flight disagree on them); fly "
            f"{AXES[axis]}, in calm air" for axis, terms in effective.items()]
+    out += [f"{axis}: nothing in the flight confirms {', '.join(terms)} (they rest on its slow content); fly "
+            f"{AXES[axis]}" for axis, terms in unconfirmed.items()]
     for axis, terms in by_axis.items():
         worst = min(s for _, s in terms)
         more = 9.0 * (1.0 - worst) / max(worst, 1e-3)

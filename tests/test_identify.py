@@ -395,4 +395,30 @@ def test_the_claims_check_widens_a_term_its_parts_disagree_on_and_leaves_a_right
     assert not disagree and np.array_equal(wide, sig)
     # and through identify: a right model's flight has no effective terms and no widened sigma
     _, fits = identify(_samples(NAVION, 1500, np.random.default_rng(6), noise=0.002), NAVION)
-    assert all(not f.effective and np.array_equal(f.sigma, f.sigma_fit) for f in fits)
+    assert all(not f.effective and not f.unconfirmed and np.array_equal(f.sigma, f.sigma_fit) for f in fits)
+
+
+def test_a_term_only_the_slow_content_carries_is_not_claimed():
+    """Two slopes: one the manoeuvres and the fast content excite, one that only a slow trim change moves
+    (a 5-minute swing). The whole flight identifies both; no part identifies the second alone, so the fit
+    does not claim it as the aircraft's (nothing confirms it), and names it in the report."""
+    from types import SimpleNamespace
+
+    from airtwin.identification import _fit, excitation_summary
+    rng = np.random.default_rng(7)
+    n = 6000
+    t = np.arange(n) * 0.1
+    fast = 0.01 * rng.normal(size=n)
+    fast[2000:2040] = 0.5 * np.where(np.arange(40) < 20, 1.0, -1.0)
+    slow = 0.05 * np.sin(2 * np.pi * t / 300.0)
+    A = np.stack([np.ones(n), fast, slow], axis=1)[:, None, :]
+    # noise such that the whole flight holds most of the slow term's information, and no tenth of it does
+    y = (A[:, 0] @ np.array([0.01, -1.5, -0.6]) + 0.4 * rng.normal(size=n))[:, None]
+    names = ["Cm.1", "Cm.alpha", "Cm.de"]
+    prior = (np.array([0.0, -1.0, -1.0]), np.array([0.1, 0.5, 0.5]))
+    fit = _fit("Cm", names, A, y, ["Cm"], SimpleNamespace(t=t, segment=np.zeros(n, dtype=int)), IdentifyConfig(),
+               10.0, prior=prior)
+    assert fit.information[1] > 0.9 and fit.information[2] > 0.9        # the whole holds both
+    assert fit.unconfirmed == ("Cm.de",) and not fit.effective
+    assert any(w.startswith("Cm.de = ") and "nothing confirms it" in w for w in fit.warnings)
+    assert any("nothing in the flight confirms Cm.de" in a for a in excitation_summary([fit]))

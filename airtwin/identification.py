@@ -756,7 +756,7 @@ def _high_pass(X: np.ndarray, t: np.ndarray, segment: np.ndarray, width: float) 
     out, ok = np.zeros_like(X), np.zeros(len(X), dtype=bool)
     dt = np.diff(t)
     step = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 1.0
-    h = max(1, int(round(0.5 * width / step)))
+    h = max(1, round(0.5 * width / step))
     brk = np.r_[True, (dt > 1.5 * step) | (np.diff(segment) != 0)]
     run = np.cumsum(brk)
     for r in np.unique(run):
@@ -775,7 +775,7 @@ def _checks(A, y, s: Samples, cfg: IdentifyConfig, rate: float, draws, prior) ->
     """The equation refitted on each part of its data (CHECK_PARTS), every row kept, the same prior:
     {part: (theta, sigma, the data's share of each term's information)}. A part that cannot be fitted (too
     few rows, a term it does not excite without a prior) is left out."""
-    lags = max(1, int(round(cfg.max_lag * rate)))
+    lags = max(1, round(cfg.max_lag * rate))
     out = {}
     # the fast part: every signal high-passed alike, the draws too (the noise's moments stay the filtered ones)
     Ah, ok = _high_pass(A, s.t, s.segment, cfg.check_band)
@@ -784,7 +784,7 @@ def _checks(A, y, s: Samples, cfg: IdentifyConfig, rate: float, draws, prior) ->
           for a, b in draws]
     # the manoeuvres: leverage h_i = trace(A_i M^-1 A_i^T), the rows that would move the estimate most
     lev = _leverage(A, np.ones(A.shape[1]))
-    k = max(int(round(cfg.check_manoeuvres * len(lev))), 10 * A.shape[2])
+    k = max(round(cfg.check_manoeuvres * len(lev)), 10 * A.shape[2])
     man = np.zeros(len(lev), dtype=bool)
     man[np.argsort(lev)[-k:]] = True
     parts = {"fast": (Ah[ok], yh[ok], s.segment[ok], dh),
@@ -792,9 +792,9 @@ def _checks(A, y, s: Samples, cfg: IdentifyConfig, rate: float, draws, prior) ->
     for part, (Ap, yp, sp, dp) in parts.items():
         if len(yp) < 10 * A.shape[2]:
             continue
-        keep = np.any(Ap.reshape(len(Ap), -1) != 0, axis=0).reshape(A.shape[1:]).any(axis=0)  # columns in the part
+        present = np.any(Ap != 0, axis=(0, 1))   # the columns the part has
         if prior is None:   # the data alone: a column the part does not have (an intercept) is left out
-            cols = np.flatnonzero(keep)
+            cols = np.flatnonzero(present)
         else:
             cols = np.arange(A.shape[2])
         pr = None if prior is None else (prior[0][cols], prior[1][cols])
@@ -964,11 +964,11 @@ def term_axis(name: str) -> str:
 
 
 def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) -> list[str]:
-    """Per axis with terms that are effective values only (the claims' check, _checked) or that no part of the
-    flight confirms, and per axis whose terms the data did not identify (information share below cfg.min_information): the terms, and the
-    manoeuvre that would fix it, with how much more excitation it needs (the data's
-    information grows with the input's amplitude squared times its duration; to hold 90 % of a term's
-    information the data need 9 (1 - s) / s times what gave them the share s)."""
+    """Per axis with terms that are effective values only (the claims' check, _checked) or that no part of
+    the flight confirms, and per axis whose terms the data did not identify (information share below
+    cfg.min_information): the terms, and the manoeuvre that would fix it, with how much more excitation it
+    needs (the data's information grows with the input's amplitude squared times its duration; to hold
+    90 % of a term's information the data need 9 (1 - s) / s times what gave them the share s)."""
     by_axis: dict[str, list[tuple[str, float]]] = {}
     effective: dict[str, list[str]] = {}
     unconfirmed: dict[str, list[str]] = {}
@@ -1044,9 +1044,9 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
     plot_fit(fits, out / "fit.png")
     parts = list(CHECK_PARTS)
     lines = ["# Identification fit", "",
-             "1-sigma: the fit's (coloured residuals), widened where a part of the flight disagrees with the "
-             "whole ('effective': so much that the value is the flight's, not the aircraft's coefficient); the "
-             "parts' own estimates beside it.", "",
+             ("1-sigma: the fit's (coloured residuals), widened where a part of the flight disagrees with the "
+              "whole ('effective': so much that the value is the flight's, not the aircraft's coefficient; "
+              "'unconfirmed': no part identifies it alone); the parts' own estimates beside it."), "",
              "| parameter | estimate | 1-sigma | the fit's sigma | OLS sigma | " + " | ".join(parts) + " | "
              + ("truth | error | error / sigma |" if truth else ""),
              "|---|---|---|---|---|" + "---|" * len(parts) + ("---|---|---|" if truth else "")]
@@ -1055,7 +1055,8 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
         for i, (nm, th, sg, so) in enumerate(zip(fit.names, fit.theta, fit.sigma, fit.sigma_ols)):
             chk = [f"{fit.checks[p][0][i]:.4g}" if p in fit.checks and np.isfinite(fit.checks[p][0][i]) else "-"
                    for p in parts]
-            row = f"| {nm} | {th:.5g} | {sg:.3g}{' (effective)' if nm in fit.effective else ''} | {sf[i]:.3g} | " \
+            mark = " (effective)" if nm in fit.effective else " (unconfirmed)" if nm in fit.unconfirmed else ""
+            row = f"| {nm} | {th:.5g} | {sg:.3g}{mark} | {sf[i]:.3g} | " \
                   f"{so:.3g} | " + " | ".join(chk) + " |"
             if truth is not None:
                 tv = _truth_value(truth, nm)

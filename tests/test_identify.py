@@ -377,7 +377,7 @@ def test_the_claims_check_widens_a_term_its_parts_disagree_on_and_leaves_a_right
 
     from airtwin.identification import _checked, _checks, _solve
     cfg = IdentifyConfig()
-    t, A, y, man, glitch = _trim_biased_rows(np.random.default_rng(4))
+    t, A, y, _, _ = _trim_biased_rows(np.random.default_rng(4))
     s = SimpleNamespace(t=t, segment=np.zeros(len(t), dtype=int))
     th, cov, cov_ols, _, _, _ = _solve(A, y, s.segment, 30, 4.0, max_leverage=3.0)
     sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))

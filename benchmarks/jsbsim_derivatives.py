@@ -154,7 +154,9 @@ def main():
         rows = compare(path, ref, props)
         claimed = [r for r in rows if r[5] and np.isfinite(r[4]) and np.isfinite(r[1])]
         within = sum(abs(r[4]) <= 2.0 for r in claimed)
-        print(f"\n{path}: {within} of {len(claimed)} claimed terms within 2 sigma of JSBSim's\n")
+        every = [r for r in rows if np.isfinite(r[4]) and np.isfinite(r[1])]
+        print(f"\n{path}: {within} of {len(claimed)} claimed terms within 2 sigma of JSBSim's; "
+              f"{sum(abs(r[4]) <= 2.0 for r in every)} of {len(every)} terms, claimed or not, within 2 of their sigma\n")
         print("| term | JSBSim | twin (scaled to the model's mass and inertia) | 1-sigma | z | claimed |\n|---|---|---|---|---|---|")
         for name, j, v, s, z, cl in rows:
             print(f"| {name} | {j:+.4g} | {v:+.4g} | {s:.2g} | {z:+.1f} | {'yes' if cl else 'no'} |")

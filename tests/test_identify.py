@@ -137,7 +137,8 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     """The excitation flight (doublets and 3-2-1-1s on every axis, still air, realistic sensors): the
     command writes a loadable aircraft with 1-sigma per term and a fit report; the seven main derivatives
     land within 5 % of the simulator's (benchmarks/identify.py --scenario excitation, seeds 1 and 2:
-    within 2.3 %, but for Cm_alpha on seed 2, 15 % at a 5.7 % sigma: this short flight determines it poorly)."""
+    within 1.6 %, but for Cm_alpha on seed 2 in still air, 9 % at z -2.3: this short flight determines it
+    poorly)."""
     log = tmp_path / "exc"
     assert main(["simulate", "--scenario", "excitation", "-o", str(log), "--no-plots", "-q"]) == 0
     out = tmp_path / "id.toml"

@@ -627,7 +627,9 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
         kappa = _long_run_ratio(res[keep] / scale, segment[keep], lags)
         # a manoeuvre's rows (leverage beyond max_leverage times the mean) are never dropped: a model the
         # bulk of the flight has biased misses them most, and without them the bias would be all it knows
-        new = np.all(np.abs(res) <= outlier_sigma * scale, axis=1) | (_leverage(A, scale) > max_leverage * p / n)
+        new = np.all(np.abs(res) <= outlier_sigma * scale, axis=1)
+        if math.isfinite(max_leverage):
+            new |= _leverage(A, scale) > max_leverage * p / n
         if it >= 1 and np.array_equal(new, keep):
             break
         keep = new if it < 3 else keep

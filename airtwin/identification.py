@@ -89,6 +89,9 @@ class IdentifyConfig:
     min_information: float = 0.5        # a term whose variance the data reduced by less than this share of
                                         # the prior's is not identified by them: it stays near the prior [-]
     model_error_time: float = 30.0      # the residuals' autocorrelation counted in the model error up to [s]
+    # the model error is measured out of sample: each of this many consecutive stretches of the flight
+    # predicted by the fit to the others (1: in sample, the fit's own residuals)
+    model_error_folds: int = 4
     # the engine's lag from the throttle lever to the thrust: the one of these whose X force fits best [s]
     engine_lags: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
     # the claims' check (_checked): each equation refitted on parts of its data, every row kept
@@ -125,6 +128,9 @@ class Fit:
     effective: tuple[str, ...] = ()        # terms whose parts disagree beyond what the data hold: effective
                                            # values for this flight, not the aircraft's coefficients
     unconfirmed: tuple[str, ...] = ()      # terms no part of the flight identifies alone: not claimed either
+    predicted: dict[str, np.ndarray] | None = None  # per row type, each stretch predicted by the fit to the
+                                                    # others (model_error_folds), for the model error
+    fold: np.ndarray | None = None         # the stretch of each row
 
 
 @dataclass
@@ -696,6 +702,7 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
         r2[rn] = float(1.0 - np.sum((yy - mm) ** 2) / max(np.sum((yy - yy.mean()) ** 2), 1e-30))
         measured[rn], modelled[rn] = y[:, j], model[:, j]
     checks = _checks(A, y, s, cfg, rate, draws, prior)
+    fold, pred = _predicted(A, y, s, cfg, rate, noise, prior, model)
     sig_fit = sig.copy()
     # an intercept is the flight's trim, not an aircraft coefficient (and moves with the slopes): not checked
     slopes = np.array([not nm.endswith(".1") for nm in names])
@@ -741,7 +748,36 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                int((~keep).sum()), s.t, measured, modelled, warnings, compensated,
                prior=None if prior is None else prior[0], prior_sigma=None if prior is None else prior[1],
                information=share if prior is not None else None, sigma_fit=sig_fit, checks=checks,
-               effective=tuple(effective), unconfirmed=tuple(unconfirmed))
+               effective=tuple(effective), unconfirmed=tuple(unconfirmed),
+               predicted={rn: pred[:, j] for j, rn in enumerate(row_names)}, fold=fold)
+
+
+def _predicted(A, y, s: Samples, cfg: IdentifyConfig, rate: float, noise, prior, model) -> tuple[np.ndarray, np.ndarray]:
+    """(the fold of each row, the rows predicted out of sample (n, m)): the flight cut into model_error_folds
+    consecutive stretches of equal time, each predicted by the same fit (prior, outlier rule, noise
+    compensation) to the others. A twin meets other flights, not its own: the in-sample residual is smaller
+    than the error the twin makes elsewhere, most where the fit has many terms for little excitation (on an
+    excitation flight, CY's residual out of sample is three times its in-sample one). A stretch whose fit
+    fails keeps the in-sample model."""
+    K = max(1, int(cfg.model_error_folds))
+    edges = np.quantile(s.t, np.linspace(0.0, 1.0, K + 1))
+    fold = np.clip(np.searchsorted(edges, s.t, side="right") - 1, 0, K - 1)
+    pred = model.copy()
+    if K == 1:
+        return fold, pred
+    lags = max(1, int(round(cfg.max_lag * rate)))
+    for k in range(K):
+        tr = fold != k
+        if tr.sum() < 2 * A.shape[2]:
+            continue
+        try:
+            th, *_ = _solve(A[tr], y[tr], s.segment[tr], lags, cfg.outlier_sigma,
+                            None if noise is None else (noise[0][tr], noise[1][tr]), prior, cfg.outlier_leverage)
+        except (IdentifyError, np.linalg.LinAlgError) as exc:
+            log.debug("the out-of-sample prediction of stretch %d: %s", k, exc)
+            continue
+        pred[~tr] = A[~tr] @ th
+    return fold, pred
 
 
 #: the parts of a flight's data the claims are checked on, and what each is (for the report)
@@ -902,7 +938,9 @@ def model_error(fits: list[Fit], samples: Samples, aircraft: Aircraft, rate: flo
                 cfg: IdentifyConfig = IdentifyConfig()) -> ModelError:
     """The twin's rows' white-equivalent 1-sigma per keyframe (dynamics.aircraft.ModelError) from the fits'
     residuals, in the rows' units: force r qbar S / m [m/s^2], moment r qbar S (b, c, b) / (Ixx, Iyy, Izz)
-    [rad/s^2]; sigma = sqrt(mean(r^2) x the residual's long-run variance ratio up to model_error_time)."""
+    [rad/s^2]; sigma = sqrt(mean(r^2) x the residual's long-run variance ratio up to model_error_time), r the
+    out-of-sample residual (Fit.predicted) less its mean per stretch (a twin's offset on a new flight is the
+    corrections' to learn), never below the in-sample one."""
     m, g = aircraft.mass, aircraft.geometry
     qS = samples.qbar * g.S
     unit = {"X force": qS / m.mass, "Z force": qS / m.mass, "CY": qS / m.mass, "Cl": qS * g.b / m.Ixx,
@@ -911,10 +949,17 @@ def model_error(fits: list[Fit], samples: Samples, aircraft: Aircraft, rate: flo
     out = {}
     for fit in fits:
         for rn in fit.measured:
-            r = (fit.measured[rn] - fit.modelled[rn]) * unit[rn]
-            ok = np.isfinite(r)
-            r = r[ok] - np.mean(r[ok])   # a constant offset is the corrections' to learn, not noise
-            out[rn] = math.sqrt(float(np.mean(r * r)) * _long_run_ratio(r[:, None], samples.segment[ok], lags))
+            sig = []
+            for model, fold in ((fit.modelled, None), (fit.predicted, fit.fold)):
+                if model is None:
+                    continue
+                r = (fit.measured[rn] - model[rn]) * unit[rn]
+                ok = np.isfinite(r)
+                r, f = r[ok], np.zeros(ok.sum(), dtype=int) if fold is None else fold[ok]
+                for k in np.unique(f):   # a constant offset is the corrections' to learn, not noise
+                    r[f == k] -= np.mean(r[f == k])
+                sig.append(math.sqrt(float(np.mean(r * r)) * _long_run_ratio(r[:, None], samples.segment[ok], lags)))
+            out[rn] = max(sig)
     return ModelError(force=(out["X force"], out["CY"], out["Z force"]), moment=(out["Cl"], out["Cm"], out["Cn"]),
                       keyframe_rate=float(rate))
 

@@ -2,6 +2,7 @@
 coloured-residual covariance covers the error where the ordinary one does not, and the command turns a
 simulated flight with excitation manoeuvres into an aircraft file with its fit report."""
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -423,3 +424,35 @@ def test_a_term_only_the_slow_content_carries_is_not_claimed():
     assert fit.unconfirmed == ("Cm.de",) and not fit.effective
     assert any(w.startswith("Cm.de = ") and "nothing confirms it" in w for w in fit.warnings)
     assert any("nothing in the flight confirms Cm.de" in a for a in excitation_summary([fit]))
+
+
+def test_the_model_error_is_measured_out_of_sample():
+    """A fit with many terms for its rows (100 regressors, 400 rows, only the first matters) shrinks its own
+    residuals below the noise; the twin meets new data, where its error is larger than the noise. The
+    stretches predicted by the fit to the others measure that error (within 15 % of the full fit's
+    error on a fresh flight of the same process); the in-sample residual does not."""
+    from types import SimpleNamespace
+
+    from airtwin.identification import _predicted, _solve
+    rng = np.random.default_rng(11)
+    n, p, sigma = 400, 100, 0.01
+    theta = np.zeros(p)
+    theta[0] = 2.0
+
+    def flight():
+        A = rng.normal(size=(n, 1, p))
+        return A, A @ theta + sigma * rng.normal(size=(n, 1))
+    A, y = flight()
+    cfg = IdentifyConfig(outlier_sigma=math.inf)
+    s = SimpleNamespace(t=np.arange(n) * 0.1, segment=np.zeros(n, dtype=int))
+    th, *_ = _solve(A, y, s.segment, 1, math.inf)
+    fold, pred = _predicted(A, y, s, cfg, 10.0, None, None, A @ th)
+    assert sorted(set(fold)) == list(range(cfg.model_error_folds))
+    r_in = np.sqrt(np.mean((y - A @ th) ** 2))
+    r_out = np.sqrt(np.mean((y - pred) ** 2))
+    A2, y2 = flight()
+    r_new = np.sqrt(np.mean((y2 - A2 @ th) ** 2))   # the twin's error on another flight, from the truth
+    assert r_in < 0.85 * r_new
+    assert r_out == pytest.approx(r_new, rel=0.15)
+    one = dataclasses.replace(cfg, model_error_folds=1)
+    assert np.array_equal(_predicted(A, y, s, one, 10.0, None, None, A @ th)[1], A @ th)

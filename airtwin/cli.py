@@ -302,10 +302,6 @@ def cmd_identify(args) -> int:
               "fused)" if own else "the configured ones") + ": the replay's better of the two")
         print(f"validation: the twin's model error scaled by {scale[0]:.2f} (longitudinal) and {scale[1]:.2f} "
               "(lateral) so that its outage sigmas cover what the replay measured")
-        fb = ident.validation.get("model_error_fallback_scale", 1.0)
-        if fb != 1.0:
-            print(f"validation: the twin is weighed less, its model error scaled by a further {fb:g}: on the replay "
-                  "that brought its TAS error closer to the frozen wind's (the figures above are with it)")
     print(f"wrote {out} and {rep_dir}/fit.md, fit.png")
     return 0
 

@@ -13,11 +13,6 @@ z = rms(error / sigma) per quantity, say how far off they are. The longitudinal 
 pitching moment) are scaled by the larger z of TAS and alpha, the lateral ones (Y force, rolling and
 yawing moment) by beta's (clipped to MODEL_ERROR_SCALE): the worse-covered quantity's sigmas come out
 right, the other's, which also hold the wind's, on the safe side.
-
-Where the calibrated twin does not beat the frozen wind on the replay, it is weighed less: its model error
-is scaled by each of FALLBACK_SCALES in turn, the replay flown again, and the scale with the smallest TAS
-error kept (if it is smaller than the unscaled one). Without air data the estimator then leans on the
-wind held at the loss and its gust model, the kinematic fallback, as far as the twin is worse than it.
 """
 from __future__ import annotations
 
@@ -35,8 +30,6 @@ from airtwin.graph.estimator import Estimator
 AIR_DATA_STREAMS = ("pitot", "vanes")
 MODEL_ERROR_SCALE = (0.25, 4.0)   # the calibration's range of the model error's scale [-]
 MIN_LOSS = 30.0                    # a replayed loss shorter than this is not worth reporting [s]
-# a twin no better than the frozen wind on its replay: the model error's scales tried, to weigh it less [-]
-FALLBACK_SCALES = (2.0, 4.0)
 
 
 @dataclass(frozen=True)
@@ -179,10 +172,8 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
             return ident, fits, [], (1.0, 1.0)
         twin = identify_logs(logs, prior, dataclasses.replace(cfg, exclude=tuple(cfg.exclude) + ((t_h, end + 1.0),)))[0]
         targets = [(logs[0], t_h)]
-    vals, from_flight, scores, refs = _replays(targets, twin)
+    vals, from_flight, scores = _replays(targets, twin)
     ident, k = calibrated(ident, vals)
-    vals, fallback = _fallback(targets, calibrated(twin, vals)[0], vals, refs, from_flight)
-    ident = scaled(ident, fallback)
     table = {"flights": float(len(vals)), "duration_s": float(np.mean([v.duration for v in vals])),
              "tas_rmse": float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in vals]))),
              "alpha_rmse_deg": float(np.sqrt(np.mean([v.alpha_rmse_deg ** 2 for v in vals]))),
@@ -190,44 +181,13 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
              "tas_max": float(max(v.tas_max for v in vals)),
              "frozen_wind_tas_rmse": float(np.sqrt(np.mean([v.frozen_wind_tas_rmse ** 2 for v in vals]))),
              "model_error_scale_longitudinal": k[0], "model_error_scale_lateral": k[1],
-             "model_error_fallback_scale": fallback,
              "gust_from_flight": float(from_flight), "tas_rmse_configured_gusts": scores[False],
              "tas_rmse_flight_gusts": scores[True]}
     return dataclasses.replace(ident, validation=table), fits, vals, k
 
 
-def scaled(twin: Aircraft, k: float) -> Aircraft:
-    """The twin with every row of its model error scaled by k (as it is without a model error, or k 1)."""
-    if twin.model_error is None or k == 1.0:
-        return twin
-    me = twin.model_error
-    return dataclasses.replace(twin, model_error=dataclasses.replace(
-        me, force=tuple(k * x for x in me.force), moment=tuple(k * x for x in me.moment)))
-
-
-def _fallback(targets: list, twin: Aircraft, vals: list[TwinValidation], refs: list, from_flight: bool
-              ) -> tuple[list[TwinValidation], float]:
-    """(the replays, the model error's scale): where a replay's twin is no better than the frozen wind
-    (TwinValidation.verdict), the twin (calibrated) flown again with its model error scaled by each of
-    FALLBACK_SCALES; the scale whose replays have the smallest TAS RMSE over all targets is kept, 1 if none
-    beats the unscaled twin."""
-    if not any(v.verdict() for v in vals):
-        return vals, 1.0
-
-    def score(vs):
-        return float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in vs])))
-    cfg = EstimatorConfig(wind_gust_from_flight=from_flight)
-    best, best_vals = 1.0, vals
-    for k in FALLBACK_SCALES:
-        vs = [validate_twin(lg, scaled(twin, k), t0, ref, cfg)[0] for (lg, t0), ref in zip(targets, refs)]
-        if score(vs) < score(best_vals):
-            best, best_vals = k, vs
-    return best_vals, best
-
-
-def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool, dict, list]:
-    """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}, the
-    references): each
+def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool, dict]:
+    """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}): each
     target's loss replayed twice, with the configured gusts and with the flight's
     (EstimatorConfig.wind_gust_from_flight), against one reference; the wind model with the smaller TAS
     error over all replays is kept, and its replays."""
@@ -240,4 +200,4 @@ def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool,
             runs[flag].append(val)
     score = {flag: float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in runs[flag]]))) for flag in (False, True)}
     best = score[True] < score[False]
-    return runs[best], best, score, refs
+    return runs[best], best, score

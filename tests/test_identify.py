@@ -457,25 +457,3 @@ def test_the_model_error_is_measured_out_of_sample():
     one = dataclasses.replace(cfg, model_error_folds=1)
     assert np.array_equal(_predicted(A, y, s, one, 10.0, None, None, A @ th)[1], A @ th)
 
-
-def test_a_twin_no_better_than_the_frozen_wind_is_weighed_less(monkeypatch):
-    """Where the replay's twin does not beat ground speed less the frozen wind, the replay is flown again
-    with the model error scaled up, and the scale with the smallest TAS error is kept with its replays; a
-    twin that beats the frozen wind is left alone. (The replays here are a stand-in whose TAS error falls
-    with the scale down to the frozen wind's 0.8 m/s: the estimator leaning on the held wind.)"""
-    from airtwin import twin_validation as tv
-    from airtwin.dynamics.aircraft import ModelError
-    twin = dataclasses.replace(NAVION, model_error=ModelError(force=(0.2, 0.3, 0.5), moment=(0.1, 0.2, 0.05)))
-
-    def val(tas, frozen=0.8):
-        return tv.TwinValidation("f", 60.0, 300.0, tas, 1.5, 0.1, 0.2, 0.95, 0.95, 0.95, frozen, (1.0, 1.0, 1.0))
-
-    def replay(log_, tw, t0, ref, cfg):
-        k = tw.model_error.force[0] / 0.2
-        return val(0.8 + 0.4 / k ** 2), ref
-    monkeypatch.setattr(tv, "validate_twin", replay)
-    vals, k = tv._fallback([(None, 60.0)], twin, [val(1.2)], [None], False)
-    assert k == 4.0 and vals[0].tas_rmse == pytest.approx(0.825)
-    assert tv._fallback([(None, 60.0)], twin, [val(0.5)], [None], False) == ([val(0.5)], 1.0)
-    out = tv.scaled(twin, 4.0).model_error
-    assert out.force == pytest.approx((0.8, 1.2, 2.0)) and out.moment == pytest.approx((0.4, 0.8, 0.2))

@@ -558,7 +558,7 @@ def _leverage(A: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 
 def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier_sigma: float, noise=None,
-           prior=None, max_leverage: float = math.inf):
+           prior=None, max_leverage: float = math.inf, covariance: bool = True):
     """Weighted least squares over blocks (A: (n, m, p), y: (n, m)), each row type j weighted by its residual
     variance s_j^2, bias-compensated for the regressors' noise when its moments are given (noise = (E[dA^T
     dA], E[dA^T dy]) per row and row type; Soderstrom, "Errors-in-variables methods in system
@@ -581,7 +581,9 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
 
     Returns theta, its covariance (the sandwich H^-1 (S / kappa^2 + P^-1) H^-1 with S the long-run covariance
     of the weighted scores, H = M / kappa + P^-1), the white-residual covariance (M + P^-1)^-1, the rows kept,
-    whether the compensation was applied, and per term the share of the posterior information the data hold."""
+    whether the compensation was applied, and per term the share of the posterior information the data hold.
+    covariance False: theta alone is wanted (the covariances and shares are None; the coloured covariance is
+    the costly part)."""
     n, m, p = A.shape
     if prior is not None:
         theta_p = np.asarray(prior[0], dtype=float)
@@ -644,6 +646,8 @@ def _solve(A: np.ndarray, y: np.ndarray, segment: np.ndarray, lags: int, outlier
         raise IdentifyError("the rows left after dropping outliers do not excite every term of the model: "
                             "fly more inputs, or leave the term out of the prior aircraft")
     theta, M, H = solve(keep, scale, kappa)
+    if not covariance:
+        return theta, None, None, keep, use_noise, None
     res = (y - A @ theta)[keep] / scale
     Hinv = np.linalg.inv(H)
     # S, the weighted scores' long-run covariance: _coloured_cov with the identity as the outer matrices
@@ -772,7 +776,8 @@ def _predicted(A, y, s: Samples, cfg: IdentifyConfig, rate: float, noise, prior,
             continue
         try:
             th, *_ = _solve(A[tr], y[tr], s.segment[tr], lags, cfg.outlier_sigma,
-                            None if noise is None else (noise[0][tr], noise[1][tr]), prior, cfg.outlier_leverage)
+                            None if noise is None else (noise[0][tr], noise[1][tr]), prior, cfg.outlier_leverage,
+                            covariance=False)
         except (IdentifyError, np.linalg.LinAlgError) as exc:
             log.debug("the out-of-sample prediction of stretch %d: %s", k, exc)
             continue

@@ -758,11 +758,12 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
 
 def _predicted(A, y, s: Samples, cfg: IdentifyConfig, rate: float, noise, prior, model) -> tuple[np.ndarray, np.ndarray]:
     """(the fold of each row, the rows predicted out of sample (n, m)): the flight cut into model_error_folds
-    consecutive stretches of equal time, each predicted by the same fit (prior, outlier rule, noise
-    compensation) to the others. A twin meets other flights, not its own: the in-sample residual is smaller
-    than the error the twin makes elsewhere, most where the fit has many terms for little excitation (on an
-    excitation flight, CY's residual out of sample is three times its in-sample one). A stretch whose fit
-    fails keeps the in-sample model."""
+    consecutive stretches of equal time (by each row's log time: with several logs, a stretch holds the same
+    span of each), each predicted by the same fit (prior, outlier rule, noise compensation) to the others. A
+    twin meets other flights, not its own: the in-sample residual is smaller than the error the twin makes
+    elsewhere, most where the fit has many terms for little excitation (on an excitation flight, CY's
+    residual out of sample is two to three times its in-sample one). A stretch whose fit fails keeps the
+    in-sample model."""
     K = max(1, int(cfg.model_error_folds))
     edges = np.quantile(s.t, np.linspace(0.0, 1.0, K + 1))
     fold = np.clip(np.searchsorted(edges, s.t, side="right") - 1, 0, K - 1)

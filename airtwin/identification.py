@@ -1077,6 +1077,9 @@ def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: 
     if a.model_error is not None:
         data["model_error"] = {"force": list(a.model_error.force), "moment": list(a.model_error.moment),
                                "keyframe_rate": a.model_error.keyframe_rate}
+        if a.model_error.rms is not None:
+            data["model_error"].update(force_rms=list(a.model_error.force_rms),
+                                       moment_rms=list(a.model_error.moment_rms))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(tomli_w.dumps(data))
     return path

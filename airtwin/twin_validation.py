@@ -80,23 +80,25 @@ def without_air_data(log_, t_loss: float):
     return cut
 
 
-def validate_twin(log_, twin: Aircraft, t_loss: float, reference: dict | None = None,
-                  cfg: EstimatorConfig = EstimatorConfig()) -> tuple[TwinValidation, dict]:
+def validate_twin(log_, twin: Aircraft, t_loss: float, reference=None,
+                  cfg: EstimatorConfig = EstimatorConfig()) -> tuple[TwinValidation, object]:
     """Replay the loss of every air-data stream from t_loss [s] on the log with the twin; score against
-    the reference (the estimate with the air data; computed when not given). Returns the validation and
-    the reference, so that another twin can be scored against the same."""
+    the reference (the Estimate with the air data, its twin's rows' rms over the whole flight in its info;
+    computed when not given). Returns the validation and the reference, so that another twin can be
+    scored against the same."""
     if reference is None:
-        reference = Estimator(log_, twin, cfg).run().columns
+        reference = Estimator(log_, twin, dataclasses.replace(cfg, twin_model_error_learn_time=math.inf)).run()
     rep = Estimator(without_air_data(log_, t_loss), twin, cfg).run().columns
+    ref = reference.columns
     t = np.asarray(rep["t"])
     sel = t >= t_loss
     if not sel.any():
         raise ValueError(f"{log_.folder}: no keyframe after the replayed loss at {t_loss:.1f} s")
-    rt = np.asarray(reference["t"])
+    rt = np.asarray(ref["t"])
     k = np.clip(np.searchsorted(rt, t[sel] - 1e-9), 0, len(rt) - 1)
     out = {}
     for q in ("tas", "alpha", "beta"):
-        e = np.asarray(rep[q])[sel] - np.asarray(reference[q])[k]
+        e = np.asarray(rep[q])[sel] - np.asarray(ref[q])[k]
         s = np.asarray(rep[q + "_sigma"])[sel]
         ok = np.isfinite(e) & np.isfinite(s) & (s > 0)
         e, s = e[ok], s[ok]
@@ -105,7 +107,7 @@ def validate_twin(log_, twin: Aircraft, t_loss: float, reference: dict | None = 
     i0 = max(int(np.searchsorted(t, t_loss)) - 1, 0)
     w = np.array([rep["wn"][i0], rep["we"][i0], rep["wd"][i0]])
     v = np.column_stack([rep["vn"], rep["ve"], rep["vd"]])[sel]
-    fz = np.linalg.norm(v - w, axis=1) - np.asarray(reference["tas"])[k]
+    fz = np.linalg.norm(v - w, axis=1) - np.asarray(ref["tas"])[k]
     deg = math.degrees
     val = TwinValidation(str(log_.folder), float(t_loss), float(t[sel][-1] - t_loss), out["tas"][0], out["tas"][1],
                          deg(out["alpha"][0]), deg(out["beta"][0]), out["tas"][2], out["alpha"][2], out["beta"][2],
@@ -161,7 +163,7 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
     if validate:
         targets, twin = [(lg, loss_time(lg)) for lg in validate], ident
     elif holdout <= 0:
-        return ident, fits, [], (1.0, 1.0)
+        return with_measured_rows(ident, logs), fits, [], (1.0, 1.0)
     elif len(logs) > 1:
         twin = identify_logs(logs[:-1], prior, cfg)[0]
         targets = [(logs[-1], loss_time(logs[-1]))]
@@ -169,11 +171,12 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
         t_h = holdout_start(logs[0], holdout)
         end = float(np.asarray(logs[0].stream("imu")["t"])[-1])
         if end - t_h < MIN_LOSS:
-            return ident, fits, [], (1.0, 1.0)
+            return with_measured_rows(ident, logs), fits, [], (1.0, 1.0)
         twin = identify_logs(logs, prior, dataclasses.replace(cfg, exclude=tuple(cfg.exclude) + ((t_h, end + 1.0),)))[0]
         targets = [(logs[0], t_h)]
-    vals, from_flight, scores = _replays(targets, twin)
+    vals, from_flight, scores, refs = _replays(targets, twin)
     ident, k = calibrated(ident, vals)
+    ident = with_row_rms(ident, refs)
     table = {"flights": float(len(vals)), "duration_s": float(np.mean([v.duration for v in vals])),
              "tas_rmse": float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in vals]))),
              "alpha_rmse_deg": float(np.sqrt(np.mean([v.alpha_rmse_deg ** 2 for v in vals]))),
@@ -186,9 +189,32 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
     return dataclasses.replace(ident, validation=table), fits, vals, k
 
 
-def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool, dict]:
-    """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}): each
-    target's loss replayed twice, with the configured gusts and with the flight's
+def with_row_rms(twin: Aircraft, references: list) -> Aircraft:
+    """The twin with its model error's yardstick (ModelError.force_rms, moment_rms): its rows' rms on the
+    references (Estimates with the air data), pooled by the seconds each measured; as it is without a
+    model error or a reference that measured them."""
+    got = [(np.asarray(r.info["twin_row_rms"]), r.info["twin_row_seconds"]) for r in references
+           if r.info.get("twin_row_rms") is not None]
+    if twin.model_error is None or not got:
+        return twin
+    w = np.array([s for _, s in got])
+    rms = np.sqrt(np.sum([r * r * s for r, s in got], axis=0) / w.sum())
+    if not np.all(rms > 0):
+        return twin
+    return dataclasses.replace(twin, model_error=dataclasses.replace(
+        twin.model_error, force_rms=tuple(float(x) for x in rms[:3]), moment_rms=tuple(float(x) for x in rms[3:])))
+
+
+def with_measured_rows(twin: Aircraft, logs: list, cfg: EstimatorConfig = EstimatorConfig()) -> Aircraft:
+    """The twin with its model error's yardstick measured on logs (with their air data): what airtwin
+    identify does when it does not validate."""
+    cfg = dataclasses.replace(cfg, twin_model_error_learn_time=math.inf, covariance=False)
+    return with_row_rms(twin, [Estimator(lg, twin, cfg).run() for lg in logs]) if twin.model_error else twin
+
+
+def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool, dict, list]:
+    """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}, the
+    references): each target's loss replayed twice, with the configured gusts and with the flight's
     (EstimatorConfig.wind_gust_from_flight), against one reference; the wind model with the smaller TAS
     error over all replays is kept, and its replays."""
     runs, refs = {}, [None] * len(targets)   # the references have air data: the same for both
@@ -200,4 +226,4 @@ def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool,
             runs[flag].append(val)
     score = {flag: float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in runs[flag]]))) for flag in (False, True)}
     best = score[True] < score[False]
-    return runs[best], best, score
+    return runs[best], best, score, refs

@@ -5,7 +5,7 @@ flight model nobody here wrote.
                                      [--training excitation|identification] [--test-seed 5]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
-flown by JSBSim, realistic sensors, `airtwin identify` with the shipped prior jsbsim-<model> (mass,
+flown by JSBSim, realistic sensors, `airtwin identify --no-validate` with the shipped prior jsbsim-<model> (mass,
 inertia, geometry from JSBSim; structure from a textbook Cessna 172; thrust from the propellers' measured
 speeds, C_T(J) from the thruster table). Test: survey-20min (turns, climbs 500-800 m, a wind table
 veering with height, seed 5) in each turbulence, all air data (Pitot, vanes) lost from 60 s. Rows: the
@@ -26,6 +26,7 @@ from airtwin.dynamics.scenario import load_scenario
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
 from airtwin.identification import IdentifyConfig, identify, samples_from_log
+from airtwin.twin_validation import with_measured_rows
 from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
@@ -49,6 +50,7 @@ def main():
         train = simulate_jsbsim(dataclasses.replace(load_scenario(args.training), seed=1), args.model)
         write_flight(d, train, measure_flight(train, load_suite("realistic"), [], seed=1))
         twin, fits = identify(samples_from_log(read_log(d), prior, IdentifyConfig()), prior)
+        twin = with_measured_rows(twin, [read_log(d)])   # as airtwin identify --no-validate
         print(f"\ntraining: {args.training} flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
               + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
     print(f"\ntest: survey-20min ({args.duration:.0f} s, seed {args.test_seed}), all air data lost from {T_LOSS:.0f} s; RMSE over the outage\n")

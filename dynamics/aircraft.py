@@ -262,15 +262,30 @@ class ModelError:
     measured it (airtwin identify): each of the twin's rows' white-equivalent 1-sigma per keyframe at
     keyframe_rate, sqrt(var(r) x long-run variance ratio of r), r the fit's residual. A model error that
     persists for tau carries, per keyframe, the information of a white one 2 tau rate times larger in
-    variance: with these sigmas the twin weighs through an air-data outage what it is worth."""
+    variance: with these sigmas the twin weighs through an air-data outage what it is worth.
+    force_rms, moment_rms: the rows' rms at the estimator's estimate, each less its mean, on the flights
+    whose replayed air-data loss calibrated these sigmas (airtwin identify's validation), with their air
+    data: the yardstick for the same rows on the flight the estimator flies, whose own rms may say its
+    model error is larger there (EstimatorConfig.twin_model_error_from_flight)."""
 
     force: tuple[float, float, float]    # specific force X, Y, Z [m/s^2]
     moment: tuple[float, float, float]   # angular acceleration L, M, N [rad/s^2]
     keyframe_rate: float = 10.0          # the rows' rate the sigmas are for [Hz]
+    force_rms: tuple[float, float, float] | None = None    # [m/s^2]
+    moment_rms: tuple[float, float, float] | None = None   # [rad/s^2]
 
     def __post_init__(self):
         if not all(x > 0 for x in self.force + self.moment) or not self.keyframe_rate > 0:
             raise ValueError("model_error: every sigma and the keyframe rate must be > 0")
+        if (self.force_rms is None) != (self.moment_rms is None):
+            raise ValueError("model_error: force_rms and moment_rms come together, or neither")
+        if self.force_rms is not None and not all(x > 0 for x in self.force_rms + self.moment_rms):
+            raise ValueError("model_error: every rms must be > 0")
+
+    @property
+    def rms(self) -> np.ndarray | None:
+        """The six rows' rms on the fit's flight (force [m/s^2], moment [rad/s^2]); None: not known."""
+        return None if self.force_rms is None else np.array(self.force_rms + self.moment_rms)
 
     def at_rate(self, rate: float) -> tuple[np.ndarray, np.ndarray]:
         """(force, moment) 1-sigma for rows at rate [Hz]: the variance per row scales with the rows per

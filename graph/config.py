@@ -91,6 +91,20 @@ class EstimatorConfig:
     wind_gust_learn_time: float = 120.0  # [s]
     wind_gust_settle: float = 10.0       # [s]
     wind_gust_sigma_min: float = 0.3     # [m/s]
+    # an identified twin's model error (its file's [model_error]) is what its identification's flights
+    # showed; the flight estimated may have what those lacked (turbulence whose moments the model does not
+    # have, manoeuvres it was not fitted on). While the full air data are fused, after wind_gust_settle, the
+    # twin's rows are evaluated at the estimate and their rms (each less its running mean, over up to
+    # twin_model_error_learn_time) compared with the same on those flights (ModelError.force_rms,
+    # moment_rms): where the twin carries the air data alone each row's model error is scaled by
+    # max(1, this flight's rms / theirs), once twin_model_error_learn_min seconds of rows are in: the
+    # moment rows ("moments", the default), every row ("all") or none ("off"). The force rows' rms at the
+    # estimate grows in turbulence with the estimate's own alpha and beta error (lift and side force are
+    # steep in them), not only with the model's: scaled too, they made the twin weigh too little (JSBSim
+    # twin benchmark, moderate turbulence: TAS 0.68-0.70 m/s with the moments alone, 0.60-0.75 with all).
+    twin_model_error_from_flight: str = "moments"
+    twin_model_error_learn_time: float = 120.0  # [s] (inf: the whole flight so far, equally weighted)
+    twin_model_error_learn_min: float = 20.0    # [s]
     accel_noise: float = 0.01            # [m/s^2] per sample at the IMU rate
     gyro_noise: float = 0.002            # [rad/s] per sample
     accel_bias_rw: float = 2e-4          # [m/s^2/sqrt(s)]
@@ -114,6 +128,8 @@ class EstimatorConfig:
     def __post_init__(self):
         require(self.mode in ("online", "batch"), "mode", self.mode, "online or batch")
         require(self.factorization in ("CHOLESKY", "QR"), "factorization", self.factorization, "CHOLESKY or QR")
+        require(self.twin_model_error_from_flight in ("moments", "all", "off"), "twin_model_error_from_flight",
+                self.twin_model_error_from_flight, "moments, all or off")
         require(self.robust_kernel == "none" or self.robust_kernel in ROBUST_KERNELS, "robust_kernel",
                 self.robust_kernel, f"none or one of {', '.join(ROBUST_KERNELS)}")
         require(1.0 <= self.keyframe_rate <= 50.0, "keyframe_rate", self.keyframe_rate, "within 1..50 Hz")
@@ -122,7 +138,8 @@ class EstimatorConfig:
                      "gps_pos_sigma", "gps_vel_sigma", "twin_uncertainty", "integration_sigma", "baro_bias_prior",
                      "gps_height_bias_prior", "batch_init_lag", "wind_rw_h", "wind_rw_v", "wind_gust_sigma_h",
                      "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v",
-                     "wind_gust_learn_time", "wind_gust_sigma_min", "wind_gust_settle"):
+                     "wind_gust_learn_time", "wind_gust_sigma_min", "wind_gust_settle",
+                     "twin_model_error_learn_min", "twin_model_error_learn_time"):
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
         for name in ("baro_bias_rw", "gps_height_bias_rw", "accel_bias_rw",

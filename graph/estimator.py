@@ -50,7 +50,8 @@ from airtwin.dynamics.rotations import triad
 from airtwin.errors import EstimatorError
 from airtwin.factors.air_data import m_estimator
 from airtwin.factors.keyframe import TwinRow, keyframe_factor, keyframe_keys
-from airtwin.factors.twin import TwinModel
+from airtwin.factors.kinematics import air_velocity
+from airtwin.factors.twin import TwinModel, twin_rows
 from airtwin.factors.wind import MEAN, WIND, gust_time_constant, wind_factor, wind_transition
 from airtwin.graph.batch import NAN_COV, gauss_newton, keyframe_marginals
 from airtwin.graph.config import EstimatorConfig
@@ -103,12 +104,18 @@ class Estimator:
         # a twin whose file states its model error (identified) weighs that where it carries the air data alone
         me = aircraft.model_error
         self._twin_model_error = np.concatenate(me.at_rate(cfg.keyframe_rate)) if me is not None else None
+        # ... scaled by its rows' rms on this flight against its validation flights' (twin_model_error_from_flight)
+        self._learn_rows = cfg.use_twin and cfg.twin_model_error_from_flight != "off"
+        self._scaled_rows = np.array([cfg.twin_model_error_from_flight == "all"] * 3 + [True] * 3)
+        self._twin_rms = me.rms if me is not None and self._learn_rows else None
         self._gust_sigma = np.array([cfg.wind_gust_sigma_h, cfg.wind_gust_sigma_h, cfg.wind_gust_sigma_v])
         self._gust_tau = np.array([gust_time_constant(sg, rw) for sg, rw in
                                    zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
         self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
         self._gust_ms = None   # the estimated gust's mean square per axis while air data are fused [m^2/s^2]
         self._gust_n = 0       # ... over so many keyframes
+        self._row_mean = self._row_ms = None   # the twin's rows at the estimate while air data are fused:
+        self._row_n, self._row_time = 0, 0.0   # running mean and mean square, keyframes and time [s]
         # where nothing sees the wind, the flight's gusts (EstimatorConfig.wind_gust_from_flight; by default
         # as the twin's validation chose: Aircraft.validation["gust_from_flight"])
         self._gust_from_flight = gust_from_flight(cfg, aircraft if cfg.use_twin else None)
@@ -274,6 +281,10 @@ class Estimator:
         est.info.update(self.counters)
         # the gusts' 1-sigma NED [m/s] learned while air data were fused (what an outage's wind uses)
         est.info["wind_gust_sigma"] = None if self._gust_ms is None else [float(x) for x in np.sqrt(self._gust_ms)]
+        scale, rms = self.twin_model_error_scale(), self.twin_row_rms()
+        est.info["twin_model_error_scale"] = None if scale is None else [float(x) for x in scale]
+        est.info["twin_row_rms"] = None if rms is None else [float(x) for x in rms]
+        est.info["twin_row_seconds"] = float(self._row_time)
         if self.monitor is not None:
             est.monitor = self.monitor
             est.info["monitor_events"] = len(self.monitor.events)
@@ -361,11 +372,14 @@ class Estimator:
             self._factors.append(graph)
             self._states.append(state)
             self._times.append(t)
-        else:
+        learn = k > 0 and t - self._t0 >= self.cfg.wind_gust_settle and self._air_data_present(kf)
+        if learn and self._learn_rows and k in self._twin_samples:
+            self._learn_twin_rows(state, self._twin_samples[k], t - self._prev.t)
+        if not self._batch:
             self.outputs.set(k, self._output(k, t, state))
             if k > 0:
                 self._twin_samples.pop(k, None)  # used by that row only (kept for the batch's outputs)
-        if k > 0 and t - self._t0 >= self.cfg.wind_gust_settle and self._air_data_present(kf):
+        if learn:
             # the flight's gusts: the estimated wind less the mean wind, a running mean of their squares
             # over up to wind_gust_learn_time
             g = np.asarray(state[3][WIND]) - np.asarray(state[3][MEAN])
@@ -373,6 +387,39 @@ class Estimator:
             a = max(1.0 / self._gust_n, min(1.0, (t - self._prev.t) / self.cfg.wind_gust_learn_time))
             self._gust_ms = g * g if self._gust_ms is None else self._gust_ms + a * (g * g - self._gust_ms)
         self._state, self._prev, self._k = state, kf, k + 1
+
+    def _learn_twin_rows(self, state, sample, dt: float) -> None:
+        """The twin's six rows at the estimate (corrections and accelerometer bias included) into their
+        running mean and mean square over up to wind_gust_learn_time."""
+        pose, vel, bias, wind, _, _, c = state
+        u = air_velocity(pose.rotation().matrix(), vel, np.asarray(wind)[:3])
+        if not np.linalg.norm(u) > 1.0:
+            return
+        e = twin_rows(self.twin, u, sample, c, bias.accelerometer()).e
+        if not np.all(np.isfinite(e)):
+            return
+        self._row_n += 1
+        self._row_time += dt
+        a = max(1.0 / self._row_n, min(1.0, dt / self.cfg.twin_model_error_learn_time))
+        if self._row_mean is None:
+            self._row_mean, self._row_ms = e.copy(), e * e
+        else:
+            self._row_mean += a * (e - self._row_mean)
+            self._row_ms += a * (e * e - self._row_ms)
+
+    def twin_row_rms(self) -> np.ndarray | None:
+        """The twin's six rows' rms at the estimate while the air data were fused, each less its mean
+        (force [m/s^2], moment [rad/s^2]); None until twin_model_error_learn_min seconds of rows are in."""
+        if self._row_mean is None or self._row_time < self.cfg.twin_model_error_learn_min:
+            return None
+        return np.sqrt(np.maximum(self._row_ms - self._row_mean ** 2, 0.0))
+
+    def twin_model_error_scale(self) -> np.ndarray | None:
+        """Each twin row's model-error scale, max(1, its rms on this flight / on the twin's validation
+        flights) (6,), 1 for the rows twin_model_error_from_flight leaves; None before twin_row_rms has a
+        figure, or without theirs."""
+        rms = self.twin_row_rms() if self._twin_rms is not None else None
+        return None if rms is None else np.where(self._scaled_rows, np.maximum(1.0, rms / self._twin_rms), 1.0)
 
     def _engine(self, kf: Keyframe) -> Keyframe:
         """The keyframe with its throttle replaced by the engine's (Propulsion.engine_lag: the thrust
@@ -435,6 +482,8 @@ class Estimator:
         mon = self.monitor
         # where the twin carries the air data alone it weighs what its model error says it is worth
         floor = None if self._air_data_present(kf) or self._twin_model_error is None else self._twin_model_error
+        if floor is not None and (scale := self.twin_model_error_scale()) is not None:
+            floor = floor * scale
         rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
                                   mon.twin_row_inflation if mon is not None else 1.0, floor)
         for r in rows:

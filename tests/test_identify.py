@@ -152,6 +152,8 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
         assert ident.coefficient(c, r) == pytest.approx(NAVION.coefficient(c, r), rel=0.05), term
     me = ident.model_error   # the fit's residuals, as the estimator will weigh the twin in an outage
     assert me is not None and all(0 < x < 0.5 for x in me.force + me.moment)
+    # and its yardstick, the rows' rms at the estimate on the replay's reference (tests/test_model_error.py)
+    assert me.rms is not None and np.all(me.rms > 0), me
     # the validation: the last 30 % held out, the loss of all air data replayed there with the twin
     v = ident.validation
     assert v["duration_s"] == pytest.approx(0.3 * 240.0, abs=2.0) and v["flights"] == 1.0

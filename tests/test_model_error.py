@@ -1,0 +1,90 @@
+"""An identified twin's model error on the flight it flies: its moment rows' rms while the air data are
+fused, against the same on the flights that calibrated it, scales its outage sigmas.
+
+Two 60 s stretches of the paper's flight (realistic sensors): one in still air, one in moderate
+turbulence with an 8 m/s wind. The twin is the simulator's own Navion with a stated model error; its
+yardstick (ModelError.force_rms, moment_rms) is measured on the still-air flight.
+"""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from airtwin.dynamics.aircraft import ModelError
+from airtwin.dynamics.scenario import TurbulenceConfig, WindConfig, load_scenario
+from airtwin.dynamics.simulate import simulate
+from airtwin.graph.config import EstimatorConfig
+from airtwin.graph.estimator import Estimator
+from airtwin.sensors.formats.flightlog import read_log, write_flight
+from airtwin.sensors.suite import load_suite, measure_flight
+from airtwin.twin_validation import with_measured_rows, with_row_rms, without_air_data
+
+T_LOSS = 40.0   # the air data end here [s]
+# above the configured sigmas, the force rows looser than the moment rows: these carry alpha and beta
+MODEL_ERROR = ModelError(force=(0.5, 0.5, 1.0), moment=(0.15, 0.1, 0.06))
+
+
+def _log(root, turbulent: bool):
+    sc = load_scenario("paper-200s")
+    extra = dict(wind=WindConfig(speed=8.0, from_dir=4.0), turbulence=TurbulenceConfig("moderate")) if turbulent else {}
+    sc = dataclasses.replace(sc, duration=60.0, seed=7, plan=tuple(p for p in sc.plan if p.t <= 60.0), **extra)
+    fl = simulate(sc)
+    return read_log(write_flight(root / ("moderate" if turbulent else "still"), fl,
+                                 measure_flight(fl, load_suite("realistic"), [], seed=1))), fl.aircraft
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory):
+    root = tmp_path_factory.mktemp("model-error")
+    (still, ac), (windy, _) = _log(root, False), _log(root, True)
+    twin = with_measured_rows(dataclasses.replace(ac, model_error=MODEL_ERROR), [still])
+    return still, windy, twin
+
+
+def test_the_yardstick_is_the_rows_rms_at_the_estimate_with_the_air_data(flights):
+    """with_measured_rows: the rows' rms over the whole flight (each less its mean), positive and of the
+    size of the instruments' noise on the exact model (force 0.003-0.03 m/s^2, moment 0.005-0.02 rad/s^2:
+    the accelerometer's noise and the differenced gyro's); two flights pool by their seconds."""
+    still, _, twin = flights
+    rms = twin.model_error.rms
+    assert np.all((rms[:3] > 0.001) & (rms[:3] < 0.05)) and np.all((rms[3:] > 0.002) & (rms[3:] < 0.03)), rms
+    assert twin.model_error.force == MODEL_ERROR.force and twin.model_error.moment == MODEL_ERROR.moment
+
+    class Ref:
+        def __init__(self, r, s):
+            self.info = {"twin_row_rms": list(r), "twin_row_seconds": s}
+    pooled = with_row_rms(twin, [Ref(np.ones(6), 30.0), Ref(3 * np.ones(6), 10.0)]).model_error.rms
+    assert pooled == pytest.approx(np.sqrt((30 * 1 + 10 * 9) / 40.0) * np.ones(6))
+    assert with_row_rms(twin, [Ref([0.0] * 6, 10.0)]) is twin     # a zero rms would divide by zero: not taken
+    assert with_measured_rows(dataclasses.replace(twin, model_error=None), [still]).model_error is None
+
+
+def test_in_turbulence_the_moment_rows_model_error_grows_and_so_do_the_outage_sigmas(flights):
+    """On the flight the yardstick came from, the scale stays near 1 (the same statistic over its first
+    40 s); in moderate turbulence the moment rows' rms at the estimate is larger (the pitching moment's
+    about 1.8 times: gusts the exact model meets through the estimate's alpha), so their model error is
+    scaled up, the force rows' is not, and the outage's sigmas are larger than without (the moment rows
+    carry alpha and beta here), by no more than the scale."""
+    still, windy, twin = flights
+    own = Estimator(without_air_data(still, T_LOSS), twin, EstimatorConfig(covariance=False))
+    own.run()
+    s_own = own.twin_model_error_scale()
+    assert s_own is not None and np.all(s_own[:3] == 1.0) and np.all(s_own[3:] < 1.25), s_own
+
+    runs = {}
+    for mode in ("moments", "off"):
+        est = Estimator(without_air_data(windy, T_LOSS), twin, EstimatorConfig(twin_model_error_from_flight=mode))
+        runs[mode] = (est.run(), est.twin_model_error_scale())
+    scale = runs["moments"][1]
+    assert runs["off"][1] is None and runs["off"][0].info["twin_row_rms"] is None
+    assert np.all(scale[:3] == 1.0) and scale[4] > 1.4 and np.all(scale[3:] >= 1.0), scale
+    c_on, c_off = runs["moments"][0].columns, runs["off"][0].columns
+    out = c_on["t"] > T_LOSS + 5.0
+    sig = {q: (np.median(c_on[q][out]), np.median(c_off[q][out])) for q in ("tas_sigma", "alpha_sigma", "beta_sigma")}
+    # larger, but by no more than the largest scale: rows s times looser widen the posterior at most s times
+    for q, (on, off) in sig.items():
+        assert off * 0.999 <= on <= off * scale.max(), (q, sig, scale)
+    assert sig["alpha_sigma"][0] > 1.05 * sig["alpha_sigma"][1] and sig["beta_sigma"][0] > 1.05 * sig["beta_sigma"][1]
+    # before the loss the scale has no part
+    pre = (c_on["t"] > 5.0) & (c_on["t"] < T_LOSS)
+    assert np.allclose(c_on["tas"][pre], c_off["tas"][pre], atol=1e-6)

@@ -131,7 +131,7 @@ OUTAGE_COLUMNS = tuple(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")
     # own navigation: no baseline needed); what the identified twin's validation predicted
     "outage_airtwin_tas_in_2sigma", "outage_airtwin_alpha_in_2sigma", "outage_airtwin_beta_in_2sigma",
     "outage_frozen_wind_tas_rmse", "twin_validation_tas_rmse", "twin_validation_alpha_rmse_deg",
-    "twin_validation_beta_rmse_deg")
+    "twin_validation_beta_rmse_deg", "twin_model_error_scale_max")
 OUTAGE_KIND = "air_data:outage"
 BASELINES = ("px4", "ardupilot")
 RESULT_COLUMNS = ("run", "case", "scenario", "model", "turbulence", "seed", "twin", "twin_aircraft", "fault",
@@ -645,6 +645,10 @@ def run_one(spec: dict) -> dict:
         res.update(_outage_honesty(c, tr, outage))
         for q in ("tas_rmse", "alpha_rmse_deg", "beta_rmse_deg"):
             res[f"twin_validation_{q}"] = twin.validation.get(q) if twin_info.get("twin_aircraft") else None
+        # the largest scale the flight's own rows put on the twin's model error (EstimatorConfig.
+        # twin_model_error_from_flight; None: the twin states no yardstick)
+        scale = est.info.get("twin_model_error_scale")
+        res["twin_model_error_scale_max"] = max(scale) if scale else None
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
             nav = NavEkf(log).run().columns

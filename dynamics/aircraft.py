@@ -284,7 +284,7 @@ class ModelError:
 
     @property
     def rms(self) -> np.ndarray | None:
-        """The six rows' rms on the fit's flight (force [m/s^2], moment [rad/s^2]); None: not known."""
+        """The six rows' yardstick rms (force_rms [m/s^2], moment_rms [rad/s^2]); None: not known."""
         return None if self.force_rms is None else np.array(self.force_rms + self.moment_rms)
 
     def at_rate(self, rate: float) -> tuple[np.ndarray, np.ndarray]:

@@ -101,7 +101,8 @@ class EstimatorConfig:
     # moment rows ("moments", the default), every row ("all") or none ("off"). The force rows' rms at the
     # estimate grows in turbulence with the estimate's own alpha and beta error (lift and side force are
     # steep in them), not only with the model's: scaled too, they made the twin weigh too little (JSBSim
-    # twin benchmark, moderate turbulence: TAS 0.68-0.70 m/s with the moments alone, 0.60-0.75 with all).
+    # twin benchmark, moderate turbulence, c172p, c172x, DHC-6: TAS 0.68, 0.70, 0.53 m/s with the moments
+    # alone, 0.75, 0.74, 0.60 with all).
     twin_model_error_from_flight: str = "moments"
     twin_model_error_learn_time: float = 120.0  # [s] (inf: the whole flight so far, equally weighted)
     twin_model_error_learn_min: float = 20.0    # [s]

@@ -390,7 +390,7 @@ class Estimator:
 
     def _learn_twin_rows(self, state, sample, dt: float) -> None:
         """The twin's six rows at the estimate (corrections and accelerometer bias included) into their
-        running mean and mean square over up to wind_gust_learn_time."""
+        running mean and mean square over up to twin_model_error_learn_time."""
         pose, vel, bias, wind, _, _, c = state
         u = air_velocity(pose.rotation().matrix(), vel, np.asarray(wind)[:3])
         if not np.linalg.norm(u) > 1.0:

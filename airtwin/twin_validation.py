@@ -26,6 +26,7 @@ import numpy as np
 from airtwin.dynamics.aircraft import Aircraft
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
+from airtwin.graph.outputs import Estimate
 
 AIR_DATA_STREAMS = ("pitot", "vanes")
 MODEL_ERROR_SCALE = (0.25, 4.0)   # the calibration's range of the model error's scale [-]
@@ -80,8 +81,8 @@ def without_air_data(log_, t_loss: float):
     return cut
 
 
-def validate_twin(log_, twin: Aircraft, t_loss: float, reference=None,
-                  cfg: EstimatorConfig = EstimatorConfig()) -> tuple[TwinValidation, object]:
+def validate_twin(log_, twin: Aircraft, t_loss: float, reference: Estimate | None = None,
+                  cfg: EstimatorConfig = EstimatorConfig()) -> tuple[TwinValidation, Estimate]:
     """Replay the loss of every air-data stream from t_loss [s] on the log with the twin; score against
     the reference (the Estimate with the air data, its twin's rows' rms over the whole flight in its info;
     computed when not given). Returns the validation and the reference, so that another twin can be
@@ -189,7 +190,7 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
     return dataclasses.replace(ident, validation=table), fits, vals, k
 
 
-def with_row_rms(twin: Aircraft, references: list) -> Aircraft:
+def with_row_rms(twin: Aircraft, references: list[Estimate]) -> Aircraft:
     """The twin with its model error's yardstick (ModelError.force_rms, moment_rms): its rows' rms on the
     references (Estimates with the air data), pooled by the seconds each measured; as it is without a
     model error or a reference that measured them."""

@@ -84,6 +84,21 @@ def gust_from_flight(cfg: EstimatorConfig, twin: Aircraft | None) -> bool:
     return bool(twin is not None and twin.validation and twin.validation.get("gust_from_flight", 0.0) > 0.5)
 
 
+class RunningMean:
+    """A running mean of a flight quantity x: the plain mean of the first samples, then an exponential one
+    over about `horizon` seconds (each sample's weight max(1/n, dt / horizon); horizon inf: the plain mean
+    throughout). value None until the first sample; seconds: the time the samples cover [s]."""
+
+    def __init__(self, horizon: float):
+        self.horizon, self.value, self.n, self.seconds = horizon, None, 0, 0.0
+
+    def add(self, x: np.ndarray, dt: float) -> None:
+        self.n += 1
+        self.seconds += dt
+        a = max(1.0 / self.n, min(1.0, dt / self.horizon))
+        self.value = np.array(x, dtype=float) if self.value is None else self.value + a * (x - self.value)
+
+
 class Estimator:
     """The estimator over one flight log (its meta.toml, frame, IMU rate and streams; the keyframes are
     pushed, or built from the log by run()).
@@ -112,10 +127,10 @@ class Estimator:
         self._gust_tau = np.array([gust_time_constant(sg, rw) for sg, rw in
                                    zip(self._gust_sigma, (cfg.wind_rw_h, cfg.wind_rw_h, cfg.wind_rw_v))])
         self._mean_rw = np.array([cfg.wind_mean_rw_h, cfg.wind_mean_rw_h, cfg.wind_mean_rw_v])
-        self._gust_ms = None   # the estimated gust's mean square per axis while air data are fused [m^2/s^2]
-        self._gust_n = 0       # ... over so many keyframes
-        self._row_mean = self._row_ms = None   # the twin's rows at the estimate while air data are fused:
-        self._row_n, self._row_time = 0, 0.0   # running mean and mean square, keyframes and time [s]
+        # while air data are fused: the estimated gust's mean square per axis [m^2/s^2], and the twin's rows
+        # at the estimate, their mean and mean square (e, e^2)
+        self._gust = RunningMean(cfg.wind_gust_learn_time)
+        self._rows = RunningMean(cfg.twin_model_error_learn_time)
         # where nothing sees the wind, the flight's gusts (EstimatorConfig.wind_gust_from_flight; by default
         # as the twin's validation chose: Aircraft.validation["gust_from_flight"])
         self._gust_from_flight = gust_from_flight(cfg, aircraft if cfg.use_twin else None)
@@ -280,11 +295,11 @@ class Estimator:
             est = self.outputs.estimate()
         est.info.update(self.counters)
         # the gusts' 1-sigma NED [m/s] learned while air data were fused (what an outage's wind uses)
-        est.info["wind_gust_sigma"] = None if self._gust_ms is None else [float(x) for x in np.sqrt(self._gust_ms)]
+        est.info["wind_gust_sigma"] = None if self._gust.value is None else [float(x) for x in np.sqrt(self._gust.value)]
         scale, rms = self.twin_model_error_scale(), self.twin_row_rms()
         est.info["twin_model_error_scale"] = None if scale is None else [float(x) for x in scale]
         est.info["twin_row_rms"] = None if rms is None else [float(x) for x in rms]
-        est.info["twin_row_seconds"] = float(self._row_time)
+        est.info["twin_row_seconds"] = float(self._rows.seconds)
         if self.monitor is not None:
             est.monitor = self.monitor
             est.info["monitor_events"] = len(self.monitor.events)
@@ -383,9 +398,7 @@ class Estimator:
             # the flight's gusts: the estimated wind less the mean wind, a running mean of their squares
             # over up to wind_gust_learn_time
             g = np.asarray(state[3][WIND]) - np.asarray(state[3][MEAN])
-            self._gust_n += 1
-            a = max(1.0 / self._gust_n, min(1.0, (t - self._prev.t) / self.cfg.wind_gust_learn_time))
-            self._gust_ms = g * g if self._gust_ms is None else self._gust_ms + a * (g * g - self._gust_ms)
+            self._gust.add(g * g, t - self._prev.t)
         self._state, self._prev, self._k = state, kf, k + 1
 
     def _learn_twin_rows(self, state, sample, dt: float) -> None:
@@ -398,21 +411,15 @@ class Estimator:
         e = twin_rows(self.twin, u, sample, c, bias.accelerometer()).e
         if not np.all(np.isfinite(e)):
             return
-        self._row_n += 1
-        self._row_time += dt
-        a = max(1.0 / self._row_n, min(1.0, dt / self.cfg.twin_model_error_learn_time))
-        if self._row_mean is None:
-            self._row_mean, self._row_ms = e.copy(), e * e
-        else:
-            self._row_mean += a * (e - self._row_mean)
-            self._row_ms += a * (e * e - self._row_ms)
+        self._rows.add(np.concatenate([e, e * e]), dt)
 
     def twin_row_rms(self) -> np.ndarray | None:
         """The twin's six rows' rms at the estimate while the air data were fused, each less its mean
         (force [m/s^2], moment [rad/s^2]); None until twin_model_error_learn_min seconds of rows are in."""
-        if self._row_mean is None or self._row_time < self.cfg.twin_model_error_learn_min:
+        m = self._rows.value
+        if m is None or self._rows.seconds < self.cfg.twin_model_error_learn_min:
             return None
-        return np.sqrt(np.maximum(self._row_ms - self._row_mean ** 2, 0.0))
+        return np.sqrt(np.maximum(m[6:] - m[:6] ** 2, 0.0))
 
     def twin_model_error_scale(self) -> np.ndarray | None:
         """Each twin row's model-error scale, max(1, its rms on this flight / on the twin's validation
@@ -504,9 +511,9 @@ class Estimator:
         # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
         # wind, its estimate stays near the mean's and its uncertainty bounded
         sigma = self._gust_sigma
-        if self._gust_from_flight and self._gust_ms is not None and not self._wind_seen(kf):
+        if self._gust_from_flight and self._gust.value is not None and not self._wind_seen(kf):
             # nothing sees the wind: its gusts are the flight's so far, with the configured time constant
-            sigma = np.clip(np.sqrt(self._gust_ms), cfg.wind_gust_sigma_min, self._gust_sigma)
+            sigma = np.clip(np.sqrt(self._gust.value), cfg.wind_gust_sigma_min, self._gust_sigma)
         graph.add(wind_factor(W(k - 1), W(k), *wind_transition(sigma, self._gust_tau, self._mean_rw, dt)))
         graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))

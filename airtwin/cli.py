@@ -256,6 +256,7 @@ def _window(text: str) -> tuple[float, float]:
 
 def cmd_identify(args) -> int:
     from airtwin.dynamics.aircraft import load_aircraft
+    from airtwin.graph.config import EstimatorConfig
     from airtwin.identification import IdentifyConfig, excitation_summary, fit_report, write_aircraft
     from airtwin.sensors.formats.flightlog import read_log
     from airtwin.twin_validation import identify_validated
@@ -298,8 +299,11 @@ def cmd_identify(args) -> int:
         print(f"warning: {v.verdict()}")
     if vals:
         own = ident.validation.get("gust_from_flight", 0.0) > 0.5
+        gust = ident.validation.get("gust_sigma_h")
+        where = ("" if gust is None else f", in air like the replay's (horizontal gusts up to "
+                 f"{EstimatorConfig().wind_gust_alike:g} x {gust:.2f} m/s rms; rougher: the configured ones)")
         print("validation: without air data the wind's gusts are " + ("the flight's own (rms while air data were "
-              "fused)" if own else "the configured ones") + ": the replay's better of the two")
+              "fused)" + where if own else "the configured ones") + ": the replay's better of the two")
         print(f"validation: the twin's model error scaled by {scale[0]:.2f} (longitudinal) and {scale[1]:.2f} "
               "(lateral) so that its outage sigmas cover what the replay measured")
     print(f"wrote {out} and {rep_dir}/fit.md, fit.png")

@@ -37,7 +37,8 @@ MIN_LOSS = 30.0                    # a replayed loss shorter than this is not wo
 class TwinValidation:
     """One flight's replayed air-data loss: RMSE and largest error of TAS [m/s], alpha and beta [deg] from
     t_loss [s] for duration [s], the share of keyframes whose reference lies within the replay's 2-sigma
-    [-], the frozen-wind fallback's TAS RMSE [m/s], and z: rms(error / sigma) of TAS, alpha, beta [-]."""
+    [-], the frozen-wind fallback's TAS RMSE [m/s], z: rms(error / sigma) of TAS, alpha, beta [-], and the
+    horizontal gusts' rms the replay learned before its loss [m/s] (the air its outage's wind model met)."""
 
     folder: str
     t_loss: float
@@ -51,6 +52,7 @@ class TwinValidation:
     beta_in_2sigma: float
     frozen_wind_tas_rmse: float
     z: tuple[float, float, float]
+    gust_sigma_h: float = math.nan
 
     def line(self) -> str:
         """One line for a person: what the loss would have cost, and what the twin claimed."""
@@ -89,7 +91,8 @@ def validate_twin(log_, twin: Aircraft, t_loss: float, reference: Estimate | Non
     scored against the same."""
     if reference is None:
         reference = Estimator(log_, twin, dataclasses.replace(cfg, twin_model_error_learn_time=math.inf)).run()
-    rep = Estimator(without_air_data(log_, t_loss), twin, cfg).run().columns
+    replay = Estimator(without_air_data(log_, t_loss), twin, cfg).run()
+    rep = replay.columns
     ref = reference.columns
     t = np.asarray(rep["t"])
     sel = t >= t_loss
@@ -112,7 +115,8 @@ def validate_twin(log_, twin: Aircraft, t_loss: float, reference: Estimate | Non
     deg = math.degrees
     val = TwinValidation(str(log_.folder), float(t_loss), float(t[sel][-1] - t_loss), out["tas"][0], out["tas"][1],
                          deg(out["alpha"][0]), deg(out["beta"][0]), out["tas"][2], out["alpha"][2], out["beta"][2],
-                         float(np.sqrt(np.mean(fz * fz))), (out["tas"][3], out["alpha"][3], out["beta"][3]))
+                         float(np.sqrt(np.mean(fz * fz))), (out["tas"][3], out["alpha"][3], out["beta"][3]),
+                         gust_sigma_h(replay))
     return val, reference
 
 
@@ -187,7 +191,16 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
              "model_error_scale_longitudinal": k[0], "model_error_scale_lateral": k[1],
              "gust_from_flight": float(from_flight), "tas_rmse_configured_gusts": scores[False],
              "tas_rmse_flight_gusts": scores[True]}
+    gust = [v.gust_sigma_h for v in vals if math.isfinite(v.gust_sigma_h)]
+    if gust:   # the air the choice of gusts was made in: the replays' before their loss
+        table["gust_sigma_h"] = float(np.sqrt(np.mean(np.square(gust))))
     return dataclasses.replace(ident, validation=table), fits, vals, k
+
+
+def gust_sigma_h(est: Estimate) -> float:
+    """The horizontal gusts' rms [m/s] an estimate learned while air data were fused; nan where it did not."""
+    g = est.info.get("wind_gust_sigma")
+    return float(np.sqrt(np.mean(np.square(g[:2])))) if g is not None else math.nan
 
 
 def with_row_rms(twin: Aircraft, references: list[Estimate]) -> Aircraft:

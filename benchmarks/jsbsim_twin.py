@@ -2,10 +2,12 @@
 flight model nobody here wrote.
 
     python benchmarks/jsbsim_twin.py [--model c172p|c172x|DHC6] [--duration S] [--turbulence light,moderate]
-                                     [--training excitation|identification] [--test-seed 5]
+                                     [--training excitation|identification] [--test-seed 5] [--no-validate]
+                                     [--twins identified,prior,none]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
-flown by JSBSim, realistic sensors, `airtwin identify --no-validate` with the shipped prior jsbsim-<model> (mass,
+flown by JSBSim, realistic sensors, `airtwin identify` (its validation: the last 30 % held out and replayed;
+--no-validate: as `airtwin identify --no-validate`) with the shipped prior jsbsim-<model> (mass,
 inertia, geometry from JSBSim; structure from a textbook Cessna 172; thrust from the propellers' measured
 speeds, C_T(J) from the thruster table). Test: survey-20min (turns, climbs 500-800 m, a wind table
 veering with height, seed 5) in each turbulence, all air data (Pitot, vanes) lost from 60 s. Rows: the
@@ -25,8 +27,8 @@ from airtwin.dynamics.jsbsim_engine import simulate_jsbsim
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
-from airtwin.identification import IdentifyConfig, identify, samples_from_log
-from airtwin.twin_validation import with_measured_rows
+from airtwin.identification import IdentifyConfig
+from airtwin.twin_validation import identify_validated
 from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
 from airtwin.sensors.suite import load_suite, measure_flight
@@ -42,6 +44,8 @@ def main():
     ap.add_argument("--test-seed", type=int, default=5, help="the test flight's seed (turbulence, sensors)")
     ap.add_argument("--training", default="excitation", help="the training flight's scenario (identification: "
                                                                "two speeds, throttle doublets)")
+    ap.add_argument("--no-validate", action="store_true", help="identify without the validation's replay")
+    ap.add_argument("--twins", default="identified,prior,none", help="the rows: identified, prior, none")
     args = ap.parse_args()
     print(f"machine: {machine()}")
     prior = load_aircraft(f"jsbsim-{args.model}")
@@ -49,12 +53,19 @@ def main():
         t0 = time.perf_counter()
         train = simulate_jsbsim(dataclasses.replace(load_scenario(args.training), seed=1), args.model)
         write_flight(d, train, measure_flight(train, load_suite("realistic"), [], seed=1))
-        twin, fits = identify(samples_from_log(read_log(d), prior, IdentifyConfig()), prior)
-        twin = with_measured_rows(twin, [read_log(d)])   # as airtwin identify --no-validate
+        twin, fits, vals, scale = identify_validated([read_log(d)], prior, IdentifyConfig(),
+                                                     holdout=0.0 if args.no_validate else 0.3)
         print(f"\ntraining: {args.training} flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
               + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
+        for v in vals:
+            print(f"validation: {v.line()}")
+        if vals:
+            print(f"validation: model error scaled by {scale[0]:.2f} / {scale[1]:.2f} (longitudinal / lateral); "
+                  f"the flight's own gusts chosen: {twin.validation['gust_from_flight'] > 0.5} (validation "
+                  f"flight's horizontal gust rms {twin.validation.get('gust_sigma_h', float('nan')):.2f} m/s)")
     print(f"\ntest: survey-20min ({args.duration:.0f} s, seed {args.test_seed}), all air data lost from {T_LOSS:.0f} s; RMSE over the outage\n")
-    print("| turbulence | twin | TAS [m/s] | alpha [deg] | beta [deg] | numerical failures | wall [s] |\n|---|---|---|---|---|---|---|")
+    print("| turbulence | twin | TAS [m/s] | alpha [deg] | beta [deg] | outage's gusts | numerical failures | wall [s] |\n"
+          "|---|---|---|---|---|---|---|---|")
     for turb in args.turbulence.split(","):
         sc = load_scenario("survey-20min")
         sc = dataclasses.replace(sc, duration=args.duration, plan=tuple(s for s in sc.plan if s.t <= args.duration),
@@ -62,15 +73,17 @@ def main():
         fl = simulate_jsbsim(sc, args.model)
         with tempfile.TemporaryDirectory() as d:
             write_flight(d, fl, measure_flight(fl, load_suite("realistic"), [], seed=args.test_seed))
-            for label, ac, cfg in (("identified", twin, EstimatorConfig()), ("textbook prior", prior, EstimatorConfig()),
-                                   ("--no-twin", twin, EstimatorConfig(use_twin=False))):
+            rows = {"identified": ("identified", twin, EstimatorConfig()),
+                    "prior": ("textbook prior", prior, EstimatorConfig()),
+                    "none": ("--no-twin", twin, EstimatorConfig(use_twin=False))}
+            for label, ac, cfg in (rows[r] for r in args.twins.split(",")):
                 t0 = time.perf_counter()
                 lg = read_log(d)
                 cut_air_data(lg, T_LOSS)
                 est = Estimator(lg, ac, cfg).run()
                 m = estimate_metrics(est.columns, fl.truth, t_from=T_LOSS)
                 print(f"| {turb} | {label} | {m['tas_rmse']:.3f} | {m['alpha_rmse_deg']:.3f} | {m['beta_rmse_deg']:.3f} | "
-                      f"{est.info['numerical_failures']} | {time.perf_counter() - t0:.0f} |", flush=True)
+                      f"{est.info['wind_gust_outage']} | {est.info['numerical_failures']} | {time.perf_counter() - t0:.0f} |", flush=True)
     print("\ntarget: TAS <= 1.5 m/s, alpha and beta <= 1 deg with the identified twin")
 
 

@@ -91,6 +91,10 @@ class EstimatorConfig:
     wind_gust_learn_time: float = 120.0  # [s]
     wind_gust_settle: float = 10.0       # [s]
     wind_gust_sigma_min: float = 0.3     # [m/s]
+    # the validation's choice of the flight's gusts holds for a flight whose learned horizontal gust rms is
+    # at most this many times its validation flights' (the twin file's [validation] gust_sigma_h); in
+    # rougher air the configured gusts are used
+    wind_gust_alike: float = 1.5         # [-]
     # an identified twin's model error (its file's [model_error]) is what its identification's flights
     # showed; the flight estimated may have what those lacked (turbulence whose moments the model does not
     # have, manoeuvres it was not fitted on). While the full air data are fused, after wind_gust_settle, the
@@ -139,7 +143,7 @@ class EstimatorConfig:
                      "gps_pos_sigma", "gps_vel_sigma", "twin_uncertainty", "integration_sigma", "baro_bias_prior",
                      "gps_height_bias_prior", "batch_init_lag", "wind_rw_h", "wind_rw_v", "wind_gust_sigma_h",
                      "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v",
-                     "wind_gust_learn_time", "wind_gust_sigma_min", "wind_gust_settle",
+                     "wind_gust_learn_time", "wind_gust_sigma_min", "wind_gust_settle", "wind_gust_alike",
                      "twin_model_error_learn_min", "twin_model_error_learn_time"):
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")

@@ -76,12 +76,16 @@ from airtwin.sensors.formats.flightlog import FlightLog
 log = logging.getLogger("airtwin.graph")
 
 
-def gust_from_flight(cfg: EstimatorConfig, twin: Aircraft | None) -> bool:
-    """Are the gusts' sigmas the flight's own where nothing sees the wind? cfg.wind_gust_from_flight when
-    given; else the twin's validation's choice (its replay flew both); else (no twin, no validation) no."""
+def gust_from_flight(cfg: EstimatorConfig, twin: Aircraft | None) -> tuple[bool, float | None]:
+    """(are the gusts' sigmas the flight's own where nothing sees the wind, the horizontal gust rms [m/s]
+    of the air that choice holds for: None, any): cfg.wind_gust_from_flight when given; else the twin's
+    validation's choice (its replay flew both), for air up to wind_gust_alike times as rough as its
+    validation flights' (their `gust_sigma_h`); else (no twin, no validation) no."""
     if cfg.wind_gust_from_flight is not None:
-        return bool(cfg.wind_gust_from_flight)
-    return bool(twin is not None and twin.validation and twin.validation.get("gust_from_flight", 0.0) > 0.5)
+        return bool(cfg.wind_gust_from_flight), None
+    val = (twin.validation or {}) if twin is not None else {}
+    ref = val.get("gust_sigma_h")
+    return bool(val.get("gust_from_flight", 0.0) > 0.5), (None if ref is None else float(ref))
 
 
 class RunningMean:
@@ -132,8 +136,9 @@ class Estimator:
         self._gust = RunningMean(cfg.wind_gust_learn_time)
         self._rows = RunningMean(cfg.twin_model_error_learn_time)
         # where nothing sees the wind, the flight's gusts (EstimatorConfig.wind_gust_from_flight; by default
-        # as the twin's validation chose: Aircraft.validation["gust_from_flight"])
-        self._gust_from_flight = gust_from_flight(cfg, aircraft if cfg.use_twin else None)
+        # as the twin's validation chose, Aircraft.validation["gust_from_flight"], in air like its flights')
+        self._gust_from_flight, self._gust_validated = gust_from_flight(cfg, aircraft if cfg.use_twin else None)
+        self._gust_used = None   # the outage's gusts: "flight" or "configured" (None: no outage)
         self._t0 = math.inf    # the first keyframe's time [s]
         self.frame = log_frame(flight_log)
         imu = imu_stream(flight_log)
@@ -207,6 +212,17 @@ class Estimator:
         pitot = cfg.use_pitot and any(self.is_fused(pitot_sensor_name(c)) for c in kf.pitot)
         vanes = cfg.use_vanes and kf.alpha is not None and (self.is_fused("alpha_vane") or self.is_fused("beta_vane"))
         return bool(pitot or vanes)
+
+    def _flight_gusts(self) -> bool:
+        """Are the outage's gusts the flight's own (learned so far)? As gust_from_flight chose, where the
+        flight's horizontal gust rms is within wind_gust_alike times its validation flights': a replay's
+        choice holds for air like the replay's (one in still air prefers the small gusts a rougher flight
+        does not have)."""
+        if not self._gust_from_flight or self._gust.value is None:
+            return False
+        if self._gust_validated is None:
+            return True
+        return bool(math.sqrt(np.mean(self._gust.value[:2])) <= self.cfg.wind_gust_alike * self._gust_validated)
 
     def _air_data_present(self, kf: Keyframe) -> bool:
         """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the
@@ -296,6 +312,7 @@ class Estimator:
         est.info.update(self.counters)
         # the gusts' 1-sigma NED [m/s] learned while air data were fused (what an outage's wind uses)
         est.info["wind_gust_sigma"] = None if self._gust.value is None else [float(x) for x in np.sqrt(self._gust.value)]
+        est.info["wind_gust_outage"] = self._gust_used
         scale, rms = self.twin_model_error_scale(), self.twin_row_rms()
         est.info["twin_model_error_scale"] = None if scale is None else [float(x) for x in scale]
         est.info["twin_row_rms"] = None if rms is None else [float(x) for x in rms]
@@ -511,9 +528,12 @@ class Estimator:
         # the gusts revert to the mean wind, which drifts slowly (factors.wind): with nothing that sees the
         # wind, its estimate stays near the mean's and its uncertainty bounded
         sigma = self._gust_sigma
-        if self._gust_from_flight and self._gust.value is not None and not self._wind_seen(kf):
-            # nothing sees the wind: its gusts are the flight's so far, with the configured time constant
-            sigma = np.clip(np.sqrt(self._gust.value), cfg.wind_gust_sigma_min, self._gust_sigma)
+        if not self._wind_seen(kf):
+            own = self._flight_gusts()
+            if own:
+                # nothing sees the wind: its gusts are the flight's so far, with the configured time constant
+                sigma = np.clip(np.sqrt(self._gust.value), cfg.wind_gust_sigma_min, self._gust_sigma)
+            self._gust_used = "flight" if own else "configured"
         graph.add(wind_factor(W(k - 1), W(k), *wind_transition(sigma, self._gust_tau, self._mean_rw, dt)))
         graph.add(gtsam.BetweenFactorVector(Z(k - 1), Z(k), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(
             np.array([cfg.baro_bias_rw, cfg.gps_height_bias_rw]) * s)))

@@ -261,11 +261,26 @@ def test_an_outage_takes_the_gusts_of_the_flight_so_far(online40, truth40, tmp_p
 def test_the_flights_gusts_are_used_as_the_config_or_else_the_twins_validation_says():
     from airtwin.graph.estimator import gust_from_flight
     ac = _short_flight(1.0).aircraft
-    chose = dataclasses.replace(ac, validation={"gust_from_flight": 1.0})
-    assert gust_from_flight(EstimatorConfig(), ac) is False          # no validation: the configured gusts
-    assert gust_from_flight(EstimatorConfig(), chose) is True
-    assert gust_from_flight(EstimatorConfig(wind_gust_from_flight=False), chose) is False
-    assert gust_from_flight(EstimatorConfig(wind_gust_from_flight=True), None) is True
+    chose = dataclasses.replace(ac, validation={"gust_from_flight": 1.0, "gust_sigma_h": 0.4})
+    assert gust_from_flight(EstimatorConfig(), ac) == (False, None)     # no validation: the configured gusts
+    assert gust_from_flight(EstimatorConfig(), chose) == (True, 0.4)    # in air like the validation's
+    assert gust_from_flight(EstimatorConfig(wind_gust_from_flight=False), chose) == (False, None)
+    assert gust_from_flight(EstimatorConfig(wind_gust_from_flight=True), None) == (True, None)
+
+
+def test_the_validations_choice_of_gusts_holds_only_in_air_like_its_flights(lost_log, flight40):
+    """A twin whose validation chose the flight's gusts, in air as calm as this flight's (still air), uses
+    them in the outage: its wind sigma is smaller than with the configured gusts. Validated in air a
+    hundred times calmer, the configured gusts are used, as without a validation."""
+    runs = {}
+    for name, gust in (("alike", 10.0), ("calmer", 0.001), ("none", None)):
+        val = {} if gust is None else {"gust_from_flight": 1.0, "gust_sigma_h": gust}
+        est = Estimator(lost_log, dataclasses.replace(flight40.aircraft, validation=val)).run()
+        c = est.columns
+        runs[name] = (est.info["wind_gust_outage"], float(np.asarray(c["wn_sigma"])[c["t"] > 30.0].mean()))
+    assert runs["alike"][0] == "flight" and runs["calmer"][0] == runs["none"][0] == "configured", runs
+    assert runs["calmer"][1] == pytest.approx(runs["none"][1], rel=1e-6), runs
+    assert runs["alike"][1] < 0.7 * runs["none"][1], runs
 
 
 def test_air_data_lost_perturbed_twin(lost_runs):

@@ -140,7 +140,7 @@ RESULT_COLUMNS = ("run", "case", "scenario", "model", "turbulence", "seed", "twi
                   "tas_rmse_before", "tas_rmse_after_detection", "tas_max_error_after", "readmissions",
                   "readmit_delay_s", "transitions", "events", "twin_degraded", "numerical_failures") + tuple(
     f"{b}_{c}" for b in ("px4", "ardupilot") for c in ("detected", "delay_s", "false_alarms")) + tuple(
-    f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS) + OUTAGE_COLUMNS
+    f"{e}_{c}" for e in ("airtwin", "ekf") for c in NAV_METRICS) + OUTAGE_COLUMNS + ("outage_wind_gusts",)
 # (wall time stays in runs/*.json: runs.csv is identical for the same seeds)
 SUMMARY_COLUMNS = ("case", "model", "twin", "kind", "magnitude", "runs", "errors", "monitored_hours", "detected",
                    "median_delay_s", "max_delay_s", "isolation_correct", "false_alarms", "false_alarms_per_hour",
@@ -649,6 +649,7 @@ def run_one(spec: dict) -> dict:
         # twin_model_error_from_flight; None: the twin states no yardstick)
         scale = est.info.get("twin_model_error_scale")
         res["twin_model_error_scale_max"] = max(scale) if scale else None
+        res["outage_wind_gusts"] = est.info.get("wind_gust_outage")   # "flight" or "configured"
     if spec.get("baselines"):
         try:  # a baseline that fails must not cost airtwin's result for the run
             nav = NavEkf(log).run().columns

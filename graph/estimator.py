@@ -78,9 +78,10 @@ log = logging.getLogger("airtwin.graph")
 
 def gust_from_flight(cfg: EstimatorConfig, twin: Aircraft | None) -> tuple[bool, float | None]:
     """(are the gusts' sigmas the flight's own where nothing sees the wind, the horizontal gust rms [m/s]
-    of the air that choice holds for: None, any): cfg.wind_gust_from_flight when given; else the twin's
-    validation's choice (its replay flew both), for air up to wind_gust_alike times as rough as its
-    validation flights' (their `gust_sigma_h`); else (no twin, no validation) no."""
+    of the replays that chose so, or None): cfg.wind_gust_from_flight when given (for any air); else the
+    twin's validation's choice (its replay flew both), which holds up to wind_gust_alike times the
+    replays' gust rms (`gust_sigma_h`; None in an older file: for any air); else (no twin, no validation)
+    no."""
     if cfg.wind_gust_from_flight is not None:
         return bool(cfg.wind_gust_from_flight), None
     val = (twin.validation or {}) if twin is not None else {}

@@ -25,7 +25,7 @@ import numpy as np
 
 from airtwin.dynamics.aircraft import Aircraft
 from airtwin.graph.config import EstimatorConfig
-from airtwin.graph.estimator import Estimator
+from airtwin.graph.estimator import Estimator, horizontal_rms
 from airtwin.graph.outputs import Estimate
 
 AIR_DATA_STREAMS = ("pitot", "vanes")
@@ -200,7 +200,7 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
 def gust_sigma_h(est: Estimate) -> float:
     """The horizontal gusts' rms [m/s] an estimate learned while air data were fused; nan where it did not."""
     g = est.info.get("wind_gust_sigma")
-    return float(np.sqrt(np.mean(np.square(g[:2])))) if g is not None else math.nan
+    return horizontal_rms(g) if g is not None else math.nan
 
 
 def with_row_rms(twin: Aircraft, references: list[Estimate]) -> Aircraft:

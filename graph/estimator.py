@@ -89,6 +89,11 @@ def gust_from_flight(cfg: EstimatorConfig, twin: Aircraft | None) -> tuple[bool,
     return bool(val.get("gust_from_flight", 0.0) > 0.5), (None if ref is None else float(ref))
 
 
+def horizontal_rms(sigma_ned) -> float:
+    """The rms [m/s] of the north and east components of a per-axis NED 1-sigma (the gusts')."""
+    return float(np.sqrt(np.mean(np.square(np.asarray(sigma_ned)[:2]))))
+
+
 class RunningMean:
     """A running mean of a flight quantity x: the plain mean of the first samples, then an exponential one
     over about `horizon` seconds (each sample's weight max(1/n, dt / horizon); horizon inf: the plain mean
@@ -223,7 +228,7 @@ class Estimator:
             return False
         if self._gust_validated is None:
             return True
-        return bool(math.sqrt(np.mean(self._gust.value[:2])) <= self.cfg.wind_gust_alike * self._gust_validated)
+        return horizontal_rms(np.sqrt(self._gust.value)) <= self.cfg.wind_gust_alike * self._gust_validated
 
     def _air_data_present(self, kf: Keyframe) -> bool:
         """May the twin learn at keyframe kf? Only with its full air-data reference: a fused Pitot, the

@@ -269,9 +269,10 @@ def test_the_flights_gusts_are_used_as_the_config_or_else_the_twins_validation_s
 
 
 def test_the_validations_choice_of_gusts_holds_only_in_air_like_its_flights(lost_log, flight40):
-    """A twin whose validation chose the flight's gusts, in air as calm as this flight's (still air), uses
-    them in the outage: its wind sigma is smaller than with the configured gusts. Validated in air a
-    hundred times calmer, the configured gusts are used, as without a validation."""
+    """A twin whose validation chose the flight's gusts in air at least as rough as this flight's (still
+    air; the replay's gusts 10 m/s) uses them in the outage: its wind sigma is smaller than with the
+    configured gusts. Validated in far calmer air (0.001 m/s), it uses the configured gusts, exactly as
+    without a validation."""
     runs = {}
     for name, gust in (("alike", 10.0), ("calmer", 0.001), ("none", None)):
         val = {} if gust is None else {"gust_from_flight": 1.0, "gust_sigma_h": gust}

@@ -47,6 +47,9 @@ def main():
     ap.add_argument("--no-validate", action="store_true", help="identify without the validation's replay")
     ap.add_argument("--twins", default="identified,prior,none", help="the rows: identified, prior, none")
     args = ap.parse_args()
+    unknown = set(args.twins.split(",")) - {"identified", "prior", "none"}
+    if unknown:
+        ap.error(f"--twins: unknown row(s) {', '.join(sorted(unknown))}; choose from identified, prior, none")
     print(f"machine: {machine()}")
     prior = load_aircraft(f"jsbsim-{args.model}")
     with tempfile.TemporaryDirectory() as d:

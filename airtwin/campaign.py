@@ -131,7 +131,7 @@ OUTAGE_COLUMNS = tuple(f"outage_{src}_{q}_rmse" + ("" if q == "tas" else "_deg")
     # own navigation: no baseline needed); what the identified twin's validation predicted
     "outage_airtwin_tas_in_2sigma", "outage_airtwin_alpha_in_2sigma", "outage_airtwin_beta_in_2sigma",
     "outage_frozen_wind_tas_rmse", "twin_validation_tas_rmse", "twin_validation_alpha_rmse_deg",
-    "twin_validation_beta_rmse_deg", "twin_model_error_scale_max")
+    "twin_validation_beta_rmse_deg", "outage_airtwin_tas_rmse_validation_span", "twin_model_error_scale_max")
 OUTAGE_KIND = "air_data:outage"
 BASELINES = ("px4", "ardupilot")
 RESULT_COLUMNS = ("run", "case", "scenario", "model", "turbulence", "seed", "twin", "twin_aircraft", "fault",
@@ -645,6 +645,10 @@ def run_one(spec: dict) -> dict:
         res.update(_outage_honesty(c, tr, outage))
         for q in ("tas_rmse", "alpha_rmse_deg", "beta_rmse_deg"):
             res[f"twin_validation_{q}"] = twin.validation.get(q) if twin_info.get("twin_aircraft") else None
+        # the validation predicts an outage as long as its replay: the flight's first as long, to set against it
+        span = twin.validation.get("duration_s") if twin_info.get("twin_aircraft") else None
+        res["outage_airtwin_tas_rmse_validation_span"] = (
+            _span_rmse(c, tr, outage, span) if span else None)
         # the largest scale the flight's own rows put on the twin's model error (EstimatorConfig.
         # twin_model_error_from_flight; None: the twin states no yardstick)
         scale = est.info.get("twin_model_error_scale")
@@ -701,6 +705,15 @@ def _outage_scores(sources: dict, truth: dict, t_loss: float) -> dict:
         series["t"] = [float(x) for x in grid]
     out["outage_series"] = series
     return out
+
+
+def _span_rmse(est: dict, truth: dict, t_loss: float, span: float) -> float | None:
+    """TAS RMSE [m/s] of est over [t_loss, t_loss + span) [s]; None without keyframes there."""
+    t = np.asarray(est["t"])
+    sel = (t >= t_loss) & (t < t_loss + span)
+    e = _errors_at(truth, t[sel], np.asarray(est["tas"])[sel], "tas")
+    e = e[np.isfinite(e)]
+    return float(np.sqrt(np.mean(e * e))) if len(e) else None
 
 
 def _outage_honesty(est: dict, truth: dict, t_loss: float) -> dict:
@@ -914,8 +927,10 @@ def outage_markdown(rows: list[dict]) -> list[str]:
                       + f"; ground speed less airtwin's wind frozen at the loss: TAS "
                       f"{r.get('outage_frozen_wind_tas_rmse') or float('nan'):.3f} m/s"]
         if r.get("twin_validation_tas_rmse") is not None:
+            span = r.get("outage_airtwin_tas_rmse_validation_span")
             lines += ["", f"the identified twin's validation predicted TAS {r['twin_validation_tas_rmse']:.3f} m/s, "
-                          f"alpha {r['twin_validation_alpha_rmse_deg']:.3f}, beta {r['twin_validation_beta_rmse_deg']:.3f} deg"]
+                          f"alpha {r['twin_validation_alpha_rmse_deg']:.3f}, beta {r['twin_validation_beta_rmse_deg']:.3f} deg"
+                          + ("" if span is None else f"; over as long an outage's start airtwin had TAS {span:.3f} m/s")]
         gs = r.get("outage_gs_minus_wind_tas_rmse")
         if gs is not None and r["outage_airtwin_tas_rmse"]:
             lines += ["", (f"airtwin's TAS error is {gs / r['outage_airtwin_tas_rmse']:.1f} x smaller than groundspeed "

@@ -418,3 +418,16 @@ def test_the_generalization_tuning_set_runs(tmp_path):
     assert all(r["error"] is None for r in res), [r["error"] for r in res]
     assert {(r["model"], r["twin"]) for r in res} == {(m, t) for m in camp.models for t in camp.twins}
     assert len(list((tmp_path / "out" / "identified").glob("*.toml"))) == 2
+
+
+def test_the_validation_span_scores_the_outage_over_as_long_as_the_replay():
+    """The validation predicts an outage of its replay's length: the flight's error over its first as many
+    seconds, not the whole outage's."""
+    import numpy as np
+    from airtwin.campaign import _span_rmse
+    t = np.arange(0.0, 200.0, 0.1)
+    truth = {"t": t, "tas": np.full_like(t, 50.0)}
+    est = {"t": t, "tas": 50.0 + np.where(t < 70.0, 1.0, 3.0)}
+    assert _span_rmse(est, truth, 60.0, 10.0) == pytest.approx(1.0)
+    assert _span_rmse(est, truth, 60.0, 20.0) == pytest.approx(np.sqrt(5.0))
+    assert _span_rmse(est, truth, 300.0, 20.0) is None

@@ -29,7 +29,10 @@ from airtwin.graph.estimator import Estimator, horizontal_rms
 from airtwin.graph.outputs import Estimate
 
 AIR_DATA_STREAMS = ("pitot", "vanes")
-MODEL_ERROR_SCALE = (0.25, 4.0)   # the calibration's range of the model error's scale [-]
+# the calibration's range of the model error's scale [-]: a replay of a few minutes holds few independent
+# errors (they are correlated over tens of seconds), and the over-confident twin is the dangerous one, so
+# it may widen the model error freely but narrow it by half at most
+MODEL_ERROR_SCALE = (0.5, 4.0)
 MIN_LOSS = 30.0                    # a replayed loss shorter than this is not worth reporting [s]
 
 

@@ -158,7 +158,7 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     v = ident.validation
     assert v["duration_s"] == pytest.approx(0.3 * 240.0, abs=2.0) and v["flights"] == 1.0
     assert 0 < v["tas_rmse"] < 1.0 and 0 < v["alpha_rmse_deg"] < 0.5 and 0 < v["beta_rmse_deg"] < 0.5
-    assert 0.25 <= v["model_error_scale_longitudinal"] <= 4.0 and 0.25 <= v["model_error_scale_lateral"] <= 4.0
+    assert 0.5 <= v["model_error_scale_longitudinal"] <= 4.0 and 0.5 <= v["model_error_scale_lateral"] <= 4.0
     report = (tmp_path / "id-fit" / "fit.md").read_text()
     # thrust less drag: at one speed the power map's terms trade with the drag's intercept (warned), but
     # together they fit the X force (its R^2 in the report's equation table)
@@ -315,7 +315,7 @@ def test_a_term_the_data_do_not_excite_stays_at_the_prior_and_the_fit_says_so():
 def test_the_replay_calibrates_the_model_error_per_axis_within_its_range():
     """z = rms(error / sigma) of a replayed loss: the longitudinal rows (X, Z force, pitching moment) take the
     larger of TAS's and alpha's, the lateral ones (Y force, rolling, yawing moment) beta's, clipped to
-    0.25..4; no validation, no change."""
+    0.5..4; no validation, no change."""
     from airtwin.dynamics.aircraft import ModelError
     from airtwin.twin_validation import TwinValidation, calibrated
     twin = dataclasses.replace(NAVION, model_error=ModelError(force=(0.2, 0.3, 0.5), moment=(0.1, 0.2, 0.05)))
@@ -326,7 +326,7 @@ def test_the_replay_calibrates_the_model_error_per_axis_within_its_range():
     assert k == (0.8, 2.0)
     assert out.model_error.force == pytest.approx((0.16, 0.6, 0.4))
     assert out.model_error.moment == pytest.approx((0.2, 0.16, 0.1))
-    assert calibrated(twin, [val((0.01, 0.02, 9.0))])[1] == (0.25, 4.0)
+    assert calibrated(twin, [val((0.01, 0.02, 9.0))])[1] == (0.5, 4.0)
     assert calibrated(twin, []) == (twin, (1.0, 1.0))
 
 

@@ -70,7 +70,7 @@ from airtwin.graph.keyframes import (
 from airtwin.graph.monitor import Monitor, output_runs, pitot_sensor_name
 from airtwin.graph.outputs import Estimate, OutputRows, air_data_sigmas, estimate_of, output_row
 from airtwin.graph.rows import Installation, KeyframeRows
-from airtwin.graph.smoother import Smoother, keys, state_from
+from airtwin.graph.smoother import Smoother, keys, state_from, state_slices
 from airtwin.sensors.formats.flightlog import FlightLog
 
 log = logging.getLogger("airtwin.graph")
@@ -578,10 +578,13 @@ class Estimator:
                 # the first marginal after an update costs about as much as the update itself: with
                 # covariance_every = n, keyframes in between reuse the last one (at most (n-1)/rate s old)
                 if k % self.cfg.covariance_every == 0 or self._last_cov is None:
-                    key_list = [X(k), V(k), W(k)] + ([C(k)] if self.monitor is not None else [])
-                    full = self._smoother.joint_marginal(key_list)
-                    self._last_cov = full[:12, :12]   # pose, velocity, wind (the mean wind's are 12:15)
-                    self._last_corr_cov = full[15:, 15:] if self.monitor is not None else None
+                    # every state of the keyframe: the smoother keeps it for a restart's prior
+                    full = self._smoother.joint_marginal(keys(k))
+                    self._smoother.remember(k, full)
+                    sl = state_slices(self._smoother.n_corr)
+                    pvw = np.r_[np.arange(sl["x"].start, sl["v"].stop), np.arange(sl["w"].start, sl["w"].start + 3)]
+                    self._last_cov = full[np.ix_(pvw, pvw)]   # pose, velocity, wind
+                    self._last_corr_cov = full[sl["c"], sl["c"]] if self.monitor is not None else None
                 sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3][WIND], self._last_cov)
             except (RuntimeError, IndexError, ValueError):
                 pass

@@ -470,3 +470,18 @@ def test_push_refuses_keyframes_out_of_order_or_without_their_imu(log40, flight4
     with pytest.raises(EstimatorError, match="no IMU samples"):
         est.push([dc.replace(kfs[10], imu=None)])
     assert len(est.close().columns["t"]) == 10    # what was solved before
+
+
+def test_a_restart_in_an_outage_keeps_the_states_joint_uncertainty(monkeypatch, lost_log, flight40):
+    """Without air data the air velocity (ground velocity less wind) is known far better than either
+    alone: a restart at 25 s, 5 s into the outage, must carry their correlation over (one joint prior),
+    so the TAS and its sigma after it stay those of the run that did not fail."""
+    t_end = 30.0
+    ref = Estimator(lost_log, flight40.aircraft, EstimatorConfig()).run(t_end=t_end).columns
+    est, _ = _failing_run(monkeypatch, lost_log, flight40.aircraft, {251}, t_end)
+    assert est.info["restarts"] == 1 and est.info.get("restart_joint_priors") == 1
+    c = est.columns
+    after = (c["t"] >= 25.0) & (c["t"] <= t_end)
+    ratio = c["tas_sigma"][after] / ref["tas_sigma"][after]
+    assert np.all(ratio < 1.15) and np.all(ratio > 0.9), f"TAS sigma after the restart / without it: {ratio.min():.2f}..{ratio.max():.2f}"
+    assert np.max(np.abs(c["tas"][after] - ref["tas"][after])) < 0.1

@@ -27,10 +27,12 @@ Identification", 2006, ch. 5: Cov = M^-1 [sum_k X^T R_k X shifted by k] M^-1, la
 Bartlett weights so that it stays positive semi-definite: Newey-West). Keyframes whose residual is beyond
 `outlier_sigma` after a first fit are dropped (counted) and the fit repeated, unless their leverage is beyond
 `outlier_leverage` times the mean (the manoeuvres). Each claim is checked on parts of the data (the fast
-content, the manoeuvres: _checks, _checked); where a part disagrees, the term's sigma is widened by the
-difference, and a term whose data no longer hold most of its information with that sigma is an effective
-value for the flight, not the aircraft's coefficient (named as such in the report); so is a term that no
-part identifies alone (nothing confirms it). A parameter whose estimate
+content, the manoeuvres, the two halves of the flight's airspeeds: _checks, _checked); where a part
+disagrees, the term's sigma is widened by the difference, and a term whose data no longer hold most of its
+information with that sigma is an effective value for the flight, not the aircraft's coefficient (named as
+such in the report); so is a term that neither the fast content nor the manoeuvres identify alone (nothing
+confirms it), and every slope of an equation whose model explains less than `min_explained` of its rows
+beyond the sensors' noise (what it leaves moves the regressors themselves). A parameter whose estimate
 is within `min_t` sigmas of zero, or whose regressor is correlated with another's beyond
 `max_correlation`, is reported as not identifiable from these data (excitation warnings).
 """
@@ -99,6 +101,13 @@ class IdentifyConfig:
     check_manoeuvres: float = 0.03      # the manoeuvres: this share of the rows with the most leverage [-]
     check_sigma: float = 3.0            # a part that differs from the whole by more than this many of their
                                         # combined sigmas shows a model error the sigma must carry [-]
+    # an equation whose model explains less than this share of its measured rows' variance beyond the
+    # sensors' noise claims none of its slopes: the rest (turbulence's moments, unmodelled dynamics) moves
+    # the rates and angles the fit regresses on, through the aircraft's response and the autopilot's, so
+    # the slopes are effective values for the flight (chosen on the development flights: a routine
+    # flight's yawing moment, 0.77, claimed Cn terms 4-14 sigma off; a designed flight's rolling and
+    # yawing moments, 0.95 and 0.99, claim theirs within 2 sigma) [-]
+    min_explained: float = 0.9
 
 
 @dataclass
@@ -128,6 +137,10 @@ class Fit:
     effective: tuple[str, ...] = ()        # terms whose parts disagree beyond what the data hold: effective
                                            # values for this flight, not the aircraft's coefficients
     unconfirmed: tuple[str, ...] = ()      # terms no part of the flight identifies alone: not claimed either
+    unexplained: tuple[str, ...] = ()      # slopes of an equation whose model explains too little of its rows
+                                           # (explained below min_explained): not claimed either
+    explained: dict[str, float] = dataclasses.field(default_factory=dict)  # per row type, R^2 beyond the
+                                           # sensors' noise: 1 - (SS_res - SS_noise) / (SS_tot - SS_noise) [-]
     predicted: dict[str, np.ndarray] | None = None  # per row type, each stretch predicted by the fit to the
                                                     # others (model_error_folds), for the model error
     fold: np.ndarray | None = None         # the stretch of each row
@@ -700,11 +713,17 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
     d = np.sqrt(np.diag(cov))
     corr = cov / np.outer(d, d)
     model = A @ theta
-    r2, measured, modelled = {}, {}, {}
+    r2, explained, measured, modelled = {}, {}, {}, {}
     for j, rn in enumerate(row_names):
         yy, mm = y[keep, j], model[keep, j]
-        r2[rn] = float(1.0 - np.sum((yy - mm) ** 2) / max(np.sum((yy - yy.mean()) ** 2), 1e-30))
+        ss_res, ss_tot = float(np.sum((yy - mm) ** 2)), max(float(np.sum((yy - yy.mean()) ** 2)), 1e-30)
+        r2[rn] = 1.0 - ss_res / ss_tot
+        # the sensors' noise in the measured row, from the noise draws (none: all of it counts as unexplained)
+        ss_noise = float(np.mean([np.sum((yk[keep, j] - yy) ** 2) for _, yk in draws])) if len(draws) else 0.0
+        ss_noise = min(ss_noise, 0.5 * ss_tot)
+        explained[rn] = 1.0 - max(ss_res - ss_noise, 0.0) / (ss_tot - ss_noise)
         measured[rn], modelled[rn] = y[:, j], model[:, j]
+    low = {rn: e for rn, e in explained.items() if e < cfg.min_explained}
     checks = _checks(A, y, s, cfg, rate, draws, prior)
     fold, pred = _predicted(A, y, s, cfg, rate, noise, prior, model)
     sig_fit = sig.copy()
@@ -716,12 +735,12 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
             if np.isfinite(prior[1][i]):
                 share[i] = float(np.clip(1.0 - (sig[i] / prior[1][i]) ** 2, 0.0, 1.0))
     warnings = []
-    effective, unconfirmed = [], []
+    effective, unconfirmed, unexplained = [], [], []
     for i, nm in enumerate(names):
-        if i in disagree:
+        held = share[i] >= cfg.min_information if prior is not None and np.isfinite(prior[1][i]) else \
+            abs(theta[i]) >= cfg.min_t * sig[i]
+        if i in disagree and not (held and slopes[i] and low):   # (that case: the equation's, below)
             part, th_k = disagree[i]
-            held = share[i] >= cfg.min_information if prior is not None and np.isfinite(prior[1][i]) else \
-                abs(theta[i]) >= cfg.min_t * sig[i]
             said = (f"the whole flight gives it +- {sig_fit[i]:.2g}, its {part} alone {th_k:.4g}")
             if held:
                 warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: {said}; the sigma is widened by the difference")
@@ -735,7 +754,16 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
             warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified by these data (they hold "
                             f"{share[i]:.0%} of its information); it stays near the prior's "
                             f"{prior[0][i]:.4g} +- {prior[1][i]:.2g}")
-        elif slopes[i] and checks and not any(sh[i] >= cfg.min_information for _, _, sh in checks.values()):
+        elif slopes[i] and low:
+            unexplained.append(nm)
+            said = ", ".join(f"{e:.0%} of the {rn}" for rn, e in low.items())
+            warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified as the aircraft's coefficient: "
+                            f"the model explains {said} beyond the sensors' noise (less than "
+                            f"{cfg.min_explained:.0%}); the rest, turbulence's moments and unmodelled dynamics, "
+                            "moves the rates and angles the fit regresses on, so its slopes are effective values "
+                            "for this flight")
+        elif slopes[i] and checks and not any(sh[i] >= cfg.min_information for part, (_, _, sh) in checks.items()
+                                              if part in CONFIRMING_PARTS):
             unconfirmed.append(nm)
             warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified as the aircraft's coefficient: "
                             "no part of the flight alone (its fast content, its manoeuvres) holds most of its "
@@ -752,7 +780,8 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
                int((~keep).sum()), s.t, measured, modelled, warnings, compensated,
                prior=None if prior is None else prior[0], prior_sigma=None if prior is None else prior[1],
                information=share if prior is not None else None, sigma_fit=sig_fit, checks=checks,
-               effective=tuple(effective), unconfirmed=tuple(unconfirmed),
+               effective=tuple(effective), unconfirmed=tuple(unconfirmed), unexplained=tuple(unexplained),
+               explained=explained,
                predicted={rn: pred[:, j] for j, rn in enumerate(row_names)}, fold=fold)
 
 
@@ -788,7 +817,12 @@ def _predicted(A, y, s: Samples, cfg: IdentifyConfig, rate: float, noise, prior,
 
 #: the parts of a flight's data the claims are checked on, and what each is (for the report)
 CHECK_PARTS = {"fast": "fast content (each signal less its mean over a second)",
-               "manoeuvres": "manoeuvres (the rows with the most leverage)"}
+               "manoeuvres": "manoeuvres (the rows with the most leverage)",
+               "slower": "slower half (the keyframes below the flight's median airspeed)",
+               "faster": "faster half (the keyframes above the flight's median airspeed)"}
+#: the parts that confirm a claim (identify a term alone). The speed halves only test it: each holds half
+#: of every term's information, so they would confirm what the whole does
+CONFIRMING_PARTS = ("fast", "manoeuvres")
 
 
 def _high_pass(X: np.ndarray, t: np.ndarray, segment: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
@@ -833,6 +867,12 @@ def _checks(A, y, s: Samples, cfg: IdentifyConfig, rate: float, draws, prior) ->
     man[np.argsort(lev)[-k:]] = True
     parts = {"fast": (Ah[ok], yh[ok], s.segment[ok], dh),
              "manoeuvres": (A[man], y[man], s.segment[man], [(a[man], b[man]) for a, b in draws])}
+    # the speed halves: a linear model's coefficients are averages over the flight's envelope of an
+    # aircraft's nonlinear ones; where the two halves differ, so does the aircraft's coefficient
+    V = getattr(s, "V", None)
+    if V is not None and len(V) == len(y):
+        for part, sel in (("slower", V <= np.median(V)), ("faster", V > np.median(V))):
+            parts[part] = (A[sel], y[sel], s.segment[sel], [(a[sel], b[sel]) for a, b in draws])
     for part, (Ap, yp, sp, dp) in parts.items():
         if len(yp) < 10 * A.shape[2]:
             continue
@@ -1025,11 +1065,14 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
     by_axis: dict[str, list[tuple[str, float]]] = {}
     effective: dict[str, list[str]] = {}
     unconfirmed: dict[str, list[str]] = {}
+    unexplained: dict[str, list[str]] = {}
     for fit in fits:
         for nm in fit.effective:
             effective.setdefault(term_axis(nm), []).append(nm)
         for nm in fit.unconfirmed:
             unconfirmed.setdefault(term_axis(nm), []).append(nm)
+        for nm in fit.unexplained:
+            unexplained.setdefault(term_axis(nm), []).append(nm)
         if fit.information is None:
             continue
         for nm, s in zip(fit.names, fit.information):
@@ -1039,6 +1082,9 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
            f"{AXES[axis]}, in calm air" for axis, terms in effective.items()]
     out += [f"{axis}: nothing in the flight confirms {', '.join(terms)} (they rest on its slow content); fly "
             f"{AXES[axis]}" for axis, terms in unconfirmed.items()]
+    out += [f"{axis}: {', '.join(terms)} effective values only (the model explains too little of the force or "
+            f"moment the flight measured: turbulence and feedback dominate it); fly {AXES[axis]}, in calm air"
+            for axis, terms in unexplained.items()]
     for axis, terms in by_axis.items():
         worst = min(s for _, s in terms)
         more = 9.0 * (1.0 - worst) / max(worst, 1e-3)
@@ -1052,7 +1098,8 @@ def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: 
     controls; the fitted aero with aero_sigma; provenance in description and notes."""
     path = Path(path)
     a = ident
-    fit_lines = [f"{fit.equation}: R^2 " + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
+    fit_lines = [f"{fit.equation}: R^2 " + ", ".join(f"{k} {v:.3f} ({fit.explained.get(k, v):.3f} beyond the sensors' "
+                                                  "noise)" for k, v in fit.r2.items())
                  + f", {fit.rows} keyframes ({fit.dropped} dropped as outliers)" for fit in fits]
     warn = [w for fit in fits for w in fit.warnings]
     axes = excitation_summary(fits)
@@ -1119,10 +1166,11 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
                 row += (f" {tv:.5g} | {(th - tv) / tv * 100 if tv else float('nan'):+.1f} % | {(th - tv) / sg:+.2f} |"
                         if tv is not None else " - | - | - |")
             lines.append(row)
-    lines += ["", "| equation | rows | dropped | R^2 | errors in variables |", "|---|---|---|---|---|"]
+    lines += ["", "| equation | rows | dropped | R^2 (beyond the sensors' noise) | errors in variables |",
+              "|---|---|---|---|---|"]
     for fit in fits:
         lines.append(f"| {fit.equation} | {fit.rows} | {fit.dropped} | "
-                     + ", ".join(f"{k} {v:.3f}" for k, v in fit.r2.items())
+                     + ", ".join(f"{k} {v:.3f} ({fit.explained.get(k, v):.3f})" for k, v in fit.r2.items())
                      + (" | bias-compensated |" if fit.compensated else " | plain least squares |"))
     warn = [w for fit in fits for w in fit.warnings]
     axes = excitation_summary(fits)

@@ -420,12 +420,74 @@ def test_a_term_only_the_slow_content_carries_is_not_claimed():
     y = (A[:, 0] @ np.array([0.01, -1.5, -0.6]) + 0.4 * rng.normal(size=n))[:, None]
     names = ["Cm.1", "Cm.alpha", "Cm.de"]
     prior = (np.array([0.0, -1.0, -1.0]), np.array([0.1, 0.5, 0.5]))
-    fit = _fit("Cm", names, A, y, ["Cm"], SimpleNamespace(t=t, segment=np.zeros(n, dtype=int)), IdentifyConfig(),
-               10.0, prior=prior)
+    # the rows are mostly white noise, with no noise draws to tell it from unmodelled dynamics: the rule on
+    # the share the model explains is left out here (its own test below)
+    fit = _fit("Cm", names, A, y, ["Cm"], SimpleNamespace(t=t, segment=np.zeros(n, dtype=int)),
+               IdentifyConfig(min_explained=0.0), 10.0, prior=prior)
     assert fit.information[1] > 0.9 and fit.information[2] > 0.9        # the whole holds both
     assert fit.unconfirmed == ("Cm.de",) and not fit.effective
     assert any(w.startswith("Cm.de = ") and "nothing confirms it" in w for w in fit.warnings)
     assert any("nothing in the flight confirms Cm.de" in a for a in excitation_summary([fit]))
+
+
+def test_an_equation_its_model_explains_little_of_claims_no_slope():
+    """A moment the model does not have (coloured, 0.5 s, as turbulence's) that also moves the regressor (the aircraft's and
+    the autopilot's response to it) biases the slope, whatever the data's amount: large, the model explains
+    under 90 % of the row and the fit claims no slope (and says so, and which flight would fix it); small,
+    the same fit claims it, within 2 sigma of the truth."""
+    from types import SimpleNamespace
+
+    from airtwin.identification import _fit, excitation_summary
+    rng = np.random.default_rng(12)
+    n = 6000
+    t = np.arange(n) * 0.1
+    u = 0.05 * rng.normal(size=n)                      # what the regressor does on its own (inputs)
+    d = np.zeros(n)
+    for i in range(1, n):                              # the unmodelled moment: first order, 0.5 s
+        d[i] = np.exp(-0.2) * d[i - 1] + 0.3 * rng.normal()
+    names = ["Cl.1", "Cl.beta"]
+    prior = (np.array([0.0, -0.1]), np.array([0.05, 0.03]))
+    s = SimpleNamespace(t=t, segment=np.zeros(n, dtype=int))
+    out = {}
+    for size in (0.02, 0.001):
+        x = u + 0.5 * size * d                         # the regressor responds to the unmodelled moment
+        A = np.stack([np.ones(n), x], axis=1)[:, None, :]
+        y = (-0.11 * x + size * d + 1e-4 * rng.normal(size=n))[:, None]
+        out[size] = _fit("Cl", names, A, y, ["Cl"], s, IdentifyConfig(), 10.0, prior=prior)
+    big, small = out[0.02], out[0.001]
+    assert big.explained["Cl"] < 0.9 and abs(big.theta[1] + 0.11) > 3 * big.sigma_fit[1]   # biased, sure of it
+    assert big.unexplained == ("Cl.beta",)
+    assert any(w.startswith("Cl.beta = ") and "not identified as the aircraft's coefficient" in w
+               and "beyond the sensors' noise" in w for w in big.warnings)
+    assert any(a.startswith("roll: Cl.beta effective values only (the model explains too little")
+               for a in excitation_summary([big]))
+    assert small.explained["Cl"] > 0.9 and not small.unexplained
+    assert abs(small.theta[1] + 0.11) < 2 * small.sigma[1]
+
+
+def test_the_speed_halves_widen_a_coefficient_that_differs_across_the_envelope():
+    """A slope of -1 below the median airspeed and -2 above: the linear model's whole-flight value (-1.5)
+    is an average with a sigma of a few thousandths; each half of the speed range gives its own, and the
+    checked sigma takes the difference, so that both halves' values lie within 2 sigma."""
+    from types import SimpleNamespace
+
+    from airtwin.identification import _checked, _checks, _solve
+    rng = np.random.default_rng(13)
+    n = 4000
+    t = np.arange(n) * 0.1
+    V = np.where(np.arange(n) < n // 2, 45.0, 55.0) + rng.normal(0.0, 0.5, n)
+    x = 0.05 * rng.normal(size=n)
+    A = np.stack([np.ones(n), x], axis=1)[:, None, :]
+    y = (np.where(V > 50.0, -2.0, -1.0) * x + 1e-3 * rng.normal(size=n))[:, None]
+    s = SimpleNamespace(t=t, segment=np.zeros(n, dtype=int), V=V)
+    th, cov, cov_ols, _, _, _ = _solve(A, y, s.segment, 30, 4.0, max_leverage=3.0)
+    sig = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))
+    assert th[1] == pytest.approx(-1.5, abs=0.05) and sig[1] < 0.05
+    checks = _checks(A, y, s, IdentifyConfig(), 10.0, [], None)
+    assert checks["slower"][0][1] == pytest.approx(-1.0, abs=0.05)
+    assert checks["faster"][0][1] == pytest.approx(-2.0, abs=0.05)
+    wide, disagree = _checked(th, sig, checks, IdentifyConfig(), [False, True])
+    assert 1 in disagree and abs(th[1] + 1.0) < 2 * wide[1] and abs(th[1] + 2.0) < 2 * wide[1]
 
 
 def test_the_model_error_is_measured_out_of_sample():

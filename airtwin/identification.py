@@ -720,7 +720,7 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
         r2[rn] = 1.0 - ss_res / ss_tot
         # the sensors' noise in the measured row, from the noise draws (none: all of it counts as unexplained)
         ss_noise = float(np.mean([np.sum((yk[keep, j] - yy) ** 2) for _, yk in draws])) if len(draws) else 0.0
-        ss_noise = min(ss_noise, 0.5 * ss_tot)
+        ss_noise = min(ss_noise, 0.5 * ss_tot)   # a noise estimate beyond half the row (a rough signal) is not trusted
         explained[rn] = 1.0 - max(ss_res - ss_noise, 0.0) / (ss_tot - ss_noise)
         measured[rn], modelled[rn] = y[:, j], model[:, j]
     low = {rn: e for rn, e in explained.items() if e < cfg.min_explained}

@@ -179,6 +179,10 @@ class Estimator:
         self._held: set[str] = set()             # sensors the monitor holds out now (apart from set_fused)
         self._held_since: float | None = None   # since when the twin's learning is held by the monitor [s]
         self._last_cov = self._last_corr_cov = None
+        # where pose, velocity and wind (and the corrections) sit in a keyframe's joint marginal
+        sl = state_slices(self.n_corr)
+        self._pvw = np.r_[np.arange(sl["x"].start, sl["v"].stop), np.arange(sl["w"].start, sl["w"].start + 3)]
+        self._corr_slice = sl["c"]
         # batch mode: a quick first pass (online machinery, short lag, no covariances) gives the initial
         # values and the keyframes' factors; Gauss-Newton then smooths the whole log
         self._batch = self.cfg.mode == "batch"
@@ -581,10 +585,9 @@ class Estimator:
                     # every state of the keyframe: the smoother keeps it for a restart's prior
                     full = self._smoother.joint_marginal(keys(k))
                     self._smoother.remember(k, full)
-                    sl = state_slices(self._smoother.n_corr)
-                    pvw = np.r_[np.arange(sl["x"].start, sl["v"].stop), np.arange(sl["w"].start, sl["w"].start + 3)]
-                    self._last_cov = full[np.ix_(pvw, pvw)]   # pose, velocity, wind
-                    self._last_corr_cov = full[sl["c"], sl["c"]] if self.monitor is not None else None
+                    self._last_cov = full[np.ix_(self._pvw, self._pvw)]   # pose, velocity, wind
+                    cs = self._corr_slice
+                    self._last_corr_cov = full[cs, cs] if self.monitor is not None else None
                 sig = air_data_sigmas(state[0].rotation().matrix(), state[1], state[3][WIND], self._last_cov)
             except (RuntimeError, IndexError, ValueError):
                 pass

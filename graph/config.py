@@ -67,13 +67,16 @@ class EstimatorConfig:
     # keyframe's instant) set the air velocity of each keyframe rather than the previous keyframe's wind:
     # measured on survey-20min, alpha and beta errors fall by a third and the sigmas come out honest.
     # It is the short-time rate of the gusts (factors.wind): they revert to a slowly varying mean wind
-    # with 1-sigma wind_gust_sigma_h/_v, so their time constant is 2 sigma^2 / rate^2 (0.9 s, 0.5 s).
+    # with 1-sigma wind_gust_sigma_h/_v, so their time constant is 2 sigma^2 / rate^2 (0.9 s, 2 s).
+    # Above a few hundred metres Dryden turbulence is isotropic: moderate turbulence at 500-800 m has
+    # vertical gusts of 2.9 m/s rms (survey-20min); a 1.5 m/s vertical sigma held the Navion's outage
+    # vertical wind too tight and doubled its TAS error (0.45 against 0.24 m/s at 3 m/s).
     # Without air data the wind's uncertainty then stays bounded, and the vertical wind returns to the
     # mean's, which starts at zero (wind_mean_prior_v) and drifts at wind_mean_rw_v.
     wind_rw_h: float = 3.0
     wind_rw_v: float = 3.0
     wind_gust_sigma_h: float = 2.0       # [m/s]
-    wind_gust_sigma_v: float = 1.5       # [m/s]
+    wind_gust_sigma_v: float = 3.0       # [m/s]
     wind_mean_rw_h: float = 0.1          # the mean wind's random walk [m/s/sqrt(s)] (shear met in climbs)
     wind_mean_rw_v: float = 0.01         # [m/s/sqrt(s)]
     wind_prior_sigma: float = 10.0       # [m/s] the horizontal wind at the start

@@ -86,8 +86,8 @@ class EstimatorConfig:
     # (wind less mean wind) while air data were fused after the first wind_gust_settle seconds (the wind
     # estimate's settling), averaged over up to wind_gust_learn_time, kept within
     # wind_gust_sigma_min and the configured sigmas; their time constant stays the configured one. The
-    # configured sigmas are those of moderate turbulence: in light turbulence they let a twin identified
-    # on a routine flight pull the wind 2 m/s where it held within 0.5; but a twin identified on a designed
+    # configured sigmas are near moderate turbulence's (2.6-2.9 m/s): in light turbulence they let a twin
+    # identified on a routine flight pull the wind 2 m/s where it held within 0.5; but one identified on a designed
     # flight tracks the gusts better with them (its model error, white-equivalent, overstates its error at
     # the gusts' time scales). So the validation replays both and keeps the better.
     wind_gust_from_flight: bool | None = None

@@ -117,12 +117,15 @@ def keyframe_keys(k: int) -> tuple[int, ...]:
 
 
 def keyframe_factor(keys: Sequence[int], rows: Sequence[Row], twin: TwinModel, alt0: float, m_ned: np.ndarray,
-                    mag_scale: float, kernel=None) -> gtsam.CustomFactor:
+                    mag_scale: float, kernel=None, corrections=None) -> gtsam.CustomFactor:
     """One factor of rows on keys (X, V, W, B, Z, M, C: keyframe_keys), each row with its own sigmas;
     alt0: the NED origin's altitude [m], m_ned: the reference field NED [nT], mag_scale: its strength [nT]
-    (M holds hard iron / mag_scale), kernel: a gtsam m-estimator for the Pitot and vane rows (None: none)."""
+    (M holds hard iron / mag_scale), kernel: a gtsam m-estimator for the Pitot and vane rows (None: none),
+    corrections: the twin's corrections held as constants (n_corr,), the factor then without the C key
+    (None: C a variable)."""
     kx, kv, kw, kb, kz, km, kc = keys
     n_corr = twin.n_corr
+    held = None if corrections is None else np.asarray(corrections, dtype=float)
     sig = np.concatenate([r.sigmas for r in rows])
     noise = gtsam.noiseModel.Diagonal.Sigmas(sig)
     n_rows = len(sig)
@@ -150,7 +153,8 @@ def keyframe_factor(keys: Sequence[int], rows: Sequence[Row], twin: TwinModel, a
             elif isinstance(r, VaneRow):
                 e[i], D[i] = vane_row(u, r.wr, r.angle, r.k, r.which)
             else:
-                tw = twin_rows(twin, u, r.sample, values.atVector(kc), values.atConstantBias(kb).accelerometer())
+                tw = twin_rows(twin, u, r.sample, values.atVector(kc) if held is None else held,
+                               values.atConstantBias(kb).accelerometer())
                 n = 6 if r.sigma_moment is not None else 3
                 e[i:i + n] = tw.e[:n]
                 D[i:i + n] = tw.D[:n]
@@ -176,8 +180,12 @@ def keyframe_factor(keys: Sequence[int], rows: Sequence[Row], twin: TwinModel, a
         Ht, Hv, Hw = air_velocity_jacobians(D, u, R)
         Hx[:, :3] += Ht
         Hs = [Hx, Hv, np.hstack([Hw, np.zeros((n_rows, 3))]), Hb, Hz, Hm, Hc]  # the mean wind enters no row
+        if held is not None:
+            Hs.pop()
         if scale is not None:
             for H in Hs:
                 H[robust_rows] *= scale[:, None]
         return e, Hs
+    if held is not None:
+        return checked_factor(noise, [kx, kv, kw, kb, kz, km], [6, 3, 6, 6, 2, 3], fn)
     return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 6, 6, 2, 3, n_corr], fn)

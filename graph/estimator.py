@@ -364,7 +364,7 @@ class Estimator:
         self._smoother = Smoother(self.cfg, self._lag, self.n_corr, self.mag_scale, self.counters)
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         self._priors(pose, vel, bias, wind, z0, h0, c0, graph)
-        self._sensor_factors(0, kf0, graph, float(np.linalg.norm(vel)), pose.rotation().matrix())
+        self._sensor_factors(0, kf0, graph, float(np.linalg.norm(vel)), pose.rotation().matrix(), c0)
         for key, val in ((X(0), pose), (V(0), vel), (B(0), bias), (W(0), wind), (M(0), h0), (C(0), c0)):
             values.insert(key, val)
         values.insert(Z(0), z0)
@@ -397,7 +397,7 @@ class Estimator:
                 kf = kf_raw if static_out else self.rows.static_substitute(kf_raw, pd_nav, float(z[0]))
         self._between_factors(k, kf_raw, kf.t - prev.t, graph, pim)
         n_between = graph.size()
-        self._sensor_factors(k, kf, graph, speed, R_nav)
+        self._sensor_factors(k, kf, graph, speed, R_nav, c)
         values.insert(X(k), nav.pose()); values.insert(V(k), nav.velocity())
         values.insert(B(k), bias); values.insert(W(k), wind6); values.insert(Z(k), z); values.insert(M(k), h)
         values.insert(C(k), c)
@@ -511,8 +511,10 @@ class Estimator:
             else:
                 self._held.add(sensor)
 
-    def _sensor_factors(self, k: int, kf: Keyframe, graph, speed_hint: float, R_pred: np.ndarray) -> None:
-        """The GPS velocity prior and the stacked keyframe factor of keyframe k."""
+    def _sensor_factors(self, k: int, kf: Keyframe, graph, speed_hint: float, R_pred: np.ndarray,
+                        c: np.ndarray) -> None:
+        """The GPS velocity prior and the stacked keyframe factor of keyframe k; c: the twin's corrections
+        as last solved, the twin rows' constants where the air data are gone."""
         mon = self.monitor
         # where the twin carries the air data alone it weighs what its model error says it is worth
         floor = None if self._air_data_present(kf) or self._twin_model_error is None else self._twin_model_error
@@ -528,8 +530,13 @@ class Estimator:
                                               gtsam.noiseModel.Diagonal.Sigmas(np.asarray(self.cfg.gps_vel_sigma))))
         rows += self.rows.navigation_rows(kf, self.is_fused("static"))
         if rows:
+            # without air data the corrections are not observable, yet left as variables they kept
+            # learning from the wind's prior (gusts reverting to a mean make the flow angles look
+            # kinematically known): on the Navion's 19-minute outage every slope grew, the estimated
+            # alpha and beta shrank to 0.8 of the truth's, and their sigmas claimed the drift was known
+            held = None if self._air_data_present(kf) else c
             graph.add(keyframe_factor(keyframe_keys(k), rows, self.twin, self.frame.alt0, self._m_ned,
-                                      self.mag_scale, self._kernel))
+                                      self.mag_scale, self._kernel, held))
 
     def _between_factors(self, k: int, kf: Keyframe, dt: float, graph, pim) -> None:
         cfg = self.cfg

@@ -144,3 +144,20 @@ def test_where_the_twin_carries_the_air_data_alone_its_rows_weigh_its_model_erro
     wide = next(r for r in estimator.rows.air_rows(kf, 53.0, estimator.is_fused, twin_floor=floor)
                 if isinstance(r, TwinRow))
     assert wide.sigmas == pytest.approx(tuple(np.maximum(floor, cfg.twin_force_sigma + cfg.twin_moment_sigma)))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_with_the_corrections_held_the_factor_is_the_full_one_at_them_without_their_key(estimator, keyframes, seed):
+    """Without air data the twin's corrections are constants of the factor (their key dropped): its error
+    is the full factor's with C at the held value, and its Jacobians on the six remaining keys are numeric."""
+    rng = np.random.default_rng(200 + seed)
+    k = 14
+    rows = [r for r in _rows(estimator, keyframes[k], unit=True) if not isinstance(r, (PitotRow, VaneRow))]
+    vals = _values(rng, estimator, k)
+    c = vals.atVector(C(k))
+    held = keyframe_factor(keyframe_keys(k), rows, estimator.twin, estimator.frame.alt0,
+                           estimator.mag_scale * estimator.mag_dir, estimator.mag_scale, corrections=c)
+    assert C(k) not in held.keys() and len(held.keys()) == 6
+    assert np.allclose(held.unwhitenedError(vals), _factor(estimator, k, rows).unwhitenedError(vals), rtol=1e-12)
+    vals.erase(C(k))  # the held factor must not read the corrections' key
+    assert_jacobians(held, vals, rtol=1e-5, atol=1e-6)

@@ -533,7 +533,10 @@ class Estimator:
             # without air data the corrections are not observable, yet left as variables they kept
             # learning from the wind's prior (gusts reverting to a mean make the flow angles look
             # kinematically known): on the Navion's 19-minute outage every slope grew, the estimated
-            # alpha and beta shrank to 0.8 of the truth's, and their sigmas claimed the drift was known
+            # alpha and beta shrank to 0.8 of the truth's, and their sigmas claimed the drift was known.
+            # The rows take them as last solved, not as at the loss: the last healthy keyframes go on
+            # converging in the window (on a 40 s Navion flight with 20 s of air data, the loss's values
+            # gave 0.47 m/s of TAS error, the last solved 0.19)
             held = None if self._air_data_present(kf) else c
             graph.add(keyframe_factor(keyframe_keys(k), rows, self.twin, self.frame.alt0, self._m_ned,
                                       self.mag_scale, self._kernel, held))

@@ -289,6 +289,19 @@ def test_air_data_lost_perturbed_twin(lost_runs):
     assert lost_runs["perturbed twin"] < 1.5, msg
 
 
+def test_without_air_data_no_estimate_follows_the_twins_correction_chain(lost_log, flight40):
+    """Without air data the twin's corrections are not observable: its rows take them as the flight
+    left them, so how loosely their random walk may drift then (twin_correction_hold x 100) changes no
+    estimate. Left as variables, they learned from the wind's prior instead (0.1 m/s of TAS here)."""
+    out = []
+    for hold in (0.3, 30.0):
+        c = Estimator(lost_log, flight40.aircraft.perturbed(seed=3), EstimatorConfig(twin_correction_hold=hold)).run()
+        t = np.asarray(c.columns["t"])
+        out.append(np.column_stack([np.asarray(c.columns[k])[t > T_AIR_LOST + 1.0] for k in ("tas", "alpha", "beta")]))
+    assert len(out[0]) > 150
+    assert np.abs(out[0] - out[1]).max(axis=0) == pytest.approx(np.zeros(3), abs=1e-6)
+
+
 # ------------------------------------------------------------------ 4. the fuse switch
 
 def test_unfusing_a_biased_pitot(tmp_path_factory, flight40):

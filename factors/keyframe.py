@@ -186,6 +186,5 @@ def keyframe_factor(keys: Sequence[int], rows: Sequence[Row], twin: TwinModel, a
             for H in Hs:
                 H[robust_rows] *= scale[:, None]
         return e, Hs
-    if held is not None:
-        return checked_factor(noise, [kx, kv, kw, kb, kz, km], [6, 3, 6, 6, 2, 3], fn)
-    return checked_factor(noise, [kx, kv, kw, kb, kz, km, kc], [6, 3, 6, 6, 2, 3, n_corr], fn)
+    free = held is None
+    return checked_factor(noise, [kx, kv, kw, kb, kz, km] + [kc] * free, [6, 3, 6, 6, 2, 3] + [n_corr] * free, fn)

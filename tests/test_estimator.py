@@ -297,7 +297,8 @@ def test_without_air_data_no_estimate_follows_the_twins_correction_chain(lost_lo
     for hold in (0.3, 30.0):
         est = Estimator(lost_log, flight40.aircraft.perturbed(seed=3), EstimatorConfig(twin_correction_hold=hold)).run()
         t = np.asarray(est.columns["t"])
-        out.append(np.column_stack([np.asarray(est.columns[k])[t > T_AIR_LOST + 1.0] for k in ("tas", "alpha", "beta")]))
+        after = t > T_AIR_LOST + 1.0
+        out.append(np.column_stack([np.asarray(est.columns[k])[after] for k in ("tas", "alpha", "beta")]))
     assert len(out[0]) > 150
     assert np.abs(out[0] - out[1]).max(axis=0) == pytest.approx(np.zeros(3), abs=1e-6)
 

@@ -161,11 +161,14 @@ class Samples:
     thrust_r: np.ndarray     # (n, k): thrust = theta . thrust_r, theta the propulsion's TERMS [N per unit theta]
     segment: np.ndarray      # log index, so autocorrelations stay inside one log
     engine_lag: np.ndarray | None = None   # (n,): the engine lag the log's thrust rows were built with [s]
+    throttle: np.ndarray | None = None     # (n,): the engine's throttle (the lever through engine_lag) [-]
     draws: list = dataclasses.field(default_factory=list)  # the same rows with the sensors' noise drawn again
 
     def __post_init__(self):
         if self.engine_lag is None:
             self.engine_lag = np.zeros(len(self.t))
+        if self.throttle is None:
+            self.throttle = np.full(len(self.t), np.nan)
 
 
 def identify_logs(logs: list, prior: Aircraft, cfg: IdentifyConfig = IdentifyConfig(), on_log=None):
@@ -245,7 +248,8 @@ def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int
         r = _rows(pert, log_.meta, kfs, est.installation, c, aircraft, cfg, usable)
         r.pop("finite")
         draws.append(Samples(tk, *(r[k][keep] for k in _ROW_FIELDS), seg, np.full(len(tk), lag)))
-    return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, np.full(len(tk), lag), draws=draws)
+    return Samples(tk, *(rows[k][keep] for k in _ROW_FIELDS), seg, np.full(len(tk), lag), rows["throttle"][keep],
+                   draws=draws)
 
 
 def _engine_controls(ctl: dict, aircraft: Aircraft, lag: float) -> dict:
@@ -342,7 +346,7 @@ def _rows(streams: dict, meta: dict, kfs: list, inst, c: dict, aircraft: Aircraf
     out = {"V": V, "alpha": a, "beta": b, "qbar": np.zeros(n), "phi": np.zeros((n, len(REGRESSORS))),
            "f": np.zeros((n, 3)), "moment": np.zeros((n, 3)),
            "thrust_r": np.zeros((n, len(aircraft.propulsion.TERMS[aircraft.propulsion.kind]))),
-           "finite": np.zeros(n, bool)}
+           "throttle": np.full(n, np.nan), "finite": np.zeros(n, bool)}
     roll, pitch = np.asarray(c["roll"]), np.asarray(c["pitch"])
     isa = Atmosphere()
     p = aircraft.propulsion
@@ -360,6 +364,7 @@ def _rows(streams: dict, meta: dict, kfs: list, inst, c: dict, aircraft: Aircraf
         out["phi"][i] = regressors(V[i], a[i], b[i], om[0], om[1], om[2], de, da, dr, df, g.b, g.c, alphadot)
         out["moment"][i] = I @ omd + np.cross(om, I @ om)
         out["qbar"][i] = 0.5 * rho * V[i] ** 2
+        out["throttle"][i] = throttle
         n_prop = w["prop_speed"][i] if w["prop_speed"] is not None else None
         out["thrust_r"][i] = p.thrust_regressors(throttle, float(V[i]), rho, n_prop)[0]
         out["finite"][i] = bool(np.isfinite(out["phi"][i]).all() and np.isfinite(f).all()
@@ -1007,7 +1012,18 @@ def model_error(fits: list[Fit], samples: Samples, aircraft: Aircraft, rate: flo
                 sig.append(math.sqrt(float(np.mean(r * r)) * _long_run_ratio(r[:, None], samples.segment[ok], lags)))
             out[rn] = max(sig)
     return ModelError(force=(out["X force"], out["CY"], out["Z force"]), moment=(out["Cl"], out["Cm"], out["Cn"]),
-                      keyframe_rate=float(rate))
+                      keyframe_rate=float(rate), tas_range=data_span(samples.V),
+                      throttle_range=data_span(samples.throttle))
+
+
+def data_span(x: np.ndarray) -> tuple[float, float] | None:
+    """(1st, 99th percentile) of the finite x, the span the fit's data cover; None without two distinct."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) < 2:
+        return None
+    lo, hi = (float(v) for v in np.percentile(x, [1.0, 99.0]))
+    return (lo, hi) if hi > lo else None
 
 
 def _fitted_propulsion(prop, fitted: dict[str, float], fit: Fit):
@@ -1127,6 +1143,9 @@ def write_aircraft(path: str | Path, ident: Aircraft, fits: list[Fit], sources: 
         if a.model_error.rms is not None:
             data["model_error"].update(force_rms=list(a.model_error.force_rms),
                                        moment_rms=list(a.model_error.moment_rms))
+        for name in ("tas_range", "throttle_range"):
+            if getattr(a.model_error, name) is not None:
+                data["model_error"][name] = list(getattr(a.model_error, name))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(tomli_w.dumps(data))
     return path

@@ -256,6 +256,15 @@ class Controls:
     flaps: float = angle(0.0)  # fixed flap setting [rad]
 
 
+def _leverage(u: float, order: int) -> float:
+    """sum_{k <= order} (2k + 1) P_k(u)^2: a polynomial least-squares fit's prediction variance at u, in
+    half-widths from the middle of data spread evenly over [-1, 1], in units of sigma^2 / n."""
+    v = 1.0 + 3.0 * u * u
+    if order >= 2:
+        v += 5.0 * (0.5 * (3.0 * u * u - 1.0)) ** 2
+    return v
+
+
 @dataclass(frozen=True)
 class ModelError:
     """How far the aerodynamic and thrust model is off the aircraft it stands for, as a fit to flight data
@@ -266,13 +275,17 @@ class ModelError:
     force_rms, moment_rms: the rows' rms at the estimator's estimate, each less its mean, on the flights
     whose replayed air-data loss calibrated these sigmas (airtwin identify's validation), with their air
     data: the yardstick for the same rows on the flight the estimator flies, whose own rms may say its
-    model error is larger there (EstimatorConfig.twin_model_error_from_flight)."""
+    model error is larger there (EstimatorConfig.twin_model_error_from_flight).
+    tas_range, throttle_range: the fit's data's span (1st to 99th percentile) of true airspeed [m/s] and
+    throttle [0..1], where these sigmas were measured: beyond it the twin extrapolates (extrapolation)."""
 
     force: tuple[float, float, float]    # specific force X, Y, Z [m/s^2]
     moment: tuple[float, float, float]   # angular acceleration L, M, N [rad/s^2]
     keyframe_rate: float = 10.0          # the rows' rate the sigmas are for [Hz]
     force_rms: tuple[float, float, float] | None = None    # [m/s^2]
     moment_rms: tuple[float, float, float] | None = None   # [rad/s^2]
+    tas_range: tuple[float, float] | None = None           # [m/s]
+    throttle_range: tuple[float, float] | None = None      # [-]
 
     def __post_init__(self):
         if not all(x > 0 for x in self.force + self.moment) or not self.keyframe_rate > 0:
@@ -281,11 +294,36 @@ class ModelError:
             raise ValueError("model_error: force_rms and moment_rms come together, or neither")
         if self.force_rms is not None and not all(x > 0 for x in self.force_rms + self.moment_rms):
             raise ValueError("model_error: every rms must be > 0")
+        for name in ("tas_range", "throttle_range"):
+            r = getattr(self, name)
+            if r is not None and not (len(r) == 2 and all(math.isfinite(x) for x in r) and r[0] < r[1]):
+                raise ValueError(f"model_error: {name} must be [low, high] with low < high, got {list(r)}")
 
     @property
     def rms(self) -> np.ndarray | None:
         """The six rows' yardstick rms (force_rms [m/s^2], moment_rms [rad/s^2]); None: not known."""
         return None if self.force_rms is None else np.array(self.force_rms + self.moment_rms)
+
+    def extrapolation(self, tas: float, throttle: float | None, throttle_order: int = 1,
+                      min_half_span: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """Each of the six rows' model-error scale [-] at tas [m/s] and throttle [-]: 1 inside the fit's
+        data, beyond it the growth of a least-squares fit's prediction variance with its leverage. For a
+        polynomial of order n in x fitted to data spread evenly over [m - h, m + h], the variance at
+        u = |x - m| / h is sum_k (2k + 1) P_k(u)^2 (P_k Legendre): 1 + 3 u^2 (linear), + 5 ((3 u^2 - 1) / 2)^2
+        (quadratic); the scale is its square root over its value at the edge (u = 1), so it is continuous
+        there. The thrust's terms are the ones a throttle or speed beyond the data moves: the X-force row
+        is scaled, by the larger of the two (throttle_order: the thrust model's order in the throttle).
+        min_half_span: the least half-width h of the TAS [m/s] and throttle [-] spans: data that hardly
+        vary (a throttle held by hand) do not make a span of their noise."""
+        k = 1.0
+        for x, r, order, h_min in ((tas, self.tas_range, 1, min_half_span[0]),
+                                   (throttle, self.throttle_range, throttle_order, min_half_span[1])):
+            if r is None or x is None or not math.isfinite(x):
+                continue
+            u = abs(x - 0.5 * (r[0] + r[1])) / max(0.5 * (r[1] - r[0]), h_min)
+            if u > 1.0:
+                k = max(k, math.sqrt(_leverage(u, order) / _leverage(1.0, order)))
+        return np.array([k, 1.0, 1.0, 1.0, 1.0, 1.0])
 
     def at_rate(self, rate: float) -> tuple[np.ndarray, np.ndarray]:
         """(force, moment) 1-sigma for rows at rate [Hz]: the variance per row scales with the rows per

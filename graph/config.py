@@ -45,6 +45,11 @@ class EstimatorConfig:
     twin_uncertainty: float = 0.2        # the twin's coefficients' relative 1-sigma (prior of the corrections)
     twin_correction_rw: float = 0.003    # corrections' random walk [1/sqrt(s)], in units of twin_uncertainty
     twin_correction_hold: float = 0.3    # random-walk scale at keyframes without air data (held)
+    # beyond the fit's span of speeds and throttles (ModelError.extrapolation) its least half-width: an
+    # autopilot's speed hold wanders by about 1 m/s, its throttle in level flight by a few per cent; a
+    # span narrower than that (a throttle left alone) is the data's noise, not an envelope
+    twin_span_min_tas: float = 2.0       # [m/s]
+    twin_span_min_throttle: float = 0.05  # [-]
     gps_pos_sigma: tuple[float, float, float] = (1.5, 1.5, 3.0)      # [m]
     gps_vel_sigma: tuple[float, float, float] = (0.08, 0.08, 0.15)   # [m/s]
     mag_sigma: float = 200.0             # [nT] per sample
@@ -147,7 +152,8 @@ class EstimatorConfig:
                      "gps_height_bias_prior", "batch_init_lag", "wind_rw_h", "wind_rw_v", "wind_gust_sigma_h",
                      "wind_gust_sigma_v", "wind_mean_rw_h", "wind_mean_rw_v", "wind_mean_prior_v",
                      "wind_gust_learn_time", "wind_gust_sigma_min", "wind_gust_settle", "wind_gust_alike",
-                     "twin_model_error_learn_min", "twin_model_error_learn_time"):
+                     "twin_model_error_learn_min", "twin_model_error_learn_time", "twin_span_min_tas",
+                     "twin_span_min_throttle"):
             v = getattr(self, name)
             require(all(x > 0 for x in (v if isinstance(v, tuple) else (v,))), name, v, "> 0")
         for name in ("baro_bias_rw", "gps_height_bias_rw", "accel_bias_rw",

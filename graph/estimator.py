@@ -129,6 +129,9 @@ class Estimator:
         # a twin whose file states its model error (identified) weighs that where it carries the air data alone
         me = aircraft.model_error
         self._twin_model_error = np.concatenate(me.at_rate(cfg.keyframe_rate)) if me is not None else None
+        self._model_error = me
+        # the thrust's order in the throttle: a fitted square extrapolates faster than a line
+        self._throttle_order = 2 if aircraft.propulsion.kind == "power" and aircraft.propulsion.efficiency2 else 1
         # ... scaled by its rows' rms on this flight against its validation flights' (twin_model_error_from_flight)
         self._learn_rows = cfg.use_twin and cfg.twin_model_error_from_flight != "off"
         self._scaled_rows = np.array([cfg.twin_model_error_from_flight == "all"] * 3 + [True] * 3)
@@ -520,6 +523,11 @@ class Estimator:
         floor = None if self._air_data_present(kf) or self._twin_model_error is None else self._twin_model_error
         if floor is not None and (scale := self.twin_model_error_scale()) is not None:
             floor = floor * scale
+        if floor is not None:
+            # beyond the speeds and throttles the fit saw, the twin's thrust is an extrapolation
+            throttle = kf.controls[3] if kf.controls is not None else None
+            floor = floor * self._model_error.extrapolation(speed_hint, throttle, self._throttle_order,
+                                                            (self.cfg.twin_span_min_tas, self.cfg.twin_span_min_throttle))
         rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
                                   mon.twin_row_inflation if mon is not None else 1.0, floor)
         for r in rows:

@@ -154,6 +154,10 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     assert me is not None and all(0 < x < 0.5 for x in me.force + me.moment)
     # and its yardstick, the rows' rms at the estimate on the replay's reference (tests/test_model_error.py)
     assert me.rms is not None and np.all(me.rms > 0), me
+    # where it was measured: the speeds and throttles of the fit's data (the Navion's excitation flight
+    # holds its trim speed, 53.6 m/s, within a few m/s)
+    assert me.tas_range is not None and 50.0 < me.tas_range[0] < me.tas_range[1] < 58.0, me.tas_range
+    assert me.throttle_range is not None and 0.0 <= me.throttle_range[0] < me.throttle_range[1] <= 1.0
     # the validation: the last 30 % held out, the loss of all air data replayed there with the twin
     v = ident.validation
     assert v["duration_s"] == pytest.approx(0.3 * 240.0, abs=2.0) and v["flights"] == 1.0

@@ -88,3 +88,67 @@ def test_in_turbulence_the_moment_rows_model_error_grows_and_so_do_the_outage_si
     # before the loss the scale has no part
     pre = (c_on["t"] > 5.0) & (c_on["t"] < T_LOSS)
     assert np.allclose(c_on["tas"][pre], c_off["tas"][pre], atol=1e-6)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_beyond_the_fits_data_the_scale_is_the_least_squares_prediction_variance(order):
+    """ModelError.extrapolation against a least-squares fit itself: a polynomial of the order fitted to x
+    spread evenly over the span, var(prediction at x) = x^T (A^T A)^-1 x; the scale is the square root
+    of its ratio to the same at the span's edge, 1 inside, and only the X-force row moves."""
+    lo, hi = 0.55, 0.85
+    x = np.linspace(lo, hi, 4001)
+    A = np.vander(x, order + 1)
+    M = np.linalg.inv(A.T @ A)
+
+    def var(x0):
+        a = np.vander(np.array([x0]), order + 1)[0]
+        return a @ M @ a
+
+    me = ModelError(force=(0.1, 0.1, 0.1), moment=(0.1, 0.1, 0.1), tas_range=(50.0, 56.0), throttle_range=(lo, hi))
+    for x0 in (0.6, 0.7, 0.84):
+        assert np.all(me.extrapolation(53.0, x0, order) == 1.0)
+    for x0 in (0.9, 1.0, 0.4, 0.2):
+        k = me.extrapolation(53.0, x0, order)
+        assert k[0] == pytest.approx(np.sqrt(var(x0) / var(hi)), rel=2e-3), x0
+        assert k[0] > 1.0 and np.all(k[1:] == 1.0)
+    # continuous at the edge; the square extrapolates faster than the line
+    assert me.extrapolation(53.0, hi + 1e-6, order)[0] == pytest.approx(1.0, abs=1e-4)
+    # the speed moves it as a line does, and the larger of the two counts
+    assert me.extrapolation(62.0, 0.7, order)[0] == pytest.approx(np.sqrt((1 + 3 * 3.0 ** 2) / 4.0))
+    assert me.extrapolation(62.0, 1.0, order)[0] == max(me.extrapolation(62.0, 0.7, order)[0],
+                                                          me.extrapolation(53.0, 1.0, order)[0])
+    # without a span (a file from before, a log without throttle) nothing changes
+    plain = ModelError(force=(0.1, 0.1, 0.1), moment=(0.1, 0.1, 0.1))
+    assert np.all(plain.extrapolation(80.0, 1.0, order) == 1.0)
+
+
+def test_a_span_must_be_low_then_high():
+    with pytest.raises(ValueError, match="throttle_range"):
+        ModelError(force=(0.1, 0.1, 0.1), moment=(0.1, 0.1, 0.1), throttle_range=(0.9, 0.5))
+
+
+def test_beyond_the_throttles_the_fit_saw_the_outage_leans_less_on_the_twins_thrust(flights):
+    """The same outage with a twin whose fit saw a throttle span that excludes the flight's: its X-force
+    row weighs less, so the TAS sigma is larger from the loss on, and the same before it."""
+    still, _, twin = flights
+    thr = still.stream("controls")["throttle"]
+    me = twin.model_error
+    inside = dataclasses.replace(twin, model_error=dataclasses.replace(me, throttle_range=(0.0, 1.0)))
+    lo = float(np.max(thr)) + 0.1
+    beyond = dataclasses.replace(twin, model_error=dataclasses.replace(me, throttle_range=(lo, lo + 0.1)))
+    cols = {}
+    for name, tw in (("inside", inside), ("beyond", beyond)):
+        cols[name] = Estimator(without_air_data(still, T_LOSS), tw, EstimatorConfig()).run().columns
+    a, b = cols["inside"], cols["beyond"]
+    out = a["t"] > T_LOSS + 5.0
+    assert np.median(b["tas_sigma"][out]) > 1.05 * np.median(a["tas_sigma"][out])
+    pre = (a["t"] > 5.0) & (a["t"] < T_LOSS)
+    assert np.allclose(a["tas"][pre], b["tas"][pre], atol=1e-6)
+
+
+def test_a_span_narrower_than_its_least_half_width_is_not_an_envelope():
+    """A throttle left alone spans only its noise: with the least half-width the same setting is inside."""
+    me = ModelError(force=(0.1, 0.1, 0.1), moment=(0.1, 0.1, 0.1), throttle_range=(0.7623, 0.7641))
+    assert me.extrapolation(53.0, 0.76, 2)[0] > 5.0
+    assert me.extrapolation(53.0, 0.76, 2, (2.0, 0.05))[0] == 1.0
+    assert me.extrapolation(53.0, 1.0, 2, (2.0, 0.05))[0] > 5.0

@@ -526,8 +526,8 @@ class Estimator:
         if floor is not None:
             # beyond the speeds and throttles the fit saw, the twin's thrust is an extrapolation
             throttle = kf.controls[3] if kf.controls is not None else None
-            floor = floor * self._model_error.extrapolation(speed_hint, throttle, self._throttle_order,
-                                                            (self.cfg.twin_span_min_tas, self.cfg.twin_span_min_throttle))
+            span = (self.cfg.twin_span_min_tas, self.cfg.twin_span_min_throttle)
+            floor = floor * self._model_error.extrapolation(speed_hint, throttle, self._throttle_order, span)
         rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
                                   mon.twin_row_inflation if mon is not None else 1.0, floor)
         for r in rows:

@@ -304,7 +304,7 @@ class ModelError:
         """The six rows' yardstick rms (force_rms [m/s^2], moment_rms [rad/s^2]); None: not known."""
         return None if self.force_rms is None else np.array(self.force_rms + self.moment_rms)
 
-    def extrapolation(self, tas: float, throttle: float | None, throttle_order: int = 1,
+    def extrapolation(self, tas: float | None, throttle: float | None, throttle_order: int = 1,
                       min_half_span: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         """Each of the six rows' model-error scale [-] at tas [m/s] and throttle [-]: 1 inside the fit's
         data, beyond it the growth of a least-squares fit's prediction variance with its leverage. For a
@@ -314,7 +314,8 @@ class ModelError:
         there. The thrust's terms are the ones a throttle or speed beyond the data moves: the X-force row
         is scaled, by the larger of the two (throttle_order: the thrust model's order in the throttle).
         min_half_span: the least half-width h of the TAS [m/s] and throttle [-] spans: data that hardly
-        vary (a throttle held by hand) do not make a span of their noise."""
+        vary (a throttle held by hand) do not make a span of their noise. tas or throttle None: not
+        counted (a thrust model that does not take it)."""
         k = 1.0
         for x, r, order, h_min in ((tas, self.tas_range, 1, min_half_span[0]),
                                    (throttle, self.throttle_range, throttle_order, min_half_span[1])):

@@ -109,6 +109,15 @@ class RunningMean:
         self.value = np.array(x, dtype=float) if self.value is None else self.value + a * (x - self.value)
 
 
+def span_inputs(prop) -> tuple[bool, bool]:
+    """(TAS, throttle): whether the thrust model prop (dynamics.aircraft.Propulsion) has fitted terms in
+    each, which extrapolate beyond the fit's span (ModelError.extrapolation): the power map's (in the
+    throttle, a square where efficiency2 is fitted; in 1 / V) and the rated thrust's (the throttle); a
+    propeller's thrust comes from its measured speed (C_T of the advance ratio, not the lever or V
+    alone), so neither applies to it."""
+    return prop.kind == "power", prop.kind in ("power", "thrust")
+
+
 class Estimator:
     """The estimator over one flight log (its meta.toml, frame, IMU rate and streams; the keyframes are
     pushed, or built from the log by run()).
@@ -130,7 +139,7 @@ class Estimator:
         me = aircraft.model_error
         self._twin_model_error = np.concatenate(me.at_rate(cfg.keyframe_rate)) if me is not None else None
         self._model_error = me
-        # the thrust's order in the throttle: a fitted square extrapolates faster than a line
+        self._span_inputs = span_inputs(aircraft.propulsion)
         self._throttle_order = 2 if aircraft.propulsion.kind == "power" and aircraft.propulsion.efficiency2 else 1
         # ... scaled by its rows' rms on this flight against its validation flights' (twin_model_error_from_flight)
         self._learn_rows = cfg.use_twin and cfg.twin_model_error_from_flight != "off"
@@ -525,9 +534,11 @@ class Estimator:
             floor = floor * scale
         if floor is not None:
             # beyond the speeds and throttles the fit saw, the twin's thrust is an extrapolation
-            throttle = kf.controls[3] if kf.controls is not None else None
+            use_tas, use_throttle = self._span_inputs
+            throttle = kf.controls[3] if kf.controls is not None and use_throttle else None
             span = (self.cfg.twin_span_min_tas, self.cfg.twin_span_min_throttle)
-            floor = floor * self._model_error.extrapolation(speed_hint, throttle, self._throttle_order, span)
+            floor = floor * self._model_error.extrapolation(speed_hint if use_tas else None, throttle,
+                                                            self._throttle_order, span)
         rows = self.rows.air_rows(kf, speed_hint, self.is_fused, mon.inflation if mon is not None else None,
                                   mon.twin_row_inflation if mon is not None else 1.0, floor)
         for r in rows:

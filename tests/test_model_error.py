@@ -152,3 +152,15 @@ def test_a_span_narrower_than_its_least_half_width_is_not_an_envelope():
     assert me.extrapolation(53.0, 0.76, 2)[0] > 5.0
     assert me.extrapolation(53.0, 0.76, 2, (2.0, 0.05))[0] == 1.0
     assert me.extrapolation(53.0, 1.0, 2, (2.0, 0.05))[0] > 5.0
+
+
+def test_a_propellers_measured_speed_has_no_throttle_or_airspeed_span():
+    """A propeller-kind twin's thrust comes from its measured speed (C_T of the advance ratio): beyond the
+    fit's span of throttle or airspeed it is no extrapolation, so neither span scales its rows; the
+    power map's thrust takes both, a rated thrust the throttle alone."""
+    from airtwin.dynamics.aircraft import Propulsion
+    from airtwin.graph.estimator import span_inputs
+
+    assert span_inputs(Propulsion(kind="power", power_max=100e3)) == (True, True)
+    assert span_inputs(Propulsion(kind="thrust", thrust_max=2000.0)) == (False, True)
+    assert span_inputs(Propulsion(kind="propeller", diameter=1.9, ct0=0.1)) == (False, False)

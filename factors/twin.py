@@ -41,6 +41,8 @@ CORRECTIONS = (("CL", "1"), ("CL", "alpha"), ("CL", "de"), ("CD", "1"), ("CD", "
                ("Cl", "1"), ("Cl", "beta"), ("Cl", "da"), ("Cl", "phat"),
                ("Cm", "1"), ("Cm", "alpha"), ("Cm", "de"), ("Cm", "qhat"),
                ("Cn", "1"), ("Cn", "beta"), ("Cn", "dr"), ("Cn", "rhat"), ("thrust", ""))
+# each coefficient's intercept and the thrust: what a few minutes at one flight condition can tell apart
+INTERCEPT_CORRECTIONS = tuple(c for c in CORRECTIONS if c[1] in ("1", ""))
 
 # typical regressor magnitudes in flight: they size the correction of an intercept the file gives as 0
 TYPICAL_REGRESSORS = {"1": 1.0, "alpha": 0.1, "alpha2": 0.01, "beta": 0.05, "phat": 0.02, "qhat": 0.01, "rhat": 0.02,

@@ -45,6 +45,10 @@ class EstimatorConfig:
     twin_uncertainty: float = 0.2        # the twin's coefficients' relative 1-sigma (prior of the corrections)
     twin_correction_rw: float = 0.003    # corrections' random walk [1/sqrt(s)], in units of twin_uncertainty
     twin_correction_hold: float = 0.3    # random-walk scale at keyframes without air data (held)
+    # which coefficients the smoother corrects (graph.estimator.twin_corrections): "all" (intercepts, main
+    # slopes, thrust), "intercepts" (each coefficient's intercept and the thrust), or "auto": intercepts for a
+    # twin fitted to flight data (its file states a model error), all for any other
+    twin_corrections: str = "auto"
     # beyond the fit's span of speeds and throttles (ModelError.extrapolation) its least half-width: an
     # autopilot's speed hold wanders by about 1 m/s, its throttle in level flight by a few per cent; a
     # span narrower than that (a throttle left alone) is the data's noise, not an envelope
@@ -141,6 +145,8 @@ class EstimatorConfig:
     def __post_init__(self):
         require(self.mode in ("online", "batch"), "mode", self.mode, "online or batch")
         require(self.factorization in ("CHOLESKY", "QR"), "factorization", self.factorization, "CHOLESKY or QR")
+        require(self.twin_corrections in ("auto", "all", "intercepts"), "twin_corrections", self.twin_corrections,
+                "auto, all or intercepts")
         require(self.twin_model_error_from_flight in ("moments", "all", "off"), "twin_model_error_from_flight",
                 self.twin_model_error_from_flight, "moments, all or off")
         require(self.robust_kernel == "none" or self.robust_kernel in ROBUST_KERNELS, "robust_kernel",

@@ -51,7 +51,7 @@ from airtwin.errors import EstimatorError
 from airtwin.factors.air_data import m_estimator
 from airtwin.factors.keyframe import TwinRow, keyframe_factor, keyframe_keys
 from airtwin.factors.kinematics import air_velocity
-from airtwin.factors.twin import TwinModel, twin_rows
+from airtwin.factors.twin import CORRECTIONS, INTERCEPT_CORRECTIONS, TwinModel, twin_rows
 from airtwin.factors.wind import MEAN, WIND, gust_time_constant, wind_factor, wind_transition
 from airtwin.graph.batch import NAN_COV, gauss_newton, keyframe_marginals
 from airtwin.graph.config import EstimatorConfig
@@ -118,6 +118,18 @@ def span_inputs(prop) -> tuple[bool, bool]:
     return prop.kind == "power", prop.kind in ("power", "thrust")
 
 
+def twin_corrections(aircraft: Aircraft, which: str = "auto") -> tuple:
+    """The coefficients the smoother corrects online (factors.twin.CORRECTIONS' pairs): "all", "intercepts"
+    (INTERCEPT_CORRECTIONS), or "auto": intercepts for a twin fitted to flight data (its file states a
+    model error), all for a prior. A fitted twin's slopes and intercepts come from one fit, its trim lines
+    (Cm.1 + Cm.alpha alpha + Cm.de de = 0 in steady flight) good to its residual where each term alone may
+    be 20 % off; the air data before a loss, mostly at one condition, cannot tell a slope's correction
+    from an intercept's, and slopes learnt there tilt those lines at other speeds (docs/estimator.md)."""
+    if which == "auto":
+        which = "intercepts" if aircraft.model_error is not None else "all"
+    return INTERCEPT_CORRECTIONS if which == "intercepts" else CORRECTIONS
+
+
 class Estimator:
     """The estimator over one flight log (its meta.toml, frame, IMU rate and streams; the keyframes are
     pushed, or built from the log by run()).
@@ -132,7 +144,7 @@ class Estimator:
         if monitor is not None and (cfg.mode != "online" or not cfg.covariance):
             raise ValueError("the fault monitor needs the online mode with covariances (its predictions carry "
                              "the smoother's marginals)")
-        self.twin = TwinModel(aircraft, cfg.twin_uncertainty)
+        self.twin = TwinModel(aircraft, cfg.twin_uncertainty, twin_corrections(aircraft, cfg.twin_corrections))
         self.n_corr = self.twin.n_corr
         self._engine_x = None   # (the engine's throttle, the lever, t) at the last keyframe
         # a twin whose file states its model error (identified) weighs that where it carries the air data alone

@@ -6,12 +6,15 @@ turbulence with an 8 m/s wind. The twin is the simulator's own Navion with a sta
 yardstick (ModelError.force_rms, moment_rms) is measured on the still-air flight.
 """
 import dataclasses
+import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from airtwin.dynamics.aircraft import ModelError
-from airtwin.dynamics.scenario import TurbulenceConfig, WindConfig, load_scenario
+from airtwin.dynamics.scenario import Segment, TurbulenceConfig, WindConfig, load_scenario
 from airtwin.dynamics.simulate import simulate
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
@@ -164,3 +167,53 @@ def test_a_propellers_measured_speed_has_no_throttle_or_airspeed_span():
     assert span_inputs(Propulsion(kind="power", power_max=100e3)) == (True, True)
     assert span_inputs(Propulsion(kind="thrust", thrust_max=2000.0)) == (False, True)
     assert span_inputs(Propulsion(kind="propeller", diameter=1.9, ct0=0.1)) == (False, False)
+
+
+def test_a_fitted_twin_corrects_its_intercepts_and_a_prior_all_its_main_terms(flights):
+    """A twin fitted to flight data (its file states a model error) learns each coefficient's intercept and
+    the thrust online, a prior its main slopes too; the setting overrides either way."""
+    from airtwin.factors.twin import CORRECTIONS, INTERCEPT_CORRECTIONS
+    from airtwin.graph.estimator import twin_corrections
+
+    still, _, twin = flights
+    prior = dataclasses.replace(twin, model_error=None)
+    assert twin_corrections(twin) == INTERCEPT_CORRECTIONS and twin_corrections(prior) == CORRECTIONS
+    assert twin_corrections(twin, "all") == CORRECTIONS
+    assert twin_corrections(prior, "intercepts") == INTERCEPT_CORRECTIONS
+    assert {c for _, c in INTERCEPT_CORRECTIONS} == {"1", ""} and len(INTERCEPT_CORRECTIONS) == 7
+    est = Estimator(still, twin, EstimatorConfig())
+    assert est.twin.correction_names == ("CL.1", "CD.1", "CY.1", "Cl.1", "Cm.1", "Cn.1", "thrust")
+    assert est.n_corr == 7 and Estimator(still, prior, EstimatorConfig()).n_corr > 7
+    with pytest.raises(ValueError, match="twin_corrections"):
+        EstimatorConfig(twin_corrections="slopes")
+
+
+@pytest.mark.slow   # 40 s on one core; the fast suite checks the setting above
+def test_a_fitted_twin_keeps_its_trim_lines_through_an_outage_and_a_speed_change():
+    """The simulator's own Navion, fitted (a model error stated), its pitching moment's intercept off by
+    0.01 (a CG 2 % of the chord off the fit's): 40 s of air data at 53.6 m/s with an elevator doublet,
+    then the loss, and the autopilot slows to 45 m/s. Learning the intercepts, the estimate keeps alpha
+    within 0.05 deg and TAS within 0.1 m/s of the truth at the new speed; learning the slopes as well
+    (the prior's setting), the slopes learnt in those 40 s tilt its trim lines and alpha and TAS are off by twice
+    as much or more."""
+    sc = load_scenario("paper-200s")
+    plan = (Segment(0.0), Segment(10.0, excitation="doublet", axis="elevator", amplitude=math.radians(2.0)),
+            Segment(15.0), Segment(45.0, tas=45.0))
+    fl = simulate(dataclasses.replace(sc, duration=100.0, seed=7, plan=plan))
+    with tempfile.TemporaryDirectory() as root:
+        data = measure_flight(fl, load_suite("realistic"), [], seed=1)
+        log = read_log(write_flight(Path(root) / "slowing", fl, data))
+        twin = with_measured_rows(dataclasses.replace(fl.aircraft, model_error=MODEL_ERROR), [log])
+        off = dataclasses.replace(twin, aero={**twin.aero, "Cm": {**twin.aero["Cm"], "1": twin.aero["Cm"]["1"] + 0.01}})
+        lost = without_air_data(log, 40.0)
+        tr = fl.truth
+        err = {}
+        for which in ("auto", "all"):
+            c = Estimator(lost, off, EstimatorConfig(twin_corrections=which)).run().columns
+            k = np.clip(np.searchsorted(tr["t"], c["t"] - 1e-9), 0, len(tr["t"]) - 1)
+            sel = c["t"] > 70.0   # slowed (the phugoid still swings it by a few m/s)
+            assert np.mean(tr["tas"][k][sel]) < 48.0
+            err[which] = (np.degrees(np.sqrt(np.mean((c["alpha"] - tr["alpha"][k])[sel] ** 2))),
+                          float(np.sqrt(np.mean((c["tas"] - tr["tas"][k])[sel] ** 2))))
+    assert err["auto"][0] < 0.05 and err["auto"][1] < 0.1, err
+    assert err["all"][0] > 2.0 * err["auto"][0] and err["all"][1] > 1.5 * err["auto"][1], err

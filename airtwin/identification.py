@@ -88,6 +88,10 @@ class IdentifyConfig:
     # 1-sigma is the prior file's aero_sigma where it has one, else this share of its value (an intercept:
     # of its coefficient's other terms at typical flight values); None: the data alone
     prior_uncertainty: float | None = 0.3
+    # the drag's elevator term where the prior has none (structure): 0 +- this [1/rad], a deflected
+    # surface's drag slope being of the order of the tail's area share (0.1-0.2) times a flapped section's
+    # (0.3-0.6); with a prior, a flight whose elevator never moves still has a solvable fit
+    elevator_drag_sigma: float = 0.1
     min_information: float = 0.5        # a term whose variance the data reduced by less than this share of
                                         # the prior's is not identified by them: it stays near the prior [-]
     model_error_time: float = 30.0      # the residuals' autocorrelation counted in the model error up to [s]
@@ -504,11 +508,19 @@ def concat(samples: list[Samples]) -> Samples:
 
 
 def structure(aircraft: Aircraft) -> dict[str, list[str]]:
-    """The terms fitted per coefficient: the prior's non-zero ones, plus the intercept."""
+    """The terms fitted per coefficient: the prior's non-zero ones, plus the intercept and, where the
+    elevator moves the lift or the pitching moment, the drag's elevator term CD.de.
+
+    A deflected surface's drag is even in its deflection (JSBSim's Cessnas: CD += 0.06 |de|); about a
+    flight's trim it has a slope of the trim deflection's sign, which no textbook prior gives (its prior 0 +-
+    IdentifyConfig.elevator_drag_sigma). Without it, a routine flight's drag polar takes the elevator's drag into its alpha
+    slope, since the trim elevator follows the speed as alpha does: 15-35 % low on the JSBSim Cessnas."""
     out = {}
     for coef in COEFFICIENTS:
         terms = [r for r in REGRESSORS if aircraft.coefficient(coef, r) != 0.0]
         out[coef] = ["1"] + [r for r in terms if r != "1"]
+    if "de" not in out["CD"] and (aircraft.coefficient("CL", "de") != 0.0 or aircraft.coefficient("Cm", "de") != 0.0):
+        out["CD"].append("de")
     return out
 
 
@@ -684,7 +696,8 @@ def _prior(names: list[str], aircraft: Aircraft, cfg: IdentifyConfig):
     """(theta_p, sigma_p) of the named terms from the prior aircraft, or None (cfg.prior_uncertainty None):
     the file's value; its 1-sigma from aero_sigma, else prior_uncertainty x |value| (an intercept: x the
     larger of |value| and its coefficient's other terms at typical flight values, so that a trim the file
-    does not give can still be taken from the data; a propulsion term: x |value|)."""
+    does not give can still be taken from the data; a propulsion term: x |value|; the drag's elevator term
+    the prior lacks: 0 +- cfg.elevator_drag_sigma)."""
     if cfg.prior_uncertainty is None:
         return None
     u = cfg.prior_uncertainty
@@ -700,6 +713,8 @@ def _prior(names: list[str], aircraft: Aircraft, cfg: IdentifyConfig):
         given = aircraft.aero_sigma.get(c, {}).get(r)
         if given is not None and given > 0:
             sg[i] = float(given)
+        elif (c, r) == ("CD", "de") and th[i] == 0.0:
+            sg[i] = cfg.elevator_drag_sigma
         elif r == "1":
             others = sum(abs(aircraft.coefficient(c, k)) * TYPICAL_REGRESSORS[k] for k in REGRESSORS if k != "1")
             sg[i] = u * max(abs(th[i]), others)

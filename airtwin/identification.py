@@ -92,6 +92,9 @@ class IdentifyConfig:
     # surface's drag slope being of the order of the tail's area share (0.1-0.2) times a flapped section's
     # (0.3-0.6); with a prior, a flight whose elevator never moves still has a solvable fit
     elevator_drag_sigma: float = 0.1
+    # ... and is not claimed as the aircraft's where more than this share of the flight's rows has the
+    # elevator on each side of zero: an even drag has no single slope there [-]
+    elevator_crossing: float = 0.05
     min_information: float = 0.5        # a term whose variance the data reduced by less than this share of
                                         # the prior's is not identified by them: it stays near the prior [-]
     model_error_time: float = 30.0      # the residuals' autocorrelation counted in the model error up to [s]
@@ -792,6 +795,14 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
         elif abs(theta[i]) < cfg.min_t * sig[i]:
             warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: within {cfg.min_t:g} sigma of zero, not "
                             "identifiable from these data (more excitation on its axis, or leave it out)")
+        if nm == "CD.de":
+            de = s.phi[keep, REGRESSORS.index("de")]
+            below = float(np.mean(de < 0.0)) if len(de) else 0.0
+            if min(below, 1.0 - below) > cfg.elevator_crossing:
+                warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified as the aircraft's coefficient: "
+                                f"the elevator is on both sides of zero ({below:.0%} of the rows below), where a "
+                                "surface's drag, even in its deflection, has no single slope; an effective value "
+                                "for this flight")
         for j in range(i + 1, len(names)):
             if abs(corr[i, j]) > cfg.max_correlation:
                 warnings.append(f"{nm} and {names[j]}: estimates correlated {corr[i, j]:+.3f}: the data do not "

@@ -22,11 +22,11 @@ from airtwin.identification import (
 NAVION = load_aircraft("navion-nelson")
 
 
-def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0, zero=(), trim_elevator=False):
+def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0, zero=(), trim_elevator=None):
     """Data the model itself generates at random flight conditions (independent regressors), with AR(1)
     noise of coefficient standard deviation `noise` on every dependent row; the regressors named in zero
-    never move (no such input in the flight); trim_elevator: the elevator follows alpha as a trimmed
-    aircraft's does (de = 0.05 + 0.8 (alpha - 0.03) rad, small inputs about it), always positive."""
+    never move (no such input in the flight); trim_elevator [rad]: the elevator follows alpha as a trimmed
+    aircraft's does, de = trim_elevator + 0.8 (alpha - 0.03), with small inputs about it."""
     g, m = aircraft.geometry, aircraft.mass.mass
     V = rng.uniform(40, 65, n)
     alpha, beta = rng.normal(0.03, 0.03, n), rng.normal(0, 0.03, n)
@@ -37,8 +37,8 @@ def _samples(aircraft, n, rng, noise=0.0, rho_ar=0.0, zero=(), trim_elevator=Fal
     phi[:, 8:11] = rng.normal(0, 0.03, (n, 3))
     for r in zero:
         phi[:, REGRESSORS.index(r)] = 0.0
-    if trim_elevator:
-        phi[:, REGRESSORS.index("de")] = 0.05 + 0.8 * (alpha - 0.03) + rng.normal(0, 0.003, n)
+    if trim_elevator is not None:
+        phi[:, REGRESSORS.index("de")] = trim_elevator + 0.8 * (alpha - 0.03) + rng.normal(0, 0.003, n)
     qbar = 0.5 * 1.1 * V ** 2
     qS = qbar * g.S
     C = phi @ aircraft.theta().T                               # (n, 6): CL CD CY Cl Cm Cn
@@ -322,9 +322,10 @@ def test_a_term_the_data_do_not_excite_stays_at_the_prior_and_the_fit_says_so():
 def test_the_drag_of_a_trim_elevator_stays_out_of_the_polars_slope():
     """A drag of 0.06 per rad of (always positive) elevator, the elevator trimming with alpha as on a routine
     flight, and a prior without that term: the fit adds CD.de (0 +- 0.1) and finds the polar's alpha slope
-    within 2 sigma, where a polar without the term takes 0.8 x 0.06 into its slope."""
+    within 2 sigma, where a polar without the term takes 0.8 x 0.06 into its slope. With the elevator on
+    both sides of zero the term is an effective slope, and the fit does not claim it."""
     truth = dataclasses.replace(NAVION, aero={**NAVION.aero, "CD": {**NAVION.aero["CD"], "de": 0.06}})
-    s = _samples(truth, 3000, np.random.default_rng(7), noise=0.001, zero=("df",), trim_elevator=True)
+    s = _samples(truth, 3000, np.random.default_rng(7), noise=0.001, zero=("df",), trim_elevator=0.05)
     assert "de" in structure(NAVION)["CD"] and NAVION.coefficient("CD", "de") == 0.0
     ident, fits = identify(s, NAVION)
     for reg, want in (("alpha", truth.coefficient("CD", "alpha")), ("de", 0.06)):
@@ -334,6 +335,11 @@ def test_the_drag_of_a_trim_elevator_stays_out_of_the_polars_slope():
     X = s.phi[:, [REGRESSORS.index(r) for r in ("1", "alpha", "alpha2")]]
     naive = np.linalg.lstsq(X, cd, rcond=None)[0][1]
     assert naive - truth.coefficient("CD", "alpha") > 5.0 * ident.aero_sigma["CD"]["alpha"]
+    crossing = "the elevator is on both sides of zero"
+    assert not any(w.startswith("CD.de = ") and crossing in w for w in fits[0].warnings)
+    _, fits = identify(_samples(truth, 3000, np.random.default_rng(7), noise=0.001, zero=("df",), trim_elevator=0.0),
+                       NAVION)
+    assert any(w.startswith("CD.de = ") and crossing in w for w in fits[0].warnings)
 
 
 def test_the_replay_calibrates_the_model_error_per_axis_within_its_range():

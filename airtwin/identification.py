@@ -88,13 +88,12 @@ class IdentifyConfig:
     # 1-sigma is the prior file's aero_sigma where it has one, else this share of its value (an intercept:
     # of its coefficient's other terms at typical flight values); None: the data alone
     prior_uncertainty: float | None = 0.3
-    # the drag's elevator term where the prior has none (structure): 0 +- this [1/rad], a deflected
-    # surface's drag slope being of the order of the tail's area share (0.1-0.2) times a flapped section's
-    # (0.3-0.6); with a prior, a flight whose elevator never moves still has a solvable fit
+    # the structure check (_structure_checked): the drag equation refitted with an elevator term the prior
+    # lacks, 0 +- elevator_drag_sigma [1/rad] (a deflected surface's drag slope: a tail's area share,
+    # 0.1-0.2, times a flapped section's, 0.3-0.6); 0: no check. A slope that moves by more than
+    # structure_shift of its sigma with it (the larger of the two fits') is not claimed [-]
     elevator_drag_sigma: float = 0.1
-    # ... and is not claimed as the aircraft's where more than this share of the flight's rows has the
-    # elevator on each side of zero: an even drag has no single slope there [-]
-    elevator_crossing: float = 0.05
+    structure_shift: float = 2.0
     min_information: float = 0.5        # a term whose variance the data reduced by less than this share of
                                         # the prior's is not identified by them: it stays near the prior [-]
     model_error_time: float = 30.0      # the residuals' autocorrelation counted in the model error up to [s]
@@ -510,21 +509,22 @@ def concat(samples: list[Samples]) -> Samples:
     return Samples(*(np.concatenate([getattr(s, c) for s in samples]) for c in cols), draws=draws)
 
 
-def structure(aircraft: Aircraft) -> dict[str, list[str]]:
-    """The terms fitted per coefficient: the prior's non-zero ones, plus the intercept and, where the
-    elevator moves the lift or the pitching moment, the drag's elevator term CD.de.
-
-    A deflected surface's drag is even in its deflection (JSBSim's Cessnas: CD += 0.06 |de|); about a
-    flight's trim it has a slope of the trim deflection's sign, which no textbook prior gives (its prior 0 +-
-    IdentifyConfig.elevator_drag_sigma). Without it, a routine flight's drag polar takes the elevator's drag into its alpha
-    slope, since the trim elevator follows the speed as alpha does: 15-35 % low on the JSBSim Cessnas."""
+def structure(aircraft: Aircraft, elevator_drag: bool = False) -> dict[str, list[str]]:
+    """The terms fitted per coefficient: the prior's non-zero ones, plus the intercept; elevator_drag: and
+    the drag's elevator term CD.de where the prior lacks it and its elevator moves the lift or the pitching
+    moment (the structure check's model, _structure_checked)."""
     out = {}
     for coef in COEFFICIENTS:
         terms = [r for r in REGRESSORS if aircraft.coefficient(coef, r) != 0.0]
         out[coef] = ["1"] + [r for r in terms if r != "1"]
-    if "de" not in out["CD"] and (aircraft.coefficient("CL", "de") != 0.0 or aircraft.coefficient("Cm", "de") != 0.0):
+    if elevator_drag and "de" not in out["CD"] and has_elevator(aircraft):
         out["CD"].append("de")
     return out
+
+
+def has_elevator(aircraft: Aircraft) -> bool:
+    """Whether the aircraft's elevator moves its lift or pitching moment."""
+    return aircraft.coefficient("CL", "de") != 0.0 or aircraft.coefficient("Cm", "de") != 0.0
 
 
 def _coloured_cov(A: np.ndarray, r: np.ndarray, segment: np.ndarray, lags: int,
@@ -716,7 +716,7 @@ def _prior(names: list[str], aircraft: Aircraft, cfg: IdentifyConfig):
         given = aircraft.aero_sigma.get(c, {}).get(r)
         if given is not None and given > 0:
             sg[i] = float(given)
-        elif (c, r) == ("CD", "de") and th[i] == 0.0:
+        elif (c, r) == ("CD", "de") and th[i] == 0.0:   # only in the structure check
             sg[i] = cfg.elevator_drag_sigma
         elif r == "1":
             others = sum(abs(aircraft.coefficient(c, k)) * TYPICAL_REGRESSORS[k] for k in REGRESSORS if k != "1")
@@ -795,14 +795,6 @@ def _fit(equation, names, A, y, row_names, s: Samples, cfg: IdentifyConfig, rate
         elif abs(theta[i]) < cfg.min_t * sig[i]:
             warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: within {cfg.min_t:g} sigma of zero, not "
                             "identifiable from these data (more excitation on its axis, or leave it out)")
-        if nm == "CD.de":
-            de = s.phi[keep, REGRESSORS.index("de")]
-            below = float(np.mean(de < 0.0)) if len(de) else 0.0
-            if min(below, 1.0 - below) > cfg.elevator_crossing:
-                warnings.append(f"{nm} = {theta[i]:.4g} +- {sig[i]:.2g}: not identified as the aircraft's coefficient: "
-                                f"the elevator is on both sides of zero ({below:.0%} of the rows below), where a "
-                                "surface's drag, even in its deflection, has no single slope; an effective value "
-                                "for this flight")
         for j in range(i + 1, len(names)):
             if abs(corr[i, j]) > cfg.max_correlation:
                 warnings.append(f"{nm} and {names[j]}: estimates correlated {corr[i, j]:+.3f}: the data do not "
@@ -948,9 +940,11 @@ def _checked(theta: np.ndarray, sigma: np.ndarray, checks: dict, cfg: IdentifyCo
     return sig, worst
 
 
-def _design(s: Samples, aircraft: Aircraft) -> list[tuple[str, list[str], np.ndarray, np.ndarray, list[str]]]:
-    """Each equation's (name, parameter names, A (n, m, p), y (n, m), row names), from the samples."""
-    st = structure(aircraft)
+def _design(s: Samples, aircraft: Aircraft,
+            elevator_drag: bool = False) -> list[tuple[str, list[str], np.ndarray, np.ndarray, list[str]]]:
+    """Each equation's (name, parameter names, A (n, m, p), y (n, m), row names), from the samples
+    (elevator_drag: structure's)."""
+    st = structure(aircraft, elevator_drag)
     m, g = aircraft.mass.mass, aircraft.geometry
     ca, sa = np.cos(s.alpha), np.sin(s.alpha)
     qS = s.qbar * g.S
@@ -991,6 +985,7 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
     fits = [_fit(eq, names, A, y, rows, samples, cfg, rate, [(dd[j][2], dd[j][3]) for dd in drawn],
                  _prior(names, aircraft, cfg))
             for j, (eq, names, A, y, rows) in enumerate(designs)]
+    _structure_checked(fits[0], samples, aircraft, cfg, rate, compensate)
     aero, aero_sigma = {}, {}
     prop = aircraft.propulsion
     for fit in fits:
@@ -1009,6 +1004,43 @@ def identify(samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig = Identif
                                                 if e.split(".")[1] in aero.get(e.split(".")[0], {})),
                                 model_error=model_error(fits, samples, aircraft, rate, cfg))
     return ident, fits
+
+
+def _structure_checked(fit: Fit, samples: Samples, aircraft: Aircraft, cfg: IdentifyConfig, rate: float,
+                       compensate: bool) -> None:
+    """The structure check, on the drag and lift equation's fit (warnings appended in place): refitted with
+    the drag's elevator term the prior lacks (structure), each slope that moves by more than
+    cfg.structure_shift of its sigma (the larger of the two fits') is not claimed as the aircraft's. A deflected surface's drag is even
+    in its deflection (JSBSim's Cessnas: CD += 0.06 |de|), a slope of the trim deflection's sign about a
+    trim, which a textbook prior does not give; on a routine flight the trim elevator follows alpha, so
+    the polar's alpha slope carries the elevator's drag: an effective value along the flight's trim line,
+    what the twin predicts with, but not the aircraft's CD.alpha. The twin keeps the prior's structure:
+    with the term, the outage TAS came out worse (the polar's constant-force terms and the thrust's
+    speed terms are near collinear on such flights, and one more free term moves them)."""
+    if cfg.elevator_drag_sigma <= 0 or "de" in structure(aircraft)["CD"] or not has_elevator(aircraft):
+        return
+    eq, names, A, y, rows = _design(samples, aircraft, elevator_drag=True)[0]
+    drawn = [_design(dr, aircraft, elevator_drag=True)[0] for dr in samples.draws] if compensate else []
+    try:
+        alt = _fit(eq, names, A, y, rows, samples, cfg, rate, [(d[2], d[3]) for d in drawn], _prior(names, aircraft, cfg))
+    except (IdentifyError, np.linalg.LinAlgError) as exc:   # an elevator that never moves: nothing to check
+        log.debug("the structure check: %s", exc)
+        return
+    de, a = samples.phi[:, REGRESSORS.index("de")], samples.alpha
+    c = float(np.corrcoef(de, a)[0, 1]) if np.std(de) > 0 and np.std(a) > 0 else 0.0
+    for i, nm in enumerate(fit.names):
+        if nm.endswith(".1") or nm.startswith("propulsion.") or not fit.sigma[i] > 0:
+            continue
+        k = alt.names.index(nm)
+        v = float(alt.theta[k])
+        # against the larger sigma: with one more term a slope's own uncertainty grows, and a shift within
+        # that is the new term taking up noise
+        shift = abs(v - fit.theta[i]) / max(float(fit.sigma[i]), float(alt.sigma[k]))
+        if shift > cfg.structure_shift:
+            fit.warnings.append(
+                f"{nm} = {fit.theta[i]:.4g} +- {fit.sigma[i]:.2g}: not identified as the aircraft's coefficient: with "
+                f"the drag's elevator term in the model it comes out {v:.4g} ({shift:.1f} sigma away), the "
+                f"elevator moving with alpha (correlation {c:+.2f}); an effective value along this flight's trim line")
 
 
 def model_error(fits: list[Fit], samples: Samples, aircraft: Aircraft, rate: float,

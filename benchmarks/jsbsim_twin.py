@@ -3,7 +3,7 @@ flight model nobody here wrote.
 
     python benchmarks/jsbsim_twin.py [--model c172p|c172x|DHC6] [--duration S] [--turbulence light,moderate]
                                      [--training excitation|identification] [--test-seed 5] [--no-validate]
-                                     [--twins identified,prior,none]
+                                     [--twins identified,prior,none] [--twin-out FILE]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
 flown by JSBSim, realistic sensors, `airtwin identify` (its validation: the last 30 % held out and replayed;
@@ -27,7 +27,7 @@ from airtwin.dynamics.jsbsim_engine import simulate_jsbsim
 from airtwin.dynamics.scenario import load_scenario
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator
-from airtwin.identification import IdentifyConfig
+from airtwin.identification import IdentifyConfig, write_aircraft
 from airtwin.twin_validation import identify_validated
 from airtwin.metrics import estimate_metrics
 from airtwin.sensors.formats.flightlog import read_log, write_flight
@@ -46,6 +46,7 @@ def main():
                                                                "two speeds, throttle doublets)")
     ap.add_argument("--no-validate", action="store_true", help="identify without the validation's replay")
     ap.add_argument("--twins", default="identified,prior,none", help="the rows: identified, prior, none")
+    ap.add_argument("--twin-out", help="write the identified twin's aircraft file here (for jsbsim_derivatives.py)")
     args = ap.parse_args()
     unknown = set(args.twins.split(",")) - {"identified", "prior", "none"}
     if unknown:
@@ -58,6 +59,8 @@ def main():
         write_flight(d, train, measure_flight(train, load_suite("realistic"), [], seed=1))
         twin, fits, vals, scale = identify_validated([read_log(d)], prior, IdentifyConfig(),
                                                      holdout=0.0 if args.no_validate else 0.3)
+        if args.twin_out:
+            write_aircraft(args.twin_out, twin, fits, [f"benchmarks/jsbsim_twin.py {args.training} flight, {args.model}"])
         print(f"\ntraining: {args.training} flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
               + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
         for v in vals:

@@ -319,27 +319,22 @@ def test_a_term_the_data_do_not_excite_stays_at_the_prior_and_the_fit_says_so():
     assert ident.coefficient("CL", "alpha") == pytest.approx(NAVION.coefficient("CL", "alpha"), rel=0.02)
 
 
-def test_the_drag_of_a_trim_elevator_stays_out_of_the_polars_slope():
+def test_a_polar_slope_the_elevators_drag_moves_is_not_claimed():
     """A drag of 0.06 per rad of (always positive) elevator, the elevator trimming with alpha as on a routine
-    flight, and a prior without that term: the fit adds CD.de (0 +- 0.1) and finds the polar's alpha slope
-    within 2 sigma, where a polar without the term takes 0.8 x 0.06 into its slope. With the elevator on
-    both sides of zero the term is an effective slope, and the fit does not claim it."""
+    flight, and a prior without that term: the polar's alpha slope takes about 0.8 x 0.06 of it, far beyond
+    its sigma, and the structure check (refitted with CD.de) says it is not the aircraft's. Without the
+    elevator's drag the same flight's slope is right (within 3 sigma: one draw), and claimed."""
     truth = dataclasses.replace(NAVION, aero={**NAVION.aero, "CD": {**NAVION.aero["CD"], "de": 0.06}})
-    s = _samples(truth, 3000, np.random.default_rng(7), noise=0.001, zero=("df",), trim_elevator=0.05)
-    assert "de" in structure(NAVION)["CD"] and NAVION.coefficient("CD", "de") == 0.0
-    ident, fits = identify(s, NAVION)
-    for reg, want in (("alpha", truth.coefficient("CD", "alpha")), ("de", 0.06)):
-        assert abs(ident.coefficient("CD", reg) - want) <= 2.0 * ident.aero_sigma["CD"][reg]
-    # the same rows without the term: the slope is biased by about 0.05, far beyond the fit's sigma
-    cd = s.phi @ truth.theta()[COEFFICIENTS.index("CD")]
-    X = s.phi[:, [REGRESSORS.index(r) for r in ("1", "alpha", "alpha2")]]
-    naive = np.linalg.lstsq(X, cd, rcond=None)[0][1]
-    assert naive - truth.coefficient("CD", "alpha") > 5.0 * ident.aero_sigma["CD"]["alpha"]
-    crossing = "the elevator is on both sides of zero"
-    assert not any(w.startswith("CD.de = ") and crossing in w for w in fits[0].warnings)
-    _, fits = identify(_samples(truth, 3000, np.random.default_rng(7), noise=0.001, zero=("df",), trim_elevator=0.0),
-                       NAVION)
-    assert any(w.startswith("CD.de = ") and crossing in w for w in fits[0].warnings)
+    assert "de" not in structure(NAVION)["CD"] and "de" in structure(NAVION, elevator_drag=True)["CD"]
+    said = "with the drag's elevator term in the model"
+    for ac, biased in ((truth, True), (NAVION, False)):
+        s = _samples(ac, 3000, np.random.default_rng(7), noise=0.001, zero=("df",), trim_elevator=0.05)
+        ident, fits = identify(s, NAVION)
+        err = ident.coefficient("CD", "alpha") - NAVION.coefficient("CD", "alpha")
+        sigma = ident.aero_sigma["CD"]["alpha"]
+        flagged = any(w.startswith("CD.alpha = ") and said in w for w in fits[0].warnings)
+        assert flagged == biased
+        assert (err > 5.0 * sigma) if biased else (abs(err) <= 3.0 * sigma)
 
 
 def test_the_replay_calibrates_the_model_error_per_axis_within_its_range():

@@ -1010,19 +1010,22 @@ def _structure_checked(fit: Fit, samples: Samples, aircraft: Aircraft, cfg: Iden
                        compensate: bool) -> None:
     """The structure check, on the drag and lift equation's fit (warnings appended in place): refitted with
     the drag's elevator term the prior lacks (structure), each slope that moves by more than
-    cfg.structure_shift of its sigma (the larger of the two fits') is not claimed as the aircraft's. A deflected surface's drag is even
-    in its deflection (JSBSim's Cessnas: CD += 0.06 |de|), a slope of the trim deflection's sign about a
-    trim, which a textbook prior does not give; on a routine flight the trim elevator follows alpha, so
-    the polar's alpha slope carries the elevator's drag: an effective value along the flight's trim line,
-    what the twin predicts with, but not the aircraft's CD.alpha. The twin keeps the prior's structure:
-    with the term, the outage TAS came out worse (the polar's constant-force terms and the thrust's
-    speed terms are near collinear on such flights, and one more free term moves them)."""
+    cfg.structure_shift of its sigma (the larger of the two fits') is not claimed as the aircraft's.
+
+    A deflected surface's drag is even in its deflection (JSBSim's Cessnas: CD += 0.06 |de|), a slope of
+    the trim deflection's sign about a trim, which a textbook prior does not give; on a routine flight the
+    trim elevator follows alpha, so the polar's alpha slope carries the elevator's drag: an effective value
+    along the flight's trim line, what the twin predicts with, but not the aircraft's CD.alpha. The twin
+    keeps the prior's structure: with the term, the outage TAS came out worse (the polar's constant-force
+    terms and the thrust's speed terms are near collinear on such flights, and one more free term moves
+    them)."""
     if cfg.elevator_drag_sigma <= 0 or "de" in structure(aircraft)["CD"] or not has_elevator(aircraft):
         return
     eq, names, A, y, rows = _design(samples, aircraft, elevator_drag=True)[0]
     drawn = [_design(dr, aircraft, elevator_drag=True)[0] for dr in samples.draws] if compensate else []
     try:
-        alt = _fit(eq, names, A, y, rows, samples, cfg, rate, [(d[2], d[3]) for d in drawn], _prior(names, aircraft, cfg))
+        alt = _fit(eq, names, A, y, rows, samples, cfg, rate, [(d[2], d[3]) for d in drawn],
+                   _prior(names, aircraft, cfg))
     except (IdentifyError, np.linalg.LinAlgError) as exc:   # an elevator that never moves: nothing to check
         log.debug("the structure check: %s", exc)
         return

@@ -60,7 +60,8 @@ def main():
         twin, fits, vals, scale = identify_validated([read_log(d)], prior, IdentifyConfig(),
                                                      holdout=0.0 if args.no_validate else 0.3)
         if args.twin_out:
-            write_aircraft(args.twin_out, twin, fits, [f"benchmarks/jsbsim_twin.py {args.training} flight, {args.model}"])
+            write_aircraft(args.twin_out, twin, fits,
+                           [f"benchmarks/jsbsim_twin.py {args.training} flight, {args.model}"])
         print(f"\ntraining: {args.training} flown by JSBSim {args.model}, identified in {time.perf_counter() - t0:.0f} s; R^2 "
               + ", ".join(f"{k} {v:.3f}" for f in fits for k, v in f.r2.items()))
         for v in vals:

@@ -1023,22 +1023,24 @@ def _structure_checked(fit: Fit, samples: Samples, aircraft: Aircraft, cfg: Iden
         return
     eq, names, A, y, rows = _design(samples, aircraft, elevator_drag=True)[0]
     drawn = [_design(dr, aircraft, elevator_drag=True)[0] for dr in samples.draws] if compensate else []
-    try:
-        alt = _fit(eq, names, A, y, rows, samples, cfg, rate, [(d[2], d[3]) for d in drawn],
-                   _prior(names, aircraft, cfg))
+    try:   # the solve alone (the fit's sigma before its claims' check): the check needs no more
+        theta, cov, cov_ols = _solve(A, y, samples.segment, max(1, int(round(cfg.max_lag * rate))),
+                                     cfg.outlier_sigma, _noise_moments(A, y, [(d[2], d[3]) for d in drawn]),
+                                     _prior(names, aircraft, cfg), cfg.outlier_leverage)[:3]
     except (IdentifyError, np.linalg.LinAlgError) as exc:   # an elevator that never moves: nothing to check
         log.debug("the structure check: %s", exc)
         return
+    sigma = np.sqrt(np.maximum(np.diag(cov), np.diag(cov_ols)))
     de, a = samples.phi[:, REGRESSORS.index("de")], samples.alpha
     c = float(np.corrcoef(de, a)[0, 1]) if np.std(de) > 0 and np.std(a) > 0 else 0.0
     for i, nm in enumerate(fit.names):
         if nm.endswith(".1") or nm.startswith("propulsion.") or not fit.sigma[i] > 0:
             continue
-        k = alt.names.index(nm)
-        v = float(alt.theta[k])
+        k = names.index(nm)
+        v = float(theta[k])
         # against the larger sigma: with one more term a slope's own uncertainty grows, and a shift within
         # that is the new term taking up noise
-        shift = abs(v - fit.theta[i]) / max(float(fit.sigma[i]), float(alt.sigma[k]))
+        shift = abs(v - fit.theta[i]) / max(float(fit.sigma[i]), float(sigma[k]))
         if shift > cfg.structure_shift:
             fit.warnings.append(
                 f"{nm} = {fit.theta[i]:.4g} +- {fit.sigma[i]:.2g}: not identified as the aircraft's coefficient: with "

@@ -145,6 +145,8 @@ class Fit:
     unconfirmed: tuple[str, ...] = ()      # terms no part of the flight identifies alone: not claimed either
     unexplained: tuple[str, ...] = ()      # slopes of an equation whose model explains too little of its rows
                                            # (explained below min_explained): not claimed either
+    structural: tuple[str, ...] = ()       # slopes the structure check moves (_structure_checked): effective
+                                           # values along the flight's trim line, not claimed either
     explained: dict[str, float] = dataclasses.field(default_factory=dict)  # per row type, R^2 beyond the
                                            # sensors' noise: 1 - (SS_res - SS_noise) / (SS_tot - SS_noise) [-]
     predicted: dict[str, np.ndarray] | None = None  # per row type, each stretch predicted by the fit to the
@@ -1042,6 +1044,7 @@ def _structure_checked(fit: Fit, samples: Samples, aircraft: Aircraft, cfg: Iden
         # that is the new term taking up noise
         shift = abs(v - fit.theta[i]) / max(float(fit.sigma[i]), float(sigma[k]))
         if shift > cfg.structure_shift:
+            fit.structural += (nm,)
             fit.warnings.append(
                 f"{nm} = {fit.theta[i]:.4g} +- {fit.sigma[i]:.2g}: not identified as the aircraft's coefficient: with "
                 f"the drag's elevator term in the model it comes out {v:.4g} ({shift:.1f} sigma away), the "
@@ -1161,6 +1164,13 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
            f"{AXES[axis]}, in calm air" for axis, terms in effective.items()]
     out += [f"{axis}: nothing in the flight confirms {', '.join(terms)} (they rest on its slow content); fly "
             f"{AXES[axis]}" for axis, terms in unconfirmed.items()]
+    structural: dict[str, list[str]] = {}
+    for fit in fits:
+        for nm in fit.structural:
+            structural.setdefault(term_axis(nm), []).append(nm)
+    out += [f"{axis}: {', '.join(terms)} effective values along the flight's trim line only (the elevator's drag "
+            f"moves them: the trim elevator follows alpha); fly {AXES['pitch']}, which move the elevator off "
+            "its trim line" for axis, terms in structural.items()]
     out += [f"{axis}: {', '.join(terms)} effective values only (the model explains too little of the force or "
             f"moment the flight measured: turbulence and feedback dominate it); fly {AXES[axis]}, in calm air"
             for axis, terms in unexplained.items()]

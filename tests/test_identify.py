@@ -14,6 +14,7 @@ from airtwin.identification import (
     Samples,
     _box,
     _second_difference_noise,
+    excitation_summary,
     identify,
     structure,
     window_data,
@@ -334,6 +335,8 @@ def test_a_polar_slope_the_elevators_drag_moves_is_not_claimed():
         sigma = ident.aero_sigma["CD"]["alpha"]
         flagged = any(w.startswith("CD.alpha = ") and said in w for w in fits[0].warnings)
         assert flagged == biased
+        assert any("CD.alpha effective values along the flight's trim line" in line
+                   for line in excitation_summary(fits)) == biased
         assert (err > 5.0 * sigma) if biased else (abs(err) <= 3.0 * sigma)
 
 

@@ -1148,6 +1148,7 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
     effective: dict[str, list[str]] = {}
     unconfirmed: dict[str, list[str]] = {}
     unexplained: dict[str, list[str]] = {}
+    structural: dict[str, list[str]] = {}
     for fit in fits:
         for nm in fit.effective:
             effective.setdefault(term_axis(nm), []).append(nm)
@@ -1155,6 +1156,8 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
             unconfirmed.setdefault(term_axis(nm), []).append(nm)
         for nm in fit.unexplained:
             unexplained.setdefault(term_axis(nm), []).append(nm)
+        for nm in fit.structural:
+            structural.setdefault(term_axis(nm), []).append(nm)
         if fit.information is None:
             continue
         for nm, s in zip(fit.names, fit.information):
@@ -1164,10 +1167,6 @@ def excitation_summary(fits: list[Fit], cfg: IdentifyConfig = IdentifyConfig()) 
            f"{AXES[axis]}, in calm air" for axis, terms in effective.items()]
     out += [f"{axis}: nothing in the flight confirms {', '.join(terms)} (they rest on its slow content); fly "
             f"{AXES[axis]}" for axis, terms in unconfirmed.items()]
-    structural: dict[str, list[str]] = {}
-    for fit in fits:
-        for nm in fit.structural:
-            structural.setdefault(term_axis(nm), []).append(nm)
     out += [f"{axis}: {', '.join(terms)} effective values along the flight's trim line only (the elevator's drag "
             f"moves them: the trim elevator follows alpha); fly {AXES['pitch']}, which move the elevator off "
             "its trim line" for axis, terms in structural.items()]

@@ -244,6 +244,16 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def _window(text: str) -> tuple[float, float]:
     try:
         a, b = (float(x) for x in text.split(":"))
@@ -269,12 +279,13 @@ def cmd_identify(args) -> int:
     prior = load_aircraft(name)
     validate = [read_log(d) for d in args.validate] if args.validate else None
     if validate or not args.no_validate:
-        print("validation: " + ("the flights given with --validate" if validate else
-                                "the end of the log held out" if len(logs) == 1 else "the last log held out")
-              + ", an air-data loss replayed on it with the twin (--no-validate to skip)", flush=True)
+        what = ("the flights given with --validate" if validate else "the last log held out" if len(logs) > 1
+                else f"{args.holdout_windows} window(s) of the log held out in turn")
+        print(f"validation: {what}, an air-data loss replayed on each with the twin (--no-validate to skip)",
+              flush=True)
     ident, fits, vals, scale = identify_validated(
         logs, prior, IdentifyConfig(exclude=tuple(args.exclude or ())), validate=validate,
-        holdout=0.0 if args.no_validate else 0.3,
+        holdout=0.0 if args.no_validate else 0.3, windows=args.holdout_windows,
         on_log=lambda lg: print(f"{lg.folder}: the air data without the twin (batch smoother) ...", flush=True))
     if args.name:
         ident = dataclasses.replace(ident, name=args.name)
@@ -507,7 +518,10 @@ def build_parser() -> argparse.ArgumentParser:
     idp.add_argument("--report", help="fit report folder (default: next to the output, <name>-fit/)")
     idp.add_argument("--validate", action="append", metavar="LOGDIR",
                      help="another flight to replay an air-data loss on with the twin (repeatable); default: the "
-                          "last log held out, or with one log its last 30 %%")
+                          "last log held out, or with one log windows of 30 %% of it, each held out in turn")
+    idp.add_argument("--holdout-windows", type=_positive_int, default=3, metavar="N",
+                     help="with one log: how many windows of it the validation holds out in turn (default 3; "
+                          "each costs a fit and a replay; 1: its last 30 %%)")
     idp.add_argument("--no-validate", action="store_true", help="skip the validation (faster)")
     idp.set_defaults(func=cmd_identify)
 

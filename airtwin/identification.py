@@ -511,6 +511,16 @@ def concat(samples: list[Samples]) -> Samples:
     return Samples(*(np.concatenate([getattr(s, c) for s in samples]) for c in cols), draws=draws)
 
 
+def without_window(s: Samples, t0: float, t1: float) -> Samples:
+    """The samples without the rows in [t0, t1] [s] (and their noise draws'): the rows after the window
+    start a new segment, as a gap in a log does."""
+    keep = (s.t < t0) | (s.t > t1)
+    seg = s.segment + np.where(s.t > t1, 50000, 0)   # a log's own gaps number far fewer
+    cols = {fld.name: getattr(s, fld.name) for fld in dataclasses.fields(Samples) if fld.name != "draws"}
+    cols["segment"] = seg
+    return Samples(**{k: v[keep] for k, v in cols.items()}, draws=[without_window(d, t0, t1) for d in s.draws])
+
+
 def structure(aircraft: Aircraft, elevator_drag: bool = False) -> dict[str, list[str]]:
     """The terms fitted per coefficient: the prior's non-zero ones, plus the intercept; elevator_drag: and
     the drag's elevator term CD.de where the prior lacks it and its elevator moves the lift or the pitching

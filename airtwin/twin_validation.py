@@ -1,9 +1,10 @@
 """What a twin is worth before a failure: an air-data loss replayed on a flight the fit did not use.
 
-`airtwin identify` holds out the end of its (last) log, or takes the flights given with `--validate
-LOGDIR`, and replays on each the loss of every Pitot and vane from t_loss to the end, with the estimator
-and the twin, against the same flight estimated with its air data (the reference: a real log has no
-truth). Reported per flight (TwinValidation): the TAS, alpha and beta RMSE and largest error over the
+`airtwin identify` holds out windows of its log one at a time (holdout_windows), or its last log, or
+takes the flights given with `--validate LOGDIR`, and replays on each the loss of every Pitot and vane
+over the window (or from t_loss to the end), with the estimator and the twin fitted without it, against
+the same flight estimated with its air data (the reference: a real log has no truth). Reported per
+replay (TwinValidation): the TAS, alpha and beta RMSE and largest error over the
 loss, how long it lasted, how often the reference lay inside the replay's 2-sigma, and ground speed less
 the wind frozen at the loss (the fallback a twin must beat).
 
@@ -16,8 +17,10 @@ right, the other's, which also hold the wind's, on the safe side.
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import logging
 import math
 from dataclasses import dataclass
 
@@ -27,6 +30,7 @@ from airtwin.dynamics.aircraft import Aircraft
 from airtwin.graph.config import EstimatorConfig
 from airtwin.graph.estimator import Estimator, horizontal_rms
 from airtwin.graph.outputs import Estimate
+from airtwin.sensors.formats.flightlog import base_stream
 
 AIR_DATA_STREAMS = ("pitot", "vanes")
 # the calibration's range of the model error's scale [-]: a replay of a few minutes holds few independent
@@ -75,26 +79,40 @@ class TwinValidation:
                 "varied identification flight would help: see the unexcited axes)")
 
 
-def without_air_data(log_, t_loss: float):
-    """A copy of the log whose Pitot and vane streams end at t_loss [s] (the log itself unchanged)."""
+def without_air_data(log_, t_loss: float, t_end: float = math.inf):
+    """A copy of the log without its Pitot and vane samples (every instance's) in [t_loss, t_end) [s]: a
+    loss from t_loss to the end by default (the log itself unchanged)."""
     cut = copy.copy(log_)
     cut.streams = dict(log_.streams)
-    for s in AIR_DATA_STREAMS:
-        if s in cut.streams:
-            keep = np.asarray(cut.streams[s]["t"]) < t_loss
-            cut.streams[s] = {k: np.asarray(v)[keep] for k, v in cut.streams[s].items()}
+    for s, st in log_.streams.items():
+        if base_stream(s) in AIR_DATA_STREAMS:
+            t = np.asarray(st["t"])
+            keep = (t < t_loss) | (t >= t_end)
+            cut.streams[s] = {k: np.asarray(v)[keep] for k, v in st.items()}
+    return cut
+
+
+def until(log_, t_end: float):
+    """A copy of the log with every stream's samples up to t_end [s] (the log itself unchanged)."""
+    if not math.isfinite(t_end):
+        return log_
+    cut = copy.copy(log_)
+    cut.streams = {}
+    for s, st in log_.streams.items():
+        keep = np.asarray(st["t"]) <= t_end
+        cut.streams[s] = {k: np.asarray(v)[keep] for k, v in st.items()}
     return cut
 
 
 def validate_twin(log_, twin: Aircraft, t_loss: float, reference: Estimate | None = None,
-                  cfg: EstimatorConfig = EstimatorConfig()) -> tuple[TwinValidation, Estimate]:
-    """Replay the loss of every air-data stream from t_loss [s] on the log with the twin; score against
-    the reference (the Estimate with the air data, its twin's rows' rms over the whole flight in its info;
-    computed when not given). Returns the validation and the reference, so that another twin can be
-    scored against the same."""
+                  cfg: EstimatorConfig = EstimatorConfig(), t_end: float = math.inf) -> tuple[TwinValidation, Estimate]:
+    """Replay the loss of every air-data stream over [t_loss, t_end) [s] (the log's end by default) on the
+    log up to t_end with the twin; score against the reference (the Estimate of the whole log with the air
+    data, its twin's rows' rms in its info; computed when not given). Returns the validation and the
+    reference, so that another twin or window can be scored against the same."""
     if reference is None:
         reference = Estimator(log_, twin, dataclasses.replace(cfg, twin_model_error_learn_time=math.inf)).run()
-    replay = Estimator(without_air_data(log_, t_loss), twin, cfg).run()
+    replay = Estimator(without_air_data(until(log_, t_end), t_loss), twin, cfg).run()
     rep = replay.columns
     ref = reference.columns
     t = np.asarray(rep["t"])
@@ -125,15 +143,17 @@ def validate_twin(log_, twin: Aircraft, t_loss: float, reference: Estimate | Non
 
 def calibrated(twin: Aircraft, validations: list[TwinValidation]) -> tuple[Aircraft, tuple[float, float]]:
     """(the twin with its model error scaled, the scales (longitudinal, lateral)): the longitudinal rows by
-    the largest z of TAS and alpha over the validations, the lateral rows by beta's, each clipped to
-    MODEL_ERROR_SCALE; as it is without a model error or validations."""
+    the z of TAS or alpha, whichever is larger, the lateral rows by beta's, each clipped to MODEL_ERROR_SCALE;
+    a flight's windows pooled (the rms of their z, by duration), the largest over the flights; as it is
+    without a model error or validations."""
     if twin.model_error is None or not validations:
         return twin, (1.0, 1.0)
 
     def scale(z):
         return float(np.clip(z, *MODEL_ERROR_SCALE)) if math.isfinite(z) else 1.0
-    k_lon = scale(max(max(v.z[0], v.z[1]) for v in validations))
-    k_lat = scale(max(v.z[2] for v in validations))
+    z = np.array([pooled_z(vs) for vs in _by_flight(validations).values()])   # (flights, 3)
+    k_lon = scale(float(np.max(np.maximum(z[:, 0], z[:, 1]))))
+    k_lat = scale(float(np.max(z[:, 2])))
     me = twin.model_error
     f, m = me.force, me.moment   # X Y Z; L M N
     return dataclasses.replace(twin, model_error=dataclasses.replace(
@@ -141,10 +161,30 @@ def calibrated(twin: Aircraft, validations: list[TwinValidation]) -> tuple[Aircr
         (k_lon, k_lat)
 
 
-def holdout_start(log_, share: float) -> float:
-    """The time [s] from which the last `share` of the log's IMU span is held out."""
+def pooled_z(validations: list[TwinValidation]) -> tuple[float, float, float]:
+    """z of TAS, alpha, beta over several replayed windows: the rms of theirs, weighted by duration [-]."""
+    w = np.array([v.duration for v in validations])
+    z2 = np.array([np.square(v.z) for v in validations])
+    return tuple(float(x) for x in np.sqrt(w @ z2 / w.sum()))
+
+
+def _by_flight(validations: list[TwinValidation]) -> dict[str, list[TwinValidation]]:
+    out: dict[str, list[TwinValidation]] = {}
+    for v in validations:
+        out.setdefault(v.folder, []).append(v)
+    return out
+
+
+def holdout_windows(log_, share: float, count: int = 3, least: float = 60.0) -> list[tuple[float, float]]:
+    """The (t0, t1) windows [s] of a log held out one at a time: `count` of them, each `share` of its IMU
+    span long, spread evenly from `least` seconds in (the replay's corrections and wind learn before a
+    loss) to the end; just the last one where they do not fit."""
     t = np.asarray(log_.stream("imu")["t"])
-    return float(t[0] + (1.0 - share) * (t[-1] - t[0]))
+    w = share * (t[-1] - t[0])
+    first, last = t[0] + least, t[-1] - w
+    if count < 2 or last < first:
+        return [(float(last), float(t[-1]))]
+    return [(float(t0), float(t0 + w)) for t0 in np.linspace(first, last, count)]
 
 
 def loss_time(log_, share: float = 0.2, least: float = 60.0) -> float:
@@ -154,43 +194,56 @@ def loss_time(log_, share: float = 0.2, least: float = 60.0) -> float:
     return float(t[0] + max(least, share * (t[-1] - t[0])))
 
 
+HOLDOUT_WINDOWS = 3   # one log's held-out windows: a single one judged the twin on whatever it flew last
+
+
 def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | None = None, holdout: float = 0.3,
-                       on_log=None):
+                       on_log=None, windows: int = HOLDOUT_WINDOWS):
     """(identified twin, fits, validations, model-error scales (longitudinal, lateral)): airtwin identify
     with its validation.
 
     - validate (other flights): the twin fitted on every log is replayed on each, its loss at loss_time;
     - else, with two logs or more: the twin of all but the last is replayed on the last;
-    - else (one log): the twin of its first 1 - holdout is replayed on it from there.
+    - else (one log): each of `windows` windows of `holdout` of its span (holdout_windows) is left out of
+      a fit in turn, and that twin replayed on the log up to the window's end, its loss over the window.
     Then the twin of every log is the result, its model error calibrated by the replays (calibrated) and
-    their figures in its `validation` table. holdout 0: no validation."""
-    from airtwin.identification import IdentifyConfig, identify_logs
+    their figures, pooled, in its `validation` table. holdout 0: no validation."""
+    from airtwin.identification import IdentifyConfig, concat, identify, samples_from_log, without_window
 
     cfg = cfg or IdentifyConfig()
-    ident, fits = identify_logs(logs, prior, cfg, on_log=on_log)
+    samples = []
+    for i, lg in enumerate(logs):
+        if on_log is not None:
+            on_log(lg)
+        samples.append(samples_from_log(lg, prior, cfg, segment=i))
+    ident, fits = identify(concat(samples), prior, cfg)
     if validate:
-        targets, twin = [(lg, loss_time(lg)) for lg in validate], ident
+        targets = [(lg, loss_time(lg), math.inf, ident) for lg in validate]
     elif holdout <= 0:
         return with_measured_rows(ident, logs), fits, [], (1.0, 1.0)
     elif len(logs) > 1:
-        twin = identify_logs(logs[:-1], prior, cfg)[0]
-        targets = [(logs[-1], loss_time(logs[-1]))]
+        with _quiet("airtwin.identification"):
+            twin = identify(concat(samples[:-1]), prior, cfg)[0]
+        targets = [(logs[-1], loss_time(logs[-1]), math.inf, twin)]
     else:
-        t_h = holdout_start(logs[0], holdout)
         end = float(np.asarray(logs[0].stream("imu")["t"])[-1])
-        if end - t_h < MIN_LOSS:
+        with _quiet("airtwin.identification"):   # the fit's warnings were said once, for the whole log
+            targets = [(logs[0], t0, t1 if t1 < end else math.inf,
+                        identify(without_window(samples[0], t0, t1), prior, cfg)[0])
+                       for t0, t1 in holdout_windows(logs[0], holdout, windows) if t1 - t0 >= MIN_LOSS]
+        if not targets:
             return with_measured_rows(ident, logs), fits, [], (1.0, 1.0)
-        twin = identify_logs(logs, prior, dataclasses.replace(cfg, exclude=tuple(cfg.exclude) + ((t_h, end + 1.0),)))[0]
-        targets = [(logs[0], t_h)]
-    vals, from_flight, scores, refs = _replays(targets, twin)
+    vals, from_flight, scores, refs = _replays(targets)
     ident, k = calibrated(ident, vals)
     ident = with_row_rms(ident, refs)
-    table = {"flights": float(len(vals)), "duration_s": float(np.mean([v.duration for v in vals])),
-             "tas_rmse": float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in vals]))),
-             "alpha_rmse_deg": float(np.sqrt(np.mean([v.alpha_rmse_deg ** 2 for v in vals]))),
-             "beta_rmse_deg": float(np.sqrt(np.mean([v.beta_rmse_deg ** 2 for v in vals]))),
-             "tas_max": float(max(v.tas_max for v in vals)),
-             "frozen_wind_tas_rmse": float(np.sqrt(np.mean([v.frozen_wind_tas_rmse ** 2 for v in vals]))),
+    w = np.array([v.duration for v in vals])
+
+    def pooled(q):   # the rms over the replays, by duration
+        return float(np.sqrt(w @ np.square([getattr(v, q) for v in vals]) / w.sum()))
+    table = {"flights": float(len(_by_flight(vals))), "windows": float(len(vals)), "duration_s": float(np.mean(w)),
+             "tas_rmse": pooled("tas_rmse"), "alpha_rmse_deg": pooled("alpha_rmse_deg"),
+             "beta_rmse_deg": pooled("beta_rmse_deg"), "tas_max": float(max(v.tas_max for v in vals)),
+             "frozen_wind_tas_rmse": pooled("frozen_wind_tas_rmse"),
              "model_error_scale_longitudinal": k[0], "model_error_scale_lateral": k[1],
              "gust_from_flight": float(from_flight), "tas_rmse_configured_gusts": scores[False],
              "tas_rmse_flight_gusts": scores[True]}
@@ -198,6 +251,18 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
     if gust:   # the air the choice of gusts was made in: the replays' before their loss
         table["gust_sigma_h"] = float(np.sqrt(np.mean(np.square(gust))))
     return dataclasses.replace(ident, validation=table), fits, vals, k
+
+
+@contextlib.contextmanager
+def _quiet(logger: str):
+    """The logger's warnings held back (errors still said) inside the block."""
+    lg = logging.getLogger(logger)
+    level = lg.level
+    lg.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        lg.setLevel(level)
 
 
 def gust_sigma_h(est: Estimate) -> float:
@@ -229,18 +294,22 @@ def with_measured_rows(twin: Aircraft, logs: list, cfg: EstimatorConfig = Estima
     return with_row_rms(twin, [Estimator(lg, twin, cfg).run() for lg in logs]) if twin.model_error else twin
 
 
-def _replays(targets: list, twin: Aircraft) -> tuple[list[TwinValidation], bool, dict, list]:
+def _replays(targets: list) -> tuple[list[TwinValidation], bool, dict, list]:
     """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}, the
-    references): each target's loss replayed twice, with the configured gusts and with the flight's
-    (EstimatorConfig.wind_gust_from_flight), against one reference; the wind model with the smaller TAS
-    error over all replays is kept, and its replays."""
-    runs, refs = {}, [None] * len(targets)   # the references have air data: the same for both
+    references): each target (log, t_loss, t_end, twin) replayed twice, with the configured gusts and with
+    the flight's (EstimatorConfig.wind_gust_from_flight), against one reference per log (with its air
+    data: the same for both, and for all its windows; run with the twin of its last window); the wind model
+    with the smaller TAS error over all replays (by duration) is kept, and its replays."""
+    refs = {}
+    for lg, _, _, twin in sorted(targets, key=lambda x: x[2]):   # the last window's twin last
+        refs[id(lg)] = (lg, twin)
+    cfg = EstimatorConfig(wind_gust_from_flight=False, twin_model_error_learn_time=math.inf)
+    refs = {key: Estimator(lg, twin, cfg).run() for key, (lg, twin) in refs.items()}
+    runs = {}
     for flag in (False, True):
         cfg = EstimatorConfig(wind_gust_from_flight=flag)
-        runs[flag] = []
-        for i, (lg, t0) in enumerate(targets):
-            val, refs[i] = validate_twin(lg, twin, t0, refs[i], cfg)
-            runs[flag].append(val)
-    score = {flag: float(np.sqrt(np.mean([v.tas_rmse ** 2 for v in runs[flag]]))) for flag in (False, True)}
+        runs[flag] = [validate_twin(lg, twin, t0, refs[id(lg)], cfg, t_end)[0] for lg, t0, t_end, twin in targets]
+    score = {flag: float(np.sqrt(sum(v.tas_rmse ** 2 * v.duration for v in runs[flag])
+                                 / sum(v.duration for v in runs[flag]))) for flag in (False, True)}
     best = score[True] < score[False]
-    return runs[best], best, score, refs
+    return runs[best], best, score, list(refs.values())

@@ -162,9 +162,10 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     # holds its trim speed, 53.6 m/s, within a few m/s)
     assert me.tas_range is not None and 50.0 < me.tas_range[0] < me.tas_range[1] < 58.0, me.tas_range
     assert me.throttle_range is not None and 0.0 <= me.throttle_range[0] < me.throttle_range[1] <= 1.0
-    # the validation: the last 30 % held out, the loss of all air data replayed there with the twin
+    # the validation: three windows of 30 % each held out in turn (from 60 s in to the end), the loss of all
+    # air data replayed over each with the twin fitted without it
     v = ident.validation
-    assert v["duration_s"] == pytest.approx(0.3 * 240.0, abs=2.0) and v["flights"] == 1.0
+    assert v["duration_s"] == pytest.approx(0.3 * 240.0, abs=2.0) and v["flights"] == 1.0 and v["windows"] == 3.0
     assert 0 < v["tas_rmse"] < 1.0 and 0 < v["alpha_rmse_deg"] < 0.5 and 0 < v["beta_rmse_deg"] < 0.5
     assert 0.5 <= v["model_error_scale_longitudinal"] <= 4.0 and 0.5 <= v["model_error_scale_lateral"] <= 4.0
     report = (tmp_path / "id-fit" / "fit.md").read_text()
@@ -343,17 +344,20 @@ def test_a_polar_slope_the_elevators_drag_moves_is_not_claimed():
 def test_the_replay_calibrates_the_model_error_per_axis_within_its_range():
     """z = rms(error / sigma) of a replayed loss: the longitudinal rows (X, Z force, pitching moment) take the
     larger of TAS's and alpha's, the lateral ones (Y force, rolling, yawing moment) beta's, clipped to
-    0.5..4; no validation, no change."""
+    0.5..4; the largest over flights, a flight's windows pooled by duration; no validation, no change."""
     from airtwin.dynamics.aircraft import ModelError
     from airtwin.twin_validation import TwinValidation, calibrated
     twin = dataclasses.replace(NAVION, model_error=ModelError(force=(0.2, 0.3, 0.5), moment=(0.1, 0.2, 0.05)))
 
-    def val(z):
-        return TwinValidation("f", 60.0, 300.0, 0.5, 1.5, 0.1, 0.2, 0.95, 0.95, 0.95, 1.0, z)
-    out, k = calibrated(twin, [val((0.5, 0.8, 2.0)), val((0.6, 0.4, 1.5))])
+    def val(z, folder="f", duration=300.0):
+        return TwinValidation(folder, 60.0, duration, 0.5, 1.5, 0.1, 0.2, 0.95, 0.95, 0.95, 1.0, z)
+    out, k = calibrated(twin, [val((0.5, 0.8, 2.0)), val((0.6, 0.4, 1.5), "g")])
     assert k == (0.8, 2.0)
     assert out.model_error.force == pytest.approx((0.16, 0.6, 0.4))
     assert out.model_error.moment == pytest.approx((0.2, 0.16, 0.1))
+    # one flight's windows: rms by duration, sqrt((1 * 1^2 + 3 * 3^2) / 4) for TAS, not the largest
+    k = calibrated(twin, [val((1.0, 0.5, 1.0), duration=100.0), val((3.0, 0.5, 1.0), duration=300.0)])[1]
+    assert k == pytest.approx((math.sqrt(7.0), 1.0))
     assert calibrated(twin, [val((0.01, 0.02, 9.0))])[1] == (0.5, 4.0)
     assert calibrated(twin, []) == (twin, (1.0, 1.0))
 

@@ -70,7 +70,8 @@ def test_identified_twin_carries_another_flight_through_an_outage(excitation, tm
     variant of benchmarks/jsbsim_twin.py (the target: <= 1.5 m/s and 1 deg over 20 minutes)."""
     train = tmp_path / "train"
     write_flight(train, excitation, measure_flight(excitation, load_suite("realistic"), [], seed=1))
-    assert main(["identify", str(train), "-o", str(tmp_path / "c172x.toml"), "--aircraft", "jsbsim-c172x"]) == 0
+    assert main(["identify", str(train), "-o", str(tmp_path / "c172x.toml"), "--aircraft", "jsbsim-c172x",
+                 "--holdout-windows", "1"]) == 0
     twin = load_aircraft(tmp_path / "c172x.toml")
     assert twin.coefficient("CY", "beta") == pytest.approx(-0.39, rel=0.1)  # c172x's CYb is -0.393 (its file)
     sc = _scenario("survey-20min", 150.0, seed=5)

@@ -269,7 +269,7 @@ def cmd_identify(args) -> int:
     from airtwin.graph.config import EstimatorConfig
     from airtwin.identification import IdentifyConfig, excitation_summary, fit_report, write_aircraft
     from airtwin.sensors.formats.flightlog import read_log
-    from airtwin.twin_validation import identify_validated
+    from airtwin.twin_validation import identify_validated, pooled_line
 
     logs = [read_log(d) for d in args.logdirs]
     name = args.aircraft or logs[0].meta.get("aircraft", {}).get("name")
@@ -306,6 +306,8 @@ def cmd_identify(args) -> int:
         print(f"unexcited: {a}")
     for v in vals:
         print(f"validation: {v.line()}")
+    if len(vals) > 1:
+        print(f"validation: {pooled_line(vals)}")
     for v in (v for v in vals if v.verdict()):
         print(f"warning: {v.verdict()}")
     if vals:

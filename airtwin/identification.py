@@ -1280,6 +1280,9 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
     if validations:
         lines += ["", "## Validation: all air data lost, replayed on a flight the fit did not use", ""]
         lines += [f"- {v.line()}" for v in validations]
+        if len(validations) > 1:
+            from airtwin.twin_validation import pooled_line   # that module fits through this one
+            lines.append(f"- {pooled_line(validations)}")
         lines += [f"- **{v.verdict()}**" for v in validations if v.verdict()]
     lines += ["", "![measured against the identified model](fit.png)", ""]
     (out / "fit.md").write_text("\n".join(lines))

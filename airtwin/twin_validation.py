@@ -161,6 +161,26 @@ def calibrated(twin: Aircraft, validations: list[TwinValidation]) -> tuple[Aircr
         (k_lon, k_lat)
 
 
+def pooled(validations: list[TwinValidation]) -> dict[str, float]:
+    """The replays' figures pooled: each RMSE the rms of theirs, each share inside 2 sigma their mean,
+    both weighted by duration; the largest TAS error; the duration in all [s]."""
+    w = np.array([v.duration for v in validations])
+    out = {q: float(np.sqrt(w @ np.square([getattr(v, q) for v in validations]) / w.sum()))
+           for q in ("tas_rmse", "alpha_rmse_deg", "beta_rmse_deg", "frozen_wind_tas_rmse")}
+    out.update({q: float(w @ np.array([getattr(v, q) for v in validations]) / w.sum())
+                for q in ("tas_in_2sigma", "alpha_in_2sigma", "beta_in_2sigma")})
+    return {**out, "tas_max": float(max(v.tas_max for v in validations)), "duration_s": float(w.sum())}
+
+
+def pooled_line(validations: list[TwinValidation]) -> str:
+    """One line for a person: the replays' figures pooled (pooled)."""
+    p = pooled(validations)
+    return (f"{len(validations)} replays pooled ({p['duration_s'] / 60:.1f} min without air data): TAS RMSE "
+            f"{p['tas_rmse']:.2f} m/s (largest {p['tas_max']:.1f}), alpha {p['alpha_rmse_deg']:.2f} deg, beta "
+            f"{p['beta_rmse_deg']:.2f} deg; within 2 sigma {p['tas_in_2sigma']:.0%} / {p['alpha_in_2sigma']:.0%} / "
+            f"{p['beta_in_2sigma']:.0%}; ground speed less the frozen wind {p['frozen_wind_tas_rmse']:.2f} m/s")
+
+
 def pooled_z(validations: list[TwinValidation]) -> tuple[float, float, float]:
     """z of TAS, alpha, beta over several replayed windows: the rms of theirs, weighted by duration [-]."""
     w = np.array([v.duration for v in validations])
@@ -236,14 +256,10 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
     vals, from_flight, scores, refs = _replays(targets)
     ident, k = calibrated(ident, vals)
     ident = with_row_rms(ident, refs)
-    w = np.array([v.duration for v in vals])
-
-    def pooled(q):   # the rms over the replays, by duration
-        return float(np.sqrt(w @ np.square([getattr(v, q) for v in vals]) / w.sum()))
-    table = {"flights": float(len(_by_flight(vals))), "windows": float(len(vals)), "duration_s": float(np.mean(w)),
-             "tas_rmse": pooled("tas_rmse"), "alpha_rmse_deg": pooled("alpha_rmse_deg"),
-             "beta_rmse_deg": pooled("beta_rmse_deg"), "tas_max": float(max(v.tas_max for v in vals)),
-             "frozen_wind_tas_rmse": pooled("frozen_wind_tas_rmse"),
+    p = pooled(vals)
+    table = {"flights": float(len(_by_flight(vals))), "windows": float(len(vals)),
+             "duration_s": float(np.mean([v.duration for v in vals])),
+             **{q: p[q] for q in ("tas_rmse", "alpha_rmse_deg", "beta_rmse_deg", "tas_max", "frozen_wind_tas_rmse")},
              "model_error_scale_longitudinal": k[0], "model_error_scale_lateral": k[1],
              "gust_from_flight": float(from_flight), "tas_rmse_configured_gusts": scores[False],
              "tas_rmse_flight_gusts": scores[True]}

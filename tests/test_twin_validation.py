@@ -58,3 +58,16 @@ def test_a_replayed_loss_cuts_every_air_data_instance_over_its_window_only():
     short = until(lg, 15.0)
     assert all(np.max(st["t"]) <= 15.0 and len(st["t"]) == len(next(iter(st.values()))) for st in short.streams.values())
     assert len(lg.streams["imu"]["t"]) == 601 and until(lg, float("inf")) is lg
+
+
+def test_the_replays_pool_by_duration():
+    """RMSEs pool as the rms of theirs weighted by duration, shares inside 2 sigma as the weighted mean;
+    the largest TAS error is the largest of all."""
+    from airtwin.twin_validation import TwinValidation, pooled, pooled_line
+    a = TwinValidation("f", 60.0, 100.0, 1.0, 2.0, 0.1, 0.2, 1.0, 0.9, 0.8, 2.0, (1.0, 1.0, 1.0))
+    b = TwinValidation("f", 240.0, 300.0, 3.0, 5.0, 0.1, 0.2, 0.6, 0.9, 0.8, 2.0, (1.0, 1.0, 1.0))
+    p = pooled([a, b])
+    assert p["tas_rmse"] == pytest.approx(np.sqrt(7.0)) and p["alpha_rmse_deg"] == pytest.approx(0.1)
+    assert p["tas_in_2sigma"] == pytest.approx(0.7) and p["tas_max"] == 5.0 and p["duration_s"] == 400.0
+    assert p["frozen_wind_tas_rmse"] == pytest.approx(2.0)
+    assert "2 replays pooled" in pooled_line([a, b]) and "2.65 m/s" in pooled_line([a, b])

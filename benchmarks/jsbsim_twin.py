@@ -6,10 +6,10 @@ flight model nobody here wrote.
                                      [--twins identified,prior,none] [--twin-out FILE]
 
 Training: the `excitation` flight (240 s, still air, 1000 m, doublets and 3-2-1-1s on every axis, seed 1)
-flown by JSBSim, realistic sensors, `airtwin identify` (its validation: the last 30 % held out and replayed;
---no-validate: as `airtwin identify --no-validate`) with the shipped prior jsbsim-<model> (mass,
-inertia, geometry from JSBSim; structure from a textbook Cessna 172; thrust from the propellers' measured
-speeds, C_T(J) from the thruster table). Test: survey-20min (turns, climbs 500-800 m, a wind table
+flown by JSBSim, realistic sensors, `airtwin identify` (its validation: three windows of 30 % held out
+in turn and replayed; --no-validate: as `airtwin identify --no-validate`) with the shipped prior
+jsbsim-<model> (mass, inertia, geometry from JSBSim; structure from a textbook Cessna 172; thrust from the
+propellers' measured speeds, C_T(J) from the thruster table). Test: survey-20min (turns, climbs 500-800 m, a wind table
 veering with height, seed 5) in each turbulence, all air data (Pitot, vanes) lost from 60 s. Rows: the
 identified twin, the prior as the twin (corrected online before the loss), and --no-twin; TAS, alpha
 and beta RMSE over the outage.

@@ -292,7 +292,7 @@ def cmd_identify(args) -> int:
     out = write_aircraft(args.output, ident, fits, [str(d) for d in args.logdirs])
     truth = load_aircraft(args.truth) if args.truth else None
     rep_dir = Path(args.report) if args.report else out.with_name(out.stem + "-fit")
-    fit_report(fits, truth, rep_dir, vals)
+    fit_report(fits, truth, rep_dir, vals, pooled_line(vals) if len(vals) > 1 else None)
     print("| parameter | estimate | 1-sigma |\n|---|---|---|")
     for fit in fits:
         for nm, th, sg in zip(fit.names, fit.theta, fit.sigma):

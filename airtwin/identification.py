@@ -1240,10 +1240,11 @@ def _controls_dict(a: Aircraft) -> dict:
     return out
 
 
-def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=()) -> Path:
+def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(),
+               pooled: str | None = None) -> Path:
     """fit.md and fit.png beside the aircraft file: parameters with sigma (and truth when known), R^2, the
-    unexcited axes and what to fly, warnings, the validation's replayed air-data losses, measured against
-    modelled rows over time."""
+    unexcited axes and what to fly, warnings, the validation's replayed air-data losses (and `pooled`, a
+    line of their figures pooled), measured against modelled rows over time."""
     out.mkdir(parents=True, exist_ok=True)
     plot_fit(fits, out / "fit.png")
     parts = list(CHECK_PARTS)
@@ -1280,9 +1281,7 @@ def fit_report(fits: list[Fit], truth: Aircraft | None, out: Path, validations=(
     if validations:
         lines += ["", "## Validation: all air data lost, replayed on a flight the fit did not use", ""]
         lines += [f"- {v.line()}" for v in validations]
-        if len(validations) > 1:
-            from airtwin.twin_validation import pooled_line   # that module fits through this one
-            lines.append(f"- {pooled_line(validations)}")
+        lines += [f"- {pooled}"] if pooled else []
         lines += [f"- **{v.verdict()}**" for v in validations if v.verdict()]
     lines += ["", "![measured against the identified model](fit.png)", ""]
     (out / "fit.md").write_text("\n".join(lines))

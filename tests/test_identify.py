@@ -174,6 +174,7 @@ def test_identify_a_simulated_excitation_flight(tmp_path):
     x_r2 = float(report.split("X force ")[1].split()[0].rstrip(",|"))
     assert x_r2 > 0.99
     assert "| CY.beta |" in report and "Excitation warnings" in report and "Unexcited axes" in report
+    assert "3 replays pooled" in report   # the validation's three windows in one line
     assert "## Validation: all air data lost" in report and "ground speed less the frozen wind" in report
     assert report.count("bias-compensated") == 5   # the sensors' noise known from meta.toml: every equation
     assert (tmp_path / "id-fit" / "fit.png").stat().st_size > 20000

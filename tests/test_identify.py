@@ -136,6 +136,8 @@ def test_too_few_rows_or_no_controls_is_a_clear_error(tmp_path, capsys):
     assert "controls" in err and "Traceback" not in err
     with pytest.raises(SystemExit):
         main(["identify", str(log), "-o", str(tmp_path / "a.toml"), "--exclude", "5-3"])
+    with pytest.raises(SystemExit):   # the validation's windows: a whole number, at least one
+        main(["identify", str(log), "-o", str(tmp_path / "a.toml"), "--holdout-windows", "0"])
 
 
 def test_identify_a_simulated_excitation_flight(tmp_path):

@@ -182,12 +182,17 @@ class Samples:
 def identify_logs(logs: list, prior: Aircraft, cfg: IdentifyConfig = IdentifyConfig(), on_log=None):
     """(identified aircraft, fits) from flight logs with healthy air data; prior: mass, inertia, geometry and
     model structure; on_log(log) is called before each log's pass of the estimator without the twin."""
-    samples = []
+    return identify(concat(samples_from_logs(logs, prior, cfg, on_log)), prior, cfg)
+
+
+def samples_from_logs(logs: list, prior: Aircraft, cfg: IdentifyConfig = IdentifyConfig(), on_log=None) -> list:
+    """Each log's Samples (samples_from_log), its index its segment; on_log(log) before each."""
+    out = []
     for i, lg in enumerate(logs):
         if on_log is not None:
             on_log(lg)
-        samples.append(samples_from_log(lg, prior, cfg, segment=i))
-    return identify(concat(samples), prior, cfg)
+        out.append(samples_from_log(lg, prior, cfg, segment=i))
+    return out
 
 
 def samples_from_log(log_, aircraft: Aircraft, cfg: IdentifyConfig, segment: int = 0) -> Samples:

@@ -228,14 +228,10 @@ def identify_validated(logs: list, prior: Aircraft, cfg=None, validate: list | N
       a fit in turn, and that twin replayed on the log up to the window's end, its loss over the window.
     Then the twin of every log is the result, its model error calibrated by the replays (calibrated) and
     their figures, pooled, in its `validation` table. holdout 0: no validation."""
-    from airtwin.identification import IdentifyConfig, concat, identify, samples_from_log, without_window
+    from airtwin.identification import IdentifyConfig, concat, identify, samples_from_logs, without_window
 
     cfg = cfg or IdentifyConfig()
-    samples = []
-    for i, lg in enumerate(logs):
-        if on_log is not None:
-            on_log(lg)
-        samples.append(samples_from_log(lg, prior, cfg, segment=i))
+    samples = samples_from_logs(logs, prior, cfg, on_log)
     ident, fits = identify(concat(samples), prior, cfg)
     if validate:
         targets = [(lg, loss_time(lg), math.inf, ident) for lg in validate]
@@ -325,7 +321,6 @@ def _replays(targets: list) -> tuple[list[TwinValidation], bool, dict, list]:
     for flag in (False, True):
         cfg = EstimatorConfig(wind_gust_from_flight=flag)
         runs[flag] = [validate_twin(lg, twin, t0, refs[id(lg)], cfg, t_end)[0] for lg, t0, t_end, twin in targets]
-    score = {flag: float(np.sqrt(sum(v.tas_rmse ** 2 * v.duration for v in runs[flag])
-                                 / sum(v.duration for v in runs[flag]))) for flag in (False, True)}
+    score = {flag: pooled(runs[flag])["tas_rmse"] for flag in (False, True)}
     best = score[True] < score[False]
     return runs[best], best, score, list(refs.values())

@@ -38,10 +38,6 @@ AIR_DATA_STREAMS = ("pitot", "vanes")
 # it may widen the model error freely but narrow it by half at most
 MODEL_ERROR_SCALE = (0.5, 4.0)
 MIN_LOSS = 30.0                    # a replayed loss shorter than this is not worth reporting [s]
-# the flight's gusts (a tighter wind than the configured ones') are the stronger assumption: the choice
-# keeps them only where their replays' TAS RMSE is below the configured gusts' by more than this share,
-# a difference that a few minutes of correlated errors can tell from chance [-]
-GUST_MARGIN = 0.05
 
 
 @dataclass(frozen=True)
@@ -310,20 +306,12 @@ def with_measured_rows(twin: Aircraft, logs: list, cfg: EstimatorConfig = Estima
     return with_row_rms(twin, [Estimator(lg, twin, cfg).run() for lg in logs]) if twin.model_error else twin
 
 
-def prefers_flight_gusts(configured: float, flight: float, margin: float = GUST_MARGIN) -> bool:
-    """Are the flight's gusts kept, given the replays' TAS RMSE [m/s] with the configured gusts and with the
-    flight's? Only where the flight's are better by more than `margin` of the configured's [-]: a tie or
-    a narrow win keeps the configured, wider wind."""
-    return bool(flight < (1.0 - margin) * configured)
-
-
 def _replays(targets: list) -> tuple[list[TwinValidation], bool, dict, list]:
     """(the replays, whether the outage's gusts are the flight's own, {flag: TAS RMSE [m/s]}, the
     references): each target (log, t_loss, t_end, twin) replayed twice, with the configured gusts and with
     the flight's (EstimatorConfig.wind_gust_from_flight), against one reference per log (with its air
-    data: the same for both, and for all its windows; run with the twin of its last window); the flight's
-    gusts are kept, and their replays, where their TAS error over all replays (by duration) is below the
-    configured gusts' by more than GUST_MARGIN, else the configured ones."""
+    data: the same for both, and for all its windows; run with the twin of its last window); the wind model
+    with the smaller TAS error over all replays (by duration) is kept, and its replays."""
     refs = {}
     for lg, _, _, twin in sorted(targets, key=lambda x: x[2]):   # the last window's twin last
         refs[id(lg)] = (lg, twin)
@@ -334,5 +322,5 @@ def _replays(targets: list) -> tuple[list[TwinValidation], bool, dict, list]:
         cfg = EstimatorConfig(wind_gust_from_flight=flag)
         runs[flag] = [validate_twin(lg, twin, t0, refs[id(lg)], cfg, t_end)[0] for lg, t0, t_end, twin in targets]
     score = {flag: pooled(runs[flag])["tas_rmse"] for flag in (False, True)}
-    best = prefers_flight_gusts(score[False], score[True])
+    best = score[True] < score[False]
     return runs[best], best, score, list(refs.values())

@@ -98,8 +98,7 @@ class EstimatorConfig:
     # configured sigmas are near moderate turbulence's (2.6-2.9 m/s): in light turbulence they let a twin
     # identified on a routine flight pull the wind 2 m/s where it held within 0.5; but one identified on a designed
     # flight tracks the gusts better with them (its model error, white-equivalent, overstates its error at
-    # the gusts' time scales). So the validation replays both and keeps the flight's where they are clearly
-    # better (airtwin.twin_validation.GUST_MARGIN).
+    # the gusts' time scales). So the validation replays both and keeps the better.
     wind_gust_from_flight: bool | None = None
     wind_gust_learn_time: float = 120.0  # [s]
     wind_gust_settle: float = 10.0       # [s]

@@ -71,13 +71,3 @@ def test_the_replays_pool_by_duration():
     assert p["tas_in_2sigma"] == pytest.approx(0.7) and p["tas_max"] == 5.0 and p["duration_s"] == 400.0
     assert p["frozen_wind_tas_rmse"] == pytest.approx(2.0)
     assert "2 replays pooled" in pooled_line([a, b]) and "2.65 m/s" in pooled_line([a, b])
-
-
-def test_the_flight_gusts_need_a_clear_win():
-    """The flight's gusts (the tighter wind) are kept only where their replays' TAS RMSE beats the
-    configured gusts' by more than the margin: a tie or a narrow win keeps the configured."""
-    from airtwin.twin_validation import GUST_MARGIN, prefers_flight_gusts
-    assert not prefers_flight_gusts(0.464, 0.462)            # 0.4 % better: chance
-    assert not prefers_flight_gusts(0.50, 0.50) and not prefers_flight_gusts(0.40, 0.45)
-    assert prefers_flight_gusts(1.0, 0.8) and not prefers_flight_gusts(1.0, 1.0 - GUST_MARGIN)
-    assert prefers_flight_gusts(1.0, 0.99, margin=0.0) and not prefers_flight_gusts(1.0, 1.0, margin=0.0)
